@@ -274,9 +274,31 @@ struct Raw {
     thermistor: Option<f64>,
 }
 
-fn line_of(text: &str, pos: u64) -> usize {
-    let end = (pos as usize).min(text.len());
-    text.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count() + 1
+/// Line numbers of byte offsets, counted forward from the last one asked
+/// for, so that naming the line of every element stays linear in the file.
+struct Lines<'a> {
+    text: &'a [u8],
+    pos: usize,
+    line: usize,
+}
+
+impl<'a> Lines<'a> {
+    fn new(text: &'a str) -> Lines<'a> {
+        Lines { text: text.as_bytes(), pos: 0, line: 1 }
+    }
+
+    /// The 1-based line of byte offset `pos`.
+    fn at(&mut self, pos: u64) -> usize {
+        let end = (pos as usize).min(self.text.len());
+        if end < self.pos {
+            // Backwards (not expected from the reader): count afresh.
+            self.pos = 0;
+            self.line = 1;
+        }
+        self.line += memchr::memchr_iter(b'\n', &self.text[self.pos..end]).count();
+        self.pos = end;
+        self.line
+    }
 }
 
 fn attrs_of(e: &BytesStart<'_>, line: usize) -> Result<Attrs, String> {
@@ -297,6 +319,7 @@ fn attrs_of(e: &BytesStart<'_>, line: usize) -> Result<Attrs, String> {
 fn read_raw(text: &str) -> Result<Raw, String> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut reader = quick_xml::Reader::from_str(text);
+    let mut lines = Lines::new(text);
     let mut raw = Raw::default();
     let mut stack: Vec<String> = Vec::new();
     let mut calibrations = 0usize;
@@ -309,11 +332,11 @@ fn read_raw(text: &str) -> Result<Raw, String> {
                 Error::Syntax(s) => !matches!(s, S::InvalidBangMarkup),
                 _ => false,
             };
-            let at = line_of(text, reader.error_position().max(before));
+            let at = lines.at(reader.error_position().max(before));
             let hint = if cut { " (the file ends inside markup: it is truncated)" } else { "" };
             format!("line {at}: not well-formed XML: {e}{hint}")
         })?;
-        let line = line_of(text, before);
+        let line = lines.at(before);
         let (e, empty) = match &ev {
             Event::Start(e) => (e, false),
             Event::Empty(e) => (e, true),
@@ -656,5 +679,38 @@ mod tests {
         assert!(parse_list("1,2,3", 6).unwrap_err().contains("expected 6"));
         assert!(parse_list("1,2,3,4,5,x", 6).unwrap_err().contains("`x`"));
         assert!(parse_list("1,2,3,4,5,NaN", 6).is_err());
+    }
+
+    /// A `.cal` whose first `<Calibration>` is preceded by `n` empty elements, one a line.
+    fn padded_cal(n: usize, tail: &str) -> String {
+        let mut s = String::from("<FTSensor Serial=\"P\" NumGages=\"6\" CalFileVersion=\"1.1\">\n");
+        for _ in 0..n {
+            s.push_str("<x/>\n");
+        }
+        s.push_str("<Calibration ForceUnits=\"N\" TorqueUnits=\"N-m\">\n");
+        for (i, a) in AXES.iter().enumerate() {
+            let v: Vec<&str> = (0..6).map(|j| if i == j { "1" } else { "0" }).collect();
+            s.push_str(&format!("<UserAxis Name=\"{a}\" values=\"{}\" max=\"10\"/>\n", v.join(" ")));
+        }
+        s.push_str(tail);
+        s.push_str("</Calibration></FTSensor>\n");
+        s
+    }
+
+    #[test]
+    fn parsing_is_linear_in_the_file_and_still_names_the_line() {
+        // 200,000 empty elements, 1 MB: 88 s when every element's line was
+        // counted from the top of the file; linear, it is milliseconds.
+        let text = padded_cal(200_000, "");
+        assert!(text.len() > 1_000_000);
+        let t = std::time::Instant::now();
+        Calibration::parse(&text, "big.cal").unwrap();
+        let took = t.elapsed();
+        assert!(took < std::time::Duration::from_secs(5), "1 MB .cal took {took:?}");
+        // The line numbers are still right after the counter has run far ahead.
+        let e = Calibration::parse(&padded_cal(200_000, "<BiasSlope values=\"1 2\"/>\n"), "big.cal")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 200009: <BiasSlope>"), "{e}");
     }
 }

@@ -533,8 +533,14 @@ fn imported_run_reads_back_exactly() {
         assert!(p.drift_corrected);
     }
 
-    // Re-importing the load cell replaces only its stream.
+    // Re-importing the load cell is refused, changing nothing; with `replace` it replaces only its stream.
     let before = std::fs::read(run.join("tunnel.csv")).unwrap();
+    let lc_before = std::fs::read(run.join("loadcell.csv")).unwrap();
+    let e = lvm::import_lvm(&lc_path, &run, &opts).unwrap_err().to_string();
+    assert!(e.contains("loadcell.csv already exists") && e.contains("--replace"), "{e}");
+    assert_eq!(std::fs::read(run.join("loadcell.csv")).unwrap(), lc_before);
+    let mut opts = opts;
+    opts.replace = true;
     lvm::import_lvm(&lc_path, &run, &opts).unwrap();
     assert_eq!(std::fs::read(run.join("tunnel.csv")).unwrap(), before);
     assert_eq!(read_events(&run.join("events.csv")).unwrap().0.len(), 3, "events are merged, not repeated");
@@ -799,5 +805,6 @@ fn a_later_starting_stream_is_shifted_onto_the_runs_clock() {
     // Without alignment each stream starts at 0.
     let mut o = ImportOptions::new(Stream::Tunnel, parse_map(TUN_MAP).unwrap());
     o.align = false;
+    o.replace = true;
     assert_eq!(lvm::import_lvm(&tu, &run, &o).unwrap().offset_s, 0.0);
 }

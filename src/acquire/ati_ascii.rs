@@ -8,7 +8,7 @@
 //! beside its `bad_line` event. Counts become forces and torques with the
 //! counts-per-unit of the URI (`cpf`, `cpt`, `force_unit`, `torque_unit`).
 
-use super::lines::fields;
+use super::lines::{fields, shorten};
 use super::netft::CountsPerUnit;
 
 /// One parsed line: the status word and the six counts.
@@ -32,16 +32,16 @@ pub fn parse_line(line: &str) -> Result<AsciiRecord, String> {
     const NAMES: [&str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
     let mut f = fields(line);
     let s = f.next().unwrap_or("");
-    let status = parse_status(s).ok_or_else(|| format!("field `status` is `{s}`, expected an integer"))?;
+    let status = parse_status(s).ok_or_else(|| format!("field `status` is `{}`, expected an integer", shorten(s)))?;
     let mut counts = [0i32; 6];
     for (i, c) in counts.iter_mut().enumerate() {
         let v = f.next().ok_or_else(|| format!("field `{}` is missing (expected 7 fields)", NAMES[i]))?;
         *c = v
             .parse::<i32>()
-            .map_err(|_| format!("field `{}` is `{v}`, expected integer counts", NAMES[i]))?;
+            .map_err(|_| format!("field `{}` is `{}`, expected integer counts", NAMES[i], shorten(v)))?;
     }
     if let Some(extra) = f.next() {
-        return Err(format!("unexpected field `{extra}` after Tz (expected 7 fields)"));
+        return Err(format!("unexpected field `{}` after Tz (expected 7 fields)", shorten(extra)));
     }
     Ok(AsciiRecord { status, counts })
 }

@@ -17,7 +17,7 @@ use tokio::sync::mpsc;
 
 use super::ati_ascii;
 use super::gauge::{self, FrameDecoder, GaugeReading};
-use super::lines::{Line, LineSplitter};
+use super::lines::{Line, LineSplitter, shorten};
 use super::netft::CountsPerUnit;
 use super::seq::Unwrap32;
 use super::source::{Note, Reading, Source, SourceError};
@@ -38,7 +38,10 @@ fn text_line<'a>(l: Line<'a>, notes: &mut Vec<Note>) -> Option<&'a str> {
         Line::Text(t) => match std::str::from_utf8(t) {
             Ok(s) => Some(s),
             Err(_) => {
-                notes.push(Note::BadLine(format!("not ASCII text: {:?}", String::from_utf8_lossy(t))));
+                notes.push(Note::BadLine(format!(
+                    "not ASCII text: `{}`",
+                    shorten(&String::from_utf8_lossy(t)).escape_debug()
+                )));
                 None
             }
         },
@@ -49,9 +52,6 @@ fn text_line<'a>(l: Line<'a>, notes: &mut Vec<Note>) -> Option<&'a str> {
     }
 }
 
-fn shorten(s: &str) -> String {
-    if s.len() > 80 { format!("{}…", &s[..s.floor_char_boundary(80)]) } else { s.to_owned() }
-}
 
 /// `tunnel-text` lines.
 #[derive(Default)]

@@ -17,7 +17,7 @@
 
 use crc::{CRC_16_IBM_3740, Crc, Table};
 
-use super::lines::{fields, float};
+use super::lines::{fields, float, shorten};
 
 /// The frame sync bytes.
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
@@ -47,7 +47,7 @@ pub fn parse_text(line: &str) -> Result<GaugeReading, String> {
     let mut f = fields(line);
     let seq_s = f.next().unwrap_or("");
     let seq =
-        seq_s.parse::<u64>().map_err(|_| format!("field `seq` is `{seq_s}`, expected a sample number"))?;
+        seq_s.parse::<u64>().map_err(|_| format!("field `seq` is `{}`, expected a sample number", shorten(seq_s)))?;
     let mut g = [0.0; 6];
     for (i, v) in g.iter_mut().enumerate() {
         *v = float(f.next(), &format!("g{i}"))?;
@@ -57,7 +57,10 @@ pub fn parse_text(line: &str) -> Result<GaugeReading, String> {
         Some(t) => Some(float(Some(t), "thermistor")?),
     };
     if let Some(extra) = f.next() {
-        return Err(format!("unexpected field `{extra}` after the thermistor (expected at most 8 fields)"));
+        return Err(format!(
+            "unexpected field `{}` after the thermistor (expected at most 8 fields)",
+            shorten(extra)
+        ));
     }
     Ok(GaugeReading { seq, gauges_v: g, thermistor_v })
 }

@@ -38,6 +38,8 @@ impl LineSplitter {
             if self.discarding > 0 {
                 f(Line::TooLong(self.discarding + head.len()));
                 self.discarding = 0;
+            } else if self.tail.is_empty() && head.len() > MAX_LINE {
+                f(Line::TooLong(head.len()));
             } else if self.tail.is_empty() {
                 f(Line::Text(strip_cr(head)));
             } else if self.tail.len() + head.len() > MAX_LINE {
@@ -76,12 +78,21 @@ pub fn fields(line: &str) -> impl Iterator<Item = &str> {
     line.split(',').map(str::trim)
 }
 
+/// The most characters of a received field or line quoted in a message.
+pub const MAX_QUOTE: usize = 80;
+
+/// `s` cut to [`MAX_QUOTE`] characters (with `…` if cut), for messages and
+/// events: garbage from an instrument is never copied whole into a run.
+pub fn shorten(s: &str) -> String {
+    if s.len() > MAX_QUOTE { format!("{}…", &s[..s.floor_char_boundary(MAX_QUOTE)]) } else { s.to_owned() }
+}
+
 /// Parse a finite float field, naming it in the error.
 pub fn float(field: Option<&str>, name: &str) -> Result<f64, String> {
     let s = field.ok_or_else(|| format!("field `{name}` is missing"))?;
     match fast_float2::parse::<f64, _>(s) {
         Ok(x) if x.is_finite() => Ok(x),
-        _ => Err(format!("field `{name}` is `{s}`, expected a number")),
+        _ => Err(format!("field `{name}` is `{}`, expected a finite number", shorten(s))),
     }
 }
 
@@ -116,7 +127,18 @@ mod tests {
     }
 
     #[test]
+    fn an_overlong_line_inside_one_chunk_is_cut_too() {
+        let mut chunk = b"ok\n".to_vec();
+        chunk.extend(std::iter::repeat_n(b'z', 5 * 1024));
+        chunk.extend_from_slice(b"\nnext\n");
+        assert_eq!(split(&[&chunk]), vec!["ok".to_string(), format!("<too long {}>", 5 * 1024), "next".into()]);
+    }
+
+    #[test]
     fn float_fields_are_checked() {
+        let long = "9".repeat(5000) + "x";
+        let e = float(Some(&long), "q").unwrap_err();
+        assert!(e.len() < 200 && e.contains('…'), "{e}");
         assert_eq!(float(Some("1.5e3"), "q").unwrap(), 1500.0);
         assert!(float(Some("abc"), "q").unwrap_err().contains("`q` is `abc`"));
         assert!(float(Some("inf"), "q").is_err());

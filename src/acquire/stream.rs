@@ -174,6 +174,22 @@ impl Limiter {
     }
 }
 
+/// The first field of a reading that is NaN or infinite, if any.
+pub fn non_finite_field(r: &Reading) -> Option<&'static str> {
+    const FT: [&str; 6] = ["fx", "fy", "fz", "tx", "ty", "tz"];
+    const G: [&str; 6] = ["g0", "g1", "g2", "g3", "g4", "g5"];
+    let bad = |v: &[f64], names: &[&'static str; 6]| v.iter().position(|x| !x.is_finite()).map(|i| names[i]);
+    match r {
+        Reading::Ft { ft_si, gauges_v, .. } => bad(ft_si, &FT).or_else(|| gauges_v.and_then(|g| bad(&g, &G))),
+        Reading::Gauge(g) => bad(&g.gauges_v, &G)
+            .or_else(|| g.thermistor_v.filter(|t| !t.is_finite()).map(|_| "thermistor")),
+        Reading::Tunnel(t) => [("q_pa", t.q_pa), ("t_k", t.t_k), ("rho_kgm3", t.rho_kgm3), ("v_ms", t.v_ms)]
+            .into_iter()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(n, _)| n),
+    }
+}
+
 /// Readings in, ordered and stamped samples and events out (no I/O).
 pub struct Pipeline {
     cfg: StreamCfg,
@@ -262,10 +278,31 @@ impl Pipeline {
     }
 
     /// Take readings in arrival order (drains `readings`).
+    ///
+    /// A reading with a non-finite value (NaN or ±inf in a gauge frame whose
+    /// CRC is good, in a replayed row, …) is never recorded and never
+    /// averaged into the bias: it is dropped here, before the reorder
+    /// window, counted in `bad_records` and logged as a `bad_record` event;
+    /// its sequence number then shows as a gap.
     pub fn ingest(&mut self, readings: &mut Vec<Reading>, arrived: Instant) {
         let (seq, released, notes) = (&mut self.seq, &mut self.released, &mut self.seq_notes);
+        let mut non_finite: Vec<(u64, &'static str)> = Vec::new();
         for r in readings.drain(..) {
+            if let Some(field) = non_finite_field(&r) {
+                non_finite.push((r.seq(), field));
+                continue;
+            }
             seq.push(r.seq(), r, &mut |k, v| released.push((k, v)), &mut |n| notes.push(n));
+        }
+        for (dev, field) in non_finite {
+            StreamStats::add(&self.stats.bad_records, 1);
+            let t = self.clock.out_seq(dev).and_then(|o| self.clock.time_of(o)).unwrap_or(self.last_t);
+            let name = self.name();
+            self.event(
+                t,
+                "bad_record",
+                format!("{name}: device seq {dev} dropped: `{field}` is not a finite number"),
+            );
         }
         self.process(arrived);
     }
@@ -408,6 +445,18 @@ impl Pipeline {
 
     fn calibrated(&mut self, cal: &Calibration, b: &Bias, out: u64, t_s: f64, g: &GaugeReading) {
         let ft = cal.convert(&g.gauges_v, g.thermistor_v, b);
+        if let Some(i) = ft.iter().position(|v| !v.is_finite()) {
+            // Finite volts can still overflow through the calibration (a
+            // thermistor far out of range): drop and count, as at ingest.
+            StreamStats::add(&self.stats.bad_records, 1);
+            let name = self.name();
+            self.event(
+                t_s,
+                "bad_record",
+                format!("{name}: seq {out} dropped: calibrated {} is not a finite number", AXES[i]),
+            );
+            return;
+        }
         for i in 0..6 {
             let sat = ft[i].abs() >= self.max_si[i];
             match (&mut self.saturation[i], sat) {
@@ -924,5 +973,100 @@ mod temperature_tests {
             Some(Msg::Bias { thermistor_v: Some(t), samples: 50, .. }) => assert!((t - 1.30).abs() < 1e-12),
             other => panic!("{other:?}"),
         }
+    }
+}
+
+#[cfg(test)]
+mod non_finite_tests {
+    use super::*;
+    use crate::acquire::tunnel_text::TunnelLine;
+
+    fn cal() -> Arc<Calibration> {
+        let text = r#"<FTSensor Serial="T" BodyStyle="B" NumGages="6" CalFileVersion="1.1">
+<Calibration ForceUnits="N" TorqueUnits="N-m" DistUnits="m">
+<UserAxis Name="Fx" values="10 0 0 0 0 0" max="100"/><UserAxis Name="Fy" values="0 10 0 0 0 0" max="100"/>
+<UserAxis Name="Fz" values="0 0 10 0 0 0" max="100"/><UserAxis Name="Tx" values="0 0 0 1 0 0" max="10"/>
+<UserAxis Name="Ty" values="0 0 0 0 1 0" max="10"/><UserAxis Name="Tz" values="0 0 0 0 0 1" max="10"/>
+</Calibration></FTSensor>"#;
+        Arc::new(Calibration::parse(text, "diag.cal").unwrap())
+    }
+
+    fn gauge_pipe() -> (Pipeline, Arc<StreamStats>) {
+        let stats = Arc::new(StreamStats::default());
+        let cfg = StreamCfg {
+            kind: StreamKind::Loadcell,
+            rate_hz: 100.0,
+            window: 64,
+            cal: Some(cal()),
+            bias: BiasMode::Start,
+            connect_timeout: Duration::from_secs(1),
+            stall_timeout: Duration::from_secs(1),
+        };
+        (Pipeline::new(cfg, RunClock::new(), stats.clone()), stats)
+    }
+
+    #[test]
+    fn non_finite_gauge_volts_are_dropped_counted_and_kept_out_of_the_bias() {
+        let (mut p, stats) = gauge_pipe();
+        let zero = [0.1, -0.2, 0.3, 0.05, -0.05, 0.01];
+        let bad = [(3u64, f64::NAN), (20, f64::INFINITY), (70, f64::NEG_INFINITY)];
+        let mut r: Vec<Reading> = (0..100u64)
+            .map(|k| {
+                let mut g = zero;
+                if k >= 50 {
+                    g[2] += 0.5; // 5 N of Fz after the bias window
+                }
+                if let Some((_, v)) = bad.iter().find(|(s, _)| *s == k) {
+                    g[k as usize % 6] = *v;
+                }
+                Reading::Gauge(GaugeReading { seq: k, gauges_v: g, thermistor_v: None })
+            })
+            .collect();
+        p.ingest(&mut r, Instant::now());
+        p.finish();
+        assert_eq!(p.loadcell.len(), 97);
+        assert!(p.loadcell.iter().all(|s| s.ft.iter().all(|v| v.is_finite())), "no NaN reaches the run");
+        let seqs: Vec<u64> = p.loadcell.iter().map(|s| s.seq).collect();
+        assert!(!seqs.contains(&3) && !seqs.contains(&20) && !seqs.contains(&70));
+        // The bias is the mean of the 48 finite wind-off samples (50 needed: 2 taken from the load).
+        for s in &p.loadcell {
+            let want = if s.seq >= 50 { 5.0 } else { 0.0 };
+            assert!((s.ft[2] - want).abs() < 0.25, "seq {}: Fz {}", s.seq, s.ft[2]);
+        }
+        let snap = stats.snapshot();
+        assert_eq!(snap.bad_records, 3);
+        assert_eq!(snap.lost, 3, "each dropped sample shows as a one-sample gap");
+        let ev: Vec<_> = p.events.iter().filter(|e| e.kind == "bad_record").collect();
+        assert_eq!(ev.len(), 3, "{:#?}", p.events);
+        assert!(ev[0].detail.contains("device seq 3") && ev[0].detail.contains("`g3`"), "{}", ev[0].detail);
+        assert!(ev.iter().all(|e| e.t_s.is_finite()));
+    }
+
+    #[test]
+    fn non_finite_forces_and_tunnel_values_are_dropped_too() {
+        let stats = Arc::new(StreamStats::default());
+        let cfg = StreamCfg {
+            kind: StreamKind::Tunnel,
+            rate_hz: 1000.0,
+            window: 64,
+            cal: None,
+            bias: BiasMode::None,
+            connect_timeout: Duration::from_secs(1),
+            stall_timeout: Duration::from_secs(1),
+        };
+        let mut p = Pipeline::new(cfg, RunClock::new(), stats.clone());
+        let t = |seq: u64, q_pa: f64| {
+            Reading::Tunnel(TunnelLine { seq, q_pa, t_k: 295.0, rho_kgm3: 1.2, v_ms: 10.0 })
+        };
+        let mut r = vec![t(0, 50.0), t(1, f64::NAN), t(2, 50.0), t(3, f64::INFINITY), t(4, 50.0)];
+        p.ingest(&mut r, Instant::now());
+        p.finish();
+        assert_eq!(p.tunnel.iter().map(|s| s.seq.unwrap()).collect::<Vec<_>>(), vec![0, 2, 4]);
+        assert_eq!(stats.snapshot().bad_records, 2);
+        assert!(p.events.iter().any(|e| e.kind == "bad_record" && e.detail.contains("`q_pa`")));
+        let ft = Reading::Ft { seq: 0, ft_si: [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0], status: None, gauges_v: None };
+        assert_eq!(non_finite_field(&ft), Some("fy"));
+        let g = Reading::Gauge(GaugeReading { seq: 0, gauges_v: [0.0; 6], thermistor_v: Some(f64::NAN) });
+        assert_eq!(non_finite_field(&g), Some("thermistor"));
     }
 }

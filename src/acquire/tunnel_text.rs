@@ -7,7 +7,7 @@
 //! dropped (its sequence number then shows as a gap). q and T are given in
 //! both unit sets; the SI ones (`q_pa`, `t_c`) are used.
 
-use super::lines::{fields, float};
+use super::lines::{fields, float, shorten};
 use crate::units;
 
 /// One tunnel sample as sent.
@@ -38,7 +38,7 @@ pub fn parse_line(line: &str) -> Result<TunnelLine, String> {
             let want = (tail.len() == 2)
                 .then(|| u8::from_str_radix(tail, 16).ok())
                 .flatten()
-                .ok_or_else(|| format!("checksum `*{tail}` is not two hex digits"))?;
+                .ok_or_else(|| format!("checksum `*{}` is not two hex digits", shorten(tail)))?;
             let got = xor_checksum(body.as_bytes());
             if got != want {
                 return Err(format!("checksum mismatch: line says {want:02X}, bytes give {got:02X}"));
@@ -49,7 +49,7 @@ pub fn parse_line(line: &str) -> Result<TunnelLine, String> {
     };
     let mut f = fields(body);
     let s = f.next().unwrap_or("");
-    let seq = s.parse::<u64>().map_err(|_| format!("field `seq` is `{s}`, expected a sample number"))?;
+    let seq = s.parse::<u64>().map_err(|_| format!("field `seq` is `{}`, expected a sample number", shorten(s)))?;
     let _q_psf = float(f.next(), "q_psf")?;
     let q_pa = float(f.next(), "q_pa")?;
     let _t_f = float(f.next(), "t_f")?;
@@ -57,7 +57,7 @@ pub fn parse_line(line: &str) -> Result<TunnelLine, String> {
     let rho_kgm3 = float(f.next(), "rho_kgm3")?;
     let v_ms = float(f.next(), "v_ms")?;
     if let Some(extra) = f.next() {
-        return Err(format!("unexpected field `{extra}` after v_ms (expected 7 fields)"));
+        return Err(format!("unexpected field `{}` after v_ms (expected 7 fields)", shorten(extra)));
     }
     let t_k = units::degc_to_k(t_c);
     if t_k <= 0.0 {

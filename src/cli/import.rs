@@ -44,8 +44,10 @@ With --out, write one stream of a wtdaq-run/1 run folder: --stream says which, -
 which LVM channel feeds which run-format column (the column names carry the units: fx_lbf or
 fx_n, tx_lbfin or tx_nm, q_psf or q_pa, t_f or t_c, rho_kgm3, optional v_ms). seq counts
 0, 1, 2, …; t_s comes from the X column or X0 + i·Delta_X. Import the load cell and then the
-tunnel into the same folder: each import replaces only its own stream file, keeps run.toml
-(updating its rate) and merges events.csv. run.toml comes from --run-toml (missing keys are
+tunnel into the same folder: each import writes only its own stream file, keeps run.toml
+(updating its rate) and merges events.csv. A stream the run already has is replaced only with
+--replace; a stream that would be shifted more than a day onto the run's clock is refused
+unless --allow-long-shift. run.toml comes from --run-toml (missing keys are
 derived), an existing run.toml, or the LVM header (started_at from Date/Time, rate from
 Delta_X), with the --kind/--model/… options on top.";
 
@@ -66,7 +68,7 @@ pub struct LvmArgs {
     /// Print the channels read, as JSON, and stop.
     #[arg(
         long,
-        conflicts_with_all = ["out", "stream", "map", "run_toml", "segment", "no_align", "kind", "model",
+        conflicts_with_all = ["out", "stream", "map", "run_toml", "segment", "no_align", "replace", "allow_long_shift", "kind", "model",
             "diameter_m", "alpha_deg", "beta_deg", "tare_run"]
     )]
     pub channels_json: bool,
@@ -91,6 +93,12 @@ pub struct LvmArgs {
     /// Do not shift t_s onto an existing run's clock by the difference of start times.
     #[arg(long)]
     pub no_align: bool,
+    /// Replace the stream's file if the run already has one (refused otherwise).
+    #[arg(long)]
+    pub replace: bool,
+    /// Accept an alignment that shifts the stream by more than a day (refused otherwise).
+    #[arg(long)]
+    pub allow_long_shift: bool,
     /// run.toml `kind`.
     #[arg(long, value_enum)]
     pub kind: Option<KindArg>,
@@ -139,6 +147,8 @@ fn lvm(a: LvmArgs) -> anyhow::Result<()> {
     opts.segment = a.segment;
     opts.utc_offset_h = a.utc_offset;
     opts.align = !a.no_align;
+    opts.replace = a.replace;
+    opts.allow_long_shift = a.allow_long_shift;
     opts.meta = MetaOverrides {
         kind: a.kind.map(|k| match k {
             KindArg::Model => RunKind::Model,

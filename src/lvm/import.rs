@@ -11,12 +11,14 @@
 //! error naming the line and channel: the run format has no missing values.
 //!
 //! Importing the load cell and then the tunnel into the same folder gives a
-//! complete run: each import replaces only its own stream file (written by
+//! complete run: each import writes only its own stream file (written by
 //! a `RunWriter` in a scratch folder and renamed into place), keeps the
 //! existing `run.toml` (updating this stream's rate) and merges the event
-//! log. When the run already has a start time and the file gives one, the
-//! second stream's `t_s` is shifted by the difference so both streams share
-//! the run's one clock.
+//! log. A stream the run already has is never replaced unless
+//! [`ImportOptions::replace`] says so. When the run already has a start time
+//! and the file gives one, the second stream's `t_s` is shifted by the
+//! difference so both streams share the run's one clock; a shift of more
+//! than a day is refused unless [`ImportOptions::allow_long_shift`] is set.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -97,6 +99,10 @@ pub struct ImportOptions {
     pub utc_offset_h: f64,
     /// Shift `t_s` onto an existing run's clock (see the module doc).
     pub align: bool,
+    /// Replace the stream's file if the run already has one (otherwise refused).
+    pub replace: bool,
+    /// Allow an alignment shift of more than [`MAX_ALIGN_SHIFT_S`] (otherwise refused).
+    pub allow_long_shift: bool,
     /// `run.toml` keys to set.
     pub meta: MetaOverrides,
 }
@@ -111,6 +117,8 @@ impl ImportOptions {
             segment: None,
             utc_offset_h: 0.0,
             align: true,
+            replace: false,
+            allow_long_shift: false,
             meta: MetaOverrides::default(),
         }
     }
@@ -393,6 +401,11 @@ fn data_err(path: &Path, line: u64, message: String) -> ImportError {
     ImportError::Lvm(LvmError::Bad { path: path.to_owned(), line, message })
 }
 
+/// The largest shift onto a run's clock accepted without
+/// [`ImportOptions::allow_long_shift`]: one day. Streams of one run start
+/// seconds or minutes apart; days mean the wrong file or a wrong clock.
+pub const MAX_ALIGN_SHIFT_S: f64 = 86_400.0;
+
 /// The scratch folder an import writes into before renaming into place.
 const SCRATCH: &str = ".lvm-import.tmp";
 
@@ -426,6 +439,14 @@ fn import_into(
             ))
         })?;
     let plan = plan(opts.stream, &opts.map)?;
+    let target = run_dir.join(opts.stream.file());
+    if !opts.replace && std::fs::symlink_metadata(&target).is_ok() {
+        return Err(ImportError::Usage(format!(
+            "{} already exists: the run has a {} stream; nothing was changed (pass --replace to replace it)",
+            target.display(),
+            opts.stream.as_str()
+        )));
+    }
     let mut rdr = LvmReader::open(lvm)?;
     let fheader = rdr.header().clone();
 
@@ -587,6 +608,14 @@ fn import_into(
                     }
                     // started_at keeps microseconds: a hair early is the same start.
                     offset_s = offset_s.max(0.0);
+                    if offset_s > MAX_ALIGN_SHIFT_S && !opts.allow_long_shift {
+                        return Err(ImportError::Usage(format!(
+                            "{}: this recording starts {offset_s:.0} s ({:.1} days) after the run's started_at ({}); that is not one run. Check the file and --utc-offset, pass --no-align to start it at 0, or --allow-long-shift to shift it anyway",
+                            lvm.display(),
+                            offset_s / 86_400.0,
+                            p.started_at
+                        )));
+                    }
                 }
             }
             let t_s = abs - t0_abs.unwrap_or(abs) + offset_s;

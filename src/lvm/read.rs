@@ -22,7 +22,7 @@
 //! last line cut short (the writer was stopped) is left out and reported.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
 use super::LvmError;
@@ -32,6 +32,9 @@ pub const END_OF_HEADER: &str = "***End_of_Header***";
 const START_SPECIAL: &str = "***Start_Special***";
 const END_SPECIAL: &str = "***End_Special***";
 const MAGIC: &str = "LabVIEW Measurement";
+/// The longest line read, in bytes (a row of 100,000 channels fits); a longer
+/// one is an error, so a corrupted file cannot fill the memory.
+pub const MAX_LINE_BYTES: usize = 16 << 20;
 
 /// Tags that may begin a segment header (or appear in one).
 const SEGMENT_TAGS: [&str; 15] = [
@@ -135,6 +138,8 @@ struct Layout {
     x: XColumns,
     /// Column 0 holds X (or, with `X_Columns` `No`, an empty X).
     lead: bool,
+    /// The heading row named a `Comment` column (so text after the values is a comment).
+    comment_heading: bool,
 }
 
 impl Layout {
@@ -465,14 +470,23 @@ impl<R: BufRead> LvmReader<R> {
             return Ok(Some(l));
         }
         self.raw.clear();
-        let n = self
-            .src
+        let n = (&mut self.src)
+            .take(MAX_LINE_BYTES as u64 + 1)
             .read_until(b'\n', &mut self.raw)
             .map_err(|e| LvmError::Io { path: self.path.clone(), source: e })?;
         if n == 0 {
             return Ok(None);
         }
         self.line_no += 1;
+        if n > MAX_LINE_BYTES {
+            return Err(self.bad(
+                self.line_no,
+                format!(
+                    "the line is longer than {} MiB without a line end; the file is corrupted or not a LabVIEW Measurement file",
+                    MAX_LINE_BYTES >> 20
+                ),
+            ));
+        }
         let partial = self.raw.last() != Some(&b'\n');
         let mut end = self.raw.len();
         if !partial {
@@ -793,6 +807,17 @@ impl<R: BufRead> LvmReader<R> {
                                 )
                             })?,
                         };
+                        // Timing must make sense: a step of 0 puts every sample at
+                        // one time, a NaN anywhere makes every time NaN.
+                        if let Some(x) = v
+                            && (!x.is_finite() || (t.name == "Delta_X" && x <= 0.0))
+                        {
+                            let want = if t.name == "X0" { "a finite number" } else { "a positive, finite step" };
+                            return Err(self.bad(
+                                t.line,
+                                format!("`{}` of channel {i} is {x}; expected {want}", t.name),
+                            ));
+                        }
                         if t.name == "X0" {
                             channels[i].x0 = v;
                         } else {
@@ -811,7 +836,7 @@ impl<R: BufRead> LvmReader<R> {
             tags,
             inherited: false,
             row_offset: 0,
-            layout: Layout { n, x, lead: true },
+            layout: Layout { n, x, lead: true, comment_heading: false },
         });
         self.next_offset = 0;
         self.read_heading(false)
@@ -833,6 +858,20 @@ impl<R: BufRead> LvmReader<R> {
             seg.layout.lead = f.first() == Some(&"X_Value");
         }
         let layout = seg.layout;
+        // The heading must agree with `Channels`: as many names, `Comment` where it belongs.
+        let names = f.iter().filter(|c| !c.is_empty() && **c != "X_Value" && **c != "Comment").count();
+        let comment_at = f.iter().rposition(|c| *c == "Comment");
+        if names > layout.n || comment_at.is_some_and(|p| p != layout.comment_col()) {
+            let n = layout.n;
+            return Err(self.bad(
+                l.no,
+                format!(
+                    "the heading row has {names} channel names{}, but `Channels` says {n}; the header does not describe the data",
+                    comment_at.map_or(String::new(), |p| format!(" and `Comment` in column {}", p + 1))
+                ),
+            ));
+        }
+        seg.layout.comment_heading = comment_at.is_some();
         for (i, c) in seg.channels.iter_mut().enumerate() {
             if let Some(name) = f.get(layout.value_col(i)).filter(|s| !s.is_empty()) {
                 c.name = (*name).to_owned();
@@ -897,6 +936,22 @@ impl<R: BufRead> LvmReader<R> {
             }
             let what = if layout.lead { "an X value" } else { "a value" };
             return Err(self.bad(l.no, format!("column 1: expected {what} (a number), found `{f0}`")));
+        }
+        // Rows must have a field for every channel `Channels` declares, and no
+        // numbers beyond them unless the heading named a Comment column there.
+        let need = if layout.n == 0 { 0 } else { layout.value_col(layout.n - 1) + 1 };
+        let extra_number = !layout.comment_heading
+            && f.get(layout.comment_col()).is_some_and(|c| matches!(self.num(c), Ok(Some(_))));
+        if f.len() < need || extra_number {
+            return Err(self.bad(
+                l.no,
+                format!(
+                    "the row has {} fields, but `Channels` says {} channels ({need} fields{}); the header does not describe the data",
+                    f.len(),
+                    layout.n,
+                    if layout.comment_heading { " and a comment" } else { "" }
+                ),
+            ));
         }
         let mut row = std::mem::take(&mut self.row);
         row.line = l.no;
