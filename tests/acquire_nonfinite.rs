@@ -109,7 +109,10 @@ fn non_finite_gauge_volts_with_a_good_crc_never_reach_the_run_or_the_bias() {
     assert_eq!(rec, Some(poisoned.len() as i64), "{:?}", meta.extra["recorded"]);
     let bad: Vec<_> = ev.iter().filter(|e| e.kind == "bad_record").collect();
     assert_eq!(bad.len(), poisoned.len(), "{bad:#?}");
-    assert!(bad.iter().any(|e| e.detail.contains("device seq 1200") && e.detail.contains("`g2`")), "{bad:#?}");
+    assert!(
+        bad.iter().any(|e| e.detail.contains("device seq 1200") && e.detail.contains("`g2`")),
+        "{bad:#?}"
+    );
 
     // The tunnel: the garbage and the NaN line dropped as bad lines, not copied whole.
     let (ts, _) = read_tunnel(&run);

@@ -43,13 +43,17 @@ fn delta_x_of_zero_negative_or_not_finite_is_refused_at_its_line() {
         let p = write(dir.path(), &format!("dx{i}.lvm"), &text);
         let e = lvm::read_all(&p).unwrap_err().to_string();
         assert!(
-            e.contains(&format!("dx{i}.lvm")) && e.contains("line 20") && e.contains("`Delta_X` of channel 0"),
+            e.contains(&format!("dx{i}.lvm"))
+                && e.contains("line 20")
+                && e.contains("`Delta_X` of channel 0"),
             "{bad}: {e}"
         );
         assert!(e.contains("positive, finite step"), "{bad}: {e}");
         // And nothing is imported: 20 rows at t_s = 0 was the old result of Delta_X 0.
         let run = dir.path().join(format!("run{i}"));
-        assert!(lvm::import_lvm(&p, &run, &ImportOptions::new(Stream::Tunnel, parse_map(MAP).unwrap())).is_err());
+        assert!(
+            lvm::import_lvm(&p, &run, &ImportOptions::new(Stream::Tunnel, parse_map(MAP).unwrap())).is_err()
+        );
         assert!(!run.exists());
     }
     let text = good.replace("X0\t0.0000000000000000E+0", "X0\tNaN");
@@ -101,7 +105,10 @@ fn an_import_never_replaces_a_recorded_stream_unless_told_to() {
     let toml_before = std::fs::read(run.join("run.toml")).unwrap();
     let out = import(&b, &[]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("tunnel.csv already exists") && err.contains("--replace"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("tunnel.csv already exists") && err.contains("--replace"),
+        "{err}"
+    );
     assert_eq!(std::fs::read(run.join("tunnel.csv")).unwrap(), before, "the recorded stream is untouched");
     assert_eq!(std::fs::read(run.join("run.toml")).unwrap(), toml_before);
     let out = import(&b, &["--replace"]);

@@ -32,7 +32,8 @@ pub fn parse_line(line: &str) -> Result<AsciiRecord, String> {
     const NAMES: [&str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
     let mut f = fields(line);
     let s = f.next().unwrap_or("");
-    let status = parse_status(s).ok_or_else(|| format!("field `status` is `{}`, expected an integer", shorten(s)))?;
+    let status =
+        parse_status(s).ok_or_else(|| format!("field `status` is `{}`, expected an integer", shorten(s)))?;
     let mut counts = [0i32; 6];
     for (i, c) in counts.iter_mut().enumerate() {
         let v = f.next().ok_or_else(|| format!("field `{}` is missing (expected 7 fields)", NAMES[i]))?;

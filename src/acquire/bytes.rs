@@ -52,7 +52,6 @@ fn text_line<'a>(l: Line<'a>, notes: &mut Vec<Note>) -> Option<&'a str> {
     }
 }
 
-
 /// `tunnel-text` lines.
 #[derive(Default)]
 pub struct TunnelTextDecoder {

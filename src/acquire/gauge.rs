@@ -46,8 +46,9 @@ pub struct GaugeReading {
 pub fn parse_text(line: &str) -> Result<GaugeReading, String> {
     let mut f = fields(line);
     let seq_s = f.next().unwrap_or("");
-    let seq =
-        seq_s.parse::<u64>().map_err(|_| format!("field `seq` is `{}`, expected a sample number", shorten(seq_s)))?;
+    let seq = seq_s
+        .parse::<u64>()
+        .map_err(|_| format!("field `seq` is `{}`, expected a sample number", shorten(seq_s)))?;
     let mut g = [0.0; 6];
     for (i, v) in g.iter_mut().enumerate() {
         *v = float(f.next(), &format!("g{i}"))?;

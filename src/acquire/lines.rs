@@ -131,7 +131,10 @@ mod tests {
         let mut chunk = b"ok\n".to_vec();
         chunk.extend(std::iter::repeat_n(b'z', 5 * 1024));
         chunk.extend_from_slice(b"\nnext\n");
-        assert_eq!(split(&[&chunk]), vec!["ok".to_string(), format!("<too long {}>", 5 * 1024), "next".into()]);
+        assert_eq!(
+            split(&[&chunk]),
+            vec!["ok".to_string(), format!("<too long {}>", 5 * 1024), "next".into()]
+        );
     }
 
     #[test]

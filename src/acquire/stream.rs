@@ -181,8 +181,9 @@ pub fn non_finite_field(r: &Reading) -> Option<&'static str> {
     let bad = |v: &[f64], names: &[&'static str; 6]| v.iter().position(|x| !x.is_finite()).map(|i| names[i]);
     match r {
         Reading::Ft { ft_si, gauges_v, .. } => bad(ft_si, &FT).or_else(|| gauges_v.and_then(|g| bad(&g, &G))),
-        Reading::Gauge(g) => bad(&g.gauges_v, &G)
-            .or_else(|| g.thermistor_v.filter(|t| !t.is_finite()).map(|_| "thermistor")),
+        Reading::Gauge(g) => {
+            bad(&g.gauges_v, &G).or_else(|| g.thermistor_v.filter(|t| !t.is_finite()).map(|_| "thermistor"))
+        }
         Reading::Tunnel(t) => [("q_pa", t.q_pa), ("t_k", t.t_k), ("rho_kgm3", t.rho_kgm3), ("v_ms", t.v_ms)]
             .into_iter()
             .find(|(_, v)| !v.is_finite())
@@ -1064,7 +1065,8 @@ mod non_finite_tests {
         assert_eq!(p.tunnel.iter().map(|s| s.seq.unwrap()).collect::<Vec<_>>(), vec![0, 2, 4]);
         assert_eq!(stats.snapshot().bad_records, 2);
         assert!(p.events.iter().any(|e| e.kind == "bad_record" && e.detail.contains("`q_pa`")));
-        let ft = Reading::Ft { seq: 0, ft_si: [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0], status: None, gauges_v: None };
+        let ft =
+            Reading::Ft { seq: 0, ft_si: [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0], status: None, gauges_v: None };
         assert_eq!(non_finite_field(&ft), Some("fy"));
         let g = Reading::Gauge(GaugeReading { seq: 0, gauges_v: [0.0; 6], thermistor_v: Some(f64::NAN) });
         assert_eq!(non_finite_field(&g), Some("thermistor"));

@@ -49,7 +49,8 @@ pub fn parse_line(line: &str) -> Result<TunnelLine, String> {
     };
     let mut f = fields(body);
     let s = f.next().unwrap_or("");
-    let seq = s.parse::<u64>().map_err(|_| format!("field `seq` is `{}`, expected a sample number", shorten(s)))?;
+    let seq =
+        s.parse::<u64>().map_err(|_| format!("field `seq` is `{}`, expected a sample number", shorten(s)))?;
     let _q_psf = float(f.next(), "q_psf")?;
     let q_pa = float(f.next(), "q_pa")?;
     let _t_f = float(f.next(), "t_f")?;

@@ -83,18 +83,21 @@ const COMMON: [&str; 2] = ["rate", "window"];
 impl Uri {
     /// Parse and check an address.
     pub fn parse(s: &str) -> Result<Uri, String> {
-        let err = |m: String| format!("instrument address `{s}`: {m}");
+        let shown = super::lines::shorten(s);
+        let err = |m: String| format!("instrument address `{shown}`: {m}");
         let (head, query) = match s.split_once('?') {
             Some((h, q)) => (h, Some(q)),
             None => (s, None),
         };
         let mut params = Vec::new();
+        let mut seen = std::collections::HashSet::new();
         if let Some(q) = query {
             for kv in q.split('&').filter(|kv| !kv.is_empty()) {
-                let (k, v) =
-                    kv.split_once('=').ok_or_else(|| err(format!("parameter `{kv}` has no `=value`")))?;
-                if params.iter().any(|(pk, _): &(String, String)| pk == k) {
-                    return Err(err(format!("parameter `{k}` is given twice")));
+                let (k, v) = kv.split_once('=').ok_or_else(|| {
+                    err(format!("parameter `{}` has no `=value`", super::lines::shorten(kv)))
+                })?;
+                if !seen.insert(k) {
+                    return Err(err(format!("parameter `{}` is given twice", super::lines::shorten(k))));
                 }
                 params.push((k.to_owned(), v.to_owned()));
             }
@@ -157,7 +160,8 @@ impl Uri {
         for (k, _) in &params {
             if !allowed.contains(&k.as_str()) {
                 return Err(err(format!(
-                    "parameter `{k}` does not apply here (expected one of: {})",
+                    "parameter `{}` does not apply here (expected one of: {})",
+                    super::lines::shorten(k),
                     allowed.join(", ")
                 )));
             }

@@ -812,7 +812,8 @@ impl<R: BufRead> LvmReader<R> {
                         if let Some(x) = v
                             && (!x.is_finite() || (t.name == "Delta_X" && x <= 0.0))
                         {
-                            let want = if t.name == "X0" { "a finite number" } else { "a positive, finite step" };
+                            let want =
+                                if t.name == "X0" { "a finite number" } else { "a positive, finite step" };
                             return Err(self.bad(
                                 t.line,
                                 format!("`{}` of channel {i} is {x}; expected {want}", t.name),
