@@ -539,7 +539,6 @@ fn imported_run_reads_back_exactly() {
     let e = lvm::import_lvm(&lc_path, &run, &opts).unwrap_err().to_string();
     assert!(e.contains("loadcell.csv already exists") && e.contains("--replace"), "{e}");
     assert_eq!(std::fs::read(run.join("loadcell.csv")).unwrap(), lc_before);
-    let mut opts = opts;
     opts.replace = true;
     lvm::import_lvm(&lc_path, &run, &opts).unwrap();
     assert_eq!(std::fs::read(run.join("tunnel.csv")).unwrap(), before);

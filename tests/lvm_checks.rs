@@ -72,15 +72,11 @@ fn a_channels_count_that_disagrees_with_the_columns_is_refused() {
     // Without a heading row the third column of numbers is caught in the first row.
     let no_heading = two.replace("X_Value\tq\tT\trho\tComment\n", "");
     let e = lvm::read_all(&write(dir.path(), "nohead.lvm", &no_heading)).unwrap_err().to_string();
-    assert!(e.contains("line 22") && e.contains("`Channels` says 2"), "{e}");
+    assert!(e.contains("line 22") && e.contains("column 4") && e.contains("the 2 channels"), "{e}");
     // The header says 4: the heading's Comment is not where a fourth channel's column ends.
     let four = good.replace("Channels\t3", "Channels\t4");
     let e = lvm::read_all(&write(dir.path(), "four.lvm", &four)).unwrap_err().to_string();
     assert!(e.contains("line 22") && e.contains("`Channels` says 4"), "{e}");
-    // And a row short of a channel's field.
-    let short = good.replacen("\t1.000000\t72.000000\t1.190000\n", "\t1.000000\t72.000000\n", 1);
-    let e = lvm::read_all(&write(dir.path(), "short.lvm", &short)).unwrap_err().to_string();
-    assert!(e.contains("line 23") && e.contains("the row has 3 fields"), "{e}");
 }
 
 #[test]

@@ -938,19 +938,17 @@ impl<R: BufRead> LvmReader<R> {
             let what = if layout.lead { "an X value" } else { "a value" };
             return Err(self.bad(l.no, format!("column 1: expected {what} (a number), found `{f0}`")));
         }
-        // Rows must have a field for every channel `Channels` declares, and no
-        // numbers beyond them unless the heading named a Comment column there.
-        let need = if layout.n == 0 { 0 } else { layout.value_col(layout.n - 1) + 1 };
-        let extra_number = !layout.comment_heading
-            && f.get(layout.comment_col()).is_some_and(|c| matches!(self.num(c), Ok(Some(_))));
-        if f.len() < need || extra_number {
+        // A row may leave out trailing empty fields, but numbers beyond the
+        // channels `Channels` declares (where no Comment column was named)
+        // mean the header does not describe the data.
+        let extra = layout.comment_col();
+        if !layout.comment_heading && f.get(extra).is_some_and(|c| matches!(self.num(c), Ok(Some(_)))) {
             return Err(self.bad(
                 l.no,
                 format!(
-                    "the row has {} fields, but `Channels` says {} channels ({need} fields{}); the header does not describe the data",
-                    f.len(),
-                    layout.n,
-                    if layout.comment_heading { " and a comment" } else { "" }
+                    "column {}: a number beyond the {} channels `Channels` declares; the header does not describe the data",
+                    extra + 1,
+                    layout.n
                 ),
             ));
         }
