@@ -28,7 +28,7 @@ use wtdaq::acquire::{AcquireConfig, acquire};
 use wtdaq::calibration::Calibration;
 use wtdaq::record::{RunKind, RunMeta};
 
-const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/ati/FT11712.cal");
+const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5.cal");
 
 fn frames(first: u64, n_frames: usize, per: usize) -> Vec<u8> {
     let mut out = Vec::new();

@@ -3,9 +3,9 @@
 //! Small pure functions, each carrying the equation it implements. Inputs and
 //! outputs are SI: K, Pa, kg/m³, m/s, m, Pa·s.
 
-/// Sutherland's constant for air, K (CONTRACTS §3).
+/// Sutherland's constant for air, K (docs/contracts.md §3).
 pub const SUTHERLAND_S_AIR_K: f64 = 110.4;
-/// Sutherland's C₁ for air, kg/(m·s·K^½) (CONTRACTS §3).
+/// Sutherland's C₁ for air, kg/(m·s·K^½) (docs/contracts.md §3).
 pub const SUTHERLAND_C1_AIR: f64 = 1.458e-6;
 /// Specific gas constant of dry air, J/(kg·K).
 pub const R_AIR_JKGK: f64 = 287.052_87;
@@ -13,7 +13,7 @@ pub const R_AIR_JKGK: f64 = 287.052_87;
 pub const R_CO2_JKGK: f64 = 188.92;
 
 /// Dynamic viscosity of air by Sutherland's law, Pa·s:
-/// μ = C₁ T^1.5 / (T + S), C₁ = 1.458·10⁻⁶, S = 110.4 K (CONTRACTS §3).
+/// μ = C₁ T^1.5 / (T + S), C₁ = 1.458·10⁻⁶, S = 110.4 K (docs/contracts.md §3).
 pub fn sutherland_mu_air(t_k: f64) -> f64 {
     SUTHERLAND_C1_AIR * t_k.powf(1.5) / (t_k + SUTHERLAND_S_AIR_K)
 }

@@ -1,4 +1,4 @@
-//! ATI six-axis load-cell calibration files (`.cal`, CONTRACTS §4).
+//! ATI six-axis load-cell calibration files (`.cal`, docs/contracts.md §4).
 //!
 //! A DAQ-family ATI transducer puts out six strain-gauge voltages (and, on
 //! some bridges, a seventh thermistor voltage). Its `.cal` file holds the

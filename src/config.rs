@@ -60,7 +60,7 @@ pub struct TunnelConfig {
     pub turbulence_factor: f64,
     /// Points below this q are discarded, psf.
     pub min_q_psf: f64,
-    /// Tunnel axis along the free stream (`"y"` in CONTRACTS §3).
+    /// Tunnel axis along the free stream (`"y"` in docs/contracts.md §3).
     pub drag_axis: String,
     /// q transducer standard uncertainty, fraction of reading.
     pub q_u_frac: f64,
@@ -152,7 +152,7 @@ impl TunnelConfig {
         }
         if self.drag_axis != "y" {
             return Err(bad(format!(
-                "key `drag_axis` is `{}`; wtdaq follows CONTRACTS §3, where the free stream is `y`",
+                "key `drag_axis` is `{}`; wtdaq follows docs/contracts.md §3, where the free stream is `y`",
                 self.drag_axis
             )));
         }

@@ -48,13 +48,13 @@ pub const DEFAULT_CD_GUESS: f64 = 0.5;
 pub const DEFAULT_POINTS: usize = 8;
 /// Hold at each set-point, s (the thesis held 30 s).
 pub const DEFAULT_HOLD_S: f64 = 30.0;
-/// Wind-off time at the start and end of a run, s (CONTRACTS §1 asks ≥ 10 s).
+/// Wind-off time at the start and end of a run, s (docs/contracts.md §1 asks ≥ 10 s).
 pub const DEFAULT_WIND_OFF_S: f64 = 15.0;
 /// Time to move from one set-point to the next, s.
 pub const DEFAULT_TRANSITION_S: f64 = 5.0;
 /// The `format` key of a schedule file.
 pub const SCHEDULE_FORMAT: &str = "wtdaq-schedule/1";
-/// Index of the drag axis among (Fx, Fy, Fz, Tx, Ty, Tz): y is the free stream (CONTRACTS §3).
+/// Index of the drag axis among (Fx, Fy, Fz, Tx, Ty, Tz): y is the free stream (docs/contracts.md §3).
 pub const DRAG_AXIS: usize = 1;
 /// Axis names in load-cell order.
 pub const AXIS_NAMES: [&str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
@@ -288,7 +288,7 @@ pub struct Plan {
     pub cd_guess: f64,
     /// The balance.
     pub load_cell: LoadCell,
-    /// The drag axis (CONTRACTS §3: y).
+    /// The drag axis (docs/contracts.md §3: y).
     pub drag_axis: String,
     /// Drag-axis range, N.
     pub drag_range_n: f64,

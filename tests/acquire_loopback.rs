@@ -1,4 +1,4 @@
-//! `wtdaq acquire` against loopback instruments written here from CONTRACTS §2:
+//! `wtdaq acquire` against loopback instruments written here from docs/contracts.md §2:
 //! a TCP gauge bridge with corrupted frames and a wrapping sequence, a tunnel
 //! with bad checksums, a Net F/T that drops, duplicates, reorders and wraps in
 //! both streaming modes (with a READCALINFO peer), an ATI controller and a

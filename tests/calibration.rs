@@ -1,7 +1,9 @@
-//! ATI calibration files: the real FT11712 file (1.0, CRLF), ATI's own 1.0/1.1
-//! pair for one sensor (the 1.0 transform must reproduce ATI's UserAxis rows),
-//! hand-written 1.1 files (LF, other units, temperature compensation), broken
-//! files, and the `wtdaq cal` command line.
+//! ATI calibration files: the synthetic Gamma SI-65-5 file of tests/data/ati
+//! (1.0 and 1.1, CRLF; the structure of a real ATI file, numbers from a
+//! documented recipe), ATI's own 1.0/1.1 pair for one sensor (the 1.0
+//! transform must reproduce ATI's UserAxis rows), hand-written 1.1 files (LF,
+//! other units, temperature compensation), broken files, and the `wtdaq cal`
+//! command line.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -10,38 +12,57 @@ use nalgebra::{Matrix6, Vector6};
 use wtdaq::calibration::{Calibration, ToolTransform};
 use wtdaq::units::{ForceUnit, N_PER_LBF, NM_PER_LBFIN, TorqueUnit};
 
-const FT11712: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/ati/FT11712.cal");
+/// The synthetic 1.0 file (tests/data/ati/SOURCE.md).
+const SYN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5.cal");
+/// The same sensor as a 1.1 file with its `UserAxis` rows.
+const SYN_11: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5-v1.1.cal");
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol
 }
 
-/// The numbers of FT11712.cal as printed in the file (rows Fx..Tz).
-const V: [[f64; 6]; 6] = [
-    [-0.12239, 0.13538, -0.78699, -33.65165, -0.03363, 31.99164],
-    [1.19578, 37.66995, -0.85190, -19.44343, 0.40172, -18.64210],
-    [18.95989, -0.08351, 19.25439, 0.23334, 18.60047, 0.12459],
-    [0.04520, 0.05922, -33.53097, -0.58031, 31.87262, 0.31601],
-    [37.96679, -0.16168, -19.02595, -0.18345, -18.41859, -0.18145],
-    [-0.67591, -18.65687, -0.54017, -19.41351, 0.17782, -18.37262],
-];
-const S: [f64; 6] = [
-    4.44326834940099,
-    4.44326834940099,
-    1.42033356713538,
-    85.1075567214177,
-    85.1075567214177,
-    81.9176860041974,
-];
-const DZ: f64 = 0.0120142;
+/// The `values` of the synthetic file, rebuilt from its recipe
+/// (tests/data/ati/SOURCE.md): an idealised three-beam load cell plus a
+/// deterministic cross-talk, rounded to the five printed decimals.
+fn recipe_values() -> [[f64; 6]; 6] {
+    let (a_f, a_z, a_t, a_tz) = (38.0, 19.0, 38.5, 18.5);
+    let amp = [a_f, a_f, a_z, a_t, a_t, a_tz];
+    let mut v = [[0.0f64; 6]; 6];
+    for b in 0..3 {
+        let phi = (90.0 + 120.0 * b as f64).to_radians();
+        v[0][2 * b + 1] = a_f * phi.cos();
+        v[1][2 * b + 1] = a_f * phi.sin();
+        v[2][2 * b] = a_z;
+        v[3][2 * b] = a_t * phi.cos();
+        v[4][2 * b] = a_t * phi.sin();
+        v[5][2 * b + 1] = -a_tz;
+    }
+    for (i, row) in v.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x += 0.015 * amp[i] * ((7 * i + 3 * j + 1) as f64).sin();
+            *x = (*x * 1e5).round() / 1e5;
+        }
+    }
+    v
+}
+
+/// `scale` of each axis of the synthetic file.
+const S: [f64; 6] = [4.4, 4.4, 1.4, 85.0, 85.0, 82.0];
+/// `BasicTransform` Dz of the synthetic file, m.
+const DZ: f64 = 0.0115;
+
+/// A value of the synthetic file as printed in it (`%.5f`).
+fn printed(x: f64) -> String {
+    format!("{x:.5}")
+}
 
 #[test]
-fn ft11712_header_units_and_max() {
-    let c = Calibration::load(FT11712).unwrap();
-    assert_eq!(c.serial, "FT11712");
+fn synthetic_header_units_and_max() {
+    let c = Calibration::load(SYN).unwrap();
+    assert_eq!(c.serial, "SYN6505");
     assert_eq!(c.body_style, "Gamma");
     assert_eq!(c.part_number, "SI-65-5");
-    assert_eq!(c.cal_date, "11/29/2011");
+    assert_eq!(c.cal_date, "12/15/2026");
     assert_eq!(c.version, "1.0");
     assert_eq!(c.force_unit, ForceUnit::N);
     assert_eq!(c.torque_unit, TorqueUnit::Nm);
@@ -52,10 +73,11 @@ fn ft11712_header_units_and_max() {
 }
 
 #[test]
-fn ft11712_matrix_is_basic_transform_times_axis_over_scale() {
-    let c = Calibration::load(FT11712).unwrap();
+fn synthetic_matrix_is_basic_transform_times_axis_over_scale() {
+    let c = Calibration::load(SYN).unwrap();
     let m = c.matrix();
-    let b: Vec<Vec<f64>> = (0..6).map(|i| (0..6).map(|j| V[i][j] / S[i]).collect()).collect();
+    let v = recipe_values();
+    let b: Vec<Vec<f64>> = (0..6).map(|i| (0..6).map(|j| v[i][j] / S[i]).collect()).collect();
     for j in 0..6 {
         // Forces are untouched by a pure shift.
         for i in 0..3 {
@@ -133,7 +155,7 @@ fn gauges_for(cal: &Calibration, ft_si: [f64; 6], bias: [f64; 6]) -> [f64; 6] {
 
 #[test]
 fn bias_is_subtracted_in_gauge_space() {
-    let c = Calibration::load(FT11712).unwrap();
+    let c = Calibration::load(SYN).unwrap();
     let truth = [12.0, -7.5, 40.0, 0.8, -0.3, 0.05];
     let bias = [0.31, -0.12, 0.05, 0.44, -0.27, 0.09];
     let g = gauges_for(&c, truth, bias);
@@ -154,7 +176,7 @@ fn user_tool_transform_moves_the_torque_point() {
     // A pure force F applied at point p (sensor frame) gives the sensor
     // T = p × F about its own reference point. Moving the reference to p
     // must leave F and give zero torque.
-    let c = Calibration::load(FT11712).unwrap();
+    let c = Calibration::load(SYN).unwrap();
     let p = [0.02, -0.01, 0.15];
     let f = [3.0, -4.0, 10.0];
     let t = [p[1] * f[2] - p[2] * f[1], p[2] * f[0] - p[0] * f[2], p[0] * f[1] - p[1] * f[0]];
@@ -263,14 +285,14 @@ fn temperature_compensation_follows_atis_model() {
 
 #[test]
 fn saturation_is_flagged_per_axis_at_max() {
-    let c = Calibration::load(FT11712).unwrap();
+    let c = Calibration::load(SYN).unwrap();
     let s = c.saturated(&[64.9, -65.0, 10.0, 0.0, 5.2, -4.99]);
     assert_eq!(s, [false, true, false, false, true, false]);
 }
 
 #[test]
 fn crlf_and_lf_read_alike() {
-    let crlf = std::fs::read_to_string(FT11712).unwrap();
+    let crlf = std::fs::read_to_string(SYN).unwrap();
     assert!(crlf.contains("\r\n"));
     let lf = crlf.replace("\r\n", "\n");
     let a = Calibration::parse(&crlf, "a.cal").unwrap();
@@ -278,10 +300,50 @@ fn crlf_and_lf_read_alike() {
     assert_eq!(a.matrix(), b.matrix());
 }
 
+/// The tool-transform matrix of a shift d (no rotation), as ATI's TTM builds it:
+/// F' = F, T' = T − d × F.
+fn shift_ttm(d: [f64; 3]) -> Matrix6<f64> {
+    let mut t = Matrix6::identity();
+    let cross = [[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]];
+    for i in 0..3 {
+        for j in 0..3 {
+            t[(3 + i, j)] = -cross[i][j];
+        }
+    }
+    t
+}
+
+#[test]
+fn synthetic_1_1_user_axis_is_the_1_0_product() {
+    let v10 = Calibration::load(SYN).unwrap();
+    let v11 = Calibration::load(SYN_11).unwrap();
+    assert_eq!((v10.version.as_str(), v11.version.as_str()), ("1.0", "1.1"));
+    assert_eq!(v11.serial, "SYN6505");
+    assert_eq!(v11.max(), [65.0, 65.0, 200.0, 5.0, 5.0, 5.0]);
+    // The recipe's basic matrix, moved by the BasicTransform shift.
+    let v = recipe_values();
+    let want = shift_ttm([0.0, 0.0, DZ]) * Matrix6::from_fn(|i, j| v[i][j] / S[i]);
+    for i in 0..6 {
+        for j in 0..6 {
+            // UserAxis rows are printed to five decimals.
+            let (a, b) = (v11.matrix()[i][j], want[(i, j)]);
+            assert!(close(a, b, 5e-6 + 1e-12), "1.1 row {i} col {j}: {a} vs {b}");
+            assert!(close(v10.matrix()[i][j], b, 1e-12), "1.0 row {i} col {j}");
+        }
+    }
+}
+
 #[test]
 fn broken_files_are_refused_with_the_reason() {
-    let good = std::fs::read_to_string(FT11712).unwrap();
+    let good = std::fs::read_to_string(SYN).unwrap();
+    let v = recipe_values();
+    let fz0 = printed(v[2][0]);
+    let fz_tail = format!("{:9.5} {:9.5} ", v[2][4], v[2][5]);
+    let fz_cut = format!("{:9.5} ", v[2][4]);
+    let fz0_bad = format!("{}x{}", &fz0[..4], &fz0[4..]);
+    assert!(good.contains(&fz0) && good.contains(&fz_tail), "the file follows its recipe");
     let cut = good.find("<Axis Name=\"Tx\"").unwrap();
+    let not_a_number = format!("`{fz0_bad}` is not a finite number");
     let cases: Vec<(String, &str)> = vec![
         (good[..cut + 30].to_string(), "truncated"),
         (good[..cut].to_string(), "truncated"),
@@ -289,15 +351,11 @@ fn broken_files_are_refused_with_the_reason() {
             good.lines().filter(|l| !l.contains("Name=\"Tz\"")).collect::<Vec<_>>().join("\n"),
             "Tz axis is missing",
         ),
-        (good.replace("18.95989", "18.9x5989"), "`18.9x5989` is not a finite number"),
-        (good.replace(" 18.60047   0.12459 ", " 18.60047 "), "expected 6 numbers, found 5"),
+        (good.replace(&fz0, &fz0_bad), &not_a_number),
+        (good.replace(&fz_tail, &fz_cut), "expected 6 numbers, found 5"),
         (good.replace("max=\"200\"", "max=\"lots\""), "attribute `max` is `lots`"),
         (
-            good.replace("scale=\"85.1075567214177\"", "scale=\"0\"").replacen(
-                "scale=\"0\"",
-                "scale=\"1\"",
-                1,
-            ),
+            good.replace("scale=\"85\"", "scale=\"0\"").replacen("scale=\"0\"", "scale=\"1\"", 1),
             "`scale` is 0",
         ),
         (good.replace("ForceUnits=\"N\"", "ForceUnits=\"furlong\""), "unknown force unit `furlong`"),
@@ -336,47 +394,48 @@ fn wtdaq(args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn cli_show_and_apply_json() {
-    let (ok, out, err) = wtdaq(&["cal", "show", FT11712, "--json"]);
+    let vals = recipe_values();
+    let (ok, out, err) = wtdaq(&["cal", "show", SYN, "--json"]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    assert_eq!(v["serial"], "FT11712");
+    assert_eq!(v["serial"], "SYN6505");
     assert_eq!(v["body_style"], "Gamma");
     assert_eq!(v["part_number"], "SI-65-5");
-    assert_eq!(v["cal_date"], "11/29/2011");
+    assert_eq!(v["cal_date"], "12/15/2026");
     assert_eq!(v["force_unit"], "N");
     assert_eq!(v["torque_unit"], "N-m");
     assert_eq!(v["max"][2], 200.0);
-    assert!(close(v["matrix"][0][3].as_f64().unwrap(), V[0][3] / S[0], 1e-12));
+    assert!(close(v["matrix"][0][3].as_f64().unwrap(), vals[0][3] / S[0], 1e-12));
     assert_eq!(v["matrix"].as_array().unwrap().len(), 6);
 
     // One volt on gauge 2 with a 0.25 V bias: column 2 of the matrix × 0.75.
     let (ok, out, err) =
-        wtdaq(&["cal", "apply", FT11712, "--gauges", "0,0,1,0,0,0", "--bias", "0,0,0.25,0,0,0", "--json"]);
+        wtdaq(&["cal", "apply", SYN, "--gauges", "0,0,1,0,0,0", "--bias", "0,0,0.25,0,0,0", "--json"]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    assert!(close(v["ft"][2].as_f64().unwrap(), 0.75 * V[2][2] / S[2], 1e-9));
-    assert!(close(v["ft"][3].as_f64().unwrap(), 0.75 * (V[3][2] / S[3] + DZ * V[1][2] / S[1]), 1e-9));
+    assert!(close(v["ft"][2].as_f64().unwrap(), 0.75 * vals[2][2] / S[2], 1e-9));
+    assert!(close(v["ft"][3].as_f64().unwrap(), 0.75 * (vals[3][2] / S[3] + DZ * vals[1][2] / S[1]), 1e-9));
     assert_eq!(v["saturated"], serde_json::json!([false, false, false, false, false, false]));
     // Twenty volts on gauge 2 is far beyond the 200 N rating in Fz.
-    let (ok, out, _) = wtdaq(&["cal", "apply", FT11712, "--gauges", "0,0,20,0,0,0", "--json"]);
+    let (ok, out, _) = wtdaq(&["cal", "apply", SYN, "--gauges", "0,0,20,0,0,0", "--json"]);
     assert!(ok);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["saturated"][2], true);
     // Plain text names the axes and units.
-    let (ok, out, _) = wtdaq(&["cal", "show", FT11712]);
-    assert!(ok && out.contains("FT11712") && out.contains("Tz"));
+    let (ok, out, _) = wtdaq(&["cal", "show", SYN]);
+    assert!(ok && out.contains("SYN6505") && out.contains("Tz"));
 }
 
 #[test]
 fn cli_refuses_broken_files_and_bad_arguments() {
     let dir = tempfile::tempdir().unwrap();
     let p: PathBuf = dir.path().join("cut.cal");
-    let good = std::fs::read_to_string(FT11712).unwrap();
+    let good = std::fs::read_to_string(SYN).unwrap();
     std::fs::write(&p, &good[..good.len() / 2]).unwrap();
     let ps = p.to_str().unwrap();
     let (ok, _, err) = wtdaq(&["cal", "show", ps]);
     assert!(!ok && err.contains(ps) && err.contains("truncated"), "{err}");
-    let (ok, _, err) = wtdaq(&["cal", "apply", FT11712, "--gauges", "1,2,3"]);
+    let (ok, _, err) = wtdaq(&["cal", "apply", SYN, "--gauges", "1,2,3"]);
     assert!(!ok && err.contains("--gauges") && err.contains("expected 6 numbers"), "{err}");
-    assert!(Path::new(FT11712).exists());
+    assert!(Path::new(SYN).exists());
 }

@@ -13,7 +13,7 @@ use wtdaq::record::{LoadcellReader, RunKind, RunMeta, TunnelReader, read_events}
 use wtdaq::units;
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/lvm")).join(name)
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/lvm/ladisk")).join(name)
 }
 
 fn data(name: &str) -> PathBuf {

@@ -375,22 +375,23 @@ fn cli_out_writes_a_schedule_that_loads() {
 
 // ---- a calibration file's ranges ----------------------------------------------------
 
-const FT11712: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/ati/FT11712.cal");
+/// The synthetic Gamma SI-65-5 calibration (tests/data/ati/SOURCE.md).
+const SYN_CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5.cal");
 
 #[test]
 fn calibration_ranges_come_from_max() {
-    // FT11712 is a Gamma SI-65-5 in N and N-m: max 65, 65, 200 N and 5 N-m.
-    let cal = wtdaq::calibration::Calibration::load(FT11712).unwrap();
+    // The synthetic SI-65-5 file (tests/data/ati) is in N and N-m: max 65, 65, 200 N and 5 N-m.
+    let cal = wtdaq::calibration::Calibration::load(SYN_CAL).unwrap();
     let lc = LoadCell::from_calibration(&cal).unwrap();
     assert_eq!(lc.range_si, [65.0, 65.0, 200.0, 5.0, 5.0, 5.0]);
     // ATI rates the SI-65-5 at 1/80 N (Fx, Fy), 1/40 N (Fz), 1/1600 N m: Table 3.2 halved.
     for (got, want) in lc.resolution_si.iter().zip([80.0, 80.0, 40.0, 1600.0, 1600.0, 1600.0]) {
         assert!(rel(*got, 1.0 / want) < 1e-12, "{got} vs 1/{want}");
     }
-    assert!(lc.name.contains("FT11712"), "{}", lc.name);
+    assert!(lc.name.contains("SYN6505"), "{}", lc.name);
 
     let mut args = thesis_args();
-    args.extend(["--json", "--calibration", FT11712]);
+    args.extend(["--json", "--calibration", SYN_CAL]);
     let out = wtdaq(&args);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -405,7 +406,7 @@ fn calibration_ranges_come_from_max() {
 #[test]
 fn calibration_in_lbf_is_converted() {
     // The same file declared in lbf and lbf-in: ranges in SI scale by 4.448 N/lbf, 0.113 N m/lbf-in.
-    let text = std::fs::read_to_string(FT11712)
+    let text = std::fs::read_to_string(SYN_CAL)
         .unwrap()
         .replace("ForceUnits=\"N\"", "ForceUnits=\"lbf\"")
         .replace("TorqueUnits=\"N-m\"", "TorqueUnits=\"lbf-in\"");

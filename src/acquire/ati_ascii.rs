@@ -1,4 +1,4 @@
-//! The ATI F/T controller's serial ASCII stream (CONTRACTS §2.2).
+//! The ATI F/T controller's serial ASCII stream (docs/contracts.md §2.2).
 //!
 //! After `QS` the controller sends one line per sample:
 //! `status, Fx, Fy, Fz, Tx, Ty, Tz` as integer counts, separated by commas

@@ -1,4 +1,4 @@
-//! The run's one clock (CONTRACTS §2.5).
+//! The run's one clock (docs/contracts.md §2.5).
 //!
 //! A sample's time is *not* when the host happened to read it (that jitters
 //! with buffering, scheduling and buffered Net F/T datagrams) but follows from

@@ -1,4 +1,4 @@
-//! Raw strain-gauge volts from a DAQ bridge (CONTRACTS §2.3).
+//! Raw strain-gauge volts from a DAQ bridge (docs/contracts.md §2.3).
 //!
 //! Two encodings of the same thing, six gauge voltages per sample (and
 //! optionally a seventh, the thermistor):
@@ -247,7 +247,7 @@ mod tests {
 
     #[test]
     fn decodes_a_hand_built_frame() {
-        // Built byte by byte from the table in CONTRACTS §2.3.
+        // Built byte by byte from the table in docs/contracts.md §2.3.
         let mut f = vec![0xA5, 0x5A, 1, 6, 0x10, 0x00, 0x00, 0x00, 0x02, 0x00];
         for k in 0..12 {
             f.extend_from_slice(&(k as f32 * 0.5).to_le_bytes());

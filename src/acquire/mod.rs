@@ -1,7 +1,7 @@
 //! Acquisition: the instrument protocols and the `wtdaq acquire` daemon.
 //!
 //! A run is recorded from two streams at once, the six-axis load cell and
-//! the tunnel's q/T/ρ/v, over the transports and protocols of CONTRACTS §2:
+//! the tunnel's q/T/ρ/v, over the transports and protocols of docs/contracts.md §2:
 //!
 //! | file | concern |
 //! |---|---|

@@ -1,4 +1,4 @@
-//! ATI Net F/T and Ethernet Axia: RDT over UDP (CONTRACTS §2.1).
+//! ATI Net F/T and Ethernet Axia: RDT over UDP (docs/contracts.md §2.1).
 //!
 //! The sensor streams 36-byte records (`u32 rdt_sequence`, `u32
 //! ft_sequence`, `u32 status`, six `i32` counts, all big-endian) after an

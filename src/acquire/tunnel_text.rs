@@ -1,4 +1,4 @@
-//! The tunnel's text stream (CONTRACTS §2.4).
+//! The tunnel's text stream (docs/contracts.md §2.4).
 //!
 //! One line per sample (the thesis's tunnel channels at 1 kHz):
 //! `seq,q_psf,q_pa,t_f,t_c,rho_kgm3,v_ms`, optionally followed by `*HH`, two

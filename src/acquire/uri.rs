@@ -1,4 +1,4 @@
-//! Instrument addresses (CONTRACTS §2.5).
+//! Instrument addresses (docs/contracts.md §2.5).
 //!
 //! ```text
 //! serial:///dev/ttyUSB0?baud=115200&format=ati-ascii&cpf=1000000&cpt=1000000

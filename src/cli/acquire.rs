@@ -12,13 +12,13 @@ use wtdaq::acquire::{AcquireConfig, acquire};
 use wtdaq::record::{RunKind, RunMeta};
 
 const AFTER_HELP: &str = "\
-Addresses (CONTRACTS §2.5):
+Addresses (docs/contracts.md §2.5):
   netft://HOST[:PORT][?mode=buffered][&cpf=N&cpt=N&force_unit=N&torque_unit=Nm]
         ATI Net F/T / Axia over UDP; counts per unit from READCALINFO (TCP 49151) unless given
   serial:///dev/ttyUSB0?baud=115200&format=ati-ascii&cpf=N&cpt=N
         ATI F/T controller QS stream
-  tcp://HOST:PORT?format=gauge-frames&cal=FT11712.cal[&bias=start|none]
-  serial:///dev/ttyACM0?baud=921600&format=gauge-text&cal=FT11712.cal
+  tcp://HOST:PORT?format=gauge-frames&cal=FILE.cal[&bias=start|none]
+  serial:///dev/ttyACM0?baud=921600&format=gauge-text&cal=FILE.cal
         raw gauge volts, calibrated with the .cal file, biased on the first 0.5 s (wind off)
   tcp://HOST:PORT?format=tunnel-text   serial:///dev/ttyS1?baud=115200&format=tunnel-text
         the tunnel's q, T, rho, v lines with *HH checksums
@@ -36,7 +36,7 @@ Examples:
       --tare-run sting-a0 --duration 120
   wtdaq acquire --loadcell 'sim:?speed=10' --tunnel sim: --out runs/try/sphere-a0 \\
       --kind model --model sphere --diameter 0.08 --alpha 0 --beta 0
-  wtdaq acquire --loadcell 'tcp://127.0.0.1:7001?format=gauge-frames&cal=FT11712.cal' \\
+  wtdaq acquire --loadcell 'tcp://127.0.0.1:7001?format=gauge-frames&cal=calibration/sim-gamma-si-130-10.cal' \\
       --tunnel 'tcp://127.0.0.1:7002?format=tunnel-text' --out runs/c1/sting-a0 --kind tare --model sting
 
 Files written in RUN_DIR: run.toml (first, with the addresses, calibration sha256 and bias),
@@ -158,7 +158,7 @@ fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
 }
 
 /// `sim:[?speed=X&seed=N&schedule=FILE&protocol=P&drop=P&corrupt=P]` for both
-/// streams: start the built-in virtual rig (CONTRACTS §2.5) for this run's
+/// streams: start the built-in virtual rig (docs/contracts.md §2.5) for this run's
 /// model and attitude, and record from its loopback addresses.
 fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<wtdaq::sim::RigHandle>> {
     use wtdaq::sim::{ClockStart, Faults, Rig, RigConfig, SimSchedule};

@@ -19,7 +19,7 @@ pub enum Command {
 part number, calibration date, units, the rated load (max) of each axis and the working 6x6 matrix \
 that turns gauge volts into forces and torques in the file's units (for a 1.0 file: the BasicTransform \
 tool transform times Axis values / scale; for 1.1: the UserAxis rows).",
-        after_help = "Example:\n  wtdaq cal show ../shared/fixtures/ati/FT11712.cal\n  wtdaq cal show FT11712.cal --json | jq .matrix"
+        after_help = "Examples:\n  wtdaq cal show calibration/sim-gamma-si-130-10.cal\n  wtdaq cal show tests/data/ati/synthetic-gamma-si-65-5.cal --json | jq .matrix"
     )]
     Show {
         /// The `.cal` file.
@@ -34,7 +34,7 @@ tool transform times Axis values / scale; for 1.1: the UserAxis rows).",
 The bias (the gauge volts at wind-off) is subtracted in gauge space before the matrix, as ATI's DAQ \
 library does. A seventh value in --gauges and --bias is the thermistor voltage; with it, a file that \
 has BiasSlope/GainSlope is temperature-compensated. Axes at or beyond their rated load are flagged.",
-        after_help = "Example:\n  wtdaq cal apply FT11712.cal --gauges 0.1,-0.02,0.3,0.01,-0.2,0.05 --bias 0.01,0,0,0,0,0\n  wtdaq cal apply FT11712.cal --gauges 0.1,0,0,0,0,0 --json"
+        after_help = "Examples:\n  wtdaq cal apply calibration/sim-gamma-si-130-10.cal --gauges 0.1,-0.02,0.3,0.01,-0.2,0.05 --bias 0.01,0,0,0,0,0\n  wtdaq cal apply calibration/sim-gamma-si-130-10.cal --gauges 0.1,0,0,0,0,0 --json"
     )]
     Apply {
         /// The `.cal` file.

@@ -16,7 +16,7 @@ results.csv, diagnostics.csv, runs.csv); with --out DIR, DIR/runs and DIR/report
 
 Examples:
   cargo run --release -- demo
-  wtdaq demo --out /tmp/demo --speed 40 --hold 8";
+  wtdaq demo --out runs/demo-fast --speed 40 --hold 8";
 
 /// Arguments of `wtdaq demo`.
 #[derive(Debug, clap::Args)]

@@ -51,7 +51,7 @@ Delta_X), with the --kind/--model/… options on top.";
 
 const LVM_EXAMPLES: &str = "\
 Examples:
-  wtdaq import lvm old/run12.lvm --channels-json | jq '.segments[0].channels[].name'
+  wtdaq import lvm tests/data/lvm/ladisk/short.lvm --channels-json | jq '.segments[0].channels[].name'
   wtdaq import lvm old/run12_forces.lvm --out runs/2019/sphere-a0 --stream loadcell \\
       --map fx_lbf=Fx,fy_lbf=Fy,fz_lbf=Fz,tx_lbfin=Tx,ty_lbfin=Ty,tz_lbfin=Tz \\
       --model sphere --diameter-m 0.0762 --utc-offset -5

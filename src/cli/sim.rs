@@ -14,16 +14,17 @@ use wtdaq::sim::{ClockStart, Faults, LoadcellProtocol, Rig, RigConfig, SimSchedu
 The tunnel steps q through a set-point schedule (a `wtdaq plan --out` file, or the built-in \
 thesis range 1.2-13.42 psf in 8 log-spaced steps) with a first-order response, turbulence and a \
 slow temperature drift. The load cell carries a model whose coefficients are known functions of \
-Re_eff (see docs/sim.md), plus the sting's drag, and speaks the chosen protocol of CONTRACTS \
+Re_eff (see docs/sim.md), plus the sting's drag, and speaks the chosen protocol of docs/contracts.md \
 section 2. The URIs to give `wtdaq acquire` are printed on stdout, one `key=value` per line; the \
 rig runs to the end of the schedule or Ctrl-C, then prints what it injected on stderr.",
     after_help = "Examples:\n  \
 wtdaq sim --model box-kite --speed 20\n  \
-wtdaq sim --schedule plan.toml --model ted1 --alpha 15 --loadcell netft --drop-rate 0.001\n  \
+wtdaq plan --atmosphere mars --body-diameter 6 --wind 2:30 --out schedule.toml\n  \
+wtdaq sim --schedule schedule.toml --model ted1 --alpha 15 --loadcell netft --drop-rate 0.001\n  \
 wtdaq sim --loadcell ati-ascii --tunnel pty --disconnect-at 60\n  \
 wtdaq sim --write-cal calibration/sim-gamma-si-130-10.cal\n\n\
 Output (stdout):\n  \
-loadcell-uri=tcp://127.0.0.1:40211?format=gauge-frames&cal=/tmp/wtdaq-sim-812-1.cal\n  \
+loadcell-uri=tcp://127.0.0.1:40211?format=gauge-frames&cal=TEMP_DIR/wtdaq-sim-812-1.cal\n  \
 tunnel-uri=tcp://127.0.0.1:40213?format=tunnel-text\n  \
 duration-s=315"
 )]

@@ -1,4 +1,4 @@
-//! `run.toml`: what a run is (CONTRACTS §1).
+//! `run.toml`: what a run is (docs/contracts.md §1).
 //!
 //! Read key by key rather than through a derive so that an error says which
 //! key is missing or of the wrong type, in which file, and what it should be.

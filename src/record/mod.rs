@@ -1,4 +1,4 @@
-//! The recorded-run format, `wtdaq-run/1` (CONTRACTS §1).
+//! The recorded-run format, `wtdaq-run/1` (docs/contracts.md §1).
 //!
 //! A run is a folder: `run.toml` (what was tested and how), `loadcell.csv`
 //! (six-axis forces and torques in the load-cell frame, one row per sample),

@@ -395,7 +395,7 @@ impl LoadcellReader {
             Some(cols) => {
                 let mut g = [0.0; 6];
                 for i in 0..6 {
-                    // Gauge volts are single precision, as on the wire (CONTRACTS §2.3).
+                    // Gauge volts are single precision, as on the wire (docs/contracts.md §2.3).
                     g[i] = self.s.f64(cols[i])? as f32 as f64;
                 }
                 Some(g)

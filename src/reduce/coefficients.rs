@@ -5,7 +5,7 @@
 //!   window's mean time ([`super::drift`]), less the sting's load at the
 //!   window's q ([`super::tare`]): {F}_B (eq. 3.10);
 //! - rotated to the tunnel frame, {F}_O = ᴼC_B {F}_B (eqs. 3.7–3.9);
-//! - C = {F}_O / (q S) (eq. 3.11); C_D = C_y (CONTRACTS §3);
+//! - C = {F}_O / (q S) (eq. 3.11); C_D = C_y (docs/contracts.md §3);
 //! - μ by Sutherland at the mean temperature, Re_test = ρ v d / μ (eq. 3.1),
 //!   Re_eff = TF · Re_test (eq. 3.4).
 //!

@@ -1,4 +1,4 @@
-//! Writing a reduced campaign: `results.csv` (CONTRACTS §5),
+//! Writing a reduced campaign: `results.csv` (docs/contracts.md §5),
 //! `diagnostics.csv` (one row per plateau of every run: window, samples,
 //! gaps, drift removed, tare flags, the uncertainty budget) and `runs.csv`
 //! (the run inventory), plus the short table printed at the console.

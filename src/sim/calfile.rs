@@ -1,6 +1,6 @@
 //! The synthetic ATI calibration file of the virtual load cell.
 //!
-//! The gauge streams (CONTRACTS §2.3) carry raw volts; the receiver turns them
+//! The gauge streams (docs/contracts.md §2.3) carry raw volts; the receiver turns them
 //! into forces with an ATI `.cal` file (§4). For the simulator to exercise that
 //! path, the file must hold exactly the matrix the simulator inverts to make
 //! its volts ([`super::loadcell::SimCal`]). This module writes it, in ATI's

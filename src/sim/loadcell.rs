@@ -12,7 +12,7 @@
 //! 3. gauges g = C⁻¹ {F, T}_B + offset + thermal drift + mains hum + noise,
 //!    quantised by a 16-bit ±10 V converter. C is the gauge-to-F/T matrix of
 //!    [`SimCal`], the same numbers written to the synthetic `.cal` file, so a
-//!    receiver that applies the file recovers {F, T}_B (CONTRACTS §4).
+//!    receiver that applies the file recovers {F, T}_B (docs/contracts.md §4).
 //! 4. Sensors that report F/T themselves (Net F/T, the F/T controller) apply C
 //!    to the gauges and subtract their software bias; the protocol then rounds
 //!    to its counts per unit.
@@ -49,7 +49,7 @@ pub const MAINS_HZ: f64 = 60.0;
 /// The synthetic calibration of an SI-130-10-like Gamma: ATI's `Axis values`
 /// (5 decimals, as ATI prints them) and `scale` per axis. The gauge-to-F/T
 /// matrix is values / scale row by row, in N and N·m per volt. The pattern
-/// is that of a real Gamma (../shared/fixtures/ati/FT11712.cal, an SI-65-5)
+/// is that of a real Gamma (ATI's calibration of an SI-65-5, serial FT11712)
 /// with the sensitivities doubled for the 130 N / 10 N·m ranges and the
 /// digits perturbed.
 pub struct SimCal;
@@ -78,7 +78,7 @@ impl SimCal {
         81.9176860041974,
     ];
 
-    /// The gauge-to-F/T matrix C (N, N·m per V): values / scale (CONTRACTS §4,
+    /// The gauge-to-F/T matrix C (N, N·m per V): values / scale (docs/contracts.md §4,
     /// identity tool transform).
     pub fn matrix() -> [[f64; 6]; 6] {
         std::array::from_fn(|i| std::array::from_fn(|j| Self::VALUES[i][j] / Self::SCALE[i]))

@@ -2,7 +2,7 @@
 //!
 //! The simulator stands in for the NCSU rig of Shah (2019) so that the whole
 //! pipeline — acquisition, reduction, report — can be run and tested without
-//! a tunnel. It speaks the instruments' own wire protocols (CONTRACTS §2) on
+//! a tunnel. It speaks the instruments' own wire protocols (docs/contracts.md §2) on
 //! loopback sockets and pseudo-terminals, so the acquisition daemon takes it
 //! for hardware, and it knows the ground truth its data were made from, so a
 //! reduction of its data can be checked against that truth.

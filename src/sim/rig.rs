@@ -1,5 +1,5 @@
 //! The virtual rig: a tunnel and a load cell served on loopback sockets or a
-//! pseudo-terminal, speaking CONTRACTS §2 so that the acquisition daemon
+//! pseudo-terminal, speaking docs/contracts.md §2 so that the acquisition daemon
 //! cannot tell them from instruments.
 //!
 //! [`Rig::start`] builds the physics ([`TunnelModel`], [`LoadcellModel`]),
@@ -35,7 +35,7 @@ use super::rng::Rng;
 use super::tunnel::{self, AirModel, SimSchedule, TUNNEL_RATE_HZ, TunnelModel, TunnelNoise};
 use super::wire;
 
-/// How the load cell talks (CONTRACTS §2.1–2.3).
+/// How the load cell talks (docs/contracts.md §2.1–2.3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoadcellProtocol {
     /// ATI Net F/T RDT over UDP, READCALINFO over TCP (§2.1).
@@ -63,7 +63,7 @@ impl std::str::FromStr for LoadcellProtocol {
     }
 }
 
-/// How the tunnel stream travels (CONTRACTS §2.4–2.5).
+/// How the tunnel stream travels (docs/contracts.md §2.4–2.5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Transport {
     /// A TCP server on 127.0.0.1.
@@ -114,7 +114,7 @@ const TICK: Duration = Duration::from_millis(2);
 pub struct RigConfig {
     /// Catalogue name of what is on the sting (`sting` for a tare run).
     pub model: String,
-    /// Mounting angles, degrees (CONTRACTS §3).
+    /// Mounting angles, degrees (docs/contracts.md §3).
     pub alpha_deg: f64,
     pub beta_deg: f64,
     /// Model diameter, m; `None` takes the catalogue's.
@@ -221,7 +221,7 @@ pub struct RigReport {
 
 /// A running rig. Dropping it shuts it down.
 pub struct RigHandle {
-    /// `--loadcell` URI for `wtdaq acquire` (CONTRACTS §2.5).
+    /// `--loadcell` URI for `wtdaq acquire` (docs/contracts.md §2.5).
     pub loadcell_uri: String,
     /// `--tunnel` URI for `wtdaq acquire`.
     pub tunnel_uri: String,
@@ -855,7 +855,7 @@ fn spawn_pty(
 }
 
 /// READCALINFO on the Net F/T's TCP port: a 20-byte request whose first byte
-/// is 1 gets the 24-byte reply (CONTRACTS §2.1).
+/// is 1 gets the 24-byte reply (docs/contracts.md §2.1).
 async fn serve_calinfo(listener: TcpListener, mut shutdown: watch::Receiver<bool>) {
     loop {
         let mut sock = tokio::select! {

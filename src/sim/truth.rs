@@ -4,7 +4,7 @@
 //!
 //! End-to-end tests compare what `wtdaq reduce` recovers from a simulated
 //! campaign against these functions, so they are public and deliberately
-//! simple. Coefficients are in the tunnel frame O (CONTRACTS §3: x across the
+//! simple. Coefficients are in the tunnel frame O (docs/contracts.md §3: x across the
 //! flow, y along it, z up), referred to q·S with S = π d²/4 (thesis eq. 3.11);
 //! C_D is C_y. They do not depend on the mounting attitude: a model turned on
 //! the sting meets the same free stream, which is what the rotation of eqs.

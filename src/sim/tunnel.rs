@@ -220,7 +220,7 @@ pub fn re_eff(s: &FlowState, d_m: f64, turbulence_factor: f64) -> f64 {
     air::effective_reynolds(air::reynolds(s.rho_kgm3, s.v_ms, d_m, mu), turbulence_factor)
 }
 
-/// The tunnel's reported channels (CONTRACTS §2.4, thesis §3.1.8).
+/// The tunnel's reported channels (docs/contracts.md §2.4, thesis §3.1.8).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TunnelChannels {
     pub q_psf: f64,

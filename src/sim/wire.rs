@@ -1,11 +1,11 @@
-//! The instrument side of the wire protocols of CONTRACTS §2: encoders that
+//! The instrument side of the wire protocols of docs/contracts.md §2: encoders that
 //! turn simulated samples into exactly the bytes a real tunnel data system,
 //! DAQ bridge or ATI sensor would send. The servers that send them are in
 //! [`super::rig`].
 
 use super::tunnel::TunnelChannels;
 
-/// CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection), CONTRACTS §2.3.
+/// CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection), docs/contracts.md §2.3.
 pub const GAUGE_CRC: crc::Crc<u16> = crc::Crc::<u16>::new(&crc::CRC_16_IBM_3740);
 /// Sync bytes that open a gauge frame.
 pub const FRAME_SYNC: [u8; 2] = [0xA5, 0x5A];
@@ -13,7 +13,7 @@ pub const FRAME_SYNC: [u8; 2] = [0xA5, 0x5A];
 pub const FRAME_VERSION: u8 = 1;
 /// Net F/T RDT header word.
 pub const RDT_HEADER: u16 = 0x1234;
-/// Net F/T RDT commands (CONTRACTS §2.1).
+/// Net F/T RDT commands (docs/contracts.md §2.1).
 pub const RDT_STOP: u16 = 0x0000;
 pub const RDT_REALTIME: u16 = 0x0002;
 pub const RDT_BUFFERED: u16 = 0x0003;
@@ -21,7 +21,7 @@ pub const RDT_BIAS: u16 = 0x0042;
 /// Size of one RDT record, bytes.
 pub const RDT_RECORD_LEN: usize = 36;
 
-/// XOR of every byte, the `*HH` checksum of a tunnel line (CONTRACTS §2.4).
+/// XOR of every byte, the `*HH` checksum of a tunnel line (docs/contracts.md §2.4).
 pub fn xor_checksum(bytes: &[u8]) -> u8 {
     bytes.iter().fold(0, |a, b| a ^ b)
 }
@@ -51,7 +51,7 @@ fn push_fixed6(s: &mut String, v: f64) {
     let _ = write!(s, "{sign}{}.{:06}", m / 1_000_000, m % 1_000_000);
 }
 
-/// One gauge-text line, `seq,g0,…,g5[,thermistor]\n` in volts (CONTRACTS §2.3).
+/// One gauge-text line, `seq,g0,…,g5[,thermistor]\n` in volts (docs/contracts.md §2.3).
 pub fn gauge_text_line(seq: u64, g: &[f64; 6], thermistor_v: Option<f64>) -> String {
     let mut s = String::with_capacity(80);
     s.push_str(&seq.to_string());
@@ -63,7 +63,7 @@ pub fn gauge_text_line(seq: u64, g: &[f64; 6], thermistor_v: Option<f64>) -> Str
     s
 }
 
-/// One binary gauge frame (CONTRACTS §2.3): sync, version, channels, first
+/// One binary gauge frame (docs/contracts.md §2.3): sync, version, channels, first
 /// seq, count, f32 volts sample after sample, CRC over bytes 2..9+4cn. All
 /// little-endian. `volts.len()` must be a multiple of `channels`.
 pub fn gauge_frame(first_seq: u32, channels: u8, volts: &[f32]) -> Vec<u8> {
@@ -84,7 +84,7 @@ pub fn gauge_frame(first_seq: u32, channels: u8, volts: &[f32]) -> Vec<u8> {
     out
 }
 
-/// One Net F/T RDT record, 36 bytes big-endian (CONTRACTS §2.1).
+/// One Net F/T RDT record, 36 bytes big-endian (docs/contracts.md §2.1).
 pub fn rdt_record(
     rdt_sequence: u32,
     ft_sequence: u32,
@@ -118,7 +118,7 @@ pub fn parse_rdt_request(b: &[u8]) -> Option<(u16, u32)> {
     Some((u16::from_be_bytes([b[2], b[3]]), u32::from_be_bytes([b[4], b[5], b[6], b[7]])))
 }
 
-/// The 24-byte READCALINFO reply (CONTRACTS §2.1): header, force and torque
+/// The 24-byte READCALINFO reply (docs/contracts.md §2.1): header, force and torque
 /// unit codes, counts per force and per torque, six scale words.
 pub fn calinfo_reply(force_unit: u8, torque_unit: u8, cpf: u32, cpt: u32) -> [u8; 24] {
     let mut out = [0u8; 24];

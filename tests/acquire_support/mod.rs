@@ -1,5 +1,5 @@
 //! Loopback peers and helpers shared by the acquisition tests: instruments
-//! written from CONTRACTS §2 on real sockets and pseudo-terminals, physics
+//! written from docs/contracts.md §2 on real sockets and pseudo-terminals, physics
 //! to generate gauge volts from known loads, and the run readers.
 
 #![allow(dead_code)]
@@ -17,7 +17,10 @@ use wtdaq::record::{
     EventRow, LoadcellReader, LoadcellSample, RunKind, RunMeta, TunnelReader, TunnelSample, read_events,
 };
 
-pub const FT11712: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures/ati/FT11712.cal");
+/// The calibration the gauge tests use: the synthetic Gamma SI-65-5 of
+/// tests/data/ati (SOURCE.md there), in place of the real FT11712 file the
+/// tests were first written against (the name stays for them).
+pub const FT11712: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5.cal");
 
 pub fn meta() -> RunMeta {
     let mut m = RunMeta::new("run", RunKind::Model, "sphere");
