@@ -52,10 +52,10 @@ Delta_X), with the --kind/--model/… options on top.";
 const LVM_EXAMPLES: &str = "\
 Examples:
   wtdaq import lvm tests/data/lvm/ladisk/short.lvm --channels-json | jq '.segments[0].channels[].name'
-  wtdaq import lvm old/run12_forces.lvm --out runs/2019/sphere-a0 --stream loadcell \\
+  wtdaq import lvm tests/data/lvm/example_forces.lvm --out runs/2019/sphere-a0 --stream loadcell \\
       --map fx_lbf=Fx,fy_lbf=Fy,fz_lbf=Fz,tx_lbfin=Tx,ty_lbfin=Ty,tz_lbfin=Tz \\
       --model sphere --diameter-m 0.0762 --utc-offset -5
-  wtdaq import lvm old/run12_tunnel.lvm --out runs/2019/sphere-a0 --stream tunnel \\
+  wtdaq import lvm tests/data/lvm/example_tunnel.lvm --out runs/2019/sphere-a0 --stream tunnel \\
       --map q_psf=q,t_f=T,rho_kgm3=rho";
 
 /// `wtdaq import lvm`.
