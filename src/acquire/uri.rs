@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! serial:///dev/ttyUSB0?baud=115200&format=ati-ascii&cpf=1000000&cpt=1000000
-//! tcp://10.0.0.5:4001?format=gauge-frames&cal=FT11712.cal&bias=start
+//! tcp://10.0.0.5:4001?format=gauge-frames&cal=calibration/sim-gamma-si-130-10.cal&bias=start
 //! netft://192.168.1.1?mode=buffered            (counts per unit from READCALINFO)
 //! netft://192.168.1.1:49152?cpf=1000000&cpt=1000000&force_unit=N&torque_unit=Nm
 //! tcp://127.0.0.1:5000?format=tunnel-text

@@ -56,7 +56,7 @@ Examples:
       --map fx_lbf=Fx,fy_lbf=Fy,fz_lbf=Fz,tx_lbfin=Tx,ty_lbfin=Ty,tz_lbfin=Tz \\
       --model sphere --diameter-m 0.0762 --utc-offset -5
   wtdaq import lvm tests/data/lvm/example_tunnel.lvm --out runs/2019/sphere-a0 --stream tunnel \\
-      --map q_psf=q,t_f=T,rho_kgm3=rho";
+      --map q_psf=q,t_f=T,rho_kgm3=rho --utc-offset -5";
 
 /// `wtdaq import lvm`.
 #[derive(Debug, clap::Args)]
