@@ -19,7 +19,12 @@ const OUTPUT_FLAGS: [&str; 3] = ["--out", "--write-cal", "-o"];
 /// The `--help` text of `wtdaq ARGS…`.
 fn help(args: &[String]) -> String {
     let out = Command::new(BIN).args(args).arg("--help").output().unwrap();
-    assert!(out.status.success(), "wtdaq {} --help failed: {}", args.join(" "), String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "wtdaq {} --help failed: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8(out.stdout).unwrap()
 }
 
@@ -232,7 +237,9 @@ fn every_example_names_files_in_the_repository() {
             n_examples += 1;
             let (inputs, outputs) = files_of(ex);
             for f in inputs {
-                if is_placeholder(&f) || written.contains(&f) || written.iter().any(|w| f.starts_with(&format!("{w}/")))
+                if is_placeholder(&f)
+                    || written.contains(&f)
+                    || written.iter().any(|w| f.starts_with(&format!("{w}/")))
                 {
                     continue;
                 }
@@ -242,7 +249,11 @@ fn every_example_names_files_in_the_repository() {
                 }
                 checked.insert(f.clone());
                 if !Path::new(ROOT).join(&f).exists() {
-                    missing.push(format!("{}: `{}` names `{f}`, which is not in the repository", ex.at, ex.words.join(" ")));
+                    missing.push(format!(
+                        "{}: `{}` names `{f}`, which is not in the repository",
+                        ex.at,
+                        ex.words.join(" ")
+                    ));
                 }
             }
             written.extend(outputs);
@@ -347,7 +358,11 @@ fn cheap_examples_run_from_the_repository_root() {
     assert!(failures.is_empty(), "examples that do not run from a fresh clone:\n{}", failures.join("\n"));
     // Each kind of cheap example ran at least once (from --help and the docs).
     for kind in ["cal show", "cal apply", "import lvm"] {
-        assert!(ran.get(kind).copied().unwrap_or(0) >= 2, "{kind} ran {:?} times; ran {ran:?}", ran.get(kind));
+        assert!(
+            ran.get(kind).copied().unwrap_or(0) >= 2,
+            "{kind} ran {:?} times; ran {ran:?}",
+            ran.get(kind)
+        );
     }
     let plans: usize = ran.iter().filter(|(k, _)| k.starts_with("plan")).map(|(_, n)| n).sum();
     assert!(plans >= 4, "plan examples ran {plans} times");
@@ -368,6 +383,10 @@ fn the_example_reader_finds_what_it_should() {
     assert_eq!(files_of(&ex[1]), (vec!["a/b.cal".to_string()], vec!["runs/c1".to_string()]));
     assert!(ex[2].expect_error && !ex[0].expect_error);
     assert_eq!(files_of(&ex[2]).1, ["s.toml"]);
-    assert!(is_placeholder("FILE.cal") && is_placeholder("TEMP_DIR/x.cal") && !is_placeholder("calibration/x.cal"));
+    assert!(
+        is_placeholder("FILE.cal")
+            && is_placeholder("TEMP_DIR/x.cal")
+            && !is_placeholder("calibration/x.cal")
+    );
     assert_eq!(commands_in("Usage: x\n\nCommands:\n  cal   Read\n  help  Print\n\nOptions:\n"), ["cal"]);
 }
