@@ -44,6 +44,17 @@ pub enum ConfigError {
     },
 }
 
+/// Refuse a FIFO, device, socket or folder before reading it (a FIFO would block).
+pub(crate) fn check_regular(path: &Path) -> Result<(), ConfigError> {
+    match crate::record::special_file_kind(path) {
+        Some(what) => Err(ConfigError::Invalid {
+            path: path.to_owned(),
+            message: format!("is {what}, not a regular file; refused rather than read"),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// A wind tunnel's description (a `calibration/*.toml` tunnel file).
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
@@ -88,6 +99,37 @@ pub struct TunnelConfig {
     pub settle_s: f64,
     /// Below this q the wind is off, Pa.
     pub wind_off_q_pa: f64,
+    /// The tunnel's highest q, psf [default [`DEFAULT_MAX_Q_PSF`]]. The
+    /// reduction rejects tunnel samples beyond twice this as non-physical.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_q_psf: Option<f64>,
+}
+
+/// The highest q of a tunnel whose file does not say, psf: 100 psf (4.8 kPa,
+/// about 90 m/s in sea-level air), generous for any low-speed tunnel.
+pub const DEFAULT_MAX_Q_PSF: f64 = 100.0;
+
+/// Check that `v` of `key` is finite and within `lo..=hi` (`lo` itself
+/// allowed only if `lo_ok`), naming the key in the error.
+pub(crate) fn check_range(
+    key: &str,
+    v: f64,
+    lo: f64,
+    lo_ok: bool,
+    hi: f64,
+    unit: &str,
+) -> Result<(), String> {
+    let above = if lo_ok { v >= lo } else { v > lo };
+    if v.is_finite() && above && v <= hi {
+        return Ok(());
+    }
+    let from = if lo_ok { format!("from {}", num(lo)) } else { format!("above {}", num(lo)) };
+    Err(format!("key `{key}` is {}, expected a number {from} to {}{unit}", num(v), num(hi)))
+}
+
+/// A number as a person reads it: 1e308 rather than its 309 digits.
+pub(crate) fn num(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-4..1e7).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
 }
 
 impl TunnelConfig {
@@ -107,6 +149,7 @@ impl TunnelConfig {
 
     /// Read and parse a tunnel file.
     pub fn load(path: &Path) -> Result<TunnelConfig, ConfigError> {
+        check_regular(path)?;
         let text = std::fs::read_to_string(path)
             .map_err(|source| ConfigError::Io { path: path.to_owned(), source })?;
         Self::parse(&text, path)
@@ -114,40 +157,46 @@ impl TunnelConfig {
 
     fn validate(&self, path: &Path) -> Result<(), ConfigError> {
         let bad = |message: String| ConfigError::Invalid { path: path.to_owned(), message };
-        for (key, v) in [
-            ("section_height_in", self.section_height_in),
-            ("section_width_in", self.section_width_in),
-            ("section_length_in", self.section_length_in),
-            ("turbulence_factor", self.turbulence_factor),
-            ("min_hold_s", self.min_hold_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(bad(format!("key `{key}` must be a positive number, found {v}")));
-            }
+        // Physical ranges, generous: the largest tunnel section is 80 x 120 ft
+        // (1440 in); a turbulence factor is about 1 (1 to 2 in practice).
+        let checks: [(&str, f64, f64, bool, f64, &str); 15] = [
+            ("section_height_in", self.section_height_in, 0.0, false, 2000.0, " in"),
+            ("section_width_in", self.section_width_in, 0.0, false, 2000.0, " in"),
+            ("section_length_in", self.section_length_in, 0.0, false, 5000.0, " in"),
+            ("turbulence_factor", self.turbulence_factor, 0.5, true, 10.0, ""),
+            ("min_hold_s", self.min_hold_s, 0.0, false, 86_400.0, " s"),
+            ("min_q_psf", self.min_q_psf, 0.0, true, 1000.0, " psf"),
+            ("q_u_frac", self.q_u_frac, 0.0, true, 1.0, ""),
+            ("q_u_pa", self.q_u_pa, 0.0, true, 10_000.0, " Pa"),
+            ("t_u_k", self.t_u_k, 0.0, true, 100.0, " K"),
+            ("rho_u_frac", self.rho_u_frac, 0.0, true, 1.0, ""),
+            ("steady_tol_frac", self.steady_tol_frac, 0.0, true, 1.0, ""),
+            ("steady_tol_pa", self.steady_tol_pa, 0.0, true, 10_000.0, " Pa"),
+            ("settle_s", self.settle_s, 0.0, true, 86_400.0, " s"),
+            ("wind_off_q_pa", self.wind_off_q_pa, 0.0, true, 10_000.0, " Pa"),
+            ("max_q_psf", self.max_q_psf.unwrap_or(DEFAULT_MAX_Q_PSF), 0.0, false, 10_000.0, " psf"),
+        ];
+        for (key, v, lo, lo_ok, hi, unit) in checks {
+            check_range(key, v, lo, lo_ok, hi, unit).map_err(bad)?;
         }
-        for (key, v) in [
-            ("min_q_psf", self.min_q_psf),
-            ("q_u_frac", self.q_u_frac),
-            ("q_u_pa", self.q_u_pa),
-            ("t_u_k", self.t_u_k),
-            ("rho_u_frac", self.rho_u_frac),
-            ("steady_tol_frac", self.steady_tol_frac),
-            ("steady_tol_pa", self.steady_tol_pa),
-            ("settle_s", self.settle_s),
-            ("wind_off_q_pa", self.wind_off_q_pa),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(format!("key `{key}` must be a number >= 0, found {v}")));
-            }
+        if self.max_q_psf.unwrap_or(DEFAULT_MAX_Q_PSF) <= self.min_q_psf {
+            return Err(bad(format!(
+                "key `max_q_psf` ({}) must be above `min_q_psf` ({})",
+                self.max_q_psf.unwrap_or(DEFAULT_MAX_Q_PSF),
+                self.min_q_psf
+            )));
         }
-        for (key, v) in [
-            ("loadcell_resolution_n", self.loadcell_resolution_n),
-            ("loadcell_resolution_nm", self.loadcell_resolution_nm),
-            ("loadcell_range_n", self.loadcell_range_n),
-            ("loadcell_range_nm", self.loadcell_range_nm),
+        for (key, v, unit) in [
+            ("loadcell_resolution_n", self.loadcell_resolution_n, " N"),
+            ("loadcell_resolution_nm", self.loadcell_resolution_nm, " N m"),
+            ("loadcell_range_n", self.loadcell_range_n, " N"),
+            ("loadcell_range_nm", self.loadcell_range_nm, " N m"),
         ] {
-            if v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-                return Err(bad(format!("key `{key}` must be three positive numbers, found {v:?}")));
+            if v.iter().any(|x| check_range(key, *x, 0.0, false, 1e6, unit).is_err()) {
+                return Err(bad(format!(
+                    "key `{key}` is [{}, {}, {}], expected three numbers above 0 to 1000000{unit}",
+                    v[0], v[1], v[2]
+                )));
             }
         }
         if self.drag_axis != "y" {
@@ -167,6 +216,11 @@ impl TunnelConfig {
     /// Minimum q, Pa.
     pub fn min_q_pa(&self) -> f64 {
         units::psf_to_pa(self.min_q_psf)
+    }
+
+    /// The tunnel's highest q, Pa (`max_q_psf`, or [`DEFAULT_MAX_Q_PSF`]).
+    pub fn max_q_pa(&self) -> f64 {
+        units::psf_to_pa(self.max_q_psf.unwrap_or(DEFAULT_MAX_Q_PSF))
     }
 
     /// Load-cell resolution of the six channels, N and N·m.
@@ -204,6 +258,11 @@ pub struct ModelSpec {
     pub reference_area_m2: Option<f64>,
 }
 
+/// The largest model diameter wtdaq accepts, m: no tunnel model is bigger.
+pub const MAX_MODEL_DIAMETER_M: f64 = 10.0;
+/// The largest reference area wtdaq accepts, m².
+pub const MAX_MODEL_AREA_M2: f64 = 100.0;
+
 /// The model catalogue: name → specification.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ModelCatalogue {
@@ -222,11 +281,15 @@ impl ModelCatalogue {
         let models: BTreeMap<String, ModelSpec> = toml::from_str(text)
             .map_err(|e| ConfigError::Invalid { path: path.to_owned(), message: e.to_string() })?;
         for (name, m) in &models {
-            if !(m.diameter_m.is_finite() && m.diameter_m > 0.0) {
-                return Err(ConfigError::Invalid {
-                    path: path.to_owned(),
-                    message: format!("model `{name}`: `diameter_m` must be positive, found {}", m.diameter_m),
-                });
+            let bad = |message: String| ConfigError::Invalid {
+                path: path.to_owned(),
+                message: format!("model `{name}`: {message}"),
+            };
+            check_range("diameter_m", m.diameter_m, 0.0, false, MAX_MODEL_DIAMETER_M, " m").map_err(bad)?;
+            check_range("diameter_u_m", m.diameter_u_m, 0.0, true, m.diameter_m, " m (below the diameter)")
+                .map_err(bad)?;
+            if let Some(a) = m.reference_area_m2 {
+                check_range("reference_area_m2", a, 0.0, false, MAX_MODEL_AREA_M2, " m2").map_err(bad)?;
             }
         }
         Ok(ModelCatalogue { models })
@@ -234,6 +297,7 @@ impl ModelCatalogue {
 
     /// Read and parse a catalogue file.
     pub fn load(path: &Path) -> Result<ModelCatalogue, ConfigError> {
+        check_regular(path)?;
         let text = std::fs::read_to_string(path)
             .map_err(|source| ConfigError::Io { path: path.to_owned(), source })?;
         Self::parse(&text, path)

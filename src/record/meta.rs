@@ -186,21 +186,38 @@ impl RunMeta {
             other => return Err(k.err(format!("key `kind` is `{other}`, expected `model` or `tare`"))),
         };
         let model = k.str("model")?;
-        let positive = |key: &str, v: Option<f64>| -> Result<Option<f64>, RecordError> {
+        // Physical ranges: no model is over 10 m across, no angle beyond a
+        // full turn, no instrument streams at 10 MHz.
+        let within = |key: &str, v: Option<f64>, lo: f64, lo_ok: bool, hi: f64, unit: &str| {
             match v {
-                Some(x) if x <= 0.0 => Err(k.err(format!("key `{key}` is {x}, expected a positive number"))),
-                v => Ok(v),
+                Some(x) => crate::config::check_range(key, x, lo, lo_ok, hi, unit).map(|_| v).map_err(|m| k.err(m)),
+                None => Ok(None),
             }
         };
-        let diameter_m = positive("diameter_m", k.opt_f64("diameter_m", "a float (metres)")?)?;
-        let reference_area_m2 =
-            positive("reference_area_m2", k.opt_f64("reference_area_m2", "a float (m²)")?)?;
+        let diameter_m = within(
+            "diameter_m",
+            k.opt_f64("diameter_m", "a float (metres)")?,
+            0.0,
+            false,
+            crate::config::MAX_MODEL_DIAMETER_M,
+            " m",
+        )?;
+        let reference_area_m2 = within(
+            "reference_area_m2",
+            k.opt_f64("reference_area_m2", "a float (m²)")?,
+            0.0,
+            false,
+            crate::config::MAX_MODEL_AREA_M2,
+            " m2",
+        )?;
         let alpha_deg = k.f64("alpha_deg", "a float (degrees)")?;
+        within("alpha_deg", Some(alpha_deg), -360.0, true, 360.0, " degrees")?;
         let beta_deg = k.f64("beta_deg", "a float (degrees)")?;
-        let loadcell_rate_hz =
-            positive("loadcell_rate_hz", Some(k.f64("loadcell_rate_hz", "a float (Hz)")?))?.unwrap();
-        let tunnel_rate_hz =
-            positive("tunnel_rate_hz", Some(k.f64("tunnel_rate_hz", "a float (Hz)")?))?.unwrap();
+        within("beta_deg", Some(beta_deg), -360.0, true, 360.0, " degrees")?;
+        let loadcell_rate_hz = k.f64("loadcell_rate_hz", "a float (Hz)")?;
+        within("loadcell_rate_hz", Some(loadcell_rate_hz), 0.0, false, 1e7, " Hz")?;
+        let tunnel_rate_hz = k.f64("tunnel_rate_hz", "a float (Hz)")?;
+        within("tunnel_rate_hz", Some(tunnel_rate_hz), 0.0, false, 1e7, " Hz")?;
         let started_at = k.str("started_at")?;
         if humantime::parse_rfc3339_weak(&started_at).is_err() {
             return Err(k.err(format!(
@@ -295,6 +312,7 @@ impl RunMeta {
 
 /// Read a TOML file into a table, naming the file in errors.
 pub fn read_table(path: &Path) -> Result<Table, RecordError> {
+    super::check_regular_file(path)?;
     let text = std::fs::read_to_string(path).map_err(|e| RecordError::io(path, e))?;
     text.parse::<Table>()
         .map_err(|e| RecordError::Meta { path: PathBuf::from(path), message: format!("not valid TOML: {e}") })
@@ -345,6 +363,14 @@ operator = "JS"
             (GOOD.replace("run_id = \"sphere-a0\"", "run_id = \"a b\""), "`run_id`"),
             (GOOD.replace("diameter_m = 0.08", "diameter_m = -0.08"), "`diameter_m`"),
             (GOOD.replace("2019-03-14T10:02:00Z", "yesterday"), "`started_at`"),
+            (GOOD.replace("diameter_m = 0.08", "diameter_m = 1e308"), "key `diameter_m` is 1e308, expected"),
+            (GOOD.replace("diameter_m = 0.08", "diameter_m = inf"), "key `diameter_m` is inf"),
+            (GOOD.replace("diameter_m = 0.08", "diameter_m = nan"), "key `diameter_m` is NaN"),
+            (GOOD.replace("notes =", "reference_area_m2 = 1e300\nnotes ="), "key `reference_area_m2` is 1e300"),
+            (GOOD.replace("alpha_deg = 0.0", "alpha_deg = 1e9"), "key `alpha_deg` is 1e9"),
+            (GOOD.replace("beta_deg = 0", "beta_deg = -1e300"), "key `beta_deg` is -1e300"),
+            (GOOD.replace("loadcell_rate_hz = 10000.0", "loadcell_rate_hz = 0"), "`loadcell_rate_hz` is 0"),
+            (GOOD.replace("tunnel_rate_hz = 1000.0", "tunnel_rate_hz = 1e300"), "`tunnel_rate_hz` is 1e300"),
             (
                 GOOD.replace("loadcell_rate_hz = 10000.0", "loadcell_rate_hz = [1]"),
                 "`loadcell_rate_hz` is a array",

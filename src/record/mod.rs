@@ -79,6 +79,15 @@ pub enum RecordError {
         /// What is wrong.
         message: String,
     },
+    /// A run file is a FIFO, a device, a socket or a folder: reading it
+    /// could wait forever or read something that is not a recording.
+    #[error("{path}: is {what}, not a regular file; a run file must be a regular file (refused rather than read)")]
+    NotRegular {
+        /// The file.
+        path: PathBuf,
+        /// What it is, e.g. "a FIFO (named pipe)".
+        what: &'static str,
+    },
     /// `run.toml` or `campaign.toml` is invalid.
     #[error("{path}: {message}")]
     Meta {
@@ -87,6 +96,36 @@ pub enum RecordError {
         /// What is wrong, naming the key.
         message: String,
     },
+}
+
+/// What a path that exists but is not a regular file is, in words; `None`
+/// for a regular file (or a symbolic link to one) or a path that does not
+/// exist (opening it then says so).
+pub fn special_file_kind(path: &std::path::Path) -> Option<&'static str> {
+    use std::os::unix::fs::FileTypeExt;
+    let t = std::fs::metadata(path).ok()?.file_type();
+    if t.is_file() {
+        None
+    } else if t.is_dir() {
+        Some("a folder")
+    } else if t.is_fifo() {
+        Some("a FIFO (named pipe)")
+    } else if t.is_socket() {
+        Some("a socket")
+    } else if t.is_char_device() || t.is_block_device() {
+        Some("a device")
+    } else {
+        Some("not a file")
+    }
+}
+
+/// Refuse a path that is a FIFO, a device, a socket or a folder, before
+/// anything opens it (opening a FIFO for reading blocks until a writer comes).
+pub fn check_regular_file(path: &std::path::Path) -> Result<(), RecordError> {
+    match special_file_kind(path) {
+        Some(what) => Err(RecordError::NotRegular { path: path.to_owned(), what }),
+        None => Ok(()),
+    }
 }
 
 impl RecordError {

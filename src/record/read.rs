@@ -110,6 +110,9 @@ struct CsvStream {
     warnings: Vec<ReadWarning>,
     lost: u64,
     rows: u64,
+    /// Hand out non-finite values of the data columns (not `t_s`) for the
+    /// caller to reject and count, instead of stopping at them.
+    lenient: bool,
 }
 
 /// Where the last whole line of a file ends: its length if it ends in `\n`,
@@ -139,6 +142,7 @@ fn whole_lines_len(file: &mut File) -> std::io::Result<u64> {
 
 impl CsvStream {
     fn open(path: &Path) -> Result<CsvStream, RecordError> {
+        super::check_regular_file(path)?;
         let mut file = File::open(path).map_err(|e| RecordError::io(path, e))?;
         let whole = whole_lines_len(&mut file).map_err(|e| RecordError::io(path, e))?;
         let len = file.metadata().map_err(|e| RecordError::io(path, e))?.len();
@@ -163,6 +167,19 @@ impl CsvStream {
                 message: "no header row (expected column names such as `t_s,seq,...`)".into(),
             });
         }
+        for (i, h) in headers.iter().enumerate() {
+            if let Some(j) = headers[..i].iter().position(|x| x == h) {
+                return Err(RecordError::BadRow {
+                    path: path.to_owned(),
+                    line: 1,
+                    message: format!(
+                        "the header names column `{h}` twice (columns {} and {}); refusing to guess which one holds the data",
+                        j + 1,
+                        i + 1
+                    ),
+                });
+            }
+        }
         Ok(CsvStream {
             path: path.to_owned(),
             rdr,
@@ -174,6 +191,7 @@ impl CsvStream {
             warnings,
             lost: 0,
             rows: 0,
+            lenient: false,
         })
     }
 
@@ -197,6 +215,7 @@ impl CsvStream {
             warnings: Vec::new(),
             lost: 0,
             rows: 0,
+            lenient: self.lenient,
         }
     }
 
@@ -204,7 +223,9 @@ impl CsvStream {
         self.headers.iter().position(|h| h == name)
     }
 
-    /// The first of `names` present, with its index; else a missing-column error.
+    /// The first of `names` present, with its index; else a missing-column
+    /// error. Where a file holds the same quantity in two units (the
+    /// recorder writes `q_psf` and `q_pa`), the first of `names` is read.
     fn col_of(&self, names: &[&str]) -> Result<(usize, usize), RecordError> {
         names.iter().enumerate().find_map(|(k, n)| self.col(n).map(|i| (i, k))).ok_or_else(|| {
             RecordError::MissingColumn {
@@ -261,6 +282,16 @@ impl CsvStream {
         }
     }
 
+    /// A data value: as [`Self::f64`], but a lenient stream hands out NaN
+    /// and infinities (written `NaN`, `inf`, or a number beyond f64's range)
+    /// for the caller to reject.
+    fn value(&self, col: usize) -> Result<f64, RecordError> {
+        if !self.lenient {
+            return self.f64(col);
+        }
+        fast_float2::parse::<f64, _>(self.field(col)).map_err(|_| self.bad(col, "a number"))
+    }
+
     fn u64(&self, col: usize) -> Result<u64, RecordError> {
         std::str::from_utf8(self.field(col))
             .ok()
@@ -312,6 +343,7 @@ impl CsvStream {
 
 fn csv_err(path: &Path, e: csv::Error) -> RecordError {
     let line = e.position().map_or(0, |p| p.line());
+    let text = e.to_string();
     match e.into_kind() {
         csv::ErrorKind::Io(source) => RecordError::io(path, source),
         csv::ErrorKind::UnequalLengths { expected_len, len, .. } => RecordError::BadRow {
@@ -319,7 +351,16 @@ fn csv_err(path: &Path, e: csv::Error) -> RecordError {
             line,
             message: format!("{len} fields, expected {expected_len} as in the header"),
         },
-        other => RecordError::BadRow { path: path.to_owned(), line, message: format!("{other:?}") },
+        csv::ErrorKind::Utf8 { err, .. } => RecordError::BadRow {
+            path: path.to_owned(),
+            line,
+            message: format!(
+                "field {} is not UTF-8 text (invalid bytes after byte {} of the field); run files are UTF-8 CSV",
+                err.field() + 1,
+                err.valid_up_to()
+            ),
+        },
+        _ => RecordError::BadRow { path: path.to_owned(), line, message: text },
     }
 }
 
@@ -383,7 +424,7 @@ impl LoadcellReader {
         let seq = self.s.check_seq(self.seq, t_s)?;
         let mut ft = [0.0; 6];
         for i in 0..6 {
-            ft[i] = self.s.f64(self.ft[i])? * self.scale[i];
+            ft[i] = self.s.value(self.ft[i])? * self.scale[i];
         }
         let status = match self.status {
             Some(c) if !self.s.field(c).is_empty() => {
@@ -396,13 +437,25 @@ impl LoadcellReader {
                 let mut g = [0.0; 6];
                 for i in 0..6 {
                     // Gauge volts are single precision, as on the wire (CONTRACTS §2.3).
-                    g[i] = self.s.f64(cols[i])? as f32 as f64;
+                    g[i] = self.s.value(cols[i])? as f32 as f64;
                 }
                 Some(g)
             }
             None => None,
         };
         Ok(Some(LoadcellSample { t_s, seq, ft, status, gauges_v }))
+    }
+
+    /// Hand out non-finite loads (NaN, inf) instead of stopping at them, for
+    /// a caller that rejects and counts non-physical samples (the
+    /// reduction). `t_s` and `seq` are checked as always.
+    pub fn lenient(mut self) -> LoadcellReader {
+        self.s.lenient = true;
+        self
+    }
+    /// The line of the sample last read (1 is the header).
+    pub fn line(&self) -> u64 {
+        self.s.line
     }
 
     /// Whether the file records raw gauge volts.
@@ -448,7 +501,15 @@ pub(crate) struct LoadcellSummary {
     pub lost: u64,
     /// Partial last line and gaps, in file order.
     pub warnings: Vec<ReadWarning>,
+    /// Samples the `accept` test refused (never handed to the sink).
+    pub rejected: u64,
+    /// The first [`MAX_REJECTED_KEPT`] of them: (line, t_s, ft), in file order.
+    pub rejected_first: Vec<(u64, f64, [f64; 6])>,
 }
+
+/// How many rejected samples a read keeps to name in its warning (the
+/// rest are only counted, so memory stays bounded whatever the file holds).
+pub(crate) const MAX_REJECTED_KEPT: usize = 16;
 
 /// One load-cell sample as binning needs it: `t_s` and Fx..Tz (N, N·m).
 pub(crate) type TimedFt = (f64, [f64; 6]);
@@ -473,15 +534,32 @@ pub(crate) const PARALLEL_CHUNK_BYTES: u64 = 8 << 20;
 /// than 64 KiB, or anything wrong at all. Errors are then reported by the
 /// sequential [`LoadcellReader`], exactly as before, at their exact line.
 /// The caller must discard what `sink` was given before `Ok(None)`.
+#[cfg(test)]
 pub(crate) fn read_loadcell_parallel(
     path: &Path,
     chunk_bytes: u64,
     sink: &mut dyn FnMut(&[TimedFt], u64),
 ) -> Result<Option<LoadcellSummary>, RecordError> {
+    read_loadcell_parallel_checked(path, chunk_bytes, None, sink)
+}
+
+/// As [`read_loadcell_parallel`], with an `accept` test of each sample's
+/// loads: a sample it refuses is counted in the summary (the first few with
+/// their lines) instead of being handed to `sink`, and the reader is
+/// lenient (non-finite loads reach `accept` rather than stopping the read).
+pub(crate) fn read_loadcell_parallel_checked(
+    path: &Path,
+    chunk_bytes: u64,
+    accept: Option<&(dyn Fn(&[f64; 6]) -> bool + Sync)>,
+    sink: &mut dyn FnMut(&[TimedFt], u64),
+) -> Result<Option<LoadcellSummary>, RecordError> {
     use rayon::prelude::*;
     use std::os::unix::fs::FileExt;
 
-    let proto = LoadcellReader::open(path)?;
+    let mut proto = LoadcellReader::open(path)?;
+    if accept.is_some() {
+        proto = proto.lenient();
+    }
     let file = File::open(path).map_err(|e| RecordError::io(path, e))?;
     let len = file.metadata().map_err(|e| RecordError::io(path, e))?.len();
     let chunk_bytes = chunk_bytes.max(1);
@@ -525,6 +603,8 @@ pub(crate) fn read_loadcell_parallel(
         last: Option<(f64, u64)>,
         rows: u64,
         warnings: Vec<ReadWarning>,
+        rejected: u64,
+        rejected_first: Vec<(u64, f64, [f64; 6])>, // line in chunk
     }
     let parse = |a: u64, b: u64| -> Option<Chunk> {
         let mut bytes = vec![0u8; (b - a) as usize];
@@ -537,18 +617,36 @@ pub(crate) fn read_loadcell_parallel(
         let mut samples = Vec::with_capacity(((b - a) / 64) as usize);
         let mut first = None;
         let mut last = None;
+        let (mut rejected, mut rejected_first) = (0u64, Vec::new());
         while let Some(x) = r.next_sample().ok()? {
             if first.is_none() {
                 first = Some((r.s.line, x.t_s, x.seq));
             }
             last = Some((x.t_s, x.seq));
+            if accept.is_some_and(|ok| !ok(&x.ft)) {
+                rejected += 1;
+                if rejected_first.len() < MAX_REJECTED_KEPT {
+                    rejected_first.push((r.s.line, x.t_s, x.ft));
+                }
+                continue;
+            }
             samples.push((x.t_s, x.ft));
         }
-        Some(Chunk { samples, newlines, first, last, rows: r.s.rows, warnings: r.s.warnings })
+        Some(Chunk {
+            samples,
+            newlines,
+            first,
+            last,
+            rows: r.s.rows,
+            warnings: r.s.warnings,
+            rejected,
+            rejected_first,
+        })
     };
 
     let mut warnings: Vec<ReadWarning> = proto.warnings().to_vec();
     let mut rows = 0u64;
+    let (mut rejected, mut rejected_first) = (0u64, Vec::new());
     let mut line_base = 1u64; // lines before the current chunk
     let mut prev: Option<(f64, u64)> = None;
     let wave = 2 * rayon::current_num_threads().max(1);
@@ -578,6 +676,12 @@ pub(crate) fn read_loadcell_parallel(
                 warnings.push(w);
             }
             sink(&c.samples, b - a);
+            rejected += c.rejected;
+            for (line, t, ft) in c.rejected_first {
+                if rejected_first.len() < MAX_REJECTED_KEPT {
+                    rejected_first.push((line_base + line, t, ft));
+                }
+            }
             rows += c.rows;
             line_base += c.newlines;
             if c.last.is_some() {
@@ -586,7 +690,7 @@ pub(crate) fn read_loadcell_parallel(
         }
     }
     let lost = warnings.iter().map(|w| if let ReadWarning::Gap { lost, .. } = w { *lost } else { 0 }).sum();
-    Ok(Some(LoadcellSummary { rows, lost, warnings }))
+    Ok(Some(LoadcellSummary { rows, lost, warnings, rejected, rejected_first }))
 }
 
 /// Streams the samples of a `tunnel.csv`.
@@ -635,23 +739,35 @@ impl TunnelReader {
             Some(c) => Some(self.s.check_seq(c, t_s)?),
             None => None,
         };
-        let q_pa = self.s.f64(self.q)? * self.q_scale;
-        let temp = self.s.f64(self.temp)?;
+        let q_pa = self.s.value(self.q)? * self.q_scale;
+        let temp = self.s.value(self.temp)?;
         let t_k = if self.temp_is_f { units::degf_to_k(temp) } else { units::degc_to_k(temp) };
-        if t_k <= 0.0 {
+        if t_k <= 0.0 && !self.s.lenient {
             return Err(self.s.bad(self.temp, "a temperature above absolute zero"));
         }
-        let rho_kgm3 = self.s.f64(self.rho)?;
-        if rho_kgm3 <= 0.0 {
+        let rho_kgm3 = self.s.value(self.rho)?;
+        if rho_kgm3 <= 0.0 && !self.s.lenient {
             return Err(self.s.bad(self.rho, "a positive density"));
         }
         let v_ms = match self.v {
-            Some(c) => self.s.f64(c)?,
+            Some(c) => self.s.value(c)?,
             None => crate::air::speed_from_q(q_pa, rho_kgm3),
         };
         Ok(Some(TunnelSample { t_s, seq, q_pa, t_k, rho_kgm3, v_ms }))
     }
 
+    /// Hand out non-finite and non-physical values (NaN, inf, T at or
+    /// below 0 K, ρ at or below 0) instead of stopping at them, for a caller
+    /// that rejects and counts non-physical samples (the reduction). `t_s`
+    /// and `seq` are checked as always.
+    pub fn lenient(mut self) -> TunnelReader {
+        self.s.lenient = true;
+        self
+    }
+    /// The line of the sample last read (1 is the header).
+    pub fn line(&self) -> u64 {
+        self.s.line
+    }
     /// Partial last line and gaps seen so far.
     pub fn warnings(&self) -> &[ReadWarning] {
         &self.s.warnings

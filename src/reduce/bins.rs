@@ -9,10 +9,18 @@
 //!
 //! Bins are indexed by ⌊t_s / width⌋; a gap in the recording leaves bins
 //! with `n = 0`, and samples keep their recorded times (nothing shifts).
+//!
+//! A sample no instrument could have measured ([`SampleLimits`]: a load
+//! beyond twice the load cell's rated range, q far beyond the tunnel's
+//! range, a temperature, density or speed no subsonic tunnel reaches, or a
+//! value that is not finite) is left out of its bin and counted, with the
+//! line of the first few ([`Rejected`]), so one corrupt record costs one
+//! sample instead of the run.
 
 use std::path::Path;
 
-use crate::record::{LoadcellReader, ReadWarning, RecordError, TunnelReader, read};
+use crate::config::TunnelConfig;
+use crate::record::{LoadcellReader, ReadWarning, RecordError, TunnelReader, TunnelSample, read};
 
 /// Default bin width, s.
 pub const DEFAULT_BIN_S: f64 = 0.1;
@@ -104,6 +112,104 @@ pub struct Gap {
     pub lost: u64,
 }
 
+/// A recorded sample left out of its bin as non-physical.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rejected {
+    /// Line of the file.
+    pub line: u64,
+    /// Its `t_s`.
+    pub t_s: f64,
+    /// Which value and why, in words.
+    pub reason: String,
+}
+
+/// Loads are rejected beyond this multiple of the rated range: a load cell's
+/// electronics saturate close to the rated load, so a reading twice beyond
+/// it cannot be a measurement, while readings between the range and this
+/// margin are kept and flagged as saturation.
+pub const LOAD_RANGE_MARGIN: f64 = 2.0;
+
+/// The bounds of a physical sample; outside them a sample is rejected.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleLimits {
+    /// Largest |value| of Fx, Fy, Fz (N) and Tx, Ty, Tz (N·m) kept.
+    pub ft_abs_max: [f64; 6],
+    /// Dynamic pressure kept, Pa (lowest, highest).
+    pub q_pa: (f64, f64),
+    /// Static temperature kept, K.
+    pub t_k: (f64, f64),
+    /// Density kept, kg/m³.
+    pub rho_kgm3: (f64, f64),
+    /// Speed kept, m/s.
+    pub v_ms: (f64, f64),
+}
+
+const AXES: [(&str, &str); 6] =
+    [("Fx", "N"), ("Fy", "N"), ("Fz", "N"), ("Tx", "N m"), ("Ty", "N m"), ("Tz", "N m")];
+
+impl SampleLimits {
+    /// Anything finite is kept (what the plain `bin_*` functions use).
+    pub const FINITE: SampleLimits = SampleLimits {
+        ft_abs_max: [f64::MAX; 6],
+        q_pa: (f64::MIN, f64::MAX),
+        t_k: (f64::MIN, f64::MAX),
+        rho_kgm3: (f64::MIN, f64::MAX),
+        v_ms: (f64::MIN, f64::MAX),
+    };
+
+    /// The limits of a run: loads within [`LOAD_RANGE_MARGIN`] × `range6`
+    /// (the load cell's rated range, N and N·m); q from −q_max to 2·q_max
+    /// with the tunnel's q_max (a transducer reads a little below zero with
+    /// the wind off, never a tunnel's full q); T from 150 K to 400 K, ρ from
+    /// 0.01 to 10 kg/m³ and v from 0 to 2·√(2 q_max / 0.5 kg/m³), far beyond any
+    /// subsonic tunnel's air, a long way inside what a corrupt line holds.
+    pub fn for_run(range6: [f64; 6], tunnel: &TunnelConfig) -> SampleLimits {
+        let q_max = tunnel.max_q_pa();
+        SampleLimits {
+            ft_abs_max: range6.map(|r| LOAD_RANGE_MARGIN * r),
+            q_pa: (-q_max, 2.0 * q_max),
+            t_k: (150.0, 400.0),
+            rho_kgm3: (0.01, 10.0),
+            v_ms: (0.0, 2.0 * (2.0 * q_max / 0.5f64).sqrt()),
+        }
+    }
+
+    /// Why a load-cell sample is not physical, or `None` if it is.
+    pub fn loadcell_reason(&self, ft: &[f64; 6]) -> Option<String> {
+        (0..6).find(|&i| !(ft[i].abs() <= self.ft_abs_max[i])).map(|i| {
+            let (name, unit) = AXES[i];
+            if ft[i].is_finite() {
+                format!(
+                    "{name} = {:e} {unit}, beyond {LOAD_RANGE_MARGIN} times the load cell's range of ±{} {unit}",
+                    ft[i],
+                    self.ft_abs_max[i] / LOAD_RANGE_MARGIN
+                )
+            } else {
+                format!("{name} is {}, not a number", ft[i])
+            }
+        })
+    }
+
+    /// Why a tunnel sample is not physical, or `None` if it is.
+    pub fn tunnel_reason(&self, s: &TunnelSample) -> Option<String> {
+        let checks = [
+            ("q", s.q_pa, "Pa", self.q_pa, "the tunnel's q range"),
+            ("T", s.t_k, "K", self.t_k, "any tunnel air"),
+            ("rho", s.rho_kgm3, "kg/m3", self.rho_kgm3, "any tunnel air"),
+            ("v", s.v_ms, "m/s", self.v_ms, "the tunnel's speeds"),
+        ];
+        checks.into_iter().find(|(_, x, _, (lo, hi), _)| !(x >= lo && x <= hi)).map(
+            |(name, x, unit, (lo, hi), what)| {
+                if x.is_finite() {
+                    format!("{name} = {x:e} {unit}, outside {what} ({lo:.4} to {hi:.4} {unit})")
+                } else {
+                    format!("{name} is {x}, not a number")
+                }
+            },
+        )
+    }
+}
+
 /// A whole stream, binned.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Binned<B> {
@@ -123,6 +229,19 @@ pub struct Binned<B> {
     pub partial_last_line: bool,
     /// Bytes read.
     pub bytes: u64,
+    /// Samples left out as non-physical ([`SampleLimits`]).
+    pub rejected: u64,
+    /// The first few of them, with their lines.
+    pub rejected_first: Vec<Rejected>,
+}
+
+impl<B> Binned<B> {
+    fn reject(&mut self, line: u64, t_s: f64, reason: String) {
+        self.rejected += 1;
+        if self.rejected_first.len() < read::MAX_REJECTED_KEPT {
+            self.rejected_first.push(Rejected { line, t_s, reason });
+        }
+    }
 }
 
 /// The bin of time `t`; the small offset puts a sample stamped exactly on a
@@ -153,7 +272,17 @@ pub fn bin_loadcell(
     bin_s: f64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Binned<LoadcellBin>, RecordError> {
-    bin_loadcell_chunked(path, bin_s, progress, read::PARALLEL_CHUNK_BYTES)
+    bin_loadcell_chunked(path, bin_s, progress, read::PARALLEL_CHUNK_BYTES, None)
+}
+
+/// As [`bin_loadcell`], leaving out (and counting) the samples outside `limits`.
+pub fn bin_loadcell_checked(
+    path: &Path,
+    bin_s: f64,
+    limits: &SampleLimits,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Binned<LoadcellBin>, RecordError> {
+    bin_loadcell_chunked(path, bin_s, progress, read::PARALLEL_CHUNK_BYTES, Some(limits))
 }
 
 fn add_loadcell(out: &mut Binned<LoadcellBin>, t_s: f64, ft: &[f64; 6]) {
@@ -170,9 +299,12 @@ fn bin_loadcell_chunked(
     bin_s: f64,
     progress: &(dyn Fn(u64) + Sync),
     chunk_bytes: u64,
+    limits: Option<&SampleLimits>,
 ) -> Result<Binned<LoadcellBin>, RecordError> {
     let mut out = Binned { bin_s, ..Default::default() };
-    let parallel = read::read_loadcell_parallel(path, chunk_bytes, &mut |samples, bytes| {
+    let accept = |ft: &[f64; 6]| limits.is_none_or(|l| l.loadcell_reason(ft).is_none());
+    let accept: Option<&(dyn Fn(&[f64; 6]) -> bool + Sync)> = limits.map(|_| &accept as _);
+    let parallel = read::read_loadcell_parallel_checked(path, chunk_bytes, accept, &mut |samples, bytes| {
         for (t, ft) in samples {
             add_loadcell(&mut out, *t, ft);
         }
@@ -181,14 +313,27 @@ fn bin_loadcell_chunked(
     let warnings = match parallel {
         Some(summary) => {
             out.samples = summary.rows;
+            if let Some(l) = limits {
+                for (line, t_s, ft) in summary.rejected_first {
+                    out.reject(line, t_s, l.loadcell_reason(&ft).unwrap_or_default());
+                }
+                out.rejected = summary.rejected;
+            }
             summary.warnings
         }
         None => {
             // Declined (or something is wrong): start again, sequentially.
             out = Binned { bin_s, ..Default::default() };
             let mut r = LoadcellReader::open(path)?;
+            if limits.is_some() {
+                r = r.lenient();
+            }
             let mut since = 0u64;
             while let Some(s) = r.next_sample()? {
+                if let Some(why) = limits.and_then(|l| l.loadcell_reason(&s.ft)) {
+                    out.reject(r.line(), s.t_s, why);
+                    continue;
+                }
                 add_loadcell(&mut out, s.t_s, &s.ft);
                 since += 1;
                 if since == 65_536 {
@@ -207,9 +352,26 @@ fn bin_loadcell_chunked(
 
 /// Read a `tunnel.csv` into bins.
 pub fn bin_tunnel(path: &Path, bin_s: f64) -> Result<Binned<TunnelBin>, RecordError> {
+    bin_tunnel_checked(path, bin_s, &SampleLimits::FINITE)
+}
+
+/// Read a `tunnel.csv` into bins, leaving out (and counting) the samples outside `limits`.
+pub fn bin_tunnel_checked(
+    path: &Path,
+    bin_s: f64,
+    limits: &SampleLimits,
+) -> Result<Binned<TunnelBin>, RecordError> {
     let mut r = TunnelReader::open(path)?;
+    let checked = *limits != SampleLimits::FINITE;
+    if checked {
+        r = r.lenient();
+    }
     let mut out = Binned { bin_s, ..Default::default() };
     while let Some(s) = r.next_sample()? {
+        if checked && let Some(why) = limits.tunnel_reason(&s) {
+            out.reject(r.line(), s.t_s, why);
+            continue;
+        }
         let k = bin_index(s.t_s, bin_s);
         if k >= out.bins.len() {
             out.bins.resize(k + 1, TunnelBin::default());
@@ -309,12 +471,12 @@ mod tests {
     fn parallel_chunks_give_the_same_bins_as_one_pass() {
         let dir = tempfile::tempdir().unwrap();
         let p = noisy_file(dir.path(), 3000);
-        let one = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX).unwrap();
+        let one = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX, None).unwrap();
         assert!(one.partial_last_line && one.lost > 10 && one.bins.len() > 200);
         // The parallel reader takes this file (it is not falling back).
         assert!(read::read_loadcell_parallel(&p, 200, &mut |_, _| {}).unwrap().is_some());
         for chunk in [50, 61, 200, 997, 4096, 40_000] {
-            let par = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk).unwrap();
+            let par = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk, None).unwrap();
             // Bit-for-bit: same sums in the same order.
             assert_eq!(par, one, "chunk {chunk}");
         }
@@ -332,9 +494,9 @@ mod tests {
         ];
         for t in bad {
             std::fs::write(&p, &t).unwrap();
-            let want = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX).unwrap_err().to_string();
+            let want = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX, None).unwrap_err().to_string();
             for chunk in [64, 1000] {
-                let got = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk).unwrap_err().to_string();
+                let got = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk, None).unwrap_err().to_string();
                 assert_eq!(got, want);
             }
             assert!(want.contains("line 1478"), "{want}");

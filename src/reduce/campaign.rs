@@ -21,7 +21,7 @@ use crate::air;
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::record::{self, EventRow, RunKind, RunMeta};
 
-use super::bins::{self, Binned, LoadcellBin, TunnelBin};
+use super::bins::{self, Binned, LoadcellBin, SampleLimits, TunnelBin};
 use super::coefficients::{self, PointInputs, PointResult};
 use super::drift::{self, DriftLine};
 use super::plateau::{self, Plateau, PlateauKind};
@@ -190,19 +190,90 @@ pub fn sha256_file(path: &Path) -> anyhow::Result<InputFile> {
 
 /// The run folders of a campaign, sorted by name.
 pub fn find_runs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    Ok(find_runs_explained(dir)?.0)
+}
+
+/// The run folders of a campaign, sorted by name, and a warning for each
+/// other sub-folder (one without a `run.toml`, or whose `run.toml` is not a
+/// regular file), naming it: a run that is not reduced is never silent.
+pub fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<String>)> {
     if !dir.is_dir() {
         bail!("{}: not a campaign folder (expected a folder of runs, each with a run.toml)", dir.display());
     }
-    let mut runs: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot list", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.join(record::RUN_TOML).is_file())
-        .collect();
+    let mut runs = Vec::new();
+    let mut skipped = Vec::new();
+    for e in std::fs::read_dir(dir).with_context(|| format!("{}: cannot list", dir.display()))? {
+        let p = e.with_context(|| format!("{}: cannot list", dir.display()))?.path();
+        if !p.is_dir() {
+            continue;
+        }
+        let toml = p.join(record::RUN_TOML);
+        if toml.is_file() {
+            runs.push(p);
+        } else {
+            let why = match record::special_file_kind(&toml) {
+                Some(what) => format!("its run.toml is {what}, not a regular file"),
+                None => "it has no run.toml".to_owned(),
+            };
+            skipped.push((p, why));
+        }
+    }
     runs.sort();
+    skipped.sort();
     if runs.is_empty() {
         bail!("{}: no runs found (expected sub-folders with a run.toml)", dir.display());
     }
-    Ok(runs)
+    let warnings = skipped
+        .into_iter()
+        .map(|(p, why)| format!("folder {} is not reduced: {why}", p.display()))
+        .collect();
+    Ok((runs, warnings))
+}
+
+/// The load cell's rated range of a run, N and N·m: the `max` of its
+/// calibration file (run.toml `calibration`, looked up as written, then
+/// beside the run and in the campaign folder) when it can be read, else the
+/// tunnel file's `loadcell_range_*`. The second value says which.
+fn loadcell_range(meta: &RunMeta, run_dir: &Path, tunnel: &TunnelConfig) -> ([f64; 6], Option<PathBuf>) {
+    if let Some(cal) = &meta.calibration {
+        let p = Path::new(cal);
+        let mut candidates = vec![p.to_path_buf(), run_dir.join(p)];
+        if let Some(parent) = run_dir.parent() {
+            candidates.push(parent.join(p));
+        }
+        for c in candidates {
+            if c.is_file()
+                && let Ok(cal) = crate::calibration::Calibration::load(&c)
+            {
+                let r = cal.max_si();
+                if r.iter().all(|x| x.is_finite() && *x > 0.0) {
+                    return (r, Some(c));
+                }
+            }
+        }
+    }
+    (tunnel.range6(), None)
+}
+
+/// A warning naming the first few non-physical samples a file held.
+fn rejected_warning<B>(file: &str, b: &Binned<B>) -> Option<String> {
+    if b.rejected == 0 {
+        return None;
+    }
+    let shown: Vec<String> = b
+        .rejected_first
+        .iter()
+        .take(3)
+        .map(|r| format!("line {} (t = {:.4} s): {}", r.line, r.t_s, r.reason))
+        .collect();
+    let more = b.rejected - shown.len() as u64;
+    Some(format!(
+        "{file}: {} non-physical sample{} left out of the reduction: {}{}",
+        b.rejected,
+        if b.rejected == 1 { "" } else { "s" },
+        shown.join("; "),
+        if more > 0 { format!("; and {more} more") } else { String::new() }
+    ))
 }
 
 /// Campaign-level configuration: tunnel and model catalogue.
@@ -236,13 +307,26 @@ pub fn reduce_run(
     let meta = RunMeta::load(run_dir)?;
     let lpath = run_dir.join(record::LOADCELL_CSV);
     let tpath = run_dir.join(record::TUNNEL_CSV);
-    let (lc, tn) =
-        rayon::join(|| bins::bin_loadcell(&lpath, bin_s, progress), || bins::bin_tunnel(&tpath, bin_s));
+    let (range, range_from) = loadcell_range(&meta, run_dir, tunnel);
+    let limits = SampleLimits::for_run(range, tunnel);
+    let (lc, tn) = rayon::join(
+        || bins::bin_loadcell_checked(&lpath, bin_s, &limits, progress),
+        || bins::bin_tunnel_checked(&tpath, bin_s, &limits),
+    );
     let (lc, tn) = (lc?, tn?);
     progress(tn.bytes);
     let (events, _) = record::read_events(&run_dir.join(record::EVENTS_CSV))?;
     let mut warnings = Vec::new();
-    let plateaus = plateau::find_plateaus(&tn.bins, bin_s, tunnel, &events);
+    warnings.extend(rejected_warning(record::LOADCELL_CSV, &lc));
+    warnings.extend(rejected_warning(record::TUNNEL_CSV, &tn));
+    if lc.rejected > 0 && range_from.is_none() {
+        warnings.push(
+            "load-cell limits are twice the tunnel file's `loadcell_range_n`/`loadcell_range_nm` (run.toml names no readable calibration file)"
+                .into(),
+        );
+    }
+    let (plateaus, notes) = plateau::find_plateaus_explained(&tn.bins, bin_s, tunnel, &events);
+    warnings.extend(notes);
     let (z0, z1) = plateau::zero_windows(&plateaus, tn.bins.len());
     let drift = DriftLine {
         start: z0.and_then(|w| drift::zero_of(&lc.bins, &w)),
@@ -270,6 +354,19 @@ pub fn reduce_run(
         warnings.push(format!("{} tunnel samples lost in {} gaps", tn.lost, tn.gaps.len()));
     }
     let spec = models.get(&meta.model);
+    if spec.is_none() {
+        let known: Vec<&str> = models.models.keys().map(String::as_str).collect();
+        warnings.push(format!(
+            "model `{}` is not in the model catalogue (known: {}){}",
+            meta.model,
+            known.join(", "),
+            match (meta.kind, meta.diameter_m) {
+                (RunKind::Model, Some(d)) =>
+                    format!("; its diameter {d} m comes from run.toml alone, with no uncertainty"),
+                _ => String::new(),
+            }
+        ));
+    }
     let diameter_m = meta.diameter_m.or(spec.map(|s| s.diameter_m));
     let area_m2 =
         meta.reference_area_m2.or(spec.and_then(|s| s.reference_area_m2)).or(diameter_m.map(air::disc_area));
@@ -280,7 +377,17 @@ pub fn reduce_run(
             meta.model
         );
     }
-    let range = tunnel.range6();
+    if let Some(a) = area_m2
+        && meta.kind == RunKind::Model
+        && a >= tunnel.section_area_m2()
+    {
+        bail!(
+            "{}: the model's reference area {a} m² (key `{}`) is not smaller than the test section's {:.4} m²; expected a model that fits in the tunnel",
+            run_dir.join(record::RUN_TOML).display(),
+            if meta.reference_area_m2.is_some() { "reference_area_m2" } else { "diameter_m" },
+            tunnel.section_area_m2()
+        );
+    }
     let saturated_bins = lc
         .bins
         .iter()
@@ -317,6 +424,14 @@ pub fn reduce_run(
             .collect();
         TareCurve::new(&meta.run_id, pts)
     });
+    if let Some(c) = &tare_curve
+        && c.points.is_empty()
+    {
+        warnings.push(
+            "tare run without a steady point: it gives no tare curve, and the model runs it serves are not tared"
+                .into(),
+        );
+    }
     let blockage_pct = area_m2.map(|a| 100.0 * air::blockage_ratio(a, tunnel.section_area_m2()));
     if let Some(b) = blockage_pct
         && meta.kind == RunKind::Model
@@ -345,7 +460,10 @@ pub fn reduce_run(
 pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<CampaignResult> {
     let (tunnel, tunnel_source, models) = campaign_config(dir, opts)?;
     let bin_s = opts.bin_s.unwrap_or(bins::DEFAULT_BIN_S);
-    let run_dirs = find_runs(dir)?;
+    if !(bin_s.is_finite() && (0.001..=10.0).contains(&bin_s)) {
+        bail!("the bin width must be a number of seconds from 0.001 to 10, found {bin_s}");
+    }
+    let (run_dirs, skipped) = find_runs_explained(dir)?;
     let total: u64 = run_dirs
         .iter()
         .flat_map(|r| [r.join(record::LOADCELL_CSV), r.join(record::TUNNEL_CSV)])
@@ -376,7 +494,7 @@ pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<Campa
         .collect::<anyhow::Result<_>>()?;
     bar.finish_and_clear();
 
-    let mut warnings = Vec::new();
+    let mut warnings = skipped;
     let tares: BTreeMap<&str, &RunReduction> =
         runs.iter().filter(|r| r.meta.kind == RunKind::Tare).map(|r| (r.meta.run_id.as_str(), r)).collect();
     let mut points = Vec::new();
@@ -423,6 +541,14 @@ pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<Campa
             ));
         }
         let curve = tare.and_then(|t| t.tare_curve.as_ref());
+        if let Some(t) = tare
+            && curve.is_none_or(|c| c.points.is_empty())
+        {
+            warnings.push(format!(
+                "{}: tare run {} has no steady point, so no tare curve: sting load not subtracted, points flagged tare = missing",
+                m.run_id, t.meta.run_id
+            ));
+        }
         let spec = models.get(&m.model);
         let d_m = run.diameter_m.expect("checked in reduce_run");
         let mut index = 0;
@@ -447,7 +573,26 @@ pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<Campa
                 r.run_id = m.run_id.clone();
                 r.point = index;
                 points.push(r);
+            } else {
+                warnings.push(format!(
+                    "{}: the hold at q = {:.1} Pa from {:.1} s to {:.1} s makes no point: too few load-cell samples in it",
+                    m.run_id,
+                    p.q_pa,
+                    p.t_start_s,
+                    p.t_end_s
+                ));
             }
+        }
+        for p in run.plateaus.iter().filter(|p| p.kind == PlateauKind::BelowMinQ) {
+            warnings.push(format!(
+                "{}: the hold at q = {:.1} Pa ({:.3} psf) from {:.1} s to {:.1} s makes no point: below the tunnel's minimum q of {} psf",
+                m.run_id,
+                p.q_pa,
+                crate::units::pa_to_psf(p.q_pa),
+                p.t_start_s,
+                p.t_end_s,
+                tunnel.min_q_psf
+            ));
         }
         if index == 0 {
             warnings.push(format!("{}: no steady point at or above {} psf", m.run_id, tunnel.min_q_psf));

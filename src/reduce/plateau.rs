@@ -103,9 +103,25 @@ pub fn find_plateaus(
     cfg: &TunnelConfig,
     events: &[EventRow],
 ) -> Vec<Plateau> {
+    find_plateaus_explained(bins, bin_s, cfg, events).0
+}
+
+/// As [`find_plateaus`], and say in words why each steady stretch of q
+/// with the wind on that made no plateau was dropped (too short after
+/// trimming, cut by a gap in the tunnel stream), and what is wrong with
+/// any `mark` events (a start with no end, an end with no start, an end
+/// before its start, a window outside the run).
+pub fn find_plateaus_explained(
+    bins: &[TunnelBin],
+    bin_s: f64,
+    cfg: &TunnelConfig,
+    events: &[EventRow],
+) -> (Vec<Plateau>, Vec<String>) {
+    let mut notes = Vec::new();
     let n = bins.len();
     if n == 0 {
-        return Vec::new();
+        notes.extend(marked_windows_explained(events).1);
+        return (Vec::new(), notes);
     }
     let per_s = (1.0 / bin_s).round().max(1.0) as usize;
     let smooth = running_mean_q(bins, per_s / 2);
@@ -204,10 +220,40 @@ pub fn find_plateaus(
         } else {
             b = n;
         }
-        if b <= a || b - a < min_bins.min(if windoff { 2 * per_s } else { min_bins }) {
-            continue;
-        }
-        if !windoff && b - a < min_bins {
+        let too_short = b <= a
+            || b - a < min_bins.min(if windoff { 2 * per_s } else { min_bins })
+            || (!windoff && b - a < min_bins);
+        if too_short {
+            // A stretch with the wind on that is steady for at least 1 s and
+            // makes no point is said; short wobbles during a ramp are not.
+            if !windoff && b0 - a0 >= per_s {
+                let gap = |r: std::ops::Range<usize>| bins[r].iter().position(|x| x.n == 0);
+                let before = gap(a0.saturating_sub(half_w)..a0);
+                let after = gap(b0..(b0 + half_w).min(n));
+                let cut = match (before, after) {
+                    (_, Some(k)) => format!(
+                        "; it ends at a gap in the tunnel stream at {:.1} s",
+                        (b0 + k) as f64 * bin_s
+                    ),
+                    (Some(k), None) => format!(
+                        "; it starts after a gap in the tunnel stream at {:.1} s",
+                        (a0.saturating_sub(half_w) + k) as f64 * bin_s
+                    ),
+                    _ => String::new(),
+                };
+                notes.push(format!(
+                    "the steady stretch at q = {:.1} Pa ({:.2} psf) from {:.1} s to {:.1} s makes no point: \
+                     {:.1} s of it is left after trimming the approach and `settle_s` = {} s at each end, \
+                     shorter than `min_hold_s` = {} s{cut}",
+                    level,
+                    crate::units::pa_to_psf(level),
+                    a0 as f64 * bin_s,
+                    b0 as f64 * bin_s,
+                    b.saturating_sub(a) as f64 * bin_s,
+                    cfg.settle_s,
+                    cfg.min_hold_s
+                ));
+            }
             continue;
         }
         let mut p = window_of(bins, bin_s, cfg, a, b, PlateauSource::Detected);
@@ -216,11 +262,19 @@ pub fn find_plateaus(
         }
         out.push(p);
     }
-    let marked = marked_windows(events);
+    let (marked, mark_notes) = marked_windows_explained(events);
+    notes.extend(mark_notes);
+    let t_run = n as f64 * bin_s;
     if !marked.is_empty() {
         // Keep the detected wind-off windows (zeros); the marks are the points.
         out.retain(|p| p.kind == PlateauKind::WindOff);
         for (t0, t1) in marked {
+            if t0 < 0.0 || t1 > t_run {
+                notes.push(format!(
+                    "the marked window {t0:.1} s to {t1:.1} s reaches outside the run (0 to {t_run:.1} s){}",
+                    if t0 >= t_run || t1 <= 0.0 { "; it is ignored" } else { "; only its part inside is used" }
+                ));
+            }
             let a = bin_index(t0, bin_s).min(n);
             let b = bin_index(t1, bin_s).min(n);
             if b <= a {
@@ -229,11 +283,15 @@ pub fn find_plateaus(
             let p = window_of(bins, bin_s, cfg, a, b, PlateauSource::Marked);
             if p.q_pa.is_finite() {
                 out.push(p);
+            } else {
+                notes.push(format!(
+                    "the marked window {t0:.1} s to {t1:.1} s holds no tunnel samples; it makes no point"
+                ));
             }
         }
         out.sort_by(|x, y| x.t_start_s.total_cmp(&y.t_start_s));
     }
-    out
+    (out, notes)
 }
 
 /// The plateau of bins a..b, classified by its mean q.
@@ -267,20 +325,41 @@ fn window_of(
 /// Operator-marked windows: `mark` events whose detail starts with `start`
 /// (or `begin`) open a window, `end` (or `stop`) closes it.
 pub fn marked_windows(events: &[EventRow]) -> Vec<(f64, f64)> {
+    marked_windows_explained(events).0
+}
+
+/// As [`marked_windows`], with what is wrong with the marks in words: a
+/// start with no end (or followed by another start), an end with no start,
+/// an end at or before its start. Those marks make no window.
+pub fn marked_windows_explained(events: &[EventRow]) -> (Vec<(f64, f64)>, Vec<String>) {
     let mut out = Vec::new();
+    let mut notes = Vec::new();
     let mut open: Option<f64> = None;
     for e in events.iter().filter(|e| e.kind.eq_ignore_ascii_case("mark")) {
         let d = e.detail.trim().to_ascii_lowercase();
         if d.starts_with("start") || d.starts_with("begin") {
+            if let Some(t0) = open {
+                notes.push(format!(
+                    "the mark `start` at {t0:.1} s has no `end` before the next `start` at {:.1} s; it is ignored",
+                    e.t_s
+                ));
+            }
             open = Some(e.t_s);
-        } else if (d.starts_with("end") || d.starts_with("stop"))
-            && let Some(t0) = open.take()
-            && e.t_s > t0
-        {
-            out.push((t0, e.t_s));
+        } else if d.starts_with("end") || d.starts_with("stop") {
+            match open.take() {
+                Some(t0) if e.t_s > t0 => out.push((t0, e.t_s)),
+                Some(t0) => notes.push(format!(
+                    "the mark `end` at {:.1} s is not after its `start` at {t0:.1} s (inverted); the window is ignored",
+                    e.t_s
+                )),
+                None => notes.push(format!("the mark `end` at {:.1} s has no `start`; it is ignored", e.t_s)),
+            }
         }
     }
-    out
+    if let Some(t0) = open {
+        notes.push(format!("the mark `start` at {t0:.1} s has no `end`; it is ignored"));
+    }
+    (out, notes)
 }
 
 /// The opening and closing wind-off windows of a run, if it has them.
