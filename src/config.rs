@@ -129,7 +129,20 @@ pub(crate) fn check_range(
 
 /// A number as a person reads it: 1e308 rather than its 309 digits.
 pub(crate) fn num(v: f64) -> String {
-    if v.is_finite() && v != 0.0 && !(1e-4..1e7).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
+    let sci = v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs());
+    let s = if sci { format!("{v:e}") } else { format!("{v}") };
+    if s.len() <= 12 {
+        return s;
+    }
+    // Four decimals, trailing zeros dropped: -26.850000000000023 is -26.85.
+    let s = if sci { format!("{v:.4e}") } else { format!("{v:.4}") };
+    let (mantissa, exp) = s.split_once('e').map_or((s.as_str(), None), |(m, e)| (m, Some(e)));
+    let mantissa =
+        if mantissa.contains('.') { mantissa.trim_end_matches('0').trim_end_matches('.') } else { mantissa };
+    match exp {
+        Some(e) => format!("{mantissa}e{e}"),
+        None => mantissa.to_owned(),
+    }
 }
 
 impl TunnelConfig {

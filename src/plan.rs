@@ -312,9 +312,27 @@ fn positive(what: &str, unit: &str, v: f64) -> Result<(), PlanError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(bad(format!("{what} must be a positive number{unit}, found {v}")))
+        Err(bad(format!("{what} must be a positive number{unit}, found {}", crate::config::num(v))))
     }
 }
+
+/// Positive and at most `max` (a physical bound).
+fn at_most(what: &str, unit: &str, v: f64, max: f64, why: &str) -> Result<(), PlanError> {
+    positive(what, unit, v)?;
+    if v > max {
+        return Err(bad(format!(
+            "{what} must be at most {}{unit} ({why}), found {}",
+            crate::config::num(max),
+            crate::config::num(v)
+        )));
+    }
+    Ok(())
+}
+
+/// The fastest full-scale wind a plan takes, m/s: beyond any wind on Earth or Mars.
+pub const MAX_WIND_MS: f64 = 1000.0;
+/// The largest full-scale body a plan takes, m.
+pub const MAX_BODY_DIAMETER_M: f64 = 1000.0;
 
 /// Parse a wind range `MIN:MAX` in m/s (both positive, MIN ≤ MAX).
 pub fn parse_wind_range(s: &str) -> Result<(f64, f64), PlanError> {
@@ -332,8 +350,9 @@ pub fn parse_wind_range(s: &str) -> Result<(f64, f64), PlanError> {
 }
 
 fn check_wind(lo: f64, hi: f64) -> Result<(), PlanError> {
-    positive("the minimum wind", " of m/s", lo)?;
-    positive("the maximum wind", " of m/s", hi)?;
+    let why = "faster than any wind on Earth or Mars";
+    at_most("the minimum wind", " m/s", lo, MAX_WIND_MS, why)?;
+    at_most("the maximum wind", " m/s", hi, MAX_WIND_MS, why)?;
     if lo > hi {
         return Err(bad(format!("the minimum wind ({lo} m/s) is above the maximum ({hi} m/s)")));
     }
@@ -360,10 +379,20 @@ pub fn maskell_q_factor(epsilon: f64, cd: f64, blockage: f64) -> f64 {
 /// Work out a plan (thesis §3.1.1–3.1.6). Errors name the bad input.
 pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
     positive("the body diameter", " of metres", input.body_diameter_m)?;
+    at_most("the body diameter", " m", input.body_diameter_m, MAX_BODY_DIAMETER_M, "a full-scale body")?;
     positive("the model diameter", " of metres", input.model_diameter_m)?;
+    at_most(
+        "the model diameter",
+        " m",
+        input.model_diameter_m,
+        crate::config::MAX_MODEL_DIAMETER_M,
+        "a wind-tunnel model",
+    )?;
     check_wind(input.wind_min_ms, input.wind_max_ms)?;
     positive("the guessed drag coefficient", "", input.cd_guess)?;
+    at_most("the guessed drag coefficient", "", input.cd_guess, 100.0, "no body's C_D is larger")?;
     positive("the hold time", " of seconds", input.hold_s)?;
+    at_most("the hold time", " s", input.hold_s, 86_400.0, "a day")?;
     positive("the full-scale density", " of kg/m3", input.full_scale_air.rho_kgm3)?;
     positive("the full-scale viscosity", " of Pa s", input.full_scale_air.mu_pas)?;
     positive("the tunnel air density", " of kg/m3", input.tunnel_air.rho_kgm3)?;
@@ -446,7 +475,35 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
         })
         .collect();
 
+    if let Some(p) = setpoints
+        .iter()
+        .find(|p| ![p.q_pa, p.v_ms, p.re_test, p.re_eff, p.drag_n, p.u_cd].iter().all(|x| x.is_finite()))
+    {
+        return Err(bad(format!(
+            "set-point {} works out to q = {} Pa, v = {} m/s: not a number a tunnel can be set to; \
+             check the wind range and the diameters",
+            p.index,
+            crate::config::num(p.q_pa),
+            crate::config::num(p.v_ms)
+        )));
+    }
+    if blockage >= 1.0 {
+        return Err(bad(format!(
+            "the model ({} m across) does not fit in the test section ({:.3} m2)",
+            d, c
+        )));
+    }
     let mut warnings = Vec::new();
+    let max_q_pa = input.tunnel.max_q_pa();
+    let over_q = setpoints.iter().filter(|p| p.q_pa > max_q_pa).count();
+    if over_q > 0 {
+        warnings.push(format!(
+            "{over_q} of {n} set-points need more than the tunnel's highest q of {:.1} psf (`max_q_psf`); \
+             the highest needs {:.1} psf: use a larger model or a lower wind",
+            units::pa_to_psf(max_q_pa),
+            units::pa_to_psf(setpoints.iter().map(|p| p.q_pa).fold(0.0, f64::max))
+        ));
+    }
     if blockage > BLOCKAGE_WARN_FRAC {
         warnings.push(format!(
             "blockage ratio {:.2} % is above 1 %: correct C_D for blockage (Maskell estimate {:+.2} %)",
@@ -748,8 +805,14 @@ struct SerSchedule<'a> {
     setpoint: &'a [Setpoint],
 }
 
+/// The longest time a schedule holds anything, s (a day).
+pub const MAX_SCHEDULE_S: f64 = 86_400.0;
+/// The highest q a schedule may ask for, Pa (1 MPa: far beyond any subsonic tunnel).
+pub const MAX_SCHEDULE_Q_PA: f64 = 1e6;
+
 /// Read and parse a schedule file.
 pub fn load_schedule(path: &Path) -> Result<Schedule, ScheduleError> {
+    crate::config::check_regular(path)?;
     let text = std::fs::read_to_string(path)
         .map_err(|source| ScheduleError::Io { path: path.to_owned(), source })?;
     Schedule::parse(&text, path)
@@ -772,11 +835,13 @@ impl Schedule {
         }
         let nonneg = |key: &str, v: &Option<toml::Spanned<f64>>, default: f64| match v {
             None => Ok(default),
-            Some(s) if s.get_ref().is_finite() && *s.get_ref() >= 0.0 => Ok(*s.get_ref()),
+            Some(s) if s.get_ref().is_finite() && (0.0..=MAX_SCHEDULE_S).contains(s.get_ref()) => {
+                Ok(*s.get_ref())
+            }
             Some(s) => Err(invalid(format!(
-                "line {}: `{key}` must be a number of seconds >= 0, found {}",
+                "line {}: `{key}` must be a number of seconds from 0 to {MAX_SCHEDULE_S} (a day), found {}",
                 line_of(s.span()),
-                s.get_ref()
+                crate::config::num(*s.get_ref())
             ))),
         };
         let wind_off_s = nonneg("wind_off_s", &raw.wind_off_s, DEFAULT_WIND_OFF_S)?;
@@ -787,21 +852,22 @@ impl Schedule {
         let mut setpoints = Vec::with_capacity(raw.setpoint.len());
         for (i, sp) in raw.setpoint.into_iter().enumerate() {
             let sp = sp.into_inner();
-            let positive_key = |key: &str, unit: &str, v: &toml::Spanned<f64>| {
-                if v.get_ref().is_finite() && *v.get_ref() > 0.0 {
+            let positive_key = |key: &str, unit: &str, max: f64, v: &toml::Spanned<f64>| {
+                if v.get_ref().is_finite() && *v.get_ref() > 0.0 && *v.get_ref() <= max {
                     Ok(*v.get_ref())
                 } else {
                     Err(invalid(format!(
-                        "line {}: set-point {}: `{key}` must be a positive number of {unit}, found {}",
+                        "line {}: set-point {}: `{key}` must be a positive number of {unit} up to {}, found {}",
                         line_of(v.span()),
                         i + 1,
-                        v.get_ref()
+                        crate::config::num(max),
+                        crate::config::num(*v.get_ref())
                     )))
                 }
             };
             setpoints.push(Setpoint {
-                q_pa: positive_key("q_pa", "Pa", &sp.q_pa)?,
-                hold_s: positive_key("hold_s", "seconds", &sp.hold_s)?,
+                q_pa: positive_key("q_pa", "Pa", MAX_SCHEDULE_Q_PA, &sp.q_pa)?,
+                hold_s: positive_key("hold_s", "seconds", MAX_SCHEDULE_S, &sp.hold_s)?,
                 q_psf: sp.q_psf,
                 v_ms: sp.v_ms,
                 re_test: sp.re_test,

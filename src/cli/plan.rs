@@ -106,8 +106,16 @@ fn state(what: &str, t_k: f64, p_pa: f64) -> anyhow::Result<()> {
     if !(t_k.is_finite() && t_k > 0.0) {
         anyhow::bail!("{what} temperature must be a positive number of kelvin, found {t_k}");
     }
+    if t_k > 1000.0 {
+        anyhow::bail!(
+            "{what} temperature must be at most 1000 K (no planet's air is hotter), found {t_k:e} K"
+        );
+    }
     if !(p_pa.is_finite() && p_pa > 0.0) {
         anyhow::bail!("{what} pressure must be a positive number of pascals, found {p_pa}");
+    }
+    if p_pa > 1e7 {
+        anyhow::bail!("{what} pressure must be at most 1e7 Pa (100 bar), found {p_pa:e} Pa");
     }
     Ok(())
 }
@@ -151,11 +159,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(d) => d,
         None => ModelCatalogue::builtin().get("sphere").map(|m| m.diameter_m).unwrap_or(0.080),
     };
-    if !(a.wind_off.is_finite() && a.wind_off >= 0.0) {
-        anyhow::bail!("--wind-off must be a number of seconds >= 0, found {}", a.wind_off);
+    if !(a.wind_off.is_finite() && (0.0..=86_400.0).contains(&a.wind_off)) {
+        anyhow::bail!("--wind-off must be a number of seconds from 0 to 86400 (a day), found {}", a.wind_off);
     }
-    if !(a.transition.is_finite() && a.transition >= 0.0) {
-        anyhow::bail!("--transition must be a number of seconds >= 0, found {}", a.transition);
+    if !(a.transition.is_finite() && (0.0..=86_400.0).contains(&a.transition)) {
+        anyhow::bail!(
+            "--transition must be a number of seconds from 0 to 86400 (a day), found {}",
+            a.transition
+        );
     }
     let input = PlanInput {
         atmosphere_name,

@@ -188,11 +188,11 @@ impl RunMeta {
         let model = k.str("model")?;
         // Physical ranges: no model is over 10 m across, no angle beyond a
         // full turn, no instrument streams at 10 MHz.
-        let within = |key: &str, v: Option<f64>, lo: f64, lo_ok: bool, hi: f64, unit: &str| {
-            match v {
-                Some(x) => crate::config::check_range(key, x, lo, lo_ok, hi, unit).map(|_| v).map_err(|m| k.err(m)),
-                None => Ok(None),
+        let within = |key: &str, v: Option<f64>, lo: f64, lo_ok: bool, hi: f64, unit: &str| match v {
+            Some(x) => {
+                crate::config::check_range(key, x, lo, lo_ok, hi, unit).map(|_| v).map_err(|m| k.err(m))
             }
+            None => Ok(None),
         };
         let diameter_m = within(
             "diameter_m",
@@ -366,7 +366,10 @@ operator = "JS"
             (GOOD.replace("diameter_m = 0.08", "diameter_m = 1e308"), "key `diameter_m` is 1e308, expected"),
             (GOOD.replace("diameter_m = 0.08", "diameter_m = inf"), "key `diameter_m` is inf"),
             (GOOD.replace("diameter_m = 0.08", "diameter_m = nan"), "key `diameter_m` is NaN"),
-            (GOOD.replace("notes =", "reference_area_m2 = 1e300\nnotes ="), "key `reference_area_m2` is 1e300"),
+            (
+                GOOD.replace("notes =", "reference_area_m2 = 1e300\nnotes ="),
+                "key `reference_area_m2` is 1e300",
+            ),
             (GOOD.replace("alpha_deg = 0.0", "alpha_deg = 1e9"), "key `alpha_deg` is 1e9"),
             (GOOD.replace("beta_deg = 0", "beta_deg = -1e300"), "key `beta_deg` is -1e300"),
             (GOOD.replace("loadcell_rate_hz = 10000.0", "loadcell_rate_hz = 0"), "`loadcell_rate_hz` is 0"),

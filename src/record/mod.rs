@@ -81,7 +81,9 @@ pub enum RecordError {
     },
     /// A run file is a FIFO, a device, a socket or a folder: reading it
     /// could wait forever or read something that is not a recording.
-    #[error("{path}: is {what}, not a regular file; a run file must be a regular file (refused rather than read)")]
+    #[error(
+        "{path}: is {what}, not a regular file; a run file must be a regular file (refused rather than read)"
+    )]
     NotRegular {
         /// The file.
         path: PathBuf,

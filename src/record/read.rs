@@ -507,6 +507,9 @@ pub(crate) struct LoadcellSummary {
     pub rejected_first: Vec<(u64, f64, [f64; 6])>,
 }
 
+/// A test of one sample's loads: false rejects it.
+pub(crate) type AcceptFt<'a> = dyn Fn(&[f64; 6]) -> bool + Sync + 'a;
+
 /// How many rejected samples a read keeps to name in its warning (the
 /// rest are only counted, so memory stays bounded whatever the file holds).
 pub(crate) const MAX_REJECTED_KEPT: usize = 16;
@@ -550,7 +553,7 @@ pub(crate) fn read_loadcell_parallel(
 pub(crate) fn read_loadcell_parallel_checked(
     path: &Path,
     chunk_bytes: u64,
-    accept: Option<&(dyn Fn(&[f64; 6]) -> bool + Sync)>,
+    accept: Option<&AcceptFt<'_>>,
     sink: &mut dyn FnMut(&[TimedFt], u64),
 ) -> Result<Option<LoadcellSummary>, RecordError> {
     use rayon::prelude::*;

@@ -19,7 +19,7 @@
 
 use std::path::Path;
 
-use crate::config::TunnelConfig;
+use crate::config::{TunnelConfig, num};
 use crate::record::{LoadcellReader, ReadWarning, RecordError, TunnelReader, TunnelSample, read};
 
 /// Default bin width, s.
@@ -176,13 +176,14 @@ impl SampleLimits {
 
     /// Why a load-cell sample is not physical, or `None` if it is.
     pub fn loadcell_reason(&self, ft: &[f64; 6]) -> Option<String> {
-        (0..6).find(|&i| !(ft[i].abs() <= self.ft_abs_max[i])).map(|i| {
+        // Written so that NaN (which compares false) is rejected too.
+        (0..6).find(|&i| ft[i].is_nan() || ft[i].abs() > self.ft_abs_max[i]).map(|i| {
             let (name, unit) = AXES[i];
             if ft[i].is_finite() {
                 format!(
-                    "{name} = {:e} {unit}, beyond {LOAD_RANGE_MARGIN} times the load cell's range of ±{} {unit}",
-                    ft[i],
-                    self.ft_abs_max[i] / LOAD_RANGE_MARGIN
+                    "{name} = {} {unit}, beyond {LOAD_RANGE_MARGIN} times the load cell's range of ±{} {unit}",
+                    num(ft[i]),
+                    num(self.ft_abs_max[i] / LOAD_RANGE_MARGIN)
                 )
             } else {
                 format!("{name} is {}, not a number", ft[i])
@@ -201,7 +202,7 @@ impl SampleLimits {
         checks.into_iter().find(|(_, x, _, (lo, hi), _)| !(x >= lo && x <= hi)).map(
             |(name, x, unit, (lo, hi), what)| {
                 if x.is_finite() {
-                    format!("{name} = {x:e} {unit}, outside {what} ({lo:.4} to {hi:.4} {unit})")
+                    format!("{name} = {} {unit}, outside {what} ({} to {} {unit})", num(x), num(lo), num(hi))
                 } else {
                     format!("{name} is {x}, not a number")
                 }
@@ -303,7 +304,7 @@ fn bin_loadcell_chunked(
 ) -> Result<Binned<LoadcellBin>, RecordError> {
     let mut out = Binned { bin_s, ..Default::default() };
     let accept = |ft: &[f64; 6]| limits.is_none_or(|l| l.loadcell_reason(ft).is_none());
-    let accept: Option<&(dyn Fn(&[f64; 6]) -> bool + Sync)> = limits.map(|_| &accept as _);
+    let accept: Option<&read::AcceptFt<'_>> = limits.map(|_| &accept as _);
     let parallel = read::read_loadcell_parallel_checked(path, chunk_bytes, accept, &mut |samples, bytes| {
         for (t, ft) in samples {
             add_loadcell(&mut out, *t, ft);
@@ -501,5 +502,83 @@ mod tests {
             }
             assert!(want.contains("line 1478"), "{want}");
         }
+    }
+
+    #[test]
+    fn non_physical_samples_are_left_out_with_their_lines_in_both_readers() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = noisy_file(dir.path(), 3000);
+        let text = std::fs::read_to_string(&p).unwrap();
+        // Line 1 is the header; corrupt three data lines far apart.
+        let mut lines: Vec<String> = text.split('\n').map(String::from).collect();
+        let bad = [(200usize, 2usize, "1e200"), (1500, 4, "NaN"), (2600, 6, "-inf")];
+        for &(line, col, v) in &bad {
+            let mut f: Vec<&str> = lines[line - 1].split(',').collect();
+            f[col] = v;
+            lines[line - 1] = f.join(",");
+        }
+        std::fs::write(&p, lines.join("\n")).unwrap();
+        let cfg = TunnelConfig::ncsu();
+        let limits = SampleLimits::for_run(cfg.range6(), &cfg);
+        let seq = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX, Some(&limits)).unwrap();
+        assert_eq!(seq.rejected, 3);
+        let got: Vec<u64> = seq.rejected_first.iter().map(|r| r.line).collect();
+        assert_eq!(got, [200, 1500, 2600]);
+        assert!(seq.rejected_first[0].reason.starts_with("Fx = 4.448"), "{:?}", seq.rejected_first);
+        assert!(seq.rejected_first[1].reason.contains("Fz is NaN"), "{:?}", seq.rejected_first);
+        assert!(seq.rejected_first[2].reason.contains("Ty is -inf"), "{:?}", seq.rejected_first);
+        // The bins are those of the file without the three lines.
+        let mut clean = lines.clone();
+        for &(line, _, _) in bad.iter().rev() {
+            clean.remove(line - 1);
+        }
+        let q = dir.path().join("clean.csv");
+        std::fs::write(&q, clean.join("\n")).unwrap();
+        let want = bin_loadcell_chunked(&q, 0.01, &|_| {}, u64::MAX, None).unwrap();
+        assert_eq!(seq.bins, want.bins);
+        // Without limits, the same file is an error at the NaN (the plain reader is strict).
+        let e = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX, None).unwrap_err().to_string();
+        assert!(e.contains("line 1500") && e.contains("expected a finite number"), "{e}");
+        // The parallel reader gives the same bins and the same lines.
+        for chunk in [64, 997, 4096] {
+            let par = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk, Some(&limits)).unwrap();
+            assert_eq!(par, seq, "chunk {chunk}");
+        }
+    }
+
+    #[test]
+    fn tunnel_samples_outside_the_limits_are_left_out() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("tunnel.csv");
+        let mut text = String::from("t_s,seq,q_pa,t_c,rho_kgm3,v_ms\n");
+        for k in 0..100 {
+            let (q, t, rho) = match k {
+                10 => ("1e308", "20", "1.2"),
+                20 => ("100", "-300", "1.2"),
+                30 => ("100", "20", "0"),
+                40 => ("100", "inf", "1.2"),
+                _ => ("100", "20", "1.2"),
+            };
+            text.push_str(&format!("{},{k},{q},{t},{rho},12.9\n", k as f64 * 0.01));
+        }
+        std::fs::write(&p, text).unwrap();
+        let cfg = TunnelConfig::ncsu();
+        let limits = SampleLimits::for_run(cfg.range6(), &cfg);
+        let b = bin_tunnel_checked(&p, 0.1, &limits).unwrap();
+        assert_eq!(b.rejected, 4);
+        let lines: Vec<u64> = b.rejected_first.iter().map(|r| r.line).collect();
+        assert_eq!(lines, [12, 22, 32, 42]);
+        assert!(b.rejected_first[0].reason.starts_with("q = 1e308 Pa, outside the tunnel's q range"));
+        assert!(
+            b.rejected_first[1].reason.starts_with("T = -26.85 K, outside any tunnel air (150 to 400 K)"),
+            "{:?}",
+            b.rejected_first[1]
+        );
+        assert!(b.rejected_first[2].reason.starts_with("rho = 0 kg/m3"), "{:?}", b.rejected_first[2]);
+        assert!(b.rejected_first[3].reason.starts_with("T is inf"), "{:?}", b.rejected_first[3]);
+        assert_eq!(b.bins.iter().map(|x| x.n).sum::<u32>(), 96);
+        assert!(b.bins.iter().all(|x| (x.q_pa() - 100.0).abs() < 1e-9));
+        // The plain reader stops at the first of them as before.
+        assert!(bin_tunnel(&p, 0.1).is_err());
     }
 }

@@ -223,10 +223,8 @@ pub fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<Stri
     if runs.is_empty() {
         bail!("{}: no runs found (expected sub-folders with a run.toml)", dir.display());
     }
-    let warnings = skipped
-        .into_iter()
-        .map(|(p, why)| format!("folder {} is not reduced: {why}", p.display()))
-        .collect();
+    let warnings =
+        skipped.into_iter().map(|(p, why)| format!("folder {} is not reduced: {why}", p.display())).collect();
     Ok((runs, warnings))
 }
 

@@ -228,16 +228,18 @@ pub fn find_plateaus_explained(
             // makes no point is said; short wobbles during a ramp are not.
             if !windoff && b0 - a0 >= per_s {
                 let gap = |r: std::ops::Range<usize>| bins[r].iter().position(|x| x.n == 0);
-                let before = gap(a0.saturating_sub(half_w)..a0);
-                let after = gap(b0..(b0 + half_w).min(n));
+                // The steady test needs `half_w` whole bins either side, so a
+                // stretch cut by a gap ends (or starts) up to 2·half_w from it.
+                let reach = 2 * half_w + 1;
+                let before = bins[a0.saturating_sub(reach)..a0].iter().rposition(|x| x.n == 0);
+                let after = gap(b0..(b0 + reach).min(n));
                 let cut = match (before, after) {
-                    (_, Some(k)) => format!(
-                        "; it ends at a gap in the tunnel stream at {:.1} s",
-                        (b0 + k) as f64 * bin_s
-                    ),
+                    (_, Some(k)) => {
+                        format!("; it ends at a gap in the tunnel stream at {:.1} s", (b0 + k) as f64 * bin_s)
+                    }
                     (Some(k), None) => format!(
-                        "; it starts after a gap in the tunnel stream at {:.1} s",
-                        (a0.saturating_sub(half_w) + k) as f64 * bin_s
+                        "; it starts after a gap in the tunnel stream that ends at {:.1} s",
+                        (a0.saturating_sub(reach) + k + 1) as f64 * bin_s
                     ),
                     _ => String::new(),
                 };
@@ -272,7 +274,11 @@ pub fn find_plateaus_explained(
             if t0 < 0.0 || t1 > t_run {
                 notes.push(format!(
                     "the marked window {t0:.1} s to {t1:.1} s reaches outside the run (0 to {t_run:.1} s){}",
-                    if t0 >= t_run || t1 <= 0.0 { "; it is ignored" } else { "; only its part inside is used" }
+                    if t0 >= t_run || t1 <= 0.0 {
+                        "; it is ignored"
+                    } else {
+                        "; only its part inside is used"
+                    }
                 ));
             }
             let a = bin_index(t0, bin_s).min(n);
@@ -463,5 +469,73 @@ mod tests {
         let p = find_plateaus(&bins, 0.1, &cfg, &[]);
         let (z0, z1) = zero_windows(&p, bins.len());
         assert!(z0.is_some() && z1.is_none(), "{p:#?}");
+    }
+
+    #[test]
+    fn steady_stretches_that_make_no_point_say_why() {
+        let cfg = TunnelConfig::ncsu();
+        // A 12 s hold at 200 Pa (τ = 1.5 s): steady for the last 4 s or so, under
+        // 5 s once the approach and the settling are trimmed.
+        let bins = stepped(&[(0.0, 12.0), (200.0, 12.0), (400.0, 30.0), (0.0, 12.0)]);
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[]);
+        assert_eq!(p.iter().filter(|p| p.kind == PlateauKind::Point).count(), 1, "{p:#?}");
+        assert_eq!(notes.len(), 1, "{notes:#?}");
+        assert!(
+            notes[0].starts_with("the steady stretch at q = 19")
+                || notes[0].starts_with("the steady stretch at q = 20"),
+            "{notes:?}"
+        );
+        assert!(notes[0].contains("shorter than `min_hold_s` = 5 s"), "{notes:?}");
+        // A 30 s hold cut in two by a 20 s gap in the tunnel stream: pieces too short, the gap named.
+        let mut bins = stepped(&[(0.0, 12.0), (300.0, 40.0), (0.0, 12.0)]);
+        for b in &mut bins[250..450] {
+            *b = TunnelBin::default();
+        }
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[]);
+        assert!(p.iter().all(|p| p.kind == PlateauKind::WindOff), "{p:#?}");
+        assert!(
+            notes.iter().any(|n| n.contains("ends at a gap in the tunnel stream at 25.0 s")),
+            "{notes:#?}"
+        );
+        assert!(
+            notes.iter().any(|n| n.contains("starts after a gap in the tunnel stream that ends at 45.0 s")),
+            "{notes:#?}"
+        );
+        // A clean run has nothing to say.
+        let bins = stepped(&[(0.0, 15.0), (100.0, 30.0), (300.0, 30.0), (0.0, 15.0)]);
+        assert!(find_plateaus_explained(&bins, 0.1, &cfg, &[]).1.is_empty());
+    }
+
+    #[test]
+    fn bad_marks_are_said() {
+        let cfg = TunnelConfig::ncsu();
+        let bins = stepped(&[(0.0, 15.0), (100.0, 30.0), (300.0, 30.0), (0.0, 15.0)]);
+        let ev = |t: f64, d: &str| EventRow { t_s: t, kind: "mark".into(), detail: d.into() };
+        let events = vec![
+            ev(2.0, "end"),      // no start
+            ev(20.0, "start a"), // followed by another start
+            ev(25.0, "start b"),
+            ev(40.0, "end b"), // a good window
+            ev(50.0, "start c"),
+            ev(45.0, "end c"), // inverted
+            ev(80.0, "start d"),
+            ev(500.0, "end d"),  // beyond the run's 90 s
+            ev(85.0, "start e"), // never ended
+        ];
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &events);
+        let all = notes.join("\n");
+        for want in [
+            "the mark `end` at 2.0 s has no `start`",
+            "the mark `start` at 20.0 s has no `end` before the next `start` at 25.0 s",
+            "the mark `end` at 45.0 s is not after its `start` at 50.0 s (inverted)",
+            "the marked window 80.0 s to 500.0 s reaches outside the run (0 to 90.0 s); only its part inside is used",
+            "the mark `start` at 85.0 s has no `end`",
+        ] {
+            assert!(all.contains(want), "wanted `{want}` in\n{all}");
+        }
+        assert_eq!(notes.len(), 5, "{all}");
+        let marked: Vec<_> = p.iter().filter(|p| p.source == PlateauSource::Marked).collect();
+        assert_eq!(marked.len(), 2, "{p:#?}");
+        assert!((marked[0].t_start_s - 25.0).abs() < 1e-9 && (marked[1].t_end_s - 90.0).abs() < 1e-9);
     }
 }
