@@ -87,7 +87,7 @@ fn one_absurd_sample_costs_one_sample_not_the_run() {
     let w = res.warnings.join("\n");
     for want in [
         format!(
-            "kite: tunnel.csv: 2 non-physical samples left out of the reduction: line {tn_line} (t = 42.0000 s): q = 1e308 Pa, outside the tunnel's q range"
+            "kite: tunnel.csv: 2 non-physical samples left out of the reduction: line {tn_line} (t = 42.0000 s): q = 1e308 Pa, outside the tunnel's q range (-1225.7346 to 2451.4693 Pa)"
         ),
         format!("line {} (t = 42.5000 s): T is NaN", tn_line + 500),
         format!(
