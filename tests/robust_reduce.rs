@@ -320,3 +320,38 @@ fn plan_refuses_absurd_numbers() {
         "{e}"
     );
 }
+
+#[test]
+fn load_limits_come_from_the_runs_calibration_file() {
+    let (_tmp, dir) = campaign_dir("cal-limits");
+    small_campaign(&dir);
+    // Fy = 20 lbf (89 N) in the 250 Pa hold: within twice the tunnel file's
+    // 130 N, beyond twice the 20 N of a calibration file rated at 20 N on Fy.
+    let lc = dir.join("kite/loadcell.csv");
+    set_fields(&lc, 84_000 + 2, &["fy_lbf"], "20");
+    let res = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
+    let run = res.runs.iter().find(|r| r.meta.run_id == "kite").unwrap();
+    assert_eq!(run.loadcell.rejected, 0);
+    let cal =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/calibration/sim-gamma-si-130-10.cal"))
+            .unwrap();
+    let fy = "<Axis Name=\"Fy\"";
+    let at = cal.find(fy).unwrap();
+    let line_end = at + cal[at..].find('\n').unwrap();
+    let small = format!("{}{}", &cal[..at], cal[at..line_end].replace("max=\"130\"", "max=\"20\""))
+        + &cal[line_end..];
+    assert_ne!(small, cal);
+    std::fs::write(dir.join("small.cal"), small).unwrap();
+    let toml = dir.join("kite/run.toml");
+    let meta = std::fs::read_to_string(&toml).unwrap();
+    std::fs::write(&toml, format!("calibration = \"small.cal\"\n{meta}")).unwrap();
+    let res = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
+    let run = res.runs.iter().find(|r| r.meta.run_id == "kite").unwrap();
+    assert_eq!(run.loadcell.rejected, 1);
+    let w = res.warnings.join("\n");
+    assert!(
+        w.contains(&format!("line {}", 84_000 + 2))
+            && w.contains("beyond 2 times the load cell's range of ±20 N"),
+        "{w}"
+    );
+}
