@@ -60,6 +60,8 @@ fn one_absurd_sample_costs_one_sample_not_the_run() {
     let clean = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
     let clean_pts: Vec<_> = clean.points.iter().filter(|p| p.run_id == "kite").cloned().collect();
     assert_eq!(clean_pts.len(), truth.len(), "{clean_pts:#?}");
+    // A clean run has nothing to say about its holds.
+    assert!(!clean.warnings.iter().any(|w| w.contains("makes no point")), "{:?}", clean.warnings);
 
     // In the middle of the 250 Pa hold (t = 12 + 18 + 6 + 6 = 42 s): one tunnel
     // line with q = 1e308 (both units), one with T = NaN; one load-cell line with
@@ -222,6 +224,11 @@ fn absurd_run_and_config_values_are_refused_naming_the_key() {
         let err = reduce_err(&["--tunnel", tunnel.to_str().unwrap()]);
         assert!(err.contains("tunnel.toml: ") && err.contains(want), "{err}");
     }
+    // campaign.toml: a path that is not a string is refused, not ignored.
+    std::fs::write(dir.join("campaign.toml"), "tunnel = 5\n").unwrap();
+    let err = reduce_err(&[]);
+    assert!(err.contains("campaign.toml: key `tunnel` is a integer (`5`), expected a string"), "{err}");
+    std::fs::remove_file(dir.join("campaign.toml")).unwrap();
     let models = dir.join("models.toml");
     std::fs::write(&models, "[sphere]\ndiameter_m = 1e308\n").unwrap();
     let err = reduce_err(&["--models", models.to_str().unwrap()]);

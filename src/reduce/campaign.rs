@@ -280,7 +280,19 @@ fn campaign_config(
     opts: &ReduceOptions,
 ) -> anyhow::Result<(TunnelConfig, String, ModelCatalogue)> {
     let ctoml = dir.join(record::CAMPAIGN_TOML);
-    let table = if ctoml.is_file() { Some(record::read_table(&ctoml)?) } else { None };
+    let table = if ctoml.exists() { Some(record::read_table(&ctoml)?) } else { None };
+    for k in ["tunnel", "models"] {
+        if let Some(v) = table.as_ref().and_then(|t| t.get(k))
+            && !v.is_str()
+        {
+            bail!(
+                "{}: key `{k}` is a {} (`{v}`), expected a string: the path of the {} file, relative to the campaign folder",
+                ctoml.display(),
+                v.type_str(),
+                if k == "tunnel" { "tunnel" } else { "model catalogue" }
+            );
+        }
+    }
     let key = |k: &str| table.as_ref().and_then(|t| t.get(k)).and_then(|v| v.as_str()).map(|s| dir.join(s));
     let tunnel_path = opts.tunnel.clone().or_else(|| key("tunnel"));
     let (tunnel, source) = match tunnel_path {
