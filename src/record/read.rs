@@ -537,7 +537,7 @@ pub(crate) const PARALLEL_CHUNK_BYTES: u64 = 8 << 20;
 /// than 64 KiB, or anything wrong at all. Errors are then reported by the
 /// sequential [`LoadcellReader`], exactly as before, at their exact line.
 /// The caller must discard what `sink` was given before `Ok(None)`.
-#[cfg(test)]
+#[cfg_attr(not(test), allow(dead_code))]
 pub(crate) fn read_loadcell_parallel(
     path: &Path,
     chunk_bytes: u64,
