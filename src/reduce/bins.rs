@@ -9,10 +9,18 @@
 //!
 //! Bins are indexed by ⌊t_s / width⌋; a gap in the recording leaves bins
 //! with `n = 0`, and samples keep their recorded times (nothing shifts).
+//!
+//! A sample no instrument could have measured ([`SampleLimits`]: a load
+//! beyond twice the load cell's rated range, q far beyond the tunnel's
+//! range, a temperature, density or speed no subsonic tunnel reaches, or a
+//! value that is not finite) is left out of its bin and counted, with the
+//! line of the first few ([`Rejected`]), so one corrupt record costs one
+//! sample instead of the run.
 
 use std::path::Path;
 
-use crate::record::{LoadcellReader, ReadWarning, RecordError, TunnelReader, read};
+use crate::config::{TunnelConfig, num};
+use crate::record::{LoadcellReader, ReadWarning, RecordError, TunnelReader, TunnelSample, read};
 
 /// Default bin width, s.
 pub const DEFAULT_BIN_S: f64 = 0.1;
@@ -104,6 +112,105 @@ pub struct Gap {
     pub lost: u64,
 }
 
+/// A recorded sample left out of its bin as non-physical.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rejected {
+    /// Line of the file.
+    pub line: u64,
+    /// Its `t_s`.
+    pub t_s: f64,
+    /// Which value and why, in words.
+    pub reason: String,
+}
+
+/// Loads are rejected beyond this multiple of the rated range: a load cell's
+/// electronics saturate close to the rated load, so a reading twice beyond
+/// it cannot be a measurement, while readings between the range and this
+/// margin are kept and flagged as saturation.
+pub const LOAD_RANGE_MARGIN: f64 = 2.0;
+
+/// The bounds of a physical sample; outside them a sample is rejected.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleLimits {
+    /// Largest |value| of Fx, Fy, Fz (N) and Tx, Ty, Tz (N·m) kept.
+    pub ft_abs_max: [f64; 6],
+    /// Dynamic pressure kept, Pa (lowest, highest).
+    pub q_pa: (f64, f64),
+    /// Static temperature kept, K.
+    pub t_k: (f64, f64),
+    /// Density kept, kg/m³.
+    pub rho_kgm3: (f64, f64),
+    /// Speed kept, m/s.
+    pub v_ms: (f64, f64),
+}
+
+const AXES: [(&str, &str); 6] =
+    [("Fx", "N"), ("Fy", "N"), ("Fz", "N"), ("Tx", "N m"), ("Ty", "N m"), ("Tz", "N m")];
+
+impl SampleLimits {
+    /// Anything finite is kept (what the plain `bin_*` functions use).
+    pub const FINITE: SampleLimits = SampleLimits {
+        ft_abs_max: [f64::MAX; 6],
+        q_pa: (f64::MIN, f64::MAX),
+        t_k: (f64::MIN, f64::MAX),
+        rho_kgm3: (f64::MIN, f64::MAX),
+        v_ms: (f64::MIN, f64::MAX),
+    };
+
+    /// The limits of a run: loads within [`LOAD_RANGE_MARGIN`] × `range6`
+    /// (the load cell's rated range, N and N·m); q from −q_max to 2·q_max
+    /// with the tunnel's q_max (a transducer reads a little below zero with
+    /// the wind off, never a tunnel's full q); T from 150 K to 400 K, ρ from
+    /// 0.01 to 10 kg/m³ and v from 0 to 2·√(2 q_max / 0.5 kg/m³), far beyond any
+    /// subsonic tunnel's air, a long way inside what a corrupt line holds.
+    pub fn for_run(range6: [f64; 6], tunnel: &TunnelConfig) -> SampleLimits {
+        let q_max = tunnel.max_q_pa();
+        SampleLimits {
+            ft_abs_max: range6.map(|r| LOAD_RANGE_MARGIN * r),
+            q_pa: (-q_max, 2.0 * q_max),
+            t_k: (150.0, 400.0),
+            rho_kgm3: (0.01, 10.0),
+            v_ms: (0.0, 2.0 * (2.0 * q_max / 0.5f64).sqrt()),
+        }
+    }
+
+    /// Why a load-cell sample is not physical, or `None` if it is.
+    pub fn loadcell_reason(&self, ft: &[f64; 6]) -> Option<String> {
+        // Written so that NaN (which compares false) is rejected too.
+        (0..6).find(|&i| ft[i].is_nan() || ft[i].abs() > self.ft_abs_max[i]).map(|i| {
+            let (name, unit) = AXES[i];
+            if ft[i].is_finite() {
+                format!(
+                    "{name} = {} {unit}, beyond {LOAD_RANGE_MARGIN} times the load cell's range of ±{} {unit}",
+                    num(ft[i]),
+                    num(self.ft_abs_max[i] / LOAD_RANGE_MARGIN)
+                )
+            } else {
+                format!("{name} is {}, not a number", ft[i])
+            }
+        })
+    }
+
+    /// Why a tunnel sample is not physical, or `None` if it is.
+    pub fn tunnel_reason(&self, s: &TunnelSample) -> Option<String> {
+        let checks = [
+            ("q", s.q_pa, "Pa", self.q_pa, "the tunnel's q range"),
+            ("T", s.t_k, "K", self.t_k, "any tunnel air"),
+            ("rho", s.rho_kgm3, "kg/m3", self.rho_kgm3, "any tunnel air"),
+            ("v", s.v_ms, "m/s", self.v_ms, "the tunnel's speeds"),
+        ];
+        checks.into_iter().find(|(_, x, _, (lo, hi), _)| !(x >= lo && x <= hi)).map(
+            |(name, x, unit, (lo, hi), what)| {
+                if x.is_finite() {
+                    format!("{name} = {} {unit}, outside {what} ({} to {} {unit})", num(x), num(lo), num(hi))
+                } else {
+                    format!("{name} is {x}, not a number")
+                }
+            },
+        )
+    }
+}
+
 /// A whole stream, binned.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Binned<B> {
@@ -123,6 +230,19 @@ pub struct Binned<B> {
     pub partial_last_line: bool,
     /// Bytes read.
     pub bytes: u64,
+    /// Samples left out as non-physical ([`SampleLimits`]).
+    pub rejected: u64,
+    /// The first few of them, with their lines.
+    pub rejected_first: Vec<Rejected>,
+}
+
+impl<B> Binned<B> {
+    fn reject(&mut self, line: u64, t_s: f64, reason: String) {
+        self.rejected += 1;
+        if self.rejected_first.len() < read::MAX_REJECTED_KEPT {
+            self.rejected_first.push(Rejected { line, t_s, reason });
+        }
+    }
 }
 
 /// The bin of time `t`; the small offset puts a sample stamped exactly on a
@@ -153,7 +273,17 @@ pub fn bin_loadcell(
     bin_s: f64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Binned<LoadcellBin>, RecordError> {
-    bin_loadcell_chunked(path, bin_s, progress, read::PARALLEL_CHUNK_BYTES)
+    bin_loadcell_chunked(path, bin_s, progress, read::PARALLEL_CHUNK_BYTES, None)
+}
+
+/// As [`bin_loadcell`], leaving out (and counting) the samples outside `limits`.
+pub fn bin_loadcell_checked(
+    path: &Path,
+    bin_s: f64,
+    limits: &SampleLimits,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Binned<LoadcellBin>, RecordError> {
+    bin_loadcell_chunked(path, bin_s, progress, read::PARALLEL_CHUNK_BYTES, Some(limits))
 }
 
 fn add_loadcell(out: &mut Binned<LoadcellBin>, t_s: f64, ft: &[f64; 6]) {
@@ -170,9 +300,12 @@ fn bin_loadcell_chunked(
     bin_s: f64,
     progress: &(dyn Fn(u64) + Sync),
     chunk_bytes: u64,
+    limits: Option<&SampleLimits>,
 ) -> Result<Binned<LoadcellBin>, RecordError> {
     let mut out = Binned { bin_s, ..Default::default() };
-    let parallel = read::read_loadcell_parallel(path, chunk_bytes, &mut |samples, bytes| {
+    let accept = |ft: &[f64; 6]| limits.is_none_or(|l| l.loadcell_reason(ft).is_none());
+    let accept: Option<&read::AcceptFt<'_>> = limits.map(|_| &accept as _);
+    let parallel = read::read_loadcell_parallel_checked(path, chunk_bytes, accept, &mut |samples, bytes| {
         for (t, ft) in samples {
             add_loadcell(&mut out, *t, ft);
         }
@@ -181,14 +314,27 @@ fn bin_loadcell_chunked(
     let warnings = match parallel {
         Some(summary) => {
             out.samples = summary.rows;
+            if let Some(l) = limits {
+                for (line, t_s, ft) in summary.rejected_first {
+                    out.reject(line, t_s, l.loadcell_reason(&ft).unwrap_or_default());
+                }
+                out.rejected = summary.rejected;
+            }
             summary.warnings
         }
         None => {
             // Declined (or something is wrong): start again, sequentially.
             out = Binned { bin_s, ..Default::default() };
             let mut r = LoadcellReader::open(path)?;
+            if limits.is_some() {
+                r = r.lenient();
+            }
             let mut since = 0u64;
             while let Some(s) = r.next_sample()? {
+                if let Some(why) = limits.and_then(|l| l.loadcell_reason(&s.ft)) {
+                    out.reject(r.line(), s.t_s, why);
+                    continue;
+                }
                 add_loadcell(&mut out, s.t_s, &s.ft);
                 since += 1;
                 if since == 65_536 {
@@ -207,9 +353,26 @@ fn bin_loadcell_chunked(
 
 /// Read a `tunnel.csv` into bins.
 pub fn bin_tunnel(path: &Path, bin_s: f64) -> Result<Binned<TunnelBin>, RecordError> {
+    bin_tunnel_checked(path, bin_s, &SampleLimits::FINITE)
+}
+
+/// Read a `tunnel.csv` into bins, leaving out (and counting) the samples outside `limits`.
+pub fn bin_tunnel_checked(
+    path: &Path,
+    bin_s: f64,
+    limits: &SampleLimits,
+) -> Result<Binned<TunnelBin>, RecordError> {
     let mut r = TunnelReader::open(path)?;
+    let checked = *limits != SampleLimits::FINITE;
+    if checked {
+        r = r.lenient();
+    }
     let mut out = Binned { bin_s, ..Default::default() };
     while let Some(s) = r.next_sample()? {
+        if checked && let Some(why) = limits.tunnel_reason(&s) {
+            out.reject(r.line(), s.t_s, why);
+            continue;
+        }
         let k = bin_index(s.t_s, bin_s);
         if k >= out.bins.len() {
             out.bins.resize(k + 1, TunnelBin::default());
@@ -309,12 +472,12 @@ mod tests {
     fn parallel_chunks_give_the_same_bins_as_one_pass() {
         let dir = tempfile::tempdir().unwrap();
         let p = noisy_file(dir.path(), 3000);
-        let one = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX).unwrap();
+        let one = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX, None).unwrap();
         assert!(one.partial_last_line && one.lost > 10 && one.bins.len() > 200);
         // The parallel reader takes this file (it is not falling back).
         assert!(read::read_loadcell_parallel(&p, 200, &mut |_, _| {}).unwrap().is_some());
         for chunk in [50, 61, 200, 997, 4096, 40_000] {
-            let par = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk).unwrap();
+            let par = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk, None).unwrap();
             // Bit-for-bit: same sums in the same order.
             assert_eq!(par, one, "chunk {chunk}");
         }
@@ -332,12 +495,90 @@ mod tests {
         ];
         for t in bad {
             std::fs::write(&p, &t).unwrap();
-            let want = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX).unwrap_err().to_string();
+            let want = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX, None).unwrap_err().to_string();
             for chunk in [64, 1000] {
-                let got = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk).unwrap_err().to_string();
+                let got = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk, None).unwrap_err().to_string();
                 assert_eq!(got, want);
             }
             assert!(want.contains("line 1478"), "{want}");
         }
+    }
+
+    #[test]
+    fn non_physical_samples_are_left_out_with_their_lines_in_both_readers() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = noisy_file(dir.path(), 3000);
+        let text = std::fs::read_to_string(&p).unwrap();
+        // Line 1 is the header; corrupt three data lines far apart.
+        let mut lines: Vec<String> = text.split('\n').map(String::from).collect();
+        let bad = [(200usize, 2usize, "1e200"), (1500, 4, "NaN"), (2600, 6, "-inf")];
+        for &(line, col, v) in &bad {
+            let mut f: Vec<&str> = lines[line - 1].split(',').collect();
+            f[col] = v;
+            lines[line - 1] = f.join(",");
+        }
+        std::fs::write(&p, lines.join("\n")).unwrap();
+        let cfg = TunnelConfig::ncsu();
+        let limits = SampleLimits::for_run(cfg.range6(), &cfg);
+        let seq = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX, Some(&limits)).unwrap();
+        assert_eq!(seq.rejected, 3);
+        let got: Vec<u64> = seq.rejected_first.iter().map(|r| r.line).collect();
+        assert_eq!(got, [200, 1500, 2600]);
+        assert!(seq.rejected_first[0].reason.starts_with("Fx = 4.448"), "{:?}", seq.rejected_first);
+        assert!(seq.rejected_first[1].reason.contains("Fz is NaN"), "{:?}", seq.rejected_first);
+        assert!(seq.rejected_first[2].reason.contains("Ty is -inf"), "{:?}", seq.rejected_first);
+        // The bins are those of the file without the three lines.
+        let mut clean = lines.clone();
+        for &(line, _, _) in bad.iter().rev() {
+            clean.remove(line - 1);
+        }
+        let q = dir.path().join("clean.csv");
+        std::fs::write(&q, clean.join("\n")).unwrap();
+        let want = bin_loadcell_chunked(&q, 0.01, &|_| {}, u64::MAX, None).unwrap();
+        assert_eq!(seq.bins, want.bins);
+        // Without limits, the same file is an error at the NaN (the plain reader is strict).
+        let e = bin_loadcell_chunked(&p, 0.01, &|_| {}, u64::MAX, None).unwrap_err().to_string();
+        assert!(e.contains("line 1500") && e.contains("expected a finite number"), "{e}");
+        // The parallel reader gives the same bins and the same lines.
+        for chunk in [64, 997, 4096] {
+            let par = bin_loadcell_chunked(&p, 0.01, &|_| {}, chunk, Some(&limits)).unwrap();
+            assert_eq!(par, seq, "chunk {chunk}");
+        }
+    }
+
+    #[test]
+    fn tunnel_samples_outside_the_limits_are_left_out() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("tunnel.csv");
+        let mut text = String::from("t_s,seq,q_pa,t_c,rho_kgm3,v_ms\n");
+        for k in 0..100 {
+            let (q, t, rho) = match k {
+                10 => ("1e308", "20", "1.2"),
+                20 => ("100", "-300", "1.2"),
+                30 => ("100", "20", "0"),
+                40 => ("100", "inf", "1.2"),
+                _ => ("100", "20", "1.2"),
+            };
+            text.push_str(&format!("{},{k},{q},{t},{rho},12.9\n", k as f64 * 0.01));
+        }
+        std::fs::write(&p, text).unwrap();
+        let cfg = TunnelConfig::ncsu();
+        let limits = SampleLimits::for_run(cfg.range6(), &cfg);
+        let b = bin_tunnel_checked(&p, 0.1, &limits).unwrap();
+        assert_eq!(b.rejected, 4);
+        let lines: Vec<u64> = b.rejected_first.iter().map(|r| r.line).collect();
+        assert_eq!(lines, [12, 22, 32, 42]);
+        assert!(b.rejected_first[0].reason.starts_with("q = 1e308 Pa, outside the tunnel's q range"));
+        assert!(
+            b.rejected_first[1].reason.starts_with("T = -26.85 K, outside any tunnel air (150 to 400 K)"),
+            "{:?}",
+            b.rejected_first[1]
+        );
+        assert!(b.rejected_first[2].reason.starts_with("rho = 0 kg/m3"), "{:?}", b.rejected_first[2]);
+        assert!(b.rejected_first[3].reason.starts_with("T is inf"), "{:?}", b.rejected_first[3]);
+        assert_eq!(b.bins.iter().map(|x| x.n).sum::<u32>(), 96);
+        assert!(b.bins.iter().all(|x| (x.q_pa() - 100.0).abs() < 1e-9));
+        // The plain reader stops at the first of them as before.
+        assert!(bin_tunnel(&p, 0.1).is_err());
     }
 }

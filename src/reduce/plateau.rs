@@ -103,9 +103,25 @@ pub fn find_plateaus(
     cfg: &TunnelConfig,
     events: &[EventRow],
 ) -> Vec<Plateau> {
+    find_plateaus_explained(bins, bin_s, cfg, events).0
+}
+
+/// As [`find_plateaus`], and say in words why each steady stretch of q
+/// with the wind on that made no plateau was dropped (too short after
+/// trimming, cut by a gap in the tunnel stream), and what is wrong with
+/// any `mark` events (a start with no end, an end with no start, an end
+/// before its start, a window outside the run).
+pub fn find_plateaus_explained(
+    bins: &[TunnelBin],
+    bin_s: f64,
+    cfg: &TunnelConfig,
+    events: &[EventRow],
+) -> (Vec<Plateau>, Vec<String>) {
+    let mut notes = Vec::new();
     let n = bins.len();
     if n == 0 {
-        return Vec::new();
+        notes.extend(marked_windows_explained(events).1);
+        return (Vec::new(), notes);
     }
     let per_s = (1.0 / bin_s).round().max(1.0) as usize;
     let smooth = running_mean_q(bins, per_s / 2);
@@ -204,10 +220,42 @@ pub fn find_plateaus(
         } else {
             b = n;
         }
-        if b <= a || b - a < min_bins.min(if windoff { 2 * per_s } else { min_bins }) {
-            continue;
-        }
-        if !windoff && b - a < min_bins {
+        let too_short = b <= a
+            || b - a < min_bins.min(if windoff { 2 * per_s } else { min_bins })
+            || (!windoff && b - a < min_bins);
+        if too_short {
+            // A stretch with the wind on that is steady for at least 1 s and
+            // makes no point is said; short wobbles during a ramp are not.
+            if !windoff && b0 - a0 >= per_s {
+                let gap = |r: std::ops::Range<usize>| bins[r].iter().position(|x| x.n == 0);
+                // The steady test needs `half_w` whole bins either side, so a
+                // stretch cut by a gap ends (or starts) up to 2·half_w from it.
+                let reach = 2 * half_w + 1;
+                let before = bins[a0.saturating_sub(reach)..a0].iter().rposition(|x| x.n == 0);
+                let after = gap(b0..(b0 + reach).min(n));
+                let cut = match (before, after) {
+                    (_, Some(k)) => {
+                        format!("; it ends at a gap in the tunnel stream at {:.1} s", (b0 + k) as f64 * bin_s)
+                    }
+                    (Some(k), None) => format!(
+                        "; it starts after a gap in the tunnel stream that ends at {:.1} s",
+                        (a0.saturating_sub(reach) + k + 1) as f64 * bin_s
+                    ),
+                    _ => String::new(),
+                };
+                notes.push(format!(
+                    "the steady stretch at q = {:.1} Pa ({:.2} psf) from {:.1} s to {:.1} s makes no point: \
+                     {:.1} s of it is left after trimming the approach and `settle_s` = {} s at each end, \
+                     shorter than `min_hold_s` = {} s{cut}",
+                    level,
+                    crate::units::pa_to_psf(level),
+                    a0 as f64 * bin_s,
+                    b0 as f64 * bin_s,
+                    b.saturating_sub(a) as f64 * bin_s,
+                    cfg.settle_s,
+                    cfg.min_hold_s
+                ));
+            }
             continue;
         }
         let mut p = window_of(bins, bin_s, cfg, a, b, PlateauSource::Detected);
@@ -216,11 +264,23 @@ pub fn find_plateaus(
         }
         out.push(p);
     }
-    let marked = marked_windows(events);
+    let (marked, mark_notes) = marked_windows_explained(events);
+    notes.extend(mark_notes);
+    let t_run = n as f64 * bin_s;
     if !marked.is_empty() {
         // Keep the detected wind-off windows (zeros); the marks are the points.
         out.retain(|p| p.kind == PlateauKind::WindOff);
         for (t0, t1) in marked {
+            if t0 < 0.0 || t1 > t_run {
+                notes.push(format!(
+                    "the marked window {t0:.1} s to {t1:.1} s reaches outside the run (0 to {t_run:.1} s){}",
+                    if t0 >= t_run || t1 <= 0.0 {
+                        "; it is ignored"
+                    } else {
+                        "; only its part inside is used"
+                    }
+                ));
+            }
             let a = bin_index(t0, bin_s).min(n);
             let b = bin_index(t1, bin_s).min(n);
             if b <= a {
@@ -229,11 +289,15 @@ pub fn find_plateaus(
             let p = window_of(bins, bin_s, cfg, a, b, PlateauSource::Marked);
             if p.q_pa.is_finite() {
                 out.push(p);
+            } else {
+                notes.push(format!(
+                    "the marked window {t0:.1} s to {t1:.1} s holds no tunnel samples; it makes no point"
+                ));
             }
         }
         out.sort_by(|x, y| x.t_start_s.total_cmp(&y.t_start_s));
     }
-    out
+    (out, notes)
 }
 
 /// The plateau of bins a..b, classified by its mean q.
@@ -267,20 +331,41 @@ fn window_of(
 /// Operator-marked windows: `mark` events whose detail starts with `start`
 /// (or `begin`) open a window, `end` (or `stop`) closes it.
 pub fn marked_windows(events: &[EventRow]) -> Vec<(f64, f64)> {
+    marked_windows_explained(events).0
+}
+
+/// As [`marked_windows`], with what is wrong with the marks in words: a
+/// start with no end (or followed by another start), an end with no start,
+/// an end at or before its start. Those marks make no window.
+pub fn marked_windows_explained(events: &[EventRow]) -> (Vec<(f64, f64)>, Vec<String>) {
     let mut out = Vec::new();
+    let mut notes = Vec::new();
     let mut open: Option<f64> = None;
     for e in events.iter().filter(|e| e.kind.eq_ignore_ascii_case("mark")) {
         let d = e.detail.trim().to_ascii_lowercase();
         if d.starts_with("start") || d.starts_with("begin") {
+            if let Some(t0) = open {
+                notes.push(format!(
+                    "the mark `start` at {t0:.1} s has no `end` before the next `start` at {:.1} s; it is ignored",
+                    e.t_s
+                ));
+            }
             open = Some(e.t_s);
-        } else if (d.starts_with("end") || d.starts_with("stop"))
-            && let Some(t0) = open.take()
-            && e.t_s > t0
-        {
-            out.push((t0, e.t_s));
+        } else if d.starts_with("end") || d.starts_with("stop") {
+            match open.take() {
+                Some(t0) if e.t_s > t0 => out.push((t0, e.t_s)),
+                Some(t0) => notes.push(format!(
+                    "the mark `end` at {:.1} s is not after its `start` at {t0:.1} s (inverted); the window is ignored",
+                    e.t_s
+                )),
+                None => notes.push(format!("the mark `end` at {:.1} s has no `start`; it is ignored", e.t_s)),
+            }
         }
     }
-    out
+    if let Some(t0) = open {
+        notes.push(format!("the mark `start` at {t0:.1} s has no `end`; it is ignored"));
+    }
+    (out, notes)
 }
 
 /// The opening and closing wind-off windows of a run, if it has them.
@@ -384,5 +469,73 @@ mod tests {
         let p = find_plateaus(&bins, 0.1, &cfg, &[]);
         let (z0, z1) = zero_windows(&p, bins.len());
         assert!(z0.is_some() && z1.is_none(), "{p:#?}");
+    }
+
+    #[test]
+    fn steady_stretches_that_make_no_point_say_why() {
+        let cfg = TunnelConfig::ncsu();
+        // A 12 s hold at 200 Pa (τ = 1.5 s): steady for the last 4 s or so, under
+        // 5 s once the approach and the settling are trimmed.
+        let bins = stepped(&[(0.0, 12.0), (200.0, 12.0), (400.0, 30.0), (0.0, 12.0)]);
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[]);
+        assert_eq!(p.iter().filter(|p| p.kind == PlateauKind::Point).count(), 1, "{p:#?}");
+        assert_eq!(notes.len(), 1, "{notes:#?}");
+        assert!(
+            notes[0].starts_with("the steady stretch at q = 19")
+                || notes[0].starts_with("the steady stretch at q = 20"),
+            "{notes:?}"
+        );
+        assert!(notes[0].contains("shorter than `min_hold_s` = 5 s"), "{notes:?}");
+        // A 30 s hold cut in two by a 20 s gap in the tunnel stream: pieces too short, the gap named.
+        let mut bins = stepped(&[(0.0, 12.0), (300.0, 40.0), (0.0, 12.0)]);
+        for b in &mut bins[250..450] {
+            *b = TunnelBin::default();
+        }
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[]);
+        assert!(p.iter().all(|p| p.kind == PlateauKind::WindOff), "{p:#?}");
+        assert!(
+            notes.iter().any(|n| n.contains("ends at a gap in the tunnel stream at 25.0 s")),
+            "{notes:#?}"
+        );
+        assert!(
+            notes.iter().any(|n| n.contains("starts after a gap in the tunnel stream that ends at 45.0 s")),
+            "{notes:#?}"
+        );
+        // A clean run has nothing to say.
+        let bins = stepped(&[(0.0, 15.0), (100.0, 30.0), (300.0, 30.0), (0.0, 15.0)]);
+        assert!(find_plateaus_explained(&bins, 0.1, &cfg, &[]).1.is_empty());
+    }
+
+    #[test]
+    fn bad_marks_are_said() {
+        let cfg = TunnelConfig::ncsu();
+        let bins = stepped(&[(0.0, 15.0), (100.0, 30.0), (300.0, 30.0), (0.0, 15.0)]);
+        let ev = |t: f64, d: &str| EventRow { t_s: t, kind: "mark".into(), detail: d.into() };
+        let events = vec![
+            ev(2.0, "end"),      // no start
+            ev(20.0, "start a"), // followed by another start
+            ev(25.0, "start b"),
+            ev(40.0, "end b"), // a good window
+            ev(50.0, "start c"),
+            ev(45.0, "end c"), // inverted
+            ev(80.0, "start d"),
+            ev(500.0, "end d"),  // beyond the run's 90 s
+            ev(85.0, "start e"), // never ended
+        ];
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &events);
+        let all = notes.join("\n");
+        for want in [
+            "the mark `end` at 2.0 s has no `start`",
+            "the mark `start` at 20.0 s has no `end` before the next `start` at 25.0 s",
+            "the mark `end` at 45.0 s is not after its `start` at 50.0 s (inverted)",
+            "the marked window 80.0 s to 500.0 s reaches outside the run (0 to 90.0 s); only its part inside is used",
+            "the mark `start` at 85.0 s has no `end`",
+        ] {
+            assert!(all.contains(want), "wanted `{want}` in\n{all}");
+        }
+        assert_eq!(notes.len(), 5, "{all}");
+        let marked: Vec<_> = p.iter().filter(|p| p.source == PlateauSource::Marked).collect();
+        assert_eq!(marked.len(), 2, "{p:#?}");
+        assert!((marked[0].t_start_s - 25.0).abs() < 1e-9 && (marked[1].t_end_s - 90.0).abs() < 1e-9);
     }
 }
