@@ -251,9 +251,7 @@ pub async fn acquire(
             cfg.out.display()
         );
     }
-    if cfg.out.join(crate::record::RUN_TOML).exists() {
-        anyhow::bail!("--out `{}` already holds a run; choose a new folder", cfg.out.display());
-    }
+    refuse_recorded(&cfg.out)?;
     let mut meta = cfg.meta.clone();
     meta.run_id = run_id;
 
@@ -287,6 +285,8 @@ pub async fn acquire(
         }
     }
     let (units, status, gauges) = units_of(&lc);
+    // Again, in case a run appeared there while the instruments were reached.
+    refuse_recorded(&cfg.out)?;
     let mut writer = RunWriter::create(&cfg.out, &meta, WriterOptions { units, status, gauges })?;
     writer.event(
         0.0,
@@ -390,21 +390,48 @@ pub async fn acquire(
     Ok(AcquireSummary { run_dir: cfg.out.clone(), recorder: summary })
 }
 
+/// The files of a run; `--out` must hold none of them (nothing recorded is
+/// ever overwritten).
+pub const RUN_FILES: [&str; 4] =
+    [crate::record::RUN_TOML, crate::record::LOADCELL_CSV, crate::record::TUNNEL_CSV, crate::record::EVENTS_CSV];
+
+/// Refuse a run folder that already holds any run file (even a dangling link to one).
+pub fn refuse_recorded(out: &Path) -> anyhow::Result<()> {
+    let found: Vec<&str> =
+        RUN_FILES.iter().copied().filter(|f| std::fs::symlink_metadata(out.join(f)).is_ok()).collect();
+    if !found.is_empty() {
+        anyhow::bail!(
+            "--out `{}` already holds {}: a run folder is never overwritten; choose a new folder",
+            out.display(),
+            found.join(", ")
+        );
+    }
+    Ok(())
+}
+
 fn spawn_signal_handler(trigger: Trigger) {
     tokio::spawn(async move {
         let mut sd = trigger.subscribe();
         #[cfg(unix)]
         {
             use tokio::signal::unix::{SignalKind, signal};
-            let (Ok(mut term), Ok(mut int)) =
-                (signal(SignalKind::terminate()), signal(SignalKind::interrupt()))
-            else {
+            // SIGHUP (the ssh session or terminal went away) and SIGQUIT
+            // finalise the run exactly as SIGTERM and SIGINT do. SIGPIPE stays
+            // ignored (Rust's default): a closed pipe never ends a recording.
+            let (Ok(mut term), Ok(mut int), Ok(mut hup), Ok(mut quit)) = (
+                signal(SignalKind::terminate()),
+                signal(SignalKind::interrupt()),
+                signal(SignalKind::hangup()),
+                signal(SignalKind::quit()),
+            ) else {
                 return;
             };
             tokio::select! {
                 _ = sd.recv() => {}
                 _ = term.recv() => trigger.stop("SIGTERM"),
                 _ = int.recv() => trigger.stop("SIGINT"),
+                _ = hup.recv() => trigger.stop("SIGHUP"),
+                _ = quit.recv() => trigger.stop("SIGQUIT"),
             }
         }
         #[cfg(not(unix))]

@@ -11,6 +11,7 @@
 //! syncs on close. Each second it prints the status line; it publishes 20 Hz
 //! means of both streams on a broadcast channel for a live view.
 
+use std::io::Write;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -229,7 +230,10 @@ pub fn run_recorder(
                     &latest,
                     (rx.len(), rx.max_capacity()),
                 );
-                eprintln!("{line}");
+                // A terminal that went away (a closed pipe, a hung-up ssh
+                // session) loses the line, never the run.
+                let mut err = std::io::stderr().lock();
+                let _ = writeln!(err, "{line}");
             }
         }
     }

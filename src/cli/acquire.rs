@@ -4,12 +4,14 @@
 //! runtime, runs [`wtdaq::acquire::acquire`] and prints a summary. Stops on
 //! `--duration`, Ctrl-C (SIGINT) or SIGTERM, always leaving a readable run.
 
+use super::out::{errln, outln};
 use std::path::PathBuf;
-use std::time::Duration;
 
 use anyhow::Context;
 use wtdaq::acquire::{AcquireConfig, acquire};
 use wtdaq::record::{RunKind, RunMeta};
+
+use super::num;
 
 const AFTER_HELP: &str = "\
 Addresses (CONTRACTS §2.5):
@@ -108,12 +110,8 @@ pub struct Args {
     json: bool,
 }
 
-fn secs(name: &str, s: f64) -> anyhow::Result<Duration> {
-    if !(s.is_finite() && s > 0.0) {
-        anyhow::bail!("--{name} {s}: expected a positive number of seconds");
-    }
-    Ok(Duration::from_secs_f64(s))
-}
+/// Longest connect or stall timeout accepted, s.
+const MAX_TIMEOUT_S: f64 = 3600.0;
 
 fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
     let run_id = a.out.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
@@ -129,7 +127,14 @@ fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
         table.entry("tunnel_rate_hz").or_insert(toml::Value::Float(1000.0));
         table.entry("alpha_deg").or_insert(toml::Value::Float(0.0));
         table.entry("beta_deg").or_insert(toml::Value::Float(0.0));
-        return Ok(RunMeta::from_table(&table, p)?);
+        let m = RunMeta::from_table(&table, p)?;
+        let key = |k: &str| format!("`{k}` in {}", p.display());
+        if let Some(d) = m.diameter_m {
+            num::diameter(&key("diameter_m"), d)?;
+        }
+        num::angle(&key("alpha_deg"), m.alpha_deg)?;
+        num::angle(&key("beta_deg"), m.beta_deg)?;
+        return Ok(m);
     }
     let kind = match a.kind.as_str() {
         "model" => RunKind::Model,
@@ -143,15 +148,12 @@ fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
     };
     let mut m = RunMeta::new(&run_id, kind, &model);
     if let Some(d) = a.diameter {
-        if !(d.is_finite() && d > 0.0) {
-            anyhow::bail!("--diameter {d}: expected a positive length in metres");
-        }
-        m.diameter_m = Some(d);
+        m.diameter_m = Some(num::diameter("--diameter", d)?);
     } else if kind == RunKind::Model {
         m.diameter_m = wtdaq::config::ModelCatalogue::builtin().get(&model).map(|s| s.diameter_m);
     }
-    m.alpha_deg = a.alpha;
-    m.beta_deg = a.beta;
+    m.alpha_deg = num::angle("--alpha", a.alpha)?;
+    m.beta_deg = num::angle("--beta", a.beta)?;
     m.tare_run = a.tare_run.clone();
     m.notes = a.notes.clone();
     Ok(m)
@@ -160,7 +162,7 @@ fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
 /// `sim:[?speed=X&seed=N&schedule=FILE&protocol=P&drop=P&corrupt=P]` for both
 /// streams: start the built-in virtual rig (CONTRACTS §2.5) for this run's
 /// model and attitude, and record from its loopback addresses.
-fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<wtdaq::sim::RigHandle>> {
+fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<(wtdaq::sim::RigHandle, f64)>> {
     use wtdaq::sim::{ClockStart, Faults, Rig, RigConfig, SimSchedule};
     let (l, t) = (a.loadcell.starts_with("sim:"), a.tunnel.starts_with("sim:"));
     if !l && !t {
@@ -183,52 +185,94 @@ fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<wtdaq::sim::RigH
         let (k, v) = kv
             .split_once('=')
             .with_context(|| format!("--loadcell `{}`: `{kv}` is not key=value", a.loadcell))?;
+        let name = format!("--loadcell sim: `{k}`");
         let num = |v: &str| {
             v.parse::<f64>().with_context(|| format!("--loadcell sim: `{k}={v}`: expected a number"))
         };
         match k {
-            "speed" => cfg.speed = num(v)?,
-            "seed" => cfg.seed = num(v)? as u64,
+            "speed" => cfg.speed = num::positive(&name, num(v)?, num::MAX_SPEED, "device seconds per second")?,
+            "seed" => {
+                cfg.seed = v.parse::<u64>().with_context(|| {
+                    format!("--loadcell sim: `seed={v}`: expected a whole number from 0 to {}", u64::MAX)
+                })?
+            }
             "schedule" => {
                 cfg.schedule = SimSchedule::from(&wtdaq::plan::load_schedule(std::path::Path::new(v))?)
             }
             "protocol" => {
                 cfg.loadcell = v.parse().map_err(|e: String| anyhow::anyhow!("--loadcell sim: {e}"))?
             }
-            "drop" => faults.drop_rate = num(v)?,
-            "corrupt" => faults.corrupt_rate = num(v)?,
+            "drop" => faults.drop_rate = num::probability(&name, num(v)?)?,
+            "corrupt" => faults.corrupt_rate = num::probability(&name, num(v)?)?,
             other => anyhow::bail!(
                 "--loadcell sim: `{other}` is unknown (expected speed, seed, schedule, protocol, drop or corrupt)"
             ),
         }
     }
     cfg.loadcell_faults = faults;
+    let speed = cfg.speed;
     let rig = Rig::start(cfg).context("starting the virtual rig (sim:)")?;
-    eprintln!(
+    errln!(
         "sim: virtual rig at {} and {} ({:.0} s of tunnel time)",
         rig.loadcell_uri, rig.tunnel_uri, rig.duration_s
     );
-    Ok(Some(rig))
+    Ok(Some((rig, speed)))
+}
+
+/// An unknown model is warned about before anything is recorded; a model run
+/// of an unknown model must say its diameter (nothing can guess it later).
+fn check_model(a: &Args, m: &RunMeta) -> anyhow::Result<()> {
+    let cat = wtdaq::config::ModelCatalogue::builtin();
+    if cat.get(&m.model).is_some() {
+        return Ok(());
+    }
+    let from = match &a.run_toml {
+        Some(p) => format!("`model` in {}", p.display()),
+        None => "--model".to_owned(),
+    };
+    let known = cat.models.keys().map(String::as_str).collect::<Vec<_>>().join(", ");
+    match (m.kind, m.diameter_m) {
+        (RunKind::Model, None) => anyhow::bail!(
+            "{from} `{}` is not in the model catalogue (known: {known}) and no diameter was given: \
+             give --diameter in metres (or diameter_m), or use a catalogue name",
+            m.model
+        ),
+        (_, d) => errln!(
+            "warning: {from} `{}` is not in the model catalogue (known: {known}); recording anyway{}. \
+             Add it to the campaign's models.toml so that `wtdaq reduce` knows it.",
+            m.model,
+            d.map_or(String::new(), |d| format!(" with diameter {d} m"))
+        ),
+    }
+    Ok(())
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let meta = meta_of(&a)?;
+    check_model(&a, &meta)?;
+    // Every number is checked before anything starts.
+    let duration = a.duration.map(|d| num::seconds("--duration", d, num::MAX_SECONDS)).transpose()?;
+    let connect_timeout = num::seconds("--connect-timeout", a.connect_timeout, MAX_TIMEOUT_S)?;
+    let stall_timeout = num::seconds("--stall-timeout", a.stall_timeout, MAX_TIMEOUT_S)?;
+    let window = num::count("--window", a.window, 64, 1 << 20, "a reorder window in samples")?;
+    let queue = num::count("--queue", a.queue, 4, 1 << 20, "a number of queued batches")?;
+    wtdaq::acquire::daemon::refuse_recorded(&a.out)?;
     let rig = start_sim(&a, &meta)?;
     let (lc, tn) = match &rig {
-        Some(r) => (r.loadcell_uri.clone(), r.tunnel_uri.clone()),
+        Some((r, _)) => (r.loadcell_uri.clone(), r.tunnel_uri.clone()),
         None => (a.loadcell.clone(), a.tunnel.clone()),
     };
     let mut cfg = AcquireConfig::new(&lc, &tn, &a.out, meta);
-    cfg.duration = a.duration.map(|d| secs("duration", d)).transpose()?;
-    if let (Some(r), None) = (&rig, cfg.duration) {
+    cfg.duration = duration;
+    if let (Some((r, speed)), None) = (&rig, cfg.duration) {
         // The whole schedule less the last 2 s of the closing wind-off, in host time.
-        let speed = a.loadcell.split("speed=").nth(1).and_then(|v| v.split('&').next()?.parse::<f64>().ok());
-        cfg.duration = Some(Duration::from_secs_f64((r.duration_s - 2.0).max(1.0) / speed.unwrap_or(1.0)));
+        let host_s = (r.duration_s - 2.0).max(1.0) / speed;
+        cfg.duration = Some(num::seconds("the sim: schedule at this speed", host_s, num::MAX_SECONDS)?);
     }
-    cfg.connect_timeout = secs("connect-timeout", a.connect_timeout)?;
-    cfg.stall_timeout = secs("stall-timeout", a.stall_timeout)?;
-    cfg.window = a.window.max(64);
-    cfg.queue = a.queue.max(4);
+    cfg.connect_timeout = connect_timeout;
+    cfg.stall_timeout = stall_timeout;
+    cfg.window = window;
+    cfg.queue = queue;
     cfg.status_line = !a.quiet;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -237,10 +281,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .context("start the tokio runtime")?;
     let s = rt.block_on(acquire(cfg, None))?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&s)?);
+        outln!("{}", serde_json::to_string_pretty(&s)?);
     } else {
         let r = &s.recorder;
-        println!(
+        outln!(
             "{}: {} load-cell and {} tunnel samples over {:.2} s ({}); lost {} + {}, duplicates {}, bad lines {}, CRC errors {}, overrun {}",
             s.run_dir.display(),
             r.loadcell_rows,

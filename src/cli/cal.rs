@@ -6,6 +6,7 @@
 //! into forces and torques and flags axes at or beyond their rated load.
 //! The work is done by [`wtdaq::calibration`].
 
+use super::out::outln;
 use std::path::PathBuf;
 
 use wtdaq::calibration::{AXES, Calibration, ToolTransform, parse_list};
@@ -60,6 +61,9 @@ fn gauges_arg(name: &str, s: &str) -> anyhow::Result<([f64; 6], Option<f64>)> {
     let v = parse_list(s, if n == 7 { 7 } else { 6 }).map_err(|e| {
         anyhow::anyhow!("--{name}: {e} (six gauge volts, optionally a seventh thermistor volt)")
     })?;
+    if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !(x.is_finite() && x.abs() <= 1e3)) {
+        anyhow::bail!("--{name}: value {} is {x}: expected gauge volts from -1000 to 1000", i + 1);
+    }
     Ok((std::array::from_fn(|i| v[i]), v.get(6).copied()))
 }
 
@@ -80,26 +84,26 @@ pub fn run(c: Command) -> anyhow::Result<()> {
                     "matrix": cal.matrix(),
                     "temperature_compensation": cal.temp_comp.is_some(),
                 });
-                println!("{}", serde_json::to_string_pretty(&v)?);
+                outln!("{}", serde_json::to_string_pretty(&v)?);
                 return Ok(());
             }
-            println!("file:         {}", file.display());
-            println!("serial:       {}", cal.serial);
-            println!("body style:   {}", cal.body_style);
-            println!("part number:  {}", cal.part_number);
-            println!("date:         {}", cal.cal_date);
-            println!("version:      {}", cal.version);
-            println!("units:        {}, {}", cal.force_unit, cal.torque_unit);
-            println!("temp. comp.:  {}", if cal.temp_comp.is_some() { "yes" } else { "no" });
-            println!("rated loads:");
+            outln!("file:         {}", file.display());
+            outln!("serial:       {}", cal.serial);
+            outln!("body style:   {}", cal.body_style);
+            outln!("part number:  {}", cal.part_number);
+            outln!("date:         {}", cal.cal_date);
+            outln!("version:      {}", cal.version);
+            outln!("units:        {}, {}", cal.force_unit, cal.torque_unit);
+            outln!("temp. comp.:  {}", if cal.temp_comp.is_some() { "yes" } else { "no" });
+            outln!("rated loads:");
             for (i, m) in cal.max().iter().enumerate() {
                 let u = if i < 3 { cal.force_unit.ati_name() } else { cal.torque_unit.ati_name() };
-                println!("  {}: {m} {u}", AXES[i]);
+                outln!("  {}: {m} {u}", AXES[i]);
             }
-            println!("matrix (gauge volts -> F/T in file units):");
-            println!("      {}", (0..6).map(|j| format!("{:>13}", format!("G{j}"))).collect::<String>());
+            outln!("matrix (gauge volts -> F/T in file units):");
+            outln!("      {}", (0..6).map(|j| format!("{:>13}", format!("G{j}"))).collect::<String>());
             for (i, row) in cal.matrix().iter().enumerate() {
-                println!("  {}: {}", AXES[i], row.iter().map(|v| format!("{v:>13.5e}")).collect::<String>());
+                outln!("  {}: {}", AXES[i], row.iter().map(|v| format!("{v:>13.5e}")).collect::<String>());
             }
             Ok(())
         }
@@ -107,6 +111,10 @@ pub fn run(c: Command) -> anyhow::Result<()> {
             let mut cal = Calibration::load(&file)?;
             if let Some(t) = tool {
                 let t = ToolTransform::parse(&t).map_err(|e| anyhow::anyhow!("--tool: {e}"))?;
+                let v = [t.dx_m, t.dy_m, t.dz_m, t.rx_deg, t.ry_deg, t.rz_deg];
+                if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !(x.is_finite() && x.abs() <= 1e3)) {
+                    anyhow::bail!("--tool: value {} is {x}: expected metres or degrees from -1000 to 1000", i + 1);
+                }
                 cal = cal.with_tool_transform(t);
             }
             let (g, gt) = gauges_arg("gauges", &gauges)?;
@@ -127,13 +135,13 @@ pub fn run(c: Command) -> anyhow::Result<()> {
                     "torque_unit": cal.torque_unit.ati_name(),
                     "saturated": sat,
                 });
-                println!("{}", serde_json::to_string_pretty(&v)?);
+                outln!("{}", serde_json::to_string_pretty(&v)?);
                 return Ok(());
             }
             for i in 0..6 {
                 let u = if i < 3 { cal.force_unit.ati_name() } else { cal.torque_unit.ati_name() };
                 let flag = if sat[i] { "  SATURATED (at or beyond rated load)" } else { "" };
-                println!("{}: {:>12.6} {u}{flag}", AXES[i], ft[i]);
+                outln!("{}: {:>12.6} {u}{flag}", AXES[i], ft[i]);
             }
             Ok(())
         }

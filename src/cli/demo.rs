@@ -1,8 +1,11 @@
 //! `wtdaq demo`: a whole campaign recorded, reduced and reported on one machine.
 
+use super::out::{errln, outln};
 use std::path::PathBuf;
 
 use wtdaq::demo::{self, DemoOptions};
+
+use super::num;
 
 const AFTER_HELP: &str = "\
 Starts a virtual tunnel and load cell (the simulator of `wtdaq sim`) on loopback
@@ -48,30 +51,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(d) => (d.join("runs"), d.join("report")),
         None => (base.runs_dir.clone(), base.report_dir.clone()),
     };
-    if !(args.speed.is_finite() && args.speed > 0.0) {
-        anyhow::bail!("--speed {} must be a positive number", args.speed);
-    }
-    if !(args.hold.is_finite() && args.hold >= 6.0) {
-        anyhow::bail!(
-            "--hold {} must be at least 6 s (the reduction keeps holds of 5 s or more after settling)",
-            args.hold
-        );
-    }
+    num::positive("--speed", args.speed, num::MAX_SPEED, "device seconds per second")?;
+    // The reduction keeps holds of 5 s or more after settling.
+    num::within("--hold", args.hold, 6.0, 3600.0, "seconds of tunnel time per set-point")?;
+    num::count("--setpoints", args.setpoints, 2, 50, "set-points per run")?;
+    num::count("--parallel", args.parallel, 1, 16, "runs recorded at once")?;
     let opts = DemoOptions {
         runs_dir,
         report_dir,
         speed: args.speed,
         hold_s: args.hold,
-        setpoints: args.setpoints.max(2),
-        parallel: args.parallel.max(1),
+        setpoints: args.setpoints,
+        parallel: args.parallel,
         progress: !args.quiet,
     };
     let started = std::time::Instant::now();
     let s = demo::run_demo(&opts)?;
-    println!("{}", wtdaq::reduce::output::summary_table(&s.result));
+    outln!("{}", wtdaq::reduce::output::summary_table(&s.result));
     for (run, a) in &s.runs {
         let (l, t) = (&a.recorder.loadcell, &a.recorder.tunnel);
-        println!(
+        outln!(
             "recorded {run:<16} load cell {} samples ({} lost, {} overrun, {} CRC errors), tunnel {} samples ({} lost, {} overrun, {} bad lines); stopped: {}",
             l.samples,
             l.lost,
@@ -85,9 +84,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     for w in &s.result.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
-    println!(
+    outln!(
         "demo: {} runs recorded into {}, {} points, {} figures, in {:.1} s",
         s.runs.len(),
         opts.runs_dir.display(),
@@ -95,6 +94,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.report.figures.len(),
         started.elapsed().as_secs_f64()
     );
-    println!("report: {}", s.report.html.display());
+    outln!("report: {}", s.report.html.display());
     Ok(())
 }

@@ -4,9 +4,12 @@
 //! files). The library ([`wtdaq::lvm`]) does the reading and writing; this
 //! file parses arguments and prints.
 
+use super::out::{errln, outln};
 use std::path::PathBuf;
 
 use anyhow::Context;
+
+use super::num;
 use wtdaq::lvm::{ImportOptions, MetaOverrides, Stream, import::parse_map};
 use wtdaq::record::RunKind;
 
@@ -121,9 +124,9 @@ fn lvm(a: LvmArgs) -> anyhow::Result<()> {
     if a.channels_json {
         let f = wtdaq::lvm::read_all(&a.file)?;
         for w in &f.warnings {
-            eprintln!("warning: {}: {w}", a.file.display());
+            errln!("warning: {}: {w}", a.file.display());
         }
-        println!("{}", serde_json::to_string_pretty(&f.to_json())?);
+        outln!("{}", serde_json::to_string_pretty(&f.to_json())?);
         return Ok(());
     }
     let (Some(out), Some(stream), Some(map)) = (a.out, a.stream, a.map) else {
@@ -134,6 +137,15 @@ fn lvm(a: LvmArgs) -> anyhow::Result<()> {
         StreamArg::Loadcell => Stream::Loadcell,
         StreamArg::Tunnel => Stream::Tunnel,
     };
+    num::within("--utc-offset", a.utc_offset, -14.0, 14.0, "hours")?;
+    if let Some(d) = a.diameter_m {
+        num::diameter("--diameter-m", d)?;
+    }
+    for (name, v) in [("--alpha-deg", a.alpha_deg), ("--beta-deg", a.beta_deg)] {
+        if let Some(v) = v {
+            num::angle(name, v)?;
+        }
+    }
     let mut opts = ImportOptions::new(stream, map);
     opts.run_toml = a.run_toml;
     opts.segment = a.segment;
@@ -153,9 +165,9 @@ fn lvm(a: LvmArgs) -> anyhow::Result<()> {
     let s = wtdaq::lvm::import_lvm(&a.file, &out, &opts)
         .with_context(|| format!("importing {} into {}", a.file.display(), out.display()))?;
     for w in &s.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
-    println!(
+    outln!(
         "{}: {} samples from {} segment(s), t_s {:.6} … {:.6} s, {:.6} Hz, started_at {}{}{}",
         s.written.display(),
         s.samples,

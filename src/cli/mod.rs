@@ -9,6 +9,8 @@ mod acquire;
 mod cal;
 mod demo;
 mod import;
+mod num;
+mod out;
 mod plan;
 mod reduce;
 mod report;
@@ -87,8 +89,10 @@ impl CampaignArgs {
 
 /// Parse the command line, run the subcommand, report errors.
 pub fn main() -> std::process::ExitCode {
+    out::guard_std_fds();
     let cli = Cli::parse();
     tracing_subscriber::fmt()
+        .log_internal_errors(false)
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("WTDAQ_LOG").unwrap_or_else(|_| "warn".into()),
         )
@@ -106,8 +110,10 @@ pub fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // The reader of stdout went away: it wants no more, and that is no failure.
+        Err(e) if out::is_output_closed(&e) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            out::errln!("error: {e:#}");
             std::process::ExitCode::FAILURE
         }
     }

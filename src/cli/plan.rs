@@ -3,6 +3,7 @@
 //! [`wtdaq::plan::PlanInput`], calls [`wtdaq::plan::plan`] and prints the
 //! plan as a table or JSON; `--out` writes the `wtdaq-schedule/1` file.
 
+use super::out::{errln, out, outln};
 use std::path::PathBuf;
 
 use anyhow::Context as _;
@@ -178,7 +179,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         schedule.transition_s = a.transition;
         std::fs::write(out, schedule.to_toml_string())
             .with_context(|| format!("{}: cannot write the schedule", out.display()))?;
-        eprintln!(
+        errln!(
             "wrote {} ({} set-points, run time {:.0} s)",
             out.display(),
             schedule.setpoints.len(),
@@ -186,9 +187,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&p)?);
+        outln!("{}", serde_json::to_string_pretty(&p)?);
     } else {
-        print!("{}", p.to_text());
+        out!("{}", p.to_text());
     }
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! `wtdaq reduce`: a campaign's runs to `results.csv`.
 
+use super::out::{errln, out, outln};
 use wtdaq::reduce;
 
 const AFTER_HELP: &str = "\
@@ -31,13 +32,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (res, out) = args.c.reduce(false)?;
     let paths = reduce::output::write_all(&res, &out)?;
     if !args.c.quiet {
-        print!("{}", reduce::output::summary_table(&res));
+        out!("{}", reduce::output::summary_table(&res));
         for w in &res.warnings {
-            eprintln!("warning: {w}");
+            errln!("warning: {w}");
         }
         let bytes: u64 = res.runs.iter().map(|r| r.inventory.bytes).sum();
         let secs = started.elapsed().as_secs_f64();
-        println!(
+        outln!(
             "{} points from {} runs ({:.1} MB in {:.2} s); wrote {}",
             res.points.len(),
             res.runs.len(),

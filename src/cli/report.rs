@@ -1,5 +1,6 @@
 //! `wtdaq report`: reduce a campaign and write its figures and HTML report.
 
+use super::out::{errln, outln};
 use anyhow::Context;
 use wtdaq::report::{self, ReportOptions};
 
@@ -39,9 +40,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     .with_context(|| format!("writing the report into {}", out.display()))?;
     if !args.c.quiet {
         for w in &res.warnings {
-            eprintln!("warning: {w}");
+            errln!("warning: {w}");
         }
-        println!(
+        outln!(
             "{} points from {} runs, {} figures in {:.2} s; wrote {}",
             res.points.len(),
             res.runs.len(),

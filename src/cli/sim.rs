@@ -1,10 +1,12 @@
 //! `wtdaq sim`: start the virtual tunnel and load cell and print their URIs.
 
-use std::io::Write;
+use super::out::{errln, outln};
 use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
+
+use super::num;
 use wtdaq::sim::{ClockStart, Faults, LoadcellProtocol, Rig, RigConfig, SimSchedule, Transport};
 
 /// Arguments of `wtdaq sim`.
@@ -81,9 +83,21 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(p) = &args.write_cal {
         wtdaq::sim::calfile::write_sim_cal(p).with_context(|| format!("writing {}", p.display()))?;
-        println!("wrote {}", p.display());
+        outln!("wrote {}", p.display());
         return Ok(());
     }
+    num::positive("--speed", args.speed, num::MAX_SPEED, "device seconds per second")?;
+    num::angle("--alpha", args.alpha)?;
+    num::angle("--beta", args.beta)?;
+    if let Some(d) = args.diameter_m {
+        num::diameter("--diameter-m", d)?;
+    }
+    num::probability("--drop-rate", args.drop_rate)?;
+    num::probability("--corrupt-rate", args.corrupt_rate)?;
+    if let Some(t) = args.disconnect_at {
+        num::within("--disconnect-at", t, 0.0, num::MAX_SECONDS, "device seconds")?;
+    }
+    num::positive("--disconnect-for", args.disconnect_for, num::MAX_SECONDS, "device seconds")?;
     let schedule = match &args.schedule {
         Some(p) => SimSchedule::from(&wtdaq::plan::load_schedule(p)?),
         None => SimSchedule::default_thesis(),
@@ -111,15 +125,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..RigConfig::default()
     };
     let rig = Rig::start(cfg)?;
-    {
-        let mut out = std::io::stdout().lock();
-        writeln!(out, "loadcell-uri={}", rig.loadcell_uri)?;
-        writeln!(out, "tunnel-uri={}", rig.tunnel_uri)?;
-        if let Some(a) = rig.netft_calinfo_addr {
-            writeln!(out, "netft-calinfo={a}")?;
+    // The rig serves its clients whether or not anyone still reads stdout.
+    let mut uris = format!("loadcell-uri={}\ntunnel-uri={}\n", rig.loadcell_uri, rig.tunnel_uri);
+    if let Some(a) = rig.netft_calinfo_addr {
+        uris.push_str(&format!("netft-calinfo={a}\n"));
+    }
+    uris.push_str(&format!("duration-s={}", rig.duration_s));
+    if let Err(e) = super::out::stdout_line(format_args!("{uris}")) {
+        if !super::out::is_output_closed(&e) {
+            return Err(e);
         }
-        writeln!(out, "duration-s={}", rig.duration_s)?;
-        out.flush()?;
     }
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let interrupted = rt.block_on(async {
@@ -131,7 +146,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     });
     let r = rig.shutdown();
-    eprintln!(
+    errln!(
         "sim: {}; load cell: {} samples sent, {} dropped in {} units, {} corrupted units, {} disconnects, \
          {} samples lost offline; tunnel: {} sent, {} dropped, {} corrupted",
         if interrupted { "interrupted" } else { "schedule complete" },
