@@ -392,8 +392,12 @@ pub async fn acquire(
 
 /// The files of a run; `--out` must hold none of them (nothing recorded is
 /// ever overwritten).
-pub const RUN_FILES: [&str; 4] =
-    [crate::record::RUN_TOML, crate::record::LOADCELL_CSV, crate::record::TUNNEL_CSV, crate::record::EVENTS_CSV];
+pub const RUN_FILES: [&str; 4] = [
+    crate::record::RUN_TOML,
+    crate::record::LOADCELL_CSV,
+    crate::record::TUNNEL_CSV,
+    crate::record::EVENTS_CSV,
+];
 
 /// Refuse a run folder that already holds any run file (even a dangling link to one).
 pub fn refuse_recorded(out: &Path) -> anyhow::Result<()> {

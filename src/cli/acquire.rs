@@ -190,7 +190,9 @@ fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<(wtdaq::sim::Rig
             v.parse::<f64>().with_context(|| format!("--loadcell sim: `{k}={v}`: expected a number"))
         };
         match k {
-            "speed" => cfg.speed = num::positive(&name, num(v)?, num::MAX_SPEED, "device seconds per second")?,
+            "speed" => {
+                cfg.speed = num::positive(&name, num(v)?, num::MAX_SPEED, "device seconds per second")?
+            }
             "seed" => {
                 cfg.seed = v.parse::<u64>().with_context(|| {
                     format!("--loadcell sim: `seed={v}`: expected a whole number from 0 to {}", u64::MAX)
@@ -214,7 +216,9 @@ fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<(wtdaq::sim::Rig
     let rig = Rig::start(cfg).context("starting the virtual rig (sim:)")?;
     errln!(
         "sim: virtual rig at {} and {} ({:.0} s of tunnel time)",
-        rig.loadcell_uri, rig.tunnel_uri, rig.duration_s
+        rig.loadcell_uri,
+        rig.tunnel_uri,
+        rig.duration_s
     );
     Ok(Some((rig, speed)))
 }

@@ -113,7 +113,10 @@ pub fn run(c: Command) -> anyhow::Result<()> {
                 let t = ToolTransform::parse(&t).map_err(|e| anyhow::anyhow!("--tool: {e}"))?;
                 let v = [t.dx_m, t.dy_m, t.dz_m, t.rx_deg, t.ry_deg, t.rz_deg];
                 if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !(x.is_finite() && x.abs() <= 1e3)) {
-                    anyhow::bail!("--tool: value {} is {x}: expected metres or degrees from -1000 to 1000", i + 1);
+                    anyhow::bail!(
+                        "--tool: value {} is {x}: expected metres or degrees from -1000 to 1000",
+                        i + 1
+                    );
                 }
                 cal = cal.with_tool_transform(t);
             }

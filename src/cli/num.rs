@@ -12,7 +12,11 @@ pub const MAX_SPEED: f64 = 1000.0;
 
 /// A number as a person would write it back (1e308, not 309 digits).
 pub fn show(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 /// `v` finite and within `lo..=hi`; `what` says what the option is, in words.
@@ -34,7 +38,8 @@ pub fn positive(name: &str, v: f64, hi: f64, what: &str) -> anyhow::Result<f64> 
 /// A positive number of seconds, at most `hi`, as a [`Duration`].
 pub fn seconds(name: &str, v: f64, hi: f64) -> anyhow::Result<Duration> {
     positive(name, v, hi, "a number of seconds")?;
-    Duration::try_from_secs_f64(v).map_err(|_| anyhow::anyhow!("{name} {}: not a usable number of seconds", show(v)))
+    Duration::try_from_secs_f64(v)
+        .map_err(|_| anyhow::anyhow!("{name} {}: not a usable number of seconds", show(v)))
 }
 
 /// A count within `lo..=hi`.

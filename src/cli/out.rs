@@ -62,7 +62,8 @@ pub fn stderr_line(args: fmt::Arguments<'_>) {
 pub fn is_output_closed(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
         c.is::<OutputClosed>()
-            || c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            || c.downcast_ref::<std::io::Error>()
+                .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
     })
 }
 
