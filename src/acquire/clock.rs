@@ -18,6 +18,12 @@
 //! segment is re-anchored to its arrival and its recorded `seq` continues from
 //! where the time axis says it is: the outage still shows as a gap of the
 //! right length, and `seq` keeps increasing.
+//!
+//! "How much time has passed" during an outage is measured on the stream's
+//! own time axis: the host seconds of the outage times the data seconds the
+//! stream delivered per host second before it (1 for a real instrument, 5
+//! for a rig simulated 5 times faster than real time). Events are stamped on
+//! that axis too ([`StreamClock::data_time_at`]), never in host seconds.
 
 use std::sync::{Arc, OnceLock};
 use std::time::{Instant, SystemTime};
@@ -69,7 +75,16 @@ pub struct StreamClock {
     last_out: Option<u64>,
     /// A recorded time for the first sample instead of its arrival (replays).
     fixed_anchor: Option<f64>,
+    /// Host arrival of the stream's first sample.
+    first_arrival: Option<Instant>,
+    /// (time, host arrival) of the first and the last sample of this segment.
+    seg_span: Option<((f64, Instant), (f64, Instant))>,
+    /// Data seconds and host seconds of the finished segments (outages excluded).
+    paced: (f64, f64),
 }
+
+/// Host seconds of data needed before the stream's pace (data s per host s) is trusted.
+const PACE_MIN_HOST_S: f64 = 0.5;
 
 /// A continuing count may disagree with the wall clock by this much (s) …
 const CONTINUE_SLACK_S: f64 = 0.5;
@@ -87,6 +102,9 @@ impl StreamClock {
             previous: None,
             last_out: None,
             fixed_anchor: None,
+            first_arrival: None,
+            seg_span: None,
+            paced: (0.0, 0.0),
         }
     }
 
@@ -102,6 +120,24 @@ impl StreamClock {
         self.rate_hz
     }
 
+    /// Data seconds per host second while data flowed (1 until enough has been seen).
+    pub fn pace(&self) -> f64 {
+        let (mut data, mut host) = self.paced;
+        if let Some(((t0, h0), (t1, h1))) = self.seg_span {
+            data += t1 - t0;
+            host += h1.saturating_duration_since(h0).as_secs_f64();
+        }
+        if host < PACE_MIN_HOST_S || !(data > 0.0) { 1.0 } else { (data / host).clamp(1e-3, 1e4) }
+    }
+
+    /// The time on this stream's axis at host instant `at`: its first
+    /// sample's time plus the host time since it arrived, at the stream's
+    /// pace. `None` before the first sample.
+    pub fn data_time_at(&self, at: Instant) -> Option<f64> {
+        let ((a0, _), f) = (self.base?, self.first_arrival?);
+        Some(a0 + at.saturating_duration_since(f).as_secs_f64() * self.pace())
+    }
+
     /// Recorded `seq` and `t_s` of the sample with device number `dev`;
     /// `arrived` anchors the first sample of a segment. `dev` must not
     /// decrease within a segment.
@@ -109,8 +145,12 @@ impl StreamClock {
         let (d0, o0) = match self.segment {
             Some(s) => s,
             None => {
-                let a = self.run.since_start(arrived);
-                let a = if self.base.is_none() { self.fixed_anchor.unwrap_or(a) } else { a };
+                // The arrival on the stream's time axis: host time since the run
+                // start for the first segment, the stream's own pace after that.
+                let a = match self.base {
+                    None => self.fixed_anchor.unwrap_or_else(|| self.run.since_start(arrived)),
+                    Some(_) => self.data_time_at(arrived).unwrap_or_else(|| self.run.since_start(arrived)),
+                };
                 let out_first = match self.base {
                     None => {
                         self.base = Some((a, dev));
@@ -142,7 +182,11 @@ impl StreamClock {
         let out = o0 + (dev - d0);
         let (a0, b0) = self.base.expect("set with the first segment");
         self.last_out = Some(out);
-        (out, a0 + (out - b0) as f64 / self.rate_hz)
+        let t = a0 + (out - b0) as f64 / self.rate_hz;
+        self.first_arrival.get_or_insert(arrived);
+        let first = self.seg_span.map_or((t, arrived), |(f, _)| f);
+        self.seg_span = Some((first, (t, arrived)));
+        (out, t)
     }
 
     /// The recorded seq a device number maps to in the current segment, if any.
@@ -161,6 +205,10 @@ impl StreamClock {
             self.previous = self.segment;
         }
         self.segment = None;
+        if let Some(((t0, h0), (t1, h1))) = self.seg_span.take() {
+            self.paced.0 += t1 - t0;
+            self.paced.1 += h1.saturating_duration_since(h0).as_secs_f64();
+        }
     }
 }
 
@@ -231,6 +279,28 @@ mod tests {
         c.new_segment();
         let (s, _) = c.stamp(3, t0 + Duration::from_millis(3000));
         assert_eq!(s, 8000);
+    }
+
+    #[test]
+    fn a_device_faster_than_real_time_keeps_its_numbers_across_an_outage() {
+        // A rig simulated 5x faster than real time: 1000 Hz of device time
+        // arrive as 5000 samples per host second.
+        let run = RunClock::new();
+        let t0 = Instant::now();
+        let mut c = StreamClock::new(1000.0, run);
+        for k in 0..=40 {
+            // 4 host s, 20 device s, in batches every 0.1 host s.
+            c.stamp(k * 500, t0 + Duration::from_millis(k * 100));
+        }
+        assert!((c.pace() - 5.0).abs() < 1e-9, "{}", c.pace());
+        let at = t0 + Duration::from_millis(4200);
+        assert!((c.data_time_at(at).unwrap() - 21.0).abs() < 1e-9);
+        c.new_segment();
+        // Back 0.2 host s (1 device s) later, the counter 1000 further on:
+        // the device kept counting, the 999 missed samples are the gap.
+        let (s, t) = c.stamp(21_000, at);
+        assert_eq!(s, 21_000);
+        assert!((t - 21.0).abs() < 1e-9, "{t}");
     }
 
     #[test]

@@ -36,6 +36,9 @@ use crate::calibration::{Calibration, ToolTransform};
 use crate::record::{LoadcellUnits, RunMeta, RunWriter, WriterOptions};
 use crate::units::{ForceUnit, TorqueUnit};
 
+/// The fastest nominal sample rate accepted, Hz.
+pub const MAX_RATE_HZ: f64 = 1e6;
+
 /// Everything `wtdaq acquire` needs.
 #[derive(Debug, Clone)]
 pub struct AcquireConfig {
@@ -161,6 +164,12 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
     };
     let mut rate_hz =
         uri.positive("rate").map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?.unwrap_or(default_rate);
+    if !(rate_hz > 0.0 && rate_hz <= MAX_RATE_HZ) {
+        anyhow::bail!(
+            "--{role} `{uri}`: `rate={}`: expected a sample rate above 0 and at most {MAX_RATE_HZ} Hz",
+            uri.param("rate").map_or_else(|| rate_hz.to_string(), str::to_owned)
+        );
+    }
     let mut cal = None;
     let mut bias = BiasMode::None;
     let source = match &uri.scheme {

@@ -263,6 +263,16 @@ pub fn run_recorder(
             recorded.insert(name.into(), v);
         }
     }
+    recorded.insert("stop_reason".into(), toml::Value::String(stop_reason.clone()));
+    // A stream that delivered nothing is said so in words, not only by a 0.
+    let empty: Vec<toml::Value> = [("loadcell", sum.loadcell_rows), ("tunnel", sum.tunnel_rows)]
+        .into_iter()
+        .filter(|(_, n)| *n == 0)
+        .map(|(s, _)| toml::Value::String(s.into()))
+        .collect();
+    if !empty.is_empty() {
+        recorded.insert("no_data".into(), toml::Value::Array(empty));
+    }
     ctx.meta.extra.insert("recorded".into(), toml::Value::Table(recorded));
     w.update_meta(&ctx.meta)?;
     sum.stop_reason = stop_reason;

@@ -347,6 +347,17 @@ impl Pipeline {
         self.seq_notes = notes;
     }
 
+    /// Now on this stream's time axis (the samples' clock, not host
+    /// seconds); host seconds since the run start before its first sample.
+    pub fn now_t(&self) -> f64 {
+        self.clock.data_time_at(Instant::now()).unwrap_or_else(|| self.run.now_s())
+    }
+
+    /// Whether any sample has come through.
+    pub fn has_data(&self) -> bool {
+        self.last_out.is_some()
+    }
+
     fn time_of(&self, out: u64) -> f64 {
         self.clock.time_of(out).unwrap_or(self.last_t)
     }
@@ -444,7 +455,7 @@ impl Pipeline {
 
     /// Turn a source's note into counters and an event.
     pub fn note(&mut self, n: Note) {
-        let t = self.run.now_s();
+        let t = self.now_t();
         let name = self.name();
         match n {
             Note::BadLine(s) => {
@@ -485,8 +496,19 @@ impl Pipeline {
     /// report open saturation episodes and suppressed events.
     pub fn finish(&mut self) {
         self.flush_window(Instant::now());
-        if matches!(self.bias, Some(BiasState::Collecting { .. })) {
-            self.finish_bias();
+        match &self.bias {
+            Some(BiasState::Collecting { held, .. }) if held.is_empty() => {
+                // Nothing to average: no bias is claimed, none is written.
+                self.bias = None;
+                let t = self.last_t;
+                self.events.push(Event {
+                    t_s: t,
+                    kind: "bias",
+                    detail: format!("{}: no gauge samples arrived, so no bias was taken", self.name()),
+                });
+            }
+            Some(BiasState::Collecting { .. }) => self.finish_bias(),
+            _ => {}
         }
         for i in 0..6 {
             self.end_saturation(i);
@@ -699,7 +721,30 @@ pub async fn run_stream<S: Source>(
     let mut notes: Vec<Note> = Vec::new();
     let name = pipe.name();
     let mut result = Ok(());
+    // An instrument that accepts the connection and never sends is an error
+    // once the connect and stall timeouts have both passed.
+    let connected_at = Instant::now();
+    let no_data_after = pipe.cfg.connect_timeout + pipe.cfg.stall_timeout;
+    let watch_data = !src.is_replay();
+    let silent = |pipe: &Pipeline| watch_data && !pipe.has_data() && connected_at.elapsed() >= no_data_after;
+    let no_data = |pipe: &mut Pipeline, src: &S| {
+        let msg = format!(
+            "{} accepted the connection but sent no data in {:.1} s (the connect and stall timeouts); \
+             the run holds no {name} data",
+            src.describe(),
+            connected_at.elapsed().as_secs_f64()
+        );
+        let t = pipe.now_t();
+        pipe.event(t, "error", format!("{name}: {msg}"));
+        msg
+    };
     'run: loop {
+        if silent(&pipe) {
+            let msg = no_data(&mut pipe, &src);
+            result = Err(anyhow::anyhow!("{name}: {msg}"));
+            trigger.stop(&format!("{name} sent no data"));
+            break 'run;
+        }
         let r = tokio::select! {
             _ = shutdown.recv() => break 'run,
             r = tokio::time::timeout(stall, src.read(&mut readings, &mut notes)) => r,
@@ -715,12 +760,13 @@ pub async fn run_stream<S: Source>(
             Ok(Ok(false)) => {
                 // A replay at its end: this stream is done; the run ends when
                 // both are (or on the other stop conditions).
-                let t = pipe.run.now_s();
+                // Stamped at its last sample: the end of its data, not the host's clock.
+                let t = if pipe.has_data() { pipe.last_t } else { pipe.now_t() };
                 pipe.event(t, "info", format!("{name}: {} ended", src.describe()));
                 break 'run;
             }
             Ok(Err(SourceError::Fatal(e))) => {
-                let t = pipe.run.now_s();
+                let t = pipe.now_t();
                 pipe.event(t, "error", format!("{name}: {e}"));
                 result = Err(anyhow::anyhow!("{name} {}: {e}", src.describe()));
                 trigger.stop(&format!("{name} failed: {e}"));
@@ -731,12 +777,18 @@ pub async fn run_stream<S: Source>(
         };
         // The instrument went away: keep what we have, then reconnect with backoff.
         pipe.flush_window(Instant::now());
-        let t = pipe.run.now_s();
+        let t = pipe.now_t();
         pipe.event(t, "disconnect", format!("{name}: {why}; reconnecting"));
         sink.send(&mut pipe).await;
         let lost_at = Instant::now();
         let mut backoff = Duration::from_millis(50);
         loop {
+            if silent(&pipe) {
+                let msg = no_data(&mut pipe, &src);
+                result = Err(anyhow::anyhow!("{name}: {msg}"));
+                trigger.stop(&format!("{name} sent no data"));
+                break 'run;
+            }
             tokio::select! {
                 _ = shutdown.recv() => break 'run,
                 _ = tokio::time::sleep(backoff) => {}
@@ -749,7 +801,7 @@ pub async fn run_stream<S: Source>(
                 Ok(()) => {
                     pipe.reconnected();
                     StreamStats::add(&stats.reconnects, 1);
-                    let t = pipe.run.now_s();
+                    let t = pipe.now_t();
                     pipe.event(
                         t,
                         "reconnect",

@@ -64,7 +64,7 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Stop after this many seconds (default: until Ctrl-C, SIGTERM or the end of a replay).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Take the run's description from this TOML file (keys of run.toml; run_id is set from --out).
     #[arg(long, conflicts_with_all = ["kind", "model", "diameter", "alpha", "beta", "tare_run", "notes"])]
@@ -76,13 +76,13 @@ pub struct Args {
     #[arg(long)]
     model: Option<String>,
     /// Reference diameter d, m.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     diameter: Option<f64>,
     /// Mounting angle alpha, degrees.
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     alpha: f64,
     /// Mounting angle beta, degrees.
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     beta: f64,
     /// run_id of the sting-alone run at the same alpha, beta.
     #[arg(long)]
@@ -91,10 +91,10 @@ pub struct Args {
     #[arg(long)]
     notes: Option<String>,
     /// Give up on an instrument that does not answer within this many seconds.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 5.0)]
     connect_timeout: f64,
     /// Seconds without data after which an instrument counts as gone (and is reconnected).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
     stall_timeout: f64,
     /// Reorder window, samples (at least 64).
     #[arg(long, default_value_t = 256)]

@@ -11,6 +11,8 @@ use std::path::PathBuf;
 
 use wtdaq::calibration::{AXES, Calibration, ToolTransform, parse_list};
 
+use super::num;
+
 /// `wtdaq cal` subcommands.
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
@@ -62,7 +64,11 @@ fn gauges_arg(name: &str, s: &str) -> anyhow::Result<([f64; 6], Option<f64>)> {
         anyhow::anyhow!("--{name}: {e} (six gauge volts, optionally a seventh thermistor volt)")
     })?;
     if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !(x.is_finite() && x.abs() <= 1e3)) {
-        anyhow::bail!("--{name}: value {} is {x}: expected gauge volts from -1000 to 1000", i + 1);
+        anyhow::bail!(
+            "--{name}: value {} is {}: expected gauge volts from -1000 to 1000",
+            i + 1,
+            num::show(*x)
+        );
     }
     Ok((std::array::from_fn(|i| v[i]), v.get(6).copied()))
 }

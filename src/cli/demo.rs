@@ -29,10 +29,10 @@ pub struct Args {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Device seconds per host second.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     speed: f64,
     /// Hold of each set-point, s of tunnel time.
-    #[arg(long, default_value_t = 12.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 12.0)]
     hold: f64,
     /// Set-points per run, log-spaced over 1.2 to 13.42 psf.
     #[arg(long, default_value_t = 6)]

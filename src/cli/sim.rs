@@ -43,7 +43,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     beta: f64,
     /// Model diameter, m (default: the model catalogue's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     diameter_m: Option<f64>,
     /// Load-cell protocol: netft, gauge-frames, gauge-text or ati-ascii (ati-ascii is on a pty).
     #[arg(long, default_value = "gauge-frames")]
@@ -52,7 +52,7 @@ pub struct Args {
     #[arg(long, default_value = "tcp")]
     tunnel: Transport,
     /// Device seconds per real second (e.g. 40 runs a 40-minute campaign in a minute).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     speed: f64,
     /// Seed of all noise.
     #[arg(long, default_value_t = 1)]
@@ -61,16 +61,16 @@ pub struct Args {
     #[arg(long)]
     wait_for_client: bool,
     /// Probability that a frame / line / record is lost (both streams).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
     drop_rate: f64,
     /// Probability that a frame / line / record is corrupted (both streams).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
     corrupt_rate: f64,
     /// Device time at which the load cell drops its connection, s.
-    #[arg(long, value_name = "S")]
+    #[arg(long, allow_negative_numbers = true, value_name = "S")]
     disconnect_at: Option<f64>,
     /// How long the load cell stays away after the disconnect, device s.
-    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, value_name = "S", default_value_t = 1.0)]
     disconnect_for: f64,
     /// Where to write the synthetic calibration named in gauge URIs (default: the temp dir).
     #[arg(long, value_name = "PATH")]
