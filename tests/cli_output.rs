@@ -18,9 +18,9 @@ const LVM: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/lvm/segments.
 #[derive(Clone, Copy, Debug)]
 enum Gone {
     /// stdout is a pipe whose reader has exited.
-    StdoutReaderGone,
+    StdoutReaderExited,
     /// stderr is a pipe whose reader has exited.
-    StderrReaderGone,
+    StderrReaderExited,
     /// fds 1 and 2 are closed.
     BothClosed,
 }
@@ -36,10 +36,10 @@ fn run_with(args: &[String], gone: Gone) -> (ExitStatus, String) {
         Stdio::from(writer)
     };
     match gone {
-        Gone::StdoutReaderGone => {
+        Gone::StdoutReaderExited => {
             cmd.stdout(broken()).stderr(Stdio::piped());
         }
-        Gone::StderrReaderGone => {
+        Gone::StderrReaderExited => {
             cmd.stdout(Stdio::piped()).stderr(broken());
         }
         Gone::BothClosed => {
@@ -56,8 +56,8 @@ fn run_with(args: &[String], gone: Gone) -> (ExitStatus, String) {
     }
     let o = cmd.output().unwrap();
     let said = match gone {
-        Gone::StdoutReaderGone => String::from_utf8_lossy(&o.stderr).into_owned(),
-        Gone::StderrReaderGone => String::from_utf8_lossy(&o.stdout).into_owned(),
+        Gone::StdoutReaderExited => String::from_utf8_lossy(&o.stderr).into_owned(),
+        Gone::StderrReaderExited => String::from_utf8_lossy(&o.stdout).into_owned(),
         Gone::BothClosed => String::new(),
     };
     (o.status, said)
@@ -161,7 +161,7 @@ fn no_subcommand_panics_when_its_output_is_gone() {
         assert!(r.warnings().is_empty(), "{gone:?}: {:?}", r.warnings());
     };
     std::thread::scope(|sc| {
-        for gone in [Gone::StdoutReaderGone, Gone::StderrReaderGone, Gone::BothClosed] {
+        for gone in [Gone::StdoutReaderExited, Gone::StderrReaderExited, Gone::BothClosed] {
             sc.spawn(move || check(gone));
         }
     });

@@ -127,7 +127,11 @@ impl StreamClock {
             data += t1 - t0;
             host += h1.saturating_duration_since(h0).as_secs_f64();
         }
-        if host < PACE_MIN_HOST_S || !(data > 0.0) { 1.0 } else { (data / host).clamp(1e-3, 1e4) }
+        if host < PACE_MIN_HOST_S || data.is_nan() || data <= 0.0 {
+            1.0
+        } else {
+            (data / host).clamp(1e-3, 1e4)
+        }
     }
 
     /// The time on this stream's axis at host instant `at`: its first

@@ -131,10 +131,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         uris.push_str(&format!("netft-calinfo={a}\n"));
     }
     uris.push_str(&format!("duration-s={}", rig.duration_s));
-    if let Err(e) = super::out::stdout_line(format_args!("{uris}")) {
-        if !super::out::is_output_closed(&e) {
-            return Err(e);
-        }
+    if let Err(e) = super::out::stdout_line(format_args!("{uris}"))
+        && !super::out::is_output_closed(&e)
+    {
+        return Err(e);
     }
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let interrupted = rt.block_on(async {
