@@ -11,7 +11,8 @@
 //!    and a `start` event;
 //! 4. run the two stream tasks, the recorder thread, a ticker (flushes and
 //!    the status line) and the stop conditions (`--duration`, SIGINT,
-//!    SIGTERM, the end of a replay) until one fires;
+//!    SIGTERM, SIGHUP, SIGQUIT, the end of a replay, an instrument that
+//!    sends nothing) until one fires;
 //! 5. let the streams drain, write `stop`, sync, and return a summary.
 
 use std::path::{Path, PathBuf};
@@ -62,7 +63,7 @@ pub struct AcquireConfig {
     pub window: usize,
     /// Print the status line each second.
     pub status_line: bool,
-    /// Handle SIGINT/SIGTERM (off when embedded, e.g. in tests).
+    /// Handle SIGINT, SIGTERM, SIGHUP and SIGQUIT (off when embedded, e.g. in tests).
     pub signals: bool,
 }
 

@@ -1,8 +1,9 @@
 //! Stopping a run cleanly (mini-redis style).
 //!
 //! One broadcast channel carries "stop now" to every task of the daemon.
-//! It is sent when `--duration` has passed, on SIGINT or SIGTERM, when a
-//! replay reaches its end, or when a stream fails for good. Each stream
+//! It is sent when `--duration` has passed, on SIGINT, SIGTERM, SIGHUP or
+//! SIGQUIT, when a replay reaches its end, or when a stream fails for good
+//! (an instrument that never sends included). Each stream
 //! task then releases what its reorder window holds, reports open
 //! saturation episodes, sends its last batch and ends; the recorder drains
 //! its queue, writes the `stop` event and syncs the files.

@@ -2,7 +2,8 @@
 //!
 //! Parses the addresses and the run's description, builds the tokio
 //! runtime, runs [`wtdaq::acquire::acquire`] and prints a summary. Stops on
-//! `--duration`, Ctrl-C (SIGINT) or SIGTERM, always leaving a readable run.
+//! `--duration`, Ctrl-C (SIGINT), SIGTERM, SIGHUP or SIGQUIT, always leaving a
+//! finalised run; a terminal that goes away never ends a recording.
 
 use super::out::{errln, outln};
 use std::path::PathBuf;
@@ -63,7 +64,7 @@ pub struct Args {
     /// The run folder to create; its name is the run_id.
     #[arg(long)]
     out: PathBuf,
-    /// Stop after this many seconds (default: until Ctrl-C, SIGTERM or the end of a replay).
+    /// Stop after this many seconds (default: until Ctrl-C, SIGTERM, SIGHUP, SIGQUIT or the end of a replay).
     #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Take the run's description from this TOML file (keys of run.toml; run_id is set from --out).
