@@ -11,7 +11,8 @@
 //!    and a `start` event;
 //! 4. run the two stream tasks, the recorder thread, a ticker (flushes and
 //!    the status line) and the stop conditions (`--duration`, SIGINT,
-//!    SIGTERM, the end of a replay) until one fires;
+//!    SIGTERM, SIGHUP, SIGQUIT, the end of a replay, an instrument that
+//!    sends nothing) until one fires;
 //! 5. let the streams drain, write `stop`, sync, and return a summary.
 
 use std::path::{Path, PathBuf};
@@ -36,6 +37,9 @@ use crate::calibration::{Calibration, ToolTransform};
 use crate::record::{LoadcellUnits, RunMeta, RunWriter, WriterOptions};
 use crate::units::{ForceUnit, TorqueUnit};
 
+/// The fastest nominal sample rate accepted, Hz.
+pub const MAX_RATE_HZ: f64 = 1e6;
+
 /// Everything `wtdaq acquire` needs.
 #[derive(Debug, Clone)]
 pub struct AcquireConfig {
@@ -59,7 +63,7 @@ pub struct AcquireConfig {
     pub window: usize,
     /// Print the status line each second.
     pub status_line: bool,
-    /// Handle SIGINT/SIGTERM (off when embedded, e.g. in tests).
+    /// Handle SIGINT, SIGTERM, SIGHUP and SIGQUIT (off when embedded, e.g. in tests).
     pub signals: bool,
 }
 
@@ -161,6 +165,12 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
     };
     let mut rate_hz =
         uri.positive("rate").map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?.unwrap_or(default_rate);
+    if !(rate_hz > 0.0 && rate_hz <= MAX_RATE_HZ) {
+        anyhow::bail!(
+            "--{role} `{uri}`: `rate={}`: expected a sample rate above 0 and at most {MAX_RATE_HZ} Hz",
+            uri.param("rate").map_or_else(|| rate_hz.to_string(), str::to_owned)
+        );
+    }
     let mut cal = None;
     let mut bias = BiasMode::None;
     let source = match &uri.scheme {
@@ -251,9 +261,7 @@ pub async fn acquire(
             cfg.out.display()
         );
     }
-    if cfg.out.join(crate::record::RUN_TOML).exists() {
-        anyhow::bail!("--out `{}` already holds a run; choose a new folder", cfg.out.display());
-    }
+    refuse_recorded(&cfg.out)?;
     let mut meta = cfg.meta.clone();
     meta.run_id = run_id;
 
@@ -287,6 +295,8 @@ pub async fn acquire(
         }
     }
     let (units, status, gauges) = units_of(&lc);
+    // Again, in case a run appeared there while the instruments were reached.
+    refuse_recorded(&cfg.out)?;
     let mut writer = RunWriter::create(&cfg.out, &meta, WriterOptions { units, status, gauges })?;
     writer.event(
         0.0,
@@ -390,21 +400,52 @@ pub async fn acquire(
     Ok(AcquireSummary { run_dir: cfg.out.clone(), recorder: summary })
 }
 
+/// The files of a run; `--out` must hold none of them (nothing recorded is
+/// ever overwritten).
+pub const RUN_FILES: [&str; 4] = [
+    crate::record::RUN_TOML,
+    crate::record::LOADCELL_CSV,
+    crate::record::TUNNEL_CSV,
+    crate::record::EVENTS_CSV,
+];
+
+/// Refuse a run folder that already holds any run file (even a dangling link to one).
+pub fn refuse_recorded(out: &Path) -> anyhow::Result<()> {
+    let found: Vec<&str> =
+        RUN_FILES.iter().copied().filter(|f| std::fs::symlink_metadata(out.join(f)).is_ok()).collect();
+    if !found.is_empty() {
+        anyhow::bail!(
+            "--out `{}` already holds {}: a run folder is never overwritten; choose a new folder",
+            out.display(),
+            found.join(", ")
+        );
+    }
+    Ok(())
+}
+
 fn spawn_signal_handler(trigger: Trigger) {
     tokio::spawn(async move {
         let mut sd = trigger.subscribe();
         #[cfg(unix)]
         {
             use tokio::signal::unix::{SignalKind, signal};
-            let (Ok(mut term), Ok(mut int)) =
-                (signal(SignalKind::terminate()), signal(SignalKind::interrupt()))
-            else {
+            // SIGHUP (the ssh session or terminal went away) and SIGQUIT
+            // finalise the run exactly as SIGTERM and SIGINT do. SIGPIPE stays
+            // ignored (Rust's default): a closed pipe never ends a recording.
+            let (Ok(mut term), Ok(mut int), Ok(mut hup), Ok(mut quit)) = (
+                signal(SignalKind::terminate()),
+                signal(SignalKind::interrupt()),
+                signal(SignalKind::hangup()),
+                signal(SignalKind::quit()),
+            ) else {
                 return;
             };
             tokio::select! {
                 _ = sd.recv() => {}
                 _ = term.recv() => trigger.stop("SIGTERM"),
                 _ = int.recv() => trigger.stop("SIGINT"),
+                _ = hup.recv() => trigger.stop("SIGHUP"),
+                _ = quit.recv() => trigger.stop("SIGQUIT"),
             }
         }
         #[cfg(not(unix))]

@@ -11,6 +11,7 @@
 //! syncs on close. Each second it prints the status line; it publishes 20 Hz
 //! means of both streams on a broadcast channel for a live view.
 
+use std::io::Write;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -229,7 +230,10 @@ pub fn run_recorder(
                     &latest,
                     (rx.len(), rx.max_capacity()),
                 );
-                eprintln!("{line}");
+                // A terminal that went away (a closed pipe, a hung-up ssh
+                // session) loses the line, never the run.
+                let mut err = std::io::stderr().lock();
+                let _ = writeln!(err, "{line}");
             }
         }
     }
@@ -258,6 +262,16 @@ pub fn run_recorder(
         if let Ok(v) = toml::Value::try_from(snap) {
             recorded.insert(name.into(), v);
         }
+    }
+    recorded.insert("stop_reason".into(), toml::Value::String(stop_reason.clone()));
+    // A stream that delivered nothing is said so in words, not only by a 0.
+    let empty: Vec<toml::Value> = [("loadcell", sum.loadcell_rows), ("tunnel", sum.tunnel_rows)]
+        .into_iter()
+        .filter(|(_, n)| *n == 0)
+        .map(|(s, _)| toml::Value::String(s.into()))
+        .collect();
+    if !empty.is_empty() {
+        recorded.insert("no_data".into(), toml::Value::Array(empty));
     }
     ctx.meta.extra.insert("recorded".into(), toml::Value::Table(recorded));
     w.update_meta(&ctx.meta)?;

@@ -1,10 +1,12 @@
 //! `wtdaq sim`: start the virtual tunnel and load cell and print their URIs.
 
-use std::io::Write;
+use super::out::{errln, outln};
 use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
+
+use super::num;
 use wtdaq::sim::{ClockStart, Faults, LoadcellProtocol, Rig, RigConfig, SimSchedule, Transport};
 
 /// Arguments of `wtdaq sim`.
@@ -42,7 +44,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     beta: f64,
     /// Model diameter, m (default: the model catalogue's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     diameter_m: Option<f64>,
     /// Load-cell protocol: netft, gauge-frames, gauge-text or ati-ascii (ati-ascii is on a pty).
     #[arg(long, default_value = "gauge-frames")]
@@ -51,7 +53,7 @@ pub struct Args {
     #[arg(long, default_value = "tcp")]
     tunnel: Transport,
     /// Device seconds per real second (e.g. 40 runs a 40-minute campaign in a minute).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     speed: f64,
     /// Seed of all noise.
     #[arg(long, default_value_t = 1)]
@@ -60,16 +62,16 @@ pub struct Args {
     #[arg(long)]
     wait_for_client: bool,
     /// Probability that a frame / line / record is lost (both streams).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
     drop_rate: f64,
     /// Probability that a frame / line / record is corrupted (both streams).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
     corrupt_rate: f64,
     /// Device time at which the load cell drops its connection, s.
-    #[arg(long, value_name = "S")]
+    #[arg(long, allow_negative_numbers = true, value_name = "S")]
     disconnect_at: Option<f64>,
     /// How long the load cell stays away after the disconnect, device s.
-    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, value_name = "S", default_value_t = 1.0)]
     disconnect_for: f64,
     /// Where to write the synthetic calibration named in gauge URIs (default: the temp dir).
     #[arg(long, value_name = "PATH")]
@@ -82,9 +84,21 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(p) = &args.write_cal {
         wtdaq::sim::calfile::write_sim_cal(p).with_context(|| format!("writing {}", p.display()))?;
-        println!("wrote {}", p.display());
+        outln!("wrote {}", p.display());
         return Ok(());
     }
+    num::positive("--speed", args.speed, num::MAX_SPEED, "device seconds per second")?;
+    num::angle("--alpha", args.alpha)?;
+    num::angle("--beta", args.beta)?;
+    if let Some(d) = args.diameter_m {
+        num::diameter("--diameter-m", d)?;
+    }
+    num::probability("--drop-rate", args.drop_rate)?;
+    num::probability("--corrupt-rate", args.corrupt_rate)?;
+    if let Some(t) = args.disconnect_at {
+        num::within("--disconnect-at", t, 0.0, num::MAX_SECONDS, "device seconds")?;
+    }
+    num::positive("--disconnect-for", args.disconnect_for, num::MAX_SECONDS, "device seconds")?;
     let schedule = match &args.schedule {
         Some(p) => SimSchedule::from(&wtdaq::plan::load_schedule(p)?),
         None => SimSchedule::default_thesis(),
@@ -112,15 +126,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..RigConfig::default()
     };
     let rig = Rig::start(cfg)?;
+    // The rig serves its clients whether or not anyone still reads stdout.
+    let mut uris = format!("loadcell-uri={}\ntunnel-uri={}\n", rig.loadcell_uri, rig.tunnel_uri);
+    if let Some(a) = rig.netft_calinfo_addr {
+        uris.push_str(&format!("netft-calinfo={a}\n"));
+    }
+    uris.push_str(&format!("duration-s={}", rig.duration_s));
+    if let Err(e) = super::out::stdout_line(format_args!("{uris}"))
+        && !super::out::is_output_closed(&e)
     {
-        let mut out = std::io::stdout().lock();
-        writeln!(out, "loadcell-uri={}", rig.loadcell_uri)?;
-        writeln!(out, "tunnel-uri={}", rig.tunnel_uri)?;
-        if let Some(a) = rig.netft_calinfo_addr {
-            writeln!(out, "netft-calinfo={a}")?;
-        }
-        writeln!(out, "duration-s={}", rig.duration_s)?;
-        out.flush()?;
+        return Err(e);
     }
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let interrupted = rt.block_on(async {
@@ -132,7 +147,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     });
     let r = rig.shutdown();
-    eprintln!(
+    errln!(
         "sim: {}; load cell: {} samples sent, {} dropped in {} units, {} corrupted units, {} disconnects, \
          {} samples lost offline; tunnel: {} sent, {} dropped, {} corrupted",
         if interrupted { "interrupted" } else { "schedule complete" },
