@@ -86,13 +86,57 @@ pub fn sim_cal_xml() -> String {
 }
 
 /// Write the synthetic file to `path`.
+///
+/// Several rigs (the demo records two runs at a time) may write the same path
+/// while an acquisition daemon reads it, so the file is never rewritten in
+/// place: a file that already holds this text is left alone, and otherwise
+/// the text goes to a temporary file beside it that is renamed over it, which
+/// a reader sees as either the old file or the new one, whole.
 pub fn write_sim_cal(path: &std::path::Path) -> std::io::Result<()> {
-    std::fs::write(path, sim_cal_xml())
+    let xml = sim_cal_xml();
+    if std::fs::read(path).is_ok_and(|old| old == xml.as_bytes()) {
+        return Ok(());
+    }
+    static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(format!(".{}-{n}.tmp", std::process::id()));
+    let tmp = std::path::PathBuf::from(tmp);
+    std::fs::write(&tmp, &xml)?;
+    std::fs::rename(&tmp, path).inspect_err(|_| {
+        let _ = std::fs::remove_file(&tmp);
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn concurrent_writers_never_show_a_reader_a_partial_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("sim.cal");
+        std::fs::write(&p, "stale").unwrap();
+        let xml = sim_cal_xml();
+        std::thread::scope(|s| {
+            for _ in 0..4 {
+                s.spawn(|| {
+                    for _ in 0..25 {
+                        write_sim_cal(&p).unwrap();
+                    }
+                });
+            }
+            s.spawn(|| {
+                for _ in 0..200 {
+                    let got = std::fs::read_to_string(&p).unwrap();
+                    assert!(got == "stale" || got == xml, "a reader saw a partial file ({} bytes)", got.len());
+                }
+            });
+        });
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), xml);
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(left.len(), 1, "no temporary file is left behind");
+    }
 
     #[test]
     fn committed_file_is_what_the_generator_writes() {
