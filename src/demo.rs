@@ -220,7 +220,11 @@ pub fn run_demo(opts: &DemoOptions) -> anyhow::Result<DemoSummary> {
     let report = report::write_report(
         &result,
         &opts.report_dir,
-        &ReportOptions { progress: opts.progress, models_override: None },
+        &ReportOptions {
+            progress: opts.progress,
+            references: report::reference::builtin()?,
+            ..Default::default()
+        },
     )?;
     Ok(DemoSummary { runs: results, result, report })
 }

@@ -48,8 +48,10 @@ enum Command {
 /// What `reduce` and `report` both take: the campaign and its configuration.
 #[derive(Debug, clap::Args)]
 pub(crate) struct CampaignArgs {
-    /// The campaign folder (a folder of run folders).
-    campaign: std::path::PathBuf,
+    /// The campaign folder (a folder of run folders); several give one
+    /// comparison, each campaign a series family.
+    #[arg(required = true, num_args = 1..)]
+    campaigns: Vec<std::path::PathBuf>,
     /// Output folder [default: reports/<campaign name>].
     #[arg(long)]
     out: Option<std::path::PathBuf>,
@@ -59,6 +61,10 @@ pub(crate) struct CampaignArgs {
     /// Model catalogue overriding the campaign's.
     #[arg(long)]
     models: Option<std::path::PathBuf>,
+    /// Re-tare: subtract TARE_RUN's sting load from MODEL_RUN's, overriding
+    /// run.toml's `tare_run` (repeatable; either may be CAMPAIGN/RUN).
+    #[arg(long = "tare", value_name = "MODEL_RUN=TARE_RUN", value_parser = parse_tare)]
+    tares: Vec<(String, String)>,
     /// No progress bar, no summary.
     #[arg(long, short)]
     quiet: bool,
@@ -77,11 +83,24 @@ impl CampaignArgs {
             bin_s: None,
             progress: !self.quiet,
             hash_inputs,
+            tares: self.tares.clone(),
         };
-        let res = wtdaq::reduce::reduce_campaign(&self.campaign, &opts)
-            .with_context(|| format!("reducing {}", self.campaign.display()))?;
-        let out = self.out.clone().unwrap_or_else(|| std::path::PathBuf::from("reports").join(&res.campaign));
+        let shown = self.campaigns.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", ");
+        let res = wtdaq::reduce::reduce_campaigns(&self.campaigns, &opts)
+            .with_context(|| format!("reducing {shown}"))?;
+        let default = res.campaigns.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join("_vs_");
+        let out = self.out.clone().unwrap_or_else(|| std::path::PathBuf::from("reports").join(default));
         Ok((res, out))
+    }
+}
+
+/// `--tare MODEL_RUN=TARE_RUN`.
+fn parse_tare(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((m, t)) if !m.trim().is_empty() && !t.trim().is_empty() => {
+            Ok((m.trim().to_owned(), t.trim().to_owned()))
+        }
+        _ => Err(format!("`{s}` is not MODEL_RUN=TARE_RUN (e.g. --tare box-kite-a0=sting-a0)")),
     }
 }
 

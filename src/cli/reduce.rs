@@ -10,13 +10,20 @@ rotated by the alpha/beta direction cosines and turned into C = F/(qS) against t
 turbulence-corrected Reynolds number. Points below the tunnel's minimum q (NCSU:
 1.2 psf) are left out. u_cd is the expanded 95 % uncertainty.
 
+Several CAMPAIGN folders are reduced together into one table, each point labelled
+with its campaign. --tare MODEL_RUN=TARE_RUN overrides run.toml's tare_run; a model
+whose tare is missing or invalid is reduced without one and flagged.
+
 Writes (default reports/<campaign>/):
-  results.csv      one row per steady point (model, run_id, point, q_pa, ..., cd, u_cd)
+  results.csv      one row per steady point (model, run_id, point, q_pa, ..., cd, u_cd,
+                   ..., campaign, cmx, cmy, cmz and their uncertainties)
+  results.json     the same, one object per point, for scripts
   diagnostics.csv  every plateau: window, samples, gaps, zero and tare removed, budget
   runs.csv         the run inventory: samples, gaps, drift, saturation, events
 
-Example:
-  wtdaq reduce runs/demo --out reports/demo";
+Examples:
+  wtdaq reduce runs/demo --out reports/demo
+  wtdaq reduce runs/demo --tare box-kite-a15b10=sting-a0 --out reports/retared";
 
 /// Arguments of `wtdaq reduce`.
 #[derive(Debug, clap::Args)]

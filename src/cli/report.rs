@@ -16,8 +16,16 @@ Writes (default reports/<campaign>/):
   figures/         cd_re_<model>, cd_re_comparison, sphere_validation,
                    cx_cz_<model>, tare_<run>, run_<run> (.png and .svg)
 
-Example:
+Several campaigns give one comparison: each is a series family (its own marker and
+line style, its name in the legend), every point and input file is labelled with its
+campaign. --reference FILE.csv overlays published data (columns re or re_eff, cd,
+optional u_cd, model, label; '#' lines hold the citation). --tare MODEL_RUN=TARE_RUN
+re-tares a model run against another sting run. --full-scale sets the top axis.
+
+Examples:
   wtdaq report runs/demo --out reports/demo
+  wtdaq report runs/demo --reference calibration/reference/roos-willmarth-1971-sphere.csv
+  wtdaq report runs/demo runs/demo-2 --full-scale earth:2 --out reports/compare
   xdg-open reports/demo/report.html";
 
 /// Arguments of `wtdaq report`.
@@ -26,15 +34,37 @@ Example:
 pub struct Args {
     #[command(flatten)]
     c: super::CampaignArgs,
+    /// Published data to overlay on the C_D figures (repeatable).
+    #[arg(long = "reference", value_name = "FILE.csv")]
+    references: Vec<std::path::PathBuf>,
+    /// Top axis of the C_D figures: the wind speed at which a full-scale body meets
+    /// the same Re: PLANET:DIAMETER_M (mars:6, earth:2), or none.
+    #[arg(long, value_name = "PLANET:D_M|none", default_value = "mars:6", value_parser = parse_full_scale)]
+    full_scale: wtdaq::report::analysis::FullScale,
+}
+
+fn parse_full_scale(s: &str) -> Result<wtdaq::report::analysis::FullScale, String> {
+    wtdaq::report::analysis::FullScale::parse(s)
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
+    // Reference files first: a malformed one stops before the long reduction.
+    let references = args
+        .references
+        .iter()
+        .map(|p| report::reference::load(p))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let (res, out) = args.c.reduce(true)?;
     let rep = report::write_report(
         &res,
         &out,
-        &ReportOptions { progress: !args.c.quiet, models_override: args.c.models.clone() },
+        &ReportOptions {
+            progress: !args.c.quiet,
+            models_override: args.c.models.clone(),
+            references,
+            full_scale: args.full_scale,
+        },
     )
     .with_context(|| format!("writing the report into {}", out.display()))?;
     if !args.c.quiet {

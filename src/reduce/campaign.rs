@@ -21,6 +21,7 @@ use crate::air;
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::record::{self, EventRow, RunKind, RunMeta};
 
+
 use super::bins::{self, Binned, LoadcellBin, TunnelBin};
 use super::coefficients::{self, PointInputs, PointResult};
 use super::drift::{self, DriftLine};
@@ -41,6 +42,22 @@ pub struct ReduceOptions {
     /// Hash every input file (SHA-256) for the report's provenance. Off for a
     /// bare `wtdaq reduce`, where it would cost a sixth of the time.
     pub hash_inputs: bool,
+    /// Re-taring: (model run, tare run) pairs overriding run.toml's `tare_run`
+    /// (`--tare MODEL_RUN=TARE_RUN`). Either may be written `CAMPAIGN/RUN`.
+    pub tares: Vec<(String, String)>,
+}
+
+/// One campaign folder of a (possibly multi-campaign) reduction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CampaignSource {
+    /// Its name as shown (the folder's name, made unique among the campaigns).
+    pub name: String,
+    /// Its folder.
+    pub dir: PathBuf,
+    /// Where its tunnel configuration came from.
+    pub tunnel_source: String,
+    /// Its tunnel's turbulence factor.
+    pub turbulence_factor: f64,
 }
 
 /// A file the results depend on, with its hash (provenance).
@@ -120,6 +137,8 @@ fn recorder_counts(meta: &RunMeta, inv: &mut RunInventory) {
 /// One run, reduced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunReduction {
+    /// The campaign it belongs to (see [`CampaignSource::name`]).
+    pub campaign: String,
     /// Its `run.toml` (with campaign defaults).
     pub meta: RunMeta,
     /// Its folder.
@@ -151,10 +170,12 @@ pub struct RunReduction {
 /// A campaign, reduced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CampaignResult {
-    /// Campaign name (its folder's name).
+    /// Campaign name (its folder's name; several joined with " + ").
     pub campaign: String,
-    /// Its folder.
+    /// Its folder (the first campaign's).
     pub dir: PathBuf,
+    /// Every campaign reduced, in the order given.
+    pub campaigns: Vec<CampaignSource>,
     /// The tunnel used.
     pub tunnel: TunnelConfig,
     /// Where the tunnel configuration came from.
@@ -325,6 +346,7 @@ pub fn reduce_run(
         warnings.push(format!("blockage ratio {b:.2} % is above 1 %: a blockage correction is needed"));
     }
     Ok(RunReduction {
+        campaign: String::new(),
         meta,
         dir: run_dir.to_owned(),
         loadcell: lc,
@@ -341,13 +363,62 @@ pub fn reduce_run(
     })
 }
 
+/// Hex SHA-256 of bytes.
+pub fn sha256_bytes(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
 /// Reduce a whole campaign folder.
 pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<CampaignResult> {
-    let (tunnel, tunnel_source, models) = campaign_config(dir, opts)?;
+    reduce_campaigns(&[dir.to_owned()], opts)
+}
+
+/// A campaign's runs read, before tares are matched.
+struct Loaded {
+    source: CampaignSource,
+    tunnel: TunnelConfig,
+    models: ModelCatalogue,
+    runs: Vec<RunReduction>,
+}
+
+fn tares_of(l: &Loaded) -> Vec<&RunReduction> {
+    l.runs.iter().filter(|r| r.meta.kind == RunKind::Tare).collect()
+}
+
+/// A run named on the command line or in run.toml: `RUN` or `CAMPAIGN/RUN`.
+fn split_ref(s: &str) -> (Option<&str>, &str) {
+    match s.rsplit_once('/') {
+        Some((c, r)) if !c.is_empty() => (Some(c), r),
+        _ => (None, s),
+    }
+}
+
+/// The moment centre of a run (`moment_centre_m` in run.toml, default 0).
+fn moment_centre_of(run: &RunReduction) -> anyhow::Result<f64> {
+    match run.meta.extra.get("moment_centre_m") {
+        None => Ok(0.0),
+        Some(v) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
+            Some(h) if h.is_finite() && h.abs() < 100.0 => Ok(h),
+            _ => bail!(
+                "{}: key `moment_centre_m` is {v}, expected a distance in metres along the load cell's z axis",
+                run.dir.join(record::RUN_TOML).display()
+            ),
+        },
+    }
+}
+
+/// Reduce several campaign folders together: each is reduced as by
+/// [`reduce_campaign`] (its own tunnel, catalogue and tares), and the
+/// results are joined, every point and run tagged with its campaign.
+pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Result<CampaignResult> {
+    if dirs.is_empty() {
+        bail!("no campaign folder given (expected at least one folder of runs)");
+    }
     let bin_s = opts.bin_s.unwrap_or(bins::DEFAULT_BIN_S);
-    let run_dirs = find_runs(dir)?;
+    let run_dirs: Vec<Vec<PathBuf>> = dirs.iter().map(|d| find_runs(d)).collect::<anyhow::Result<_>>()?;
     let total: u64 = run_dirs
         .iter()
+        .flatten()
         .flat_map(|r| [r.join(record::LOADCELL_CSV), r.join(record::TUNNEL_CSV)])
         .filter_map(|p| std::fs::metadata(p).ok().map(|m| m.len()))
         .sum();
@@ -370,117 +441,220 @@ pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<Campa
         let d = done.fetch_add(n, Ordering::Relaxed) + n;
         bar.set_position(d.min(total));
     };
-    let runs: Vec<RunReduction> = run_dirs
-        .par_iter()
-        .map(|r| reduce_run(r, &tunnel, &models, bin_s, &progress))
-        .collect::<anyhow::Result<_>>()?;
-    bar.finish_and_clear();
-
-    let mut warnings = Vec::new();
-    let tares: BTreeMap<&str, &RunReduction> =
-        runs.iter().filter(|r| r.meta.kind == RunKind::Tare).map(|r| (r.meta.run_id.as_str(), r)).collect();
-    let mut points = Vec::new();
-    for run in runs.iter().filter(|r| r.meta.kind == RunKind::Model) {
-        let m = &run.meta;
-        let tare = match &m.tare_run {
-            Some(id) => match tares.get(id.as_str()) {
-                Some(t) => Some(*t),
-                None => bail!(
-                    "{}: key `tare_run` names `{id}`, which is not a tare run of this campaign (tare runs: {})",
-                    run.dir.join(record::RUN_TOML).display(),
-                    if tares.is_empty() {
-                        "none".to_owned()
-                    } else {
-                        tares.keys().cloned().collect::<Vec<_>>().join(", ")
-                    }
-                ),
-            },
-            None => {
-                let same: Vec<_> = tares
-                    .values()
-                    .filter(|t| t.meta.alpha_deg == m.alpha_deg && t.meta.beta_deg == m.beta_deg)
-                    .collect();
-                if same.len() == 1 {
-                    Some(*same[0])
-                } else {
-                    warnings.push(format!(
-                        "{}: no `tare_run` and {} tare runs at alpha {} beta {}: sting load not subtracted",
-                        m.run_id,
-                        same.len(),
-                        m.alpha_deg,
-                        m.beta_deg
-                    ));
-                    None
-                }
-            }
+    let mut names: Vec<String> = Vec::new();
+    let mut loaded = Vec::new();
+    for (dir, rdirs) in dirs.iter().zip(&run_dirs) {
+        let (tunnel, tunnel_source, models) = campaign_config(dir, opts)?;
+        let base = dir
+            .file_name()
+            .map_or_else(|| "campaign".into(), |s| s.to_string_lossy().into_owned());
+        let mut name = base.clone();
+        let mut k = 1;
+        while names.contains(&name) {
+            k += 1;
+            name = format!("{base}_{k}");
+        }
+        names.push(name.clone());
+        let mut runs: Vec<RunReduction> = rdirs
+            .par_iter()
+            .map(|r| reduce_run(r, &tunnel, &models, bin_s, &progress))
+            .collect::<anyhow::Result<_>>()?;
+        for r in &mut runs {
+            r.campaign = name.clone();
+        }
+        let source = CampaignSource {
+            name,
+            dir: dir.to_owned(),
+            tunnel_source,
+            turbulence_factor: tunnel.turbulence_factor,
         };
-        if let Some(t) = tare
-            && (t.meta.alpha_deg != m.alpha_deg || t.meta.beta_deg != m.beta_deg)
-        {
-            warnings.push(format!(
-                "{}: tare run {} is at alpha {} beta {}, the model at alpha {} beta {}",
-                m.run_id, t.meta.run_id, t.meta.alpha_deg, t.meta.beta_deg, m.alpha_deg, m.beta_deg
-            ));
-        }
-        let curve = tare.and_then(|t| t.tare_curve.as_ref());
-        let spec = models.get(&m.model);
-        let d_m = run.diameter_m.expect("checked in reduce_run");
-        let mut index = 0;
-        for p in run.plateaus.iter().filter(|p| p.kind == PlateauKind::Point) {
-            let inp = PointInputs {
-                loadcell: &run.loadcell.bins,
-                tunnel: &run.tunnel.bins,
-                bin_s,
-                plateau: p,
-                drift: &run.drift,
-                tare: curve,
-                alpha_deg: m.alpha_deg,
-                beta_deg: m.beta_deg,
-                d_m,
-                u_d_m: spec.map_or(0.0, |s| s.diameter_u_m),
-                area_m2: run.area_m2.expect("area follows from diameter"),
-                cfg: &tunnel,
-            };
-            if let Some(mut r) = coefficients::reduce_point(&inp) {
-                index += 1;
-                r.model = m.model.clone();
-                r.run_id = m.run_id.clone();
-                r.point = index;
-                points.push(r);
-            }
-        }
-        if index == 0 {
-            warnings.push(format!("{}: no steady point at or above {} psf", m.run_id, tunnel.min_q_psf));
-        }
-        let extrap = points
+        loaded.push(Loaded { source, tunnel, models, runs });
+    }
+    bar.finish_and_clear();
+    let multi = loaded.len() > 1;
+
+    // Re-taring from the command line: every MODEL_RUN must be a model run.
+    let mut overrides: Vec<(usize, String, String)> = Vec::new();
+    for (model_ref, tare_ref) in &opts.tares {
+        let (camp, id) = split_ref(model_ref);
+        let hits: Vec<usize> = loaded
             .iter()
-            .filter(|p| p.run_id == m.run_id && p.tare == super::TareStatus::Extrapolated)
-            .count();
-        if extrap > 0 {
-            warnings.push(format!(
-                "{}: {extrap} points outside the tare's q range (tare extrapolated, flagged)",
-                m.run_id
-            ));
+            .enumerate()
+            .filter(|(_, l)| camp.is_none_or(|c| c == l.source.name))
+            .filter(|(_, l)| l.runs.iter().any(|r| r.meta.kind == RunKind::Model && r.meta.run_id == id))
+            .map(|(i, _)| i)
+            .collect();
+        if hits.is_empty() {
+            let known: Vec<String> = loaded
+                .iter()
+                .flat_map(|l| {
+                    l.runs
+                        .iter()
+                        .filter(|r| r.meta.kind == RunKind::Model)
+                        .map(|r| if multi { format!("{}/{}", l.source.name, r.meta.run_id) } else { r.meta.run_id.clone() })
+                })
+                .collect();
+            bail!(
+                "--tare {model_ref}={tare_ref}: `{model_ref}` is not a model run of the campaigns given (model runs: {})",
+                if known.is_empty() { "none".to_owned() } else { known.join(", ") }
+            );
+        }
+        for i in hits {
+            overrides.push((i, id.to_owned(), tare_ref.clone()));
         }
     }
-    for r in &runs {
-        for w in &r.warnings {
-            warnings.push(format!("{}: {w}", r.meta.run_id));
+
+    let mut warnings = Vec::new();
+    let mut points = Vec::new();
+    for (ci, l) in loaded.iter().enumerate() {
+        let cname = &l.source.name;
+        let pre = |s: &str| if multi { format!("{cname}: {s}") } else { s.to_owned() };
+        let own_tares = tares_of(l);
+        let tunnel = &l.tunnel;
+        for run in l.runs.iter().filter(|r| r.meta.kind == RunKind::Model) {
+            let m = &run.meta;
+            let ov = overrides.iter().rev().find(|(i, id, _)| *i == ci && *id == m.run_id).map(|o| o.2.clone());
+            let named = ov.clone().or_else(|| m.tare_run.clone());
+            let source = if ov.is_some() {
+                "--tare".to_owned()
+            } else {
+                format!("key `tare_run` in {}", run.dir.join(record::RUN_TOML).display())
+            };
+            let tare: Option<&RunReduction> = match &named {
+                Some(r) => {
+                    let (camp, id) = split_ref(r);
+                    let found: Vec<&RunReduction> = match camp {
+                        Some(c) => loaded
+                            .iter()
+                            .filter(|x| x.source.name == c)
+                            .flat_map(|x| tares_of(x))
+                            .filter(|t| t.meta.run_id == id)
+                            .collect(),
+                        None => {
+                            let own: Vec<&RunReduction> =
+                                own_tares.iter().copied().filter(|t| t.meta.run_id == id).collect();
+                            if own.is_empty() {
+                                loaded.iter().flat_map(|x| tares_of(x)).filter(|t| t.meta.run_id == id).collect()
+                            } else {
+                                own
+                            }
+                        }
+                    };
+                    if found.len() == 1 {
+                        Some(found[0])
+                    } else {
+                        let list: Vec<String> = own_tares.iter().map(|t| t.meta.run_id.clone()).collect();
+                        warnings.push(pre(&format!(
+                            "{}: {source} names `{r}`, which is {} (tare runs of this campaign: {}); reduced without a tare, every point flagged `missing`",
+                            m.run_id,
+                            if found.is_empty() { "not a tare run of the campaigns given" } else { "a tare run in several campaigns: write CAMPAIGN/RUN" },
+                            if list.is_empty() { "none".to_owned() } else { list.join(", ") }
+                        )));
+                        None
+                    }
+                }
+                None => {
+                    let same: Vec<_> = own_tares
+                        .iter()
+                        .filter(|t| t.meta.alpha_deg == m.alpha_deg && t.meta.beta_deg == m.beta_deg)
+                        .collect();
+                    if same.len() == 1 {
+                        Some(*same[0])
+                    } else {
+                        warnings.push(pre(&format!(
+                            "{}: no `tare_run` and {} tare runs at alpha {} beta {}: sting load not subtracted",
+                            m.run_id,
+                            same.len(),
+                            m.alpha_deg,
+                            m.beta_deg
+                        )));
+                        None
+                    }
+                }
+            };
+            let tare = match tare {
+                Some(t) if t.tare_curve.as_ref().is_none_or(|c| c.points.is_empty()) => {
+                    warnings.push(pre(&format!(
+                        "{}: tare run {} has no steady point to subtract; reduced without a tare, every point flagged `missing`",
+                        m.run_id, t.meta.run_id
+                    )));
+                    None
+                }
+                t => t,
+            };
+            if let Some(t) = tare
+                && (t.meta.alpha_deg != m.alpha_deg || t.meta.beta_deg != m.beta_deg)
+            {
+                warnings.push(pre(&format!(
+                    "{}: tare run {} is at alpha {} beta {}, the model at alpha {} beta {}",
+                    m.run_id, t.meta.run_id, t.meta.alpha_deg, t.meta.beta_deg, m.alpha_deg, m.beta_deg
+                )));
+            }
+            let curve = tare.and_then(|t| t.tare_curve.as_ref());
+            let spec = l.models.get(&m.model);
+            let d_m = run.diameter_m.expect("checked in reduce_run");
+            let moment_centre_m = moment_centre_of(run)?;
+            let mut index = 0;
+            for p in run.plateaus.iter().filter(|p| p.kind == PlateauKind::Point) {
+                let inp = PointInputs {
+                    loadcell: &run.loadcell.bins,
+                    tunnel: &run.tunnel.bins,
+                    bin_s,
+                    plateau: p,
+                    drift: &run.drift,
+                    tare: curve,
+                    alpha_deg: m.alpha_deg,
+                    beta_deg: m.beta_deg,
+                    d_m,
+                    u_d_m: spec.map_or(0.0, |s| s.diameter_u_m),
+                    area_m2: run.area_m2.expect("area follows from diameter"),
+                    moment_centre_m,
+                    cfg: tunnel,
+                };
+                if let Some(mut r) = coefficients::reduce_point(&inp) {
+                    index += 1;
+                    r.campaign = cname.clone();
+                    r.model = m.model.clone();
+                    r.run_id = m.run_id.clone();
+                    r.point = index;
+                    points.push(r);
+                }
+            }
+            if index == 0 {
+                warnings.push(pre(&format!("{}: no steady point at or above {} psf", m.run_id, tunnel.min_q_psf)));
+            }
+            let extrap = points
+                .iter()
+                .filter(|p| p.campaign == *cname && p.run_id == m.run_id && p.tare == super::TareStatus::Extrapolated)
+                .count();
+            if extrap > 0 {
+                warnings.push(pre(&format!(
+                    "{}: {extrap} points outside the tare's q range (tare extrapolated, flagged)",
+                    m.run_id
+                )));
+            }
+        }
+        for r in &l.runs {
+            for w in &r.warnings {
+                warnings.push(pre(&format!("{}: {w}", r.meta.run_id)));
+            }
         }
     }
     let mut files = Vec::new();
-    let ctoml = dir.join(record::CAMPAIGN_TOML);
-    if ctoml.is_file() {
-        files.push(ctoml);
-    }
     if let Some(t) = opts.tunnel.clone() {
         files.push(t);
     }
-    for r in &runs {
-        for f in [record::RUN_TOML, record::LOADCELL_CSV, record::TUNNEL_CSV, record::EVENTS_CSV] {
-            let p = r.dir.join(f);
-            if p.is_file() {
-                files.push(p);
+    for l in &loaded {
+        let ctoml = l.source.dir.join(record::CAMPAIGN_TOML);
+        if ctoml.is_file() {
+            files.push(ctoml);
+        }
+        for r in &l.runs {
+            for f in [record::RUN_TOML, record::LOADCELL_CSV, record::TUNNEL_CSV, record::EVENTS_CSV] {
+                let p = r.dir.join(f);
+                if p.is_file() {
+                    files.push(p);
+                }
             }
         }
     }
@@ -495,14 +669,23 @@ pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<Campa
             })
             .collect()
     };
+    let campaigns: Vec<CampaignSource> = loaded.iter().map(|l| l.source.clone()).collect();
+    let mut it = loaded.into_iter();
+    let first = it.next().expect("at least one campaign");
+    let (dir, tunnel, tunnel_source) = (first.source.dir.clone(), first.tunnel, first.source.tunnel_source);
+    let mut runs = first.runs;
+    for l in it {
+        runs.extend(l.runs);
+    }
     Ok(CampaignResult {
-        campaign: dir.file_name().map_or_else(|| "campaign".into(), |s| s.to_string_lossy().into_owned()),
-        dir: dir.to_owned(),
+        campaign: campaigns.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(" + "),
+        dir,
         tunnel,
         tunnel_source,
         points,
         runs,
         warnings,
         inputs,
+        campaigns,
     })
 }

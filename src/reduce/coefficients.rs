@@ -35,6 +35,8 @@ use super::tare::{TareCurve, TarePoint, TareValue};
 /// One row of `results.csv`, with the diagnostics behind it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct PointResult {
+    /// Campaign the point came from (its folder's name).
+    pub campaign: String,
     /// Model name.
     pub model: String,
     /// Run the point belongs to.
@@ -79,6 +81,24 @@ pub struct PointResult {
     pub u_cd: f64,
     /// Expanded (95 %) uncertainty of cz.
     pub u_cz: f64,
+    /// Moment coefficients about the moment centre, tunnel frame (x across
+    /// the flow, y along it, z up): C_m = {M}_O / (q S d).
+    pub cmx: f64,
+    /// … about y (rolling about the free-stream direction).
+    pub cmy: f64,
+    /// … about z (yawing).
+    pub cmz: f64,
+    /// Expanded (95 %) uncertainty of cmx.
+    pub u_cmx: f64,
+    /// Expanded (95 %) uncertainty of cmy.
+    pub u_cmy: f64,
+    /// Expanded (95 %) uncertainty of cmz.
+    pub u_cmz: f64,
+    /// Moment centre: distance along the load cell's z axis from the
+    /// balance's moment centre (its origin), m (run.toml `moment_centre_m`).
+    pub moment_centre_m: f64,
+    /// Net body-frame moment about the moment centre after zero and tare, N·m.
+    pub m_body_nm: [f64; 3],
     /// Coverage factor used for u_cd.
     pub k95: f64,
     /// Effective degrees of freedom of u_cd.
@@ -153,8 +173,16 @@ pub struct PointInputs<'a> {
     pub u_d_m: f64,
     /// Reference area, m².
     pub area_m2: f64,
+    /// Moment centre along the load cell's z axis from its origin, m.
+    pub moment_centre_m: f64,
     /// The tunnel.
     pub cfg: &'a TunnelConfig,
+}
+
+/// Moments about a centre `h` metres along the load cell's z axis from its
+/// origin: M_c = M − r × F with r = (0, 0, h), in the body frame.
+pub fn transfer_moment(m: [f64; 3], f: [f64; 3], h: f64) -> [f64; 3] {
+    [m[0] + h * f[1], m[1] - h * f[0], m[2]]
 }
 
 #[derive(Default)]
@@ -279,17 +307,25 @@ pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
     let c_ob = frames::tunnel_from_body(inp.alpha_deg, inp.beta_deg);
     let net_b = [raw[0] - tare.ft[0], raw[1] - tare.ft[1], raw[2] - tare.ft[2]];
     let net_o = frames::to_tunnel(net_b, inp.alpha_deg, inp.beta_deg);
+    let h = inp.moment_centre_m;
+    let mom_b = transfer_moment([raw[3] - tare.ft[3], raw[4] - tare.ft[4], raw[5] - tare.ft[5]], net_b, h);
+    let mom_o = frames::to_tunnel(mom_b, inp.alpha_deg, inp.beta_deg);
     let qs = q_pa * inp.area_m2;
     let c = net_o.map(|f| f / qs);
+    let cm = mom_o.map(|m| m / (qs * inp.d_m));
 
     // Statistical: coefficients batch by batch, batch length chosen on C_y.
-    let coeff_batches = |m: usize| -> Vec<[f64; 3]> {
+    let coeff_batches = |m: usize| -> Vec<[f64; 6]> {
         batch_series(&win, m)
             .into_iter()
             .map(|(q, f)| {
                 let t = tare_at(q).ft;
-                frames::to_tunnel([f[0] - t[0], f[1] - t[1], f[2] - t[2]], inp.alpha_deg, inp.beta_deg)
-                    .map(|x| x / (q * inp.area_m2))
+                let fb = [f[0] - t[0], f[1] - t[1], f[2] - t[2]];
+                let mb = transfer_moment([f[3] - t[3], f[4] - t[4], f[5] - t[5]], fb, h);
+                let fo = frames::to_tunnel(fb, inp.alpha_deg, inp.beta_deg);
+                let mo = frames::to_tunnel(mb, inp.alpha_deg, inp.beta_deg);
+                let qs = q * inp.area_m2;
+                [fo[0] / qs, fo[1] / qs, fo[2] / qs, mo[0] / (qs * inp.d_m), mo[1] / (qs * inp.d_m), mo[2] / (qs * inp.d_m)]
             })
             .collect()
     };
@@ -313,7 +349,7 @@ pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
     let m = chosen.or(fallback.map(|f| f.1)).unwrap_or(1);
     let cb = coeff_batches(m);
     let nb = cb.len();
-    let se: [f64; 3] = std::array::from_fn(|i| {
+    let se: [f64; 6] = std::array::from_fn(|i| {
         let x: Vec<f64> = cb.iter().map(|c| c[i]).collect();
         let (_, var) = stats::mean_var(&x);
         (var / nb as f64).sqrt()
@@ -363,6 +399,33 @@ pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
         }
     }
 
+    // Moments: the torque channels' resolution, zero and tare, and the
+    // forces' through the transfer (|h| times the perpendicular force's).
+    let u_m_body = |u: &[f64; 6], scale: f64| -> [f64; 3] {
+        [
+            (u[3] * u[3] + (h * u[1]).powi(2)).sqrt() * scale,
+            (u[4] * u[4] + (h * u[0]).powi(2)).sqrt() * scale,
+            u[5] * scale,
+        ]
+    };
+    let qsd = qs * inp.d_m;
+    let u_mres_o = rot(u_m_body(&res, n_res)).map(|u| u / qsd);
+    let u_mzero_o = rot(u_m_body(&uz, 1.0)).map(|u| u / qsd);
+    let u_mtare_o = rot(u_m_body(&tare.u, 1.0)).map(|u| u / qsd);
+    let mut u95_m = [0.0; 3];
+    for i in 0..3 {
+        let comps = [
+            (se[3 + i], stat_dof),
+            (cm[i].abs() * u_q_rel, f64::INFINITY),
+            (u_mres_o[i], f64::INFINITY),
+            (u_mzero_o[i], zdof),
+            (u_mtare_o[i], tare.dof),
+            (cm[i].abs() * (u_area_rel + inp.u_d_m / inp.d_m), f64::INFINITY),
+        ];
+        let uc = comps.iter().map(|(u, _)| u * u).sum::<f64>().sqrt();
+        u95_m[i] = stats::t95(stats::welch_satterthwaite(&comps)) * uc;
+    }
+
     // Reynolds numbers and their uncertainty (ρ, v from q, μ from T, d).
     let mu_pas = air::sutherland_mu_air(t_k);
     let re_test = air::reynolds(rho_kgm3, v_ms, inp.d_m, mu_pas);
@@ -380,6 +443,7 @@ pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
     let se_fy = se[1] * qs;
     let lost_loadcell = lost_in(inp.loadcell, inp.plateau, win.n_lc);
     Some(PointResult {
+        campaign: String::new(),
         model: String::new(),
         run_id: String::new(),
         point: 0,
@@ -402,6 +466,14 @@ pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
         u_cx: u95[0],
         u_cd: u95[1],
         u_cz: u95[2],
+        cmx: cm[0],
+        cmy: cm[1],
+        cmz: cm[2],
+        u_cmx: u95_m[0],
+        u_cmy: u95_m[1],
+        u_cmz: u95_m[2],
+        moment_centre_m: h,
+        m_body_nm: mom_b,
         k95: k_y,
         dof_eff: dof_y,
         u_cd_stat: parts_y[0],

@@ -32,7 +32,8 @@ pub mod stats;
 pub mod tare;
 
 pub use campaign::{
-    CampaignResult, InputFile, ReduceOptions, RunInventory, RunReduction, reduce_campaign, reduce_run,
+    CampaignResult, CampaignSource, InputFile, ReduceOptions, RunInventory, RunReduction, reduce_campaign,
+    reduce_campaigns, reduce_run,
 };
 pub use coefficients::{PointResult, TareStatus};
 pub use plateau::{Plateau, PlateauKind, PlateauSource};

@@ -12,7 +12,7 @@ use super::plateau::PlateauKind;
 use crate::units;
 
 /// The columns of `results.csv`: the contract's first, then extras.
-pub const RESULTS_COLUMNS: [&str; 29] = [
+pub const RESULTS_COLUMNS: [&str; 37] = [
     "model",
     "run_id",
     "point",
@@ -42,6 +42,14 @@ pub const RESULTS_COLUMNS: [&str; 29] = [
     "drift_corrected",
     "samples_loadcell",
     "lost_loadcell",
+    "campaign",
+    "cmx",
+    "cmy",
+    "cmz",
+    "u_cmx",
+    "u_cmy",
+    "u_cmz",
+    "moment_centre_m",
 ];
 
 fn g(x: f64) -> String {
@@ -62,45 +70,95 @@ pub fn sig(x: f64, digits: usize) -> String {
     format!("{x:.dec$}")
 }
 
+/// One row of `results.csv`, as text, in [`RESULTS_COLUMNS`] order.
+pub fn result_row(p: &super::PointResult) -> Vec<String> {
+    vec![
+        p.model.clone(),
+        p.run_id.clone(),
+        p.point.to_string(),
+        sig(p.q_pa, 7),
+        sig(p.rho_kgm3, 6),
+        sig(p.t_c, 5),
+        sig(p.v_ms, 6),
+        format!("{:.5e}", p.mu_pas),
+        sig(p.re_test, 6),
+        sig(p.re_eff, 6),
+        g(p.cx),
+        g(p.cy),
+        g(p.cz),
+        g(p.cd),
+        g(p.u_cd),
+        g(p.u_cx),
+        g(p.u_cz),
+        sig(p.u_re_eff, 3),
+        sig(units::pa_to_psf(p.q_pa), 6),
+        p.alpha_deg.to_string(),
+        p.beta_deg.to_string(),
+        format!("{:.1}", p.t_start_s),
+        format!("{:.1}", p.t_end_s),
+        format!("{:.3}", p.blockage_pct),
+        p.tare.as_str().to_owned(),
+        p.tare_run.clone().unwrap_or_default(),
+        p.drift_corrected.to_string(),
+        p.samples_loadcell.to_string(),
+        p.lost_loadcell.to_string(),
+        p.campaign.clone(),
+        g(p.cmx),
+        g(p.cmy),
+        g(p.cmz),
+        g(p.u_cmx),
+        g(p.u_cmy),
+        g(p.u_cmz),
+        p.moment_centre_m.to_string(),
+    ]
+}
+
 /// Write `results.csv`.
 pub fn write_results(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
     let mut w = csv::Writer::from_path(path).with_context(|| format!("{}: cannot create", path.display()))?;
     w.write_record(RESULTS_COLUMNS)?;
     for p in &res.points {
-        w.write_record([
-            p.model.clone(),
-            p.run_id.clone(),
-            p.point.to_string(),
-            sig(p.q_pa, 7),
-            sig(p.rho_kgm3, 6),
-            sig(p.t_c, 5),
-            sig(p.v_ms, 6),
-            format!("{:.5e}", p.mu_pas),
-            sig(p.re_test, 6),
-            sig(p.re_eff, 6),
-            g(p.cx),
-            g(p.cy),
-            g(p.cz),
-            g(p.cd),
-            g(p.u_cd),
-            g(p.u_cx),
-            g(p.u_cz),
-            sig(p.u_re_eff, 3),
-            sig(units::pa_to_psf(p.q_pa), 6),
-            p.alpha_deg.to_string(),
-            p.beta_deg.to_string(),
-            format!("{:.1}", p.t_start_s),
-            format!("{:.1}", p.t_end_s),
-            format!("{:.3}", p.blockage_pct),
-            p.tare.as_str().to_owned(),
-            p.tare_run.clone().unwrap_or_default(),
-            p.drift_corrected.to_string(),
-            p.samples_loadcell.to_string(),
-            p.lost_loadcell.to_string(),
-        ])?;
+        w.write_record(result_row(p))?;
     }
     w.flush()?;
     Ok(())
+}
+
+/// The columns that hold text, not numbers, in `results.json`.
+const TEXT_COLUMNS: [&str; 5] = ["model", "run_id", "tare", "tare_run", "campaign"];
+
+/// `results.json`: an array with one object per point, the same keys and
+/// values as `results.csv` (numbers as JSON numbers, `drift_corrected` as a
+/// boolean, an empty `tare_run` as null).
+pub fn results_json(res: &CampaignResult) -> serde_json::Value {
+    let rows = res
+        .points
+        .iter()
+        .map(|p| {
+            let mut o = serde_json::Map::new();
+            for (k, v) in RESULTS_COLUMNS.iter().zip(result_row(p)) {
+                let val = if TEXT_COLUMNS.contains(k) {
+                    if v.is_empty() { serde_json::Value::Null } else { serde_json::Value::String(v) }
+                } else if *k == "drift_corrected" {
+                    serde_json::Value::Bool(v == "true")
+                } else {
+                    v.parse::<f64>()
+                        .ok()
+                        .and_then(serde_json::Number::from_f64)
+                        .map_or(serde_json::Value::Null, serde_json::Value::Number)
+                };
+                o.insert((*k).to_owned(), val);
+            }
+            serde_json::Value::Object(o)
+        })
+        .collect();
+    serde_json::Value::Array(rows)
+}
+
+/// Write `results.json` (see [`results_json`]).
+pub fn write_results_json(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
+    let text = serde_json::to_string_pretty(&results_json(res)).expect("numbers and strings serialise");
+    std::fs::write(path, text + "\n").with_context(|| format!("{}: cannot write", path.display()))
 }
 
 /// Write `diagnostics.csv`: every plateau of every run, with what was done to it.
@@ -158,7 +216,9 @@ pub fn write_diagnostics(res: &CampaignResult, path: &Path) -> anyhow::Result<()
             let pt = res
                 .points
                 .iter()
-                .find(|r| r.run_id == run.meta.run_id && (r.t_start_s - p.t_start_s).abs() < 1e-9);
+                .find(|r| {
+                    r.campaign == run.campaign && r.run_id == run.meta.run_id && (r.t_start_s - p.t_start_s).abs() < 1e-9
+                });
             let mut row = vec![
                 run.meta.run_id.clone(),
                 kind.to_owned(),
@@ -249,6 +309,7 @@ pub fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> 
         "saturations",
         "events",
         "blockage_pct",
+        "campaign",
     ])?;
     for r in &res.runs {
         let inv = &r.inventory;
@@ -271,7 +332,7 @@ pub fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> 
             inv.tunnel_lost.to_string(),
             inv.loadcell_gaps.to_string(),
             inv.tunnel_gaps.to_string(),
-            res.points.iter().filter(|p| p.run_id == r.meta.run_id).count().to_string(),
+            res.points.iter().filter(|p| p.campaign == r.campaign && p.run_id == r.meta.run_id).count().to_string(),
             r.drift.corrected().to_string(),
             drift_fy,
             inv.saturated_bins.to_string(),
@@ -284,6 +345,7 @@ pub fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> 
             inv.saturations.to_string(),
             events,
             r.blockage_pct.map(|b| format!("{b:.3}")).unwrap_or_default(),
+            r.campaign.clone(),
         ])?;
     }
     w.flush()?;
@@ -293,10 +355,12 @@ pub fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> 
 /// Write all three tables into `out`; returns their paths.
 pub fn write_all(res: &CampaignResult, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
-    let paths = [out.join("results.csv"), out.join("diagnostics.csv"), out.join("runs.csv")];
+    let paths =
+        [out.join("results.csv"), out.join("diagnostics.csv"), out.join("runs.csv"), out.join("results.json")];
     write_results(res, &paths[0])?;
     write_diagnostics(res, &paths[1])?;
     write_inventory(res, &paths[2])?;
+    write_results_json(res, &paths[3])?;
     Ok(paths.to_vec())
 }
 

@@ -150,3 +150,85 @@ mod tests {
         assert_eq!(file_stem("a/b<c>"), "a_b_c_");
     }
 }
+
+/// The full-scale body of a report's top axis: which atmosphere, how big.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FullScale {
+    /// No top axis.
+    None,
+    /// A body of `diameter_m` in an atmosphere (thesis Table 3.1).
+    Body {
+        /// `mars` or `earth`.
+        planet: &'static str,
+        /// Its free stream.
+        atm: Atmosphere,
+        /// The body's characteristic length, m.
+        diameter_m: f64,
+    },
+}
+
+impl Default for FullScale {
+    /// The thesis's 6 m Tumbleweed rover on Mars.
+    fn default() -> FullScale {
+        FullScale::Body { planet: "mars", atm: Atmosphere::MARS_TABLE_3_1, diameter_m: MARS_ROVER_DIAMETER_M }
+    }
+}
+
+impl FullScale {
+    /// Parse `mars:6`, `earth:2` (planet and body diameter in metres) or `none`.
+    pub fn parse(s: &str) -> Result<FullScale, String> {
+        let t = s.trim();
+        if t.eq_ignore_ascii_case("none") {
+            return Ok(FullScale::None);
+        }
+        let Some((planet, d)) = t.split_once(':') else {
+            return Err(format!(
+                "`{s}` is not a full-scale body: expected PLANET:DIAMETER_M (mars:6, earth:2) or none"
+            ));
+        };
+        let (planet, atm) = match planet.trim().to_ascii_lowercase().as_str() {
+            "mars" => ("mars", Atmosphere::MARS_TABLE_3_1),
+            "earth" => ("earth", Atmosphere::EARTH_TABLE_3_1),
+            other => return Err(format!("`{other}` is not an atmosphere wtdaq knows: expected mars or earth")),
+        };
+        match d.trim().parse::<f64>() {
+            Ok(d) if d.is_finite() && d > 0.0 && d < 1e4 => Ok(FullScale::Body { planet, atm, diameter_m: d }),
+            _ => Err(format!("`{d}` is not a body diameter: expected a positive number of metres, e.g. {planet}:6")),
+        }
+    }
+
+    /// The wind speed at which the body meets `re`, m/s (`None` without a body).
+    pub fn speed_ms(&self, re: f64) -> Option<f64> {
+        match self {
+            FullScale::None => None,
+            FullScale::Body { atm, diameter_m, .. } => Some(equivalent_speed_ms(re, atm, *diameter_m)),
+        }
+    }
+
+    /// "Mars wind speed at which a 6 m body meets the same Re".
+    pub fn axis_label(&self) -> String {
+        match self {
+            FullScale::None => String::new(),
+            FullScale::Body { planet, diameter_m, .. } => format!(
+                "{} wind speed at which a {} m body meets the same Re (m/s)",
+                capitalised(planet),
+                diameter_m
+            ),
+        }
+    }
+
+    /// Short column heading: "Mars v, 6 m body (m/s)".
+    pub fn column(&self) -> String {
+        match self {
+            FullScale::None => String::new(),
+            FullScale::Body { planet, diameter_m, .. } => {
+                format!("{} v, {} m body (m/s)", capitalised(planet), diameter_m)
+            }
+        }
+    }
+}
+
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next().map_or_else(String::new, |f| f.to_uppercase().collect::<String>() + c.as_str())
+}

@@ -26,7 +26,8 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::element::{EmptyElement, ErrorBar};
 use plotters::prelude::*;
 
-use super::analysis::{self, Deviation};
+use super::analysis::{self, Deviation, FullScale};
+use super::reference::RefPoint;
 use super::style::{self, colour};
 use super::svgtext::{GlyphSink, OutlineSvg};
 use crate::correlations::SPHERE_CORRELATIONS;
@@ -43,13 +44,19 @@ pub enum Figure<'a> {
     CdRe {
         /// Model name.
         model: String,
-        /// Its points.
+        /// Its points (of every campaign).
         points: Vec<&'a PointResult>,
+        /// Published data that belongs on this model's figures.
+        refs: Vec<RefSeries<'a>>,
+        /// The top axis.
+        full_scale: FullScale,
     },
     /// Several models' C_D on one chart.
     Comparison {
         /// (model, points), in legend order.
         series: Vec<(String, Vec<&'a PointResult>)>,
+        /// The top axis.
+        full_scale: FullScale,
     },
     /// The sphere against the correlations.
     Sphere {
@@ -57,6 +64,17 @@ pub enum Figure<'a> {
         points: Vec<&'a PointResult>,
         /// Deviation from each correlation (same order as `SPHERE_CORRELATIONS`).
         deviations: Vec<Option<Deviation>>,
+        /// Published sphere data.
+        refs: Vec<RefSeries<'a>>,
+        /// The top axis.
+        full_scale: FullScale,
+    },
+    /// C_D against the mounting angles α and β, for a model run at several attitudes.
+    CdAttitude {
+        /// Model name.
+        model: String,
+        /// Its points.
+        points: Vec<&'a PointResult>,
     },
     /// Cx and Cz against Re_eff.
     CxCz {
@@ -83,6 +101,40 @@ pub enum Figure<'a> {
     },
 }
 
+/// Published reference points on a figure: one legend entry.
+#[derive(Debug, Clone)]
+pub struct RefSeries<'a> {
+    /// Legend text.
+    pub label: String,
+    /// The points.
+    pub pts: Vec<&'a RefPoint>,
+}
+
+/// Where one error bar and its marker were drawn, in pixels (for checks).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BarLog {
+    /// The series' legend text.
+    pub series: String,
+    /// Marker centre, px.
+    pub centre_px: (i32, i32),
+    /// Marker radius (half its extent), px.
+    pub marker_r_px: i32,
+    /// Half the vertical bar's length, px.
+    pub bar_half_px: i32,
+    /// Half the cap's width, px.
+    pub cap_half_px: i32,
+    /// The bar was drawn after (over) the marker.
+    pub bar_over_marker: bool,
+}
+
+thread_local! {
+    static BAR_LOG: RefCell<Option<Vec<BarLog>>> = const { RefCell::new(None) };
+}
+
+/// Half the width of an error bar's caps, px: wider than any marker, so a
+/// bar is visible however small its uncertainty.
+pub const CAP_HALF_PX: i32 = 12;
+
 /// A figure written to disk.
 #[derive(Debug, Clone)]
 pub struct FigureFile {
@@ -107,6 +159,7 @@ impl Figure<'_> {
             Figure::CdRe { .. } => "cd-re",
             Figure::Comparison { .. } => "comparison",
             Figure::Sphere { .. } => "sphere",
+            Figure::CdAttitude { .. } => "cd-attitude",
             Figure::CxCz { .. } => "cx-cz",
             Figure::Run { .. } => "run",
             Figure::Tare { .. } => "tare",
@@ -119,6 +172,7 @@ impl Figure<'_> {
             Figure::CdRe { model, .. } => format!("cd_re_{}", analysis::file_stem(model)),
             Figure::Comparison { .. } => "cd_re_comparison".into(),
             Figure::Sphere { .. } => "sphere_validation".into(),
+            Figure::CdAttitude { model, .. } => format!("cd_attitude_{}", analysis::file_stem(model)),
             Figure::CxCz { model, .. } => format!("cx_cz_{}", analysis::file_stem(model)),
             Figure::Run { run, .. } => format!("run_{}", analysis::file_stem(&run.meta.run_id)),
             Figure::Tare { run, .. } => format!("tare_{}", analysis::file_stem(&run.meta.run_id)),
@@ -134,11 +188,18 @@ impl Figure<'_> {
                     analysis::display_name(model)
                 )
             }
-            Figure::Comparison { series } => format!(
+            Figure::Comparison { series, .. } => format!(
                 "Drag coefficient of {}",
                 join_and(&series.iter().map(|s| analysis::display_name(&s.0)).collect::<Vec<_>>())
             ),
-            Figure::Sphere { .. } => "Validation sphere against published drag correlations".into(),
+            Figure::Sphere { refs, .. } => if refs.is_empty() {
+                "Validation sphere against published drag correlations".into()
+            } else {
+                "Validation sphere against published drag correlations and data".into()
+            },
+            Figure::CdAttitude { model, .. } => {
+                format!("{}: drag coefficient against the mounting angles α and β", analysis::display_name(model))
+            }
             Figure::CxCz { model, .. } => {
                 format!("{}: side and lift coefficients Cx, Cz (tunnel frame)", analysis::display_name(model))
             }
@@ -161,42 +222,42 @@ impl Figure<'_> {
         root.fill(&WHITE)?;
         let title = self.title();
         match self {
-            Figure::CdRe { points, .. } => {
-                // One series per mounting attitude, so runs at α, β ≠ 0 stand apart.
-                let mut attitudes: Vec<(f64, f64)> = Vec::new();
-                for p in points.iter() {
-                    if !attitudes.contains(&(p.alpha_deg, p.beta_deg)) {
-                        attitudes.push((p.alpha_deg, p.beta_deg));
-                    }
-                }
-                let s: Vec<Series> = if attitudes.len() <= 1 {
-                    vec![Series::cd("measured C_D, 95 % error bars", points, 0)]
-                } else {
-                    attitudes
-                        .iter()
-                        .enumerate()
-                        .map(|(i, &(a, b))| {
-                            let pts: Vec<&PointResult> = points
+            Figure::CdRe { points, refs, full_scale, .. } => {
+                let s = attitude_series(points, |p| (p.cd, p.u_cd), "C_D", 0);
+                coeff_chart(root, &title, "Drag coefficient C_D", &s, &[], refs, *full_scale)
+            }
+            Figure::Comparison { series, full_scale } => {
+                let mut s = Vec::new();
+                let fams = families(series.iter().flat_map(|x| x.1.iter().copied()));
+                for (i, (m, pts)) in series.iter().enumerate() {
+                    for (fam, atts) in &fams {
+                        for (j, &(a, b)) in atts.iter().enumerate() {
+                            let sel: Vec<&PointResult> = pts
                                 .iter()
                                 .copied()
-                                .filter(|p| p.alpha_deg == a && p.beta_deg == b)
+                                .filter(|p| &p.campaign == fam && p.alpha_deg == a && p.beta_deg == b)
                                 .collect();
-                            Series::cd(&format!("α = {a}°, β = {b}°: C_D, 95 % error bars"), &pts, i)
-                        })
-                        .collect()
-                };
-                coeff_chart(root, &title, "Drag coefficient C_D", &s, &[], true)
+                            if sel.is_empty() {
+                                continue;
+                            }
+                            let fi = fams.iter().position(|f| &f.0 == fam).unwrap_or(0);
+                            let label = format!(
+                                "{}{}, {}",
+                                family_prefix(&fams, fam),
+                                analysis::display_name(m),
+                                attitude_text(a, b)
+                            );
+                            let mut se = Series::of(&label, &sel, |p| (p.cd, p.u_cd), i);
+                            se.marker = if fams.len() > 1 { fi } else { j + i };
+                            se.line = (fams.len() > 1).then_some(fi);
+                            s.push(se);
+                        }
+                    }
+                }
+                coeff_chart(root, &title, "Drag coefficient C_D", &s, &[], &[], *full_scale)
             }
-            Figure::Comparison { series } => {
-                let s: Vec<Series> = series
-                    .iter()
-                    .enumerate()
-                    .map(|(i, (m, p))| Series::cd(&analysis::display_name(m), p, i))
-                    .collect();
-                coeff_chart(root, &title, "Drag coefficient C_D", &s, &[], true)
-            }
-            Figure::Sphere { points, deviations } => {
-                let s = vec![Series::cd("measured sphere, 95 % error bars", points, 6)];
+            Figure::Sphere { points, deviations, refs, full_scale } => {
+                let s = attitude_series(points, |p| (p.cd, p.u_cd), "sphere C_D", 6);
                 let (lo, hi) = x_extent(&s);
                 let (a, b) = (lo * 0.9, hi * 1.1);
                 let curves: Vec<Curve> = SPHERE_CORRELATIONS
@@ -224,30 +285,22 @@ impl Figure<'_> {
                         Curve { label, pts, colour: colour(i), dashed: i == 2 }
                     })
                     .collect();
-                coeff_chart(root, &title, "Drag coefficient C_D", &s, &curves, true)
+                coeff_chart(root, &title, "Drag coefficient C_D", &s, &curves, refs, *full_scale)
             }
+            Figure::CdAttitude { points, .. } => attitude_chart(root, &title, points),
             Figure::CxCz { points, .. } => {
-                let s = vec![
-                    Series {
-                        label: "Cx (side), 95 % error bars".into(),
-                        pts: points
-                            .iter()
-                            .map(|p| (p.re_eff, p.u_re_eff, p.cx, p.u_cx))
-                            .filter(usable)
-                            .collect(),
-                        k: 0,
-                    },
-                    Series {
-                        label: "Cz (lift), 95 % error bars".into(),
-                        pts: points
-                            .iter()
-                            .map(|p| (p.re_eff, p.u_re_eff, p.cz, p.u_cz))
-                            .filter(usable)
-                            .collect(),
-                        k: 1,
-                    },
-                ];
-                coeff_chart(root, &title, "Coefficient Cx, Cz", &s, &[], false)
+                let mut s = attitude_series(points, |p| (p.cx, p.u_cx), "Cx (side)", 0);
+                let n = s.len();
+                let mut z = attitude_series(points, |p| (p.cz, p.u_cz), "Cz (lift)", 1);
+                for (i, se) in s.iter_mut().enumerate() {
+                    se.k = 2 * i;
+                }
+                for (i, se) in z.iter_mut().enumerate() {
+                    se.k = 2 * i + 1;
+                    se.marker += n;
+                }
+                s.extend(z);
+                coeff_chart(root, &title, "Coefficient Cx, Cz", &s, &[], &[], FullScale::None)
             }
             Figure::Run { run, range6 } => run_chart(root, &title, run, range6),
             Figure::Tare { curve, used, .. } => tare_chart(root, &title, curve, used),
@@ -301,17 +354,104 @@ fn join_and(names: &[String]) -> String {
 struct Series {
     label: String,
     pts: Vec<(f64, f64, f64, f64)>,
+    /// Colour index.
     k: usize,
+    /// Marker index (circle, triangle, square, diamond, cross).
+    marker: usize,
+    /// Campaign family: a line through the points, solid, dashed, dotted….
+    line: Option<usize>,
 }
 
 impl Series {
-    fn cd(label: &str, points: &[&PointResult], k: usize) -> Series {
+    fn of(label: &str, points: &[&PointResult], y: impl Fn(&PointResult) -> (f64, f64), k: usize) -> Series {
         Series {
             label: label.to_owned(),
-            pts: points.iter().map(|p| (p.re_eff, p.u_re_eff, p.cd, p.u_cd)).filter(usable).collect(),
+            pts: points
+                .iter()
+                .map(|p| {
+                    let (v, u) = y(p);
+                    (p.re_eff, p.u_re_eff, v, u)
+                })
+                .filter(usable)
+                .collect(),
             k,
+            marker: k,
+            line: None,
         }
     }
+}
+
+/// The campaigns of a set of points in order of appearance, each with its
+/// mounting attitudes (α, β) in order of appearance.
+type Families = Vec<(String, Vec<(f64, f64)>)>;
+
+fn families<'p>(points: impl Iterator<Item = &'p PointResult>) -> Families {
+    let mut out: Families = Vec::new();
+    for p in points {
+        let i = match out.iter().position(|f| f.0 == p.campaign) {
+            Some(i) => i,
+            None => {
+                out.push((p.campaign.clone(), Vec::new()));
+                out.len() - 1
+            }
+        };
+        if !out[i].1.contains(&(p.alpha_deg, p.beta_deg)) {
+            out[i].1.push((p.alpha_deg, p.beta_deg));
+        }
+    }
+    out
+}
+
+fn family_prefix(fams: &Families, fam: &str) -> String {
+    if fams.len() > 1 { format!("{fam}: ") } else { String::new() }
+}
+
+/// "α = 15°, β = 10°".
+pub fn attitude_text(a: f64, b: f64) -> String {
+    format!("α = {a}°, β = {b}°")
+}
+
+/// One series per campaign and mounting attitude: colour by attitude,
+/// marker (and line style) by campaign when there are several.
+fn attitude_series(
+    points: &[&PointResult],
+    y: impl Fn(&PointResult) -> (f64, f64) + Copy,
+    what: &str,
+    k0: usize,
+) -> Vec<Series> {
+    let fams = families(points.iter().copied());
+    let mut all_atts: Vec<(f64, f64)> = Vec::new();
+    for f in &fams {
+        for a in &f.1 {
+            if !all_atts.contains(a) {
+                all_atts.push(*a);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for (fi, (fam, atts)) in fams.iter().enumerate() {
+        for &(a, b) in atts {
+            let j = all_atts.iter().position(|x| *x == (a, b)).unwrap_or(0);
+            let sel: Vec<&PointResult> = points
+                .iter()
+                .copied()
+                .filter(|p| &p.campaign == fam && p.alpha_deg == a && p.beta_deg == b)
+                .collect();
+            let label = format!("{}{what} at {}, 95 % error bars", family_prefix(&fams, fam), attitude_text(a, b));
+            let k = if all_atts.len() > 1 {
+                j
+            } else if fams.len() > 1 {
+                fi
+            } else {
+                k0
+            };
+            let mut s = Series::of(&label, &sel, y, k);
+            s.marker = if fams.len() > 1 { fi } else { j };
+            s.line = (fams.len() > 1).then_some(fi);
+            out.push(s);
+        }
+    }
+    out
 }
 
 /// A reference curve.
@@ -378,33 +518,53 @@ fn mesh<'a, DB: DrawingBackend + 'a>(
         .draw()
 }
 
-/// Markers of series `k` (circle, triangle, square, diamond, cross) with a legend entry.
+/// Marker radius of the coefficient figures, px: smaller than the error
+/// bars' caps ([`CAP_HALF_PX`]).
+pub const MARKER_R_PX: i32 = 7;
+
+/// Markers of shape `k` (circle, triangle, square, diamond, cross) with a
+/// legend entry; `open` draws outlines (published data), and `line` adds
+/// the campaign family's line style to the legend entry.
 fn draw_markers<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     k: usize,
     pts: &[(f64, f64)],
     col: RGBColor,
     label: String,
+    open: bool,
+    line: Option<usize>,
 ) -> DResult<DB> {
-    let r = style::MARKER;
-    let fill = col.filled();
+    let r = MARKER_R_PX;
+    let fill = if open { col.stroke_width(3) } else { col.filled() };
     macro_rules! go {
         ($shape:expr) => {{
             let shape = $shape;
             chart
                 .draw_series(pts.iter().map(|&p| EmptyElement::at(p) + shape(fill)))?
                 .label(label)
-                .legend(move |(x, y)| EmptyElement::at((x + 15, y)) + shape(fill));
+                .legend(move |(x, y)| {
+                    let seg: Vec<(i32, i32)> = match line {
+                        None => vec![],
+                        Some(0) => vec![(x, y), (x + 30, y)],
+                        Some(_) => vec![(x, y), (x + 10, y)],
+                    };
+                    let seg2: Vec<(i32, i32)> = match line {
+                        Some(l) if l > 0 => vec![(x + 20, y), (x + 30, y)],
+                        _ => vec![],
+                    };
+                    EmptyElement::at((x + 15, y))
+                        + shape(fill)
+                        + PathElement::new(seg.into_iter().map(|(a, b)| (a - x - 15, b - y)).collect::<Vec<_>>(), col.stroke_width(2))
+                        + PathElement::new(seg2.into_iter().map(|(a, b)| (a - x - 15, b - y)).collect::<Vec<_>>(), col.stroke_width(2))
+                });
         }};
     }
     match k % 5 {
         0 => go!(move |f: ShapeStyle| Circle::new((0, 0), r, f)),
         1 => go!(move |f: ShapeStyle| TriangleMarker::new((0, 0), r + 2, f)),
         2 => go!(move |f: ShapeStyle| Rectangle::new([(-r + 1, -r + 1), (r - 1, r - 1)], f)),
-        3 => {
-            go!(move |f: ShapeStyle| Polygon::new(vec![(0, -r - 2), (r + 2, 0), (0, r + 2), (-r - 2, 0)], f))
-        }
-        _ => go!(move |_f: ShapeStyle| Cross::new((0, 0), r, col.stroke_width(4))),
+        3 => go!(move |f: ShapeStyle| Polygon::new(vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)], f)),
+        _ => go!(move |_f: ShapeStyle| Cross::new((0, 0), r, col.stroke_width(3))),
     }
     Ok(())
 }
@@ -428,7 +588,8 @@ fn coeff_chart<DB: DrawingBackend>(
     y_desc: &str,
     series: &[Series],
     curves: &[Curve],
-    mars_axis: bool,
+    refs: &[RefSeries],
+    full_scale: FullScale,
 ) -> DResult<DB> {
     let (xl, xh) = x_extent(series);
     let (x0, x1) = padded(xl, xh, 0.0);
@@ -443,30 +604,46 @@ fn coeff_chart<DB: DrawingBackend>(
             }
         }
     }
-    let n_legend = series.len() + curves.len();
+    // Published points within the measured Re range (they never stretch the axis).
+    let refs_in: Vec<(String, Vec<(f64, f64, f64)>)> = refs
+        .iter()
+        .map(|r| {
+            (
+                r.label.clone(),
+                r.pts.iter().filter(|p| p.re >= x0 && p.re <= x1).map(|p| (p.re, p.cd, p.u_cd)).collect::<Vec<_>>(),
+            )
+        })
+        .filter(|r| !r.1.is_empty())
+        .collect();
+    for (_, pts) in &refs_in {
+        for &(_, y, u) in pts {
+            yl = yl.min(y - u);
+            yh = yh.max(y + u);
+        }
+    }
+    let n_legend = series.len() + curves.len() + refs_in.len();
     let (y0, y1) = padded(yl, yh, 0.12 * n_legend as f64);
+    let top = full_scale.speed_ms(1.0).is_some();
     let mut b = ChartBuilder::on(root);
     b.caption(title, style::title())
         .margin(style::MARGIN)
         .margin_right(60)
         .x_label_area_size(110)
         .y_label_area_size(150);
-    if mars_axis {
+    if top {
         b.top_x_label_area_size(110);
     }
     let chart = b.build_cartesian_2d(x0..x1, y0..y1)?;
     let ranges = (x0, x1, y0, y1);
-    if mars_axis {
+    if let (Some(m0), Some(m1)) = (full_scale.speed_ms(x0), full_scale.speed_ms(x1)) {
         // The secondary coordinates take the top label area: set them up
-        // before the primary mesh, so that only the Mars axis is drawn there.
-        let m0 = analysis::mars_speed_ms(x0);
-        let m1 = analysis::mars_speed_ms(x1);
+        // before the primary mesh, so that only the full-scale axis is drawn there.
         let md = decimals(m1 - m0);
         let mf = move |v: &f64| format!("{v:.md$}");
         let mut dual = chart.set_secondary_coord(m0..m1, y0..y1);
-        coeff_body(&mut dual, ranges, y_desc, series, curves)?;
+        coeff_body(&mut dual, ranges, y_desc, series, curves, &refs_in)?;
         dual.configure_secondary_axes()
-            .x_desc("Mars wind speed at which a 6 m rover meets the same Re (m/s)")
+            .x_desc(full_scale.axis_label())
             .axis_desc_style(style::text(style::LABEL_PX))
             .label_style(style::text(style::TICK_PX))
             .x_label_formatter(&mf)
@@ -476,9 +653,15 @@ fn coeff_chart<DB: DrawingBackend>(
         legend(&mut dual, SeriesLabelPosition::UpperRight)
     } else {
         let mut chart = chart;
-        coeff_body(&mut chart, ranges, y_desc, series, curves)?;
+        coeff_body(&mut chart, ranges, y_desc, series, curves, &refs_in)?;
         legend(&mut chart, SeriesLabelPosition::UpperRight)
     }
+}
+
+/// How far series `i` of `n` is moved along x so that coincident series
+/// stand apart: a fraction of the axis span.
+pub fn dodge(i: usize, n: usize, span: f64) -> f64 {
+    if n <= 1 { 0.0 } else { (i as f64 - (n as f64 - 1.0) / 2.0) * 0.006 * span }
 }
 
 fn coeff_body<'a, DB: DrawingBackend + 'a>(
@@ -487,6 +670,7 @@ fn coeff_body<'a, DB: DrawingBackend + 'a>(
     y_desc: &str,
     series: &[Series],
     curves: &[Curve],
+    refs: &[(String, Vec<(f64, f64, f64)>)],
 ) -> DResult<DB> {
     let xd = decimals((x1 - x0) / 1e3);
     let yd = decimals(y1 - y0);
@@ -511,21 +695,117 @@ fn coeff_body<'a, DB: DrawingBackend + 'a>(
             PathElement::new(vec![(x, y), (x + 30, y)], col.stroke_width(style::LINE_W))
         });
     }
-    for s in series {
+    // Published data: open grey markers, error bars where the source gives them.
+    for (i, (label, pts)) in refs.iter().enumerate() {
+        let col = style::REFERENCE[i % style::REFERENCE.len()];
+        let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
+        draw_markers(chart, 4 - (i % 5), &xy, col, label.clone(), true, None)?;
+        chart.draw_series(pts.iter().filter(|p| p.2 > 0.0).map(|&(x, y, u)| {
+            ErrorBar::new_vertical(x, y - u, y, y + u, col.stroke_width(2), 2 * CAP_HALF_PX as u32)
+        }))?;
+    }
+    let n = series.len();
+    for (i, s) in series.iter().enumerate() {
         let col = colour(s.k);
+        let dx = dodge(i, n, x1 - x0);
+        let pts: Vec<(f64, f64, f64, f64)> = s.pts.iter().map(|&(x, ux, y, uy)| (x + dx, ux, y, uy)).collect();
+        if let Some(l) = s.line {
+            let mut line: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
+            line.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let st = col.stroke_width(2);
+            match l {
+                0 => {
+                    chart.draw_series(LineSeries::new(line, st))?;
+                }
+                1 => {
+                    chart.draw_series(DashedLineSeries::new(line, 16, 10, st))?;
+                }
+                _ => {
+                    chart.draw_series(DashedLineSeries::new(line, 4, 8, st))?;
+                }
+            }
+        }
+        // Markers first, then the bars over them: a bar's caps are wider
+        // than the marker, so even a tiny uncertainty shows.
+        let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
+        draw_markers(chart, s.marker, &xy, col, s.label.clone(), false, s.line)?;
         let bar = col.stroke_width(2);
+        let cap = 2 * CAP_HALF_PX as u32;
         chart.draw_series(
-            s.pts
-                .iter()
-                .map(|&(x, _, y, uy)| ErrorBar::new_vertical(x, y - finite(uy), y, y + finite(uy), bar, 16)),
+            pts.iter().map(|&(x, _, y, uy)| ErrorBar::new_vertical(x, y - finite(uy), y, y + finite(uy), bar, cap)),
         )?;
         chart.draw_series(
-            s.pts.iter().map(|&(x, ux, y, _)| {
-                ErrorBar::new_horizontal(y, x - finite(ux), x, x + finite(ux), bar, 16)
-            }),
+            pts.iter().map(|&(x, ux, y, _)| ErrorBar::new_horizontal(y, x - finite(ux), x, x + finite(ux), bar, cap)),
         )?;
-        let xy: Vec<(f64, f64)> = s.pts.iter().map(|p| (p.0, p.2)).collect();
-        draw_markers(chart, s.k, &xy, col, s.label.clone())?;
+        BAR_LOG.with(|log| {
+            if let Some(log) = log.borrow_mut().as_mut() {
+                for &(x, _, y, uy) in &pts {
+                    let c = chart.backend_coord(&(x, y));
+                    let top = chart.backend_coord(&(x, y + finite(uy)));
+                    log.push(BarLog {
+                        series: s.label.clone(),
+                        centre_px: c,
+                        marker_r_px: MARKER_R_PX + if s.marker % 5 == 1 || s.marker % 5 == 3 { 2 } else { 0 },
+                        bar_half_px: (c.1 - top.1).abs(),
+                        cap_half_px: CAP_HALF_PX,
+                        bar_over_marker: true,
+                    });
+                }
+            }
+        });
+    }
+    Ok(())
+}
+
+/// C_D against α (left) and β (right), one series per campaign.
+fn attitude_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    points: &[&PointResult],
+) -> DResult<DB> {
+    let area = root.margin(16, 0, 0, 0).titled(title, style::title())?;
+    let w = area.dim_in_pixel().0;
+    let (left, right) = area.split_horizontally(w / 2);
+    let fams = families(points.iter().copied());
+    let ylo = points.iter().map(|p| p.cd - finite(p.u_cd)).fold(f64::INFINITY, f64::min);
+    let yhi = points.iter().map(|p| p.cd + finite(p.u_cd)).fold(f64::NEG_INFINITY, f64::max);
+    let (y0, y1) = padded(ylo, yhi, 0.12 * fams.len() as f64 + 0.1);
+    for (panel, name, angle) in [
+        (&left, "Mounting angle α (°)", (|p: &PointResult| p.alpha_deg) as fn(&PointResult) -> f64),
+        (&right, "Mounting angle β (°)", |p: &PointResult| p.beta_deg),
+    ] {
+        let lo = points.iter().map(|p| angle(p)).fold(f64::INFINITY, f64::min);
+        let hi = points.iter().map(|p| angle(p)).fold(f64::NEG_INFINITY, f64::max);
+        let (x0, x1) = padded(lo, hi, 0.0);
+        let mut chart = ChartBuilder::on(panel)
+            .margin(style::MARGIN)
+            .margin_right(30)
+            .x_label_area_size(110)
+            .y_label_area_size(130)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        let xd = decimals(x1 - x0);
+        let yd = decimals(y1 - y0);
+        let xf = move |v: &f64| format!("{v:.xd$}");
+        let yf = move |v: &f64| format!("{v:.yd$}");
+        mesh(&mut chart, name, "Drag coefficient C_D", &xf, &yf)?;
+        for (fi, (fam, _)) in fams.iter().enumerate() {
+            let col = colour(fi);
+            let sel: Vec<&PointResult> =
+                points.iter().copied().filter(|p| &p.campaign == fam && p.cd.is_finite()).collect();
+            let dx = dodge(fi, fams.len(), x1 - x0);
+            let xy: Vec<(f64, f64)> = sel.iter().map(|p| (angle(p) + dx, p.cd)).collect();
+            let label = if fams.len() > 1 {
+                format!("{fam}: C_D at every Re_eff, 95 % error bars")
+            } else {
+                "C_D at every Re_eff, 95 % error bars".to_owned()
+            };
+            draw_markers(&mut chart, fi, &xy, col, label, false, None)?;
+            chart.draw_series(sel.iter().map(|p| {
+                let x = angle(p) + dx;
+                ErrorBar::new_vertical(x, p.cd - finite(p.u_cd), p.cd, p.cd + finite(p.u_cd), col.stroke_width(2), 2 * CAP_HALF_PX as u32)
+            }))?;
+        }
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
 }
@@ -857,7 +1137,7 @@ fn tare_chart<DB: DrawingBackend>(
             ErrorBar::new_vertical(p.q_pa, p.ft[i] - 2.0 * p.u[i], p.ft[i], p.ft[i] + 2.0 * p.u[i], bar, 16)
         }))?;
         let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.q_pa, p.ft[i])).collect();
-        draw_markers(&mut chart, i, &xy, col, format!("{name}: tare points (± 2u), linear interpolation"))?;
+        draw_markers(&mut chart, i, &xy, col, format!("{name}: tare points (± 2u), linear interpolation"), false, None)?;
     }
     // The tare taken at each model point, drawn last so its legend entry comes last.
     for i in 0..3 {

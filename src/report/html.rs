@@ -15,7 +15,8 @@ use sha2::{Digest, Sha256};
 
 use super::analysis::{self, Deviation};
 use super::figures::FigureFile;
-use crate::air::Atmosphere;
+use super::analysis::FullScale;
+use super::reference::Reference;
 use crate::correlations::SPHERE_CORRELATIONS;
 use crate::record::RunKind;
 use crate::reduce::{CampaignResult, PlateauKind};
@@ -56,24 +57,66 @@ fn sha_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn caption(f: &FigureFile, res: &CampaignResult, devs: &[Option<Deviation>]) -> String {
-    let m = Atmosphere::MARS_TABLE_3_1;
-    let mars = format!(
-        "Top axis: the wind speed at which a {} m rover on Mars (ρ = {} kg/m³, μ = {:.3e} Pa·s, thesis Table 3.1) \
-         meets the same Reynolds number, v = Re_eff μ / (ρ d).",
-        analysis::MARS_ROVER_DIAMETER_M,
-        m.rho_kgm3,
-        m.mu_pas
-    );
+fn caption(
+    f: &FigureFile,
+    res: &CampaignResult,
+    devs: &[Option<Deviation>],
+    refs: &[Reference],
+    fs: FullScale,
+) -> String {
+    let mars = match fs {
+        FullScale::None => String::new(),
+        FullScale::Body { planet, atm, diameter_m } => format!(
+            "Top axis: the wind speed at which a {diameter_m} m body on {} (ρ = {} kg/m³, μ = {:.3e} Pa·s, thesis \
+             Table 3.1) meets the same Reynolds number, v = Re_eff μ / (ρ d).",
+            if planet == "mars" { "Mars" } else { "Earth" },
+            atm.rho_kgm3,
+            atm.mu_pas
+        ),
+    };
     let bars = "Error bars: expanded uncertainty at 95 % coverage in both C_D and Re_eff (GUM, \
-                Welch–Satterthwaite degrees of freedom).";
+                Welch–Satterthwaite degrees of freedom), drawn over markers smaller than their caps.";
+    let tfs = if res.campaigns.len() > 1 {
+        res.campaigns.iter().map(|c| format!("{} TF = {}", escape(&c.name), c.turbulence_factor)).collect::<Vec<_>>().join(", ")
+    } else {
+        format!("TF = {} ({})", res.tunnel.turbulence_factor, escape(&res.tunnel.name))
+    };
+    let families = if res.campaigns.len() > 1 {
+        format!(
+            " Campaigns: {}; each is a family with its own marker and line style (solid, dashed, dotted), series \
+             moved apart along Re by 0.6 % of the axis where several share a point.",
+            res.campaigns.iter().map(|c| escape(&c.name).into_owned()).collect::<Vec<_>>().join(", ")
+        )
+    } else {
+        String::new()
+    };
+    let model = f.stem.strip_prefix("cd_re_").map(str::to_owned);
+    let cited: Vec<String> = refs
+        .iter()
+        .filter(|r| match f.kind {
+            "cd-re" => model.as_deref().is_some_and(|m| r.points.iter().any(|p| p.model.as_deref().is_none_or(|x| analysis::file_stem(x) == m))),
+            "sphere" => !r.for_model("sphere").is_empty(),
+            _ => false,
+        })
+        .map(|r| {
+            format!(
+                " Open markers: {} ({} points; those within the plotted Re range are drawn). Source: {}",
+                escape(&r.labels().join("; ")),
+                r.points.len(),
+                escape(if r.citation.is_empty() { "no citation given in the file" } else { &r.citation })
+            )
+        })
+        .collect();
+    let cited = cited.join("");
     match f.kind {
         "cd-re" => format!(
-            "{bars} Re_eff = TF · Re_test with TF = {} ({}). {mars}",
-            res.tunnel.turbulence_factor,
-            escape(&res.tunnel.name)
+            "One series per mounting attitude. {bars} Re_eff = TF · Re_test with {tfs}. {mars}{families}{cited}"
         ),
-        "comparison" => format!("The models on one chart (thesis Fig. 4.7). {bars} {mars}"),
+        "comparison" => format!("The models on one chart (thesis Fig. 4.7), each attitude labelled. {bars} {mars}{families}"),
+        "cd-attitude" => format!(
+            "C_D of every steady point against the mounting angles α (left) and β (right): the spread at one angle \
+             is the Reynolds-number dependence. 95 % error bars.{families}"
+        ),
         "sphere" => {
             let mut s = String::from(
                 "The 80 mm validation sphere (thesis Fig. 3.6) against published smooth-sphere drag \
@@ -95,17 +138,20 @@ fn caption(f: &FigureFile, res: &CampaignResult, devs: &[Option<Deviation>]) -> 
                 .collect();
             s.push_str(&parts.join("; "));
             s.push_str(". Sources are listed under Sphere validation.");
+            s.push_str(&cited);
             s
         }
-        "cx-cz" => "Side (Cx, across the flow) and lift (Cz, up) coefficients in the tunnel frame, 95 % error \
-                    bars. A non-zero Cz of a symmetric model is the sting's wake acting on it (the thesis saw \
-                    the same)."
-            .into(),
+        "cx-cz" => format!(
+            "Side (Cx, across the flow) and lift (Cz, up) coefficients in the tunnel frame, 95 % error \
+             bars, one series per mounting attitude. A non-zero Cz of a symmetric model is the sting's wake acting \
+             on it (the thesis saw the same).{families}"
+        ),
         "run" => "Top: dynamic pressure, 0.1 s means. Bottom: the load cell's Fx, Fy, Fz in its own frame as \
                   recorded (biased before the run), with the zero line interpolated between the wind-off \
                   means (dashed: the drift removed). Shaded: green, steady holds reduced to points; blue, \
                   wind-off zero windows; grey, steady holds below the tunnel's minimum q. Red lines: gaps \
-                  (lost samples); grey lines: recorded events; red triangles: saturation."
+                  (lost samples); grey lines: recorded events, labelled with their kind at the top (the start \
+                  and stop events are the frame's edges and are not drawn); red triangles: saturation."
             .into(),
         "tare" => "The sting alone, body frame, against q: the reduced tare points with ± 2 standard \
                    uncertainties, and the piecewise-linear interpolation in q the reduction subtracts (eq. \
@@ -128,6 +174,32 @@ pub fn render(res: &CampaignResult, figs: &[FigureFile]) -> String {
 
 /// The report page, naming a model catalogue given on the command line.
 pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: Option<&str>) -> String {
+    render_full(res, figs, models_override, &[], FullScale::default())
+}
+
+/// Shown path of an input file: relative to its campaign's folder, and
+/// prefixed with the campaign's name when there are several.
+fn shown_input(res: &CampaignResult, path: &std::path::Path) -> String {
+    for c in &res.campaigns {
+        if let Ok(rel) = path.strip_prefix(&c.dir) {
+            return if res.campaigns.len() > 1 {
+                format!("{}/{}", c.name, rel.display())
+            } else {
+                rel.display().to_string()
+            };
+        }
+    }
+    path.display().to_string()
+}
+
+/// The report page with published data and a full-scale axis.
+pub fn render_full(
+    res: &CampaignResult,
+    figs: &[FigureFile],
+    models_override: Option<&str>,
+    refs: &[Reference],
+    fs: FullScale,
+) -> String {
     let mut h = String::with_capacity(1 << 20);
     let name = escape(&res.campaign);
     let sphere = super::sphere_points(res);
@@ -142,8 +214,25 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
          <h1>Wind-tunnel campaign {name}</h1>\n\
          <p>Reduced and reported by wtdaq {} from the raw runs in <span class=\"mono\">{}</span>.</p>\n",
         env!("CARGO_PKG_VERSION"),
-        escape(&res.dir.display().to_string())
+        escape(&res.campaigns.iter().map(|c| c.dir.display().to_string()).collect::<Vec<_>>().join(", "))
     );
+    if res.campaigns.len() > 1 {
+        h.push_str("<p>Campaigns compared (each a series family in the figures):</p>\n<table>\n<tr><th class=\"l\">Campaign</th>\
+                    <th class=\"l\">Folder</th><th>Runs</th><th>Points</th><th class=\"l\">Tunnel</th><th>TF</th></tr>\n");
+        for c in &res.campaigns {
+            let _ = writeln!(
+                h,
+                "<tr><td class=\"l\">{}</td><td class=\"l mono\">{}</td><td>{}</td><td>{}</td><td class=\"l mono\">{}</td><td>{}</td></tr>",
+                escape(&c.name),
+                escape(&c.dir.display().to_string()),
+                res.runs.iter().filter(|r| r.campaign == c.name).count(),
+                res.points.iter().filter(|p| p.campaign == c.name).count(),
+                escape(&c.tunnel_source),
+                c.turbulence_factor
+            );
+        }
+        h.push_str("</table>\n");
+    }
 
     // Contents.
     h.push_str("<nav><h2>Contents</h2><ul>\n");
@@ -151,6 +240,7 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
         ("summary", "Summary"),
         ("figures", "Figures"),
         ("sphere", "Sphere validation"),
+        ("references", "Reference data"),
         ("points", "Points"),
         ("runs", "Run inventory"),
         ("blockage", "Blockage"),
@@ -176,29 +266,49 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
         escape(&res.tunnel.name),
         res.tunnel.turbulence_factor
     );
-    h.push_str(
-        "<div class=\"scroll\"><table>\n<tr><th class=\"l\">Model</th><th>Points</th><th>Re_eff range</th>\
-         <th>Mars wind speed, 6 m rover (m/s)</th><th>C_D range</th><th>Mean C_D</th><th>Largest U(C_D), 95 %</th></tr>\n",
+    let _ = writeln!(
+        h,
+        "<div class=\"scroll\"><table>\n<tr><th class=\"l\">Campaign</th><th class=\"l\">Model</th><th>α (°)</th>\
+         <th>β (°)</th><th>Points</th><th>Re_eff range</th>{}<th>C_D range</th><th>Mean C_D</th><th>Largest U(C_D), 95 %</th></tr>",
+        if fs == FullScale::None { String::new() } else { format!("<th>{}</th>", escape(&fs.column())) }
     );
-    for m in &models {
-        let p = super::points_of(res, m);
+    let mut groups: Vec<(String, String, f64, f64)> = Vec::new();
+    for c in &res.campaigns {
+        for m in &models {
+            for p in res.points.iter().filter(|p| p.campaign == c.name && &p.model == m) {
+                let g = (c.name.clone(), m.clone(), p.alpha_deg, p.beta_deg);
+                if !groups.contains(&g) {
+                    groups.push(g);
+                }
+            }
+        }
+    }
+    for (camp, m, a, b) in &groups {
+        let p: Vec<_> = res
+            .points
+            .iter()
+            .filter(|p| &p.campaign == camp && &p.model == m && p.alpha_deg == *a && p.beta_deg == *b)
+            .collect();
         let re_lo = p.iter().map(|p| p.re_eff).fold(f64::INFINITY, f64::min);
         let re_hi = p.iter().map(|p| p.re_eff).fold(f64::NEG_INFINITY, f64::max);
         let cd_lo = p.iter().map(|p| p.cd).fold(f64::INFINITY, f64::min);
         let cd_hi = p.iter().map(|p| p.cd).fold(f64::NEG_INFINITY, f64::max);
         let mean = p.iter().map(|p| p.cd).sum::<f64>() / p.len() as f64;
         let u = p.iter().map(|p| p.u_cd).fold(0.0, f64::max);
+        let fs_cell = match (fs.speed_ms(re_lo), fs.speed_ms(re_hi)) {
+            (Some(lo), Some(hi)) => format!("<td>{} – {}</td>", fixed(lo, 1), fixed(hi, 1)),
+            _ => String::new(),
+        };
         let _ = writeln!(
             h,
-            "<tr><td class=\"l\">{} <span class=\"mono\">({})</span></td><td>{}</td><td>{} – {}</td>\
-             <td>{} – {}</td><td>{} – {}</td><td>{}</td><td>{}</td></tr>",
+            "<tr><td class=\"l\">{}</td><td class=\"l\">{} <span class=\"mono\">({})</span></td><td>{a}</td><td>{b}</td>\
+             <td>{}</td><td>{} – {}</td>{fs_cell}<td>{} – {}</td><td>{}</td><td>{}</td></tr>",
+            escape(camp),
             escape(&analysis::display_name(m)),
             escape(m),
             p.len(),
             sig(re_lo, 4),
             sig(re_hi, 4),
-            fixed(analysis::mars_speed_ms(re_lo), 1),
-            fixed(analysis::mars_speed_ms(re_hi), 1),
             fixed(cd_lo, 3),
             fixed(cd_hi, 3),
             fixed(mean, 3),
@@ -237,7 +347,7 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
             inline_svg(f),
             i + 1,
             escape(&f.title),
-            caption(f, res, &devs)
+            caption(f, res, &devs, refs, fs)
         );
     }
 
@@ -248,14 +358,22 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
     } else {
         h.push_str(
             "<table>\n<tr><th class=\"l\">Correlation</th><th>Points compared</th><th>Re_eff range</th>\
-             <th>Mean deviation (%)</th><th>Max |deviation| (%)</th><th class=\"l\">Source</th></tr>\n",
+             <th>α, β of the points (°)</th><th>Mean deviation (%)</th><th>Max |deviation| (%)</th><th class=\"l\">Source</th></tr>\n",
         );
+        let mut atts: Vec<String> = Vec::new();
+        for p in &sphere {
+            let a = format!("{}, {}", p.alpha_deg, p.beta_deg);
+            if !atts.contains(&a) {
+                atts.push(a);
+            }
+        }
+        let atts = atts.join("; ");
         for (c, d) in SPHERE_CORRELATIONS.iter().zip(&devs) {
             match d {
                 Some(d) => {
                     let _ = writeln!(
                         h,
-                        "<tr><td class=\"l\">{}</td><td>{}</td><td>{} – {}</td><td>{}</td><td>{:.2}</td>\
+                        "<tr><td class=\"l\">{}</td><td>{}</td><td>{} – {}</td><td>{atts}</td><td>{}</td><td>{:.2}</td>\
                          <td class=\"l\">{}</td></tr>",
                         escape(c.label),
                         d.n,
@@ -269,7 +387,7 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
                 None => {
                     let _ = writeln!(
                         h,
-                        "<tr><td class=\"l\">{}</td><td>0</td><td>–</td><td>–</td><td>–</td><td class=\"l\">{}</td></tr>",
+                        "<tr><td class=\"l\">{}</td><td>0</td><td>–</td><td>{atts}</td><td>–</td><td>–</td><td class=\"l\">{}</td></tr>",
                         escape(c.label),
                         escape(c.citation)
                     );
@@ -282,36 +400,87 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
         );
     }
 
+    // Reference data.
+    h.push_str("<h2 id=\"references\">Reference data</h2>\n");
+    if refs.is_empty() {
+        h.push_str("<p>No published data overlaid (<span class=\"mono\">--reference FILE.csv</span> adds it).</p>\n");
+    } else {
+        h.push_str(
+            "<table>\n<tr><th class=\"l\">Series</th><th class=\"l\">On the figures of</th><th>Points</th><th>Re range</th>\
+             <th class=\"l\">Citation</th><th class=\"l\">File</th><th class=\"l\">SHA-256</th></tr>\n",
+        );
+        for r in refs {
+            let mut on: Vec<String> = Vec::new();
+            for p in &r.points {
+                let m = p.model.clone().unwrap_or_else(|| "every model".into());
+                if !on.contains(&m) {
+                    on.push(m);
+                }
+            }
+            let lo = r.points.iter().map(|p| p.re).fold(f64::INFINITY, f64::min);
+            let hi = r.points.iter().map(|p| p.re).fold(f64::NEG_INFINITY, f64::max);
+            let _ = writeln!(
+                h,
+                "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{} – {}</td><td class=\"l\">{}</td>\
+                 <td class=\"l mono\">{}</td><td class=\"l mono\">{}</td></tr>",
+                escape(&r.labels().join("; ")),
+                escape(&on.join(", ")),
+                r.points.len(),
+                sig(lo, 4),
+                sig(hi, 4),
+                escape(if r.citation.is_empty() { "(no citation in the file)" } else { &r.citation }),
+                escape(&r.path.display().to_string()),
+                escape(&r.sha256)
+            );
+        }
+        h.push_str("</table>\n");
+    }
+
     // Points.
     h.push_str(
-        "<h2 id=\"points\">Points</h2>\n<p>One row per steady point (results.csv has every column). U: expanded \
-         uncertainty at 95 % coverage. Mars v: the wind speed at which the 6 m rover on Mars meets the \
-         point's Re_eff.</p>\n<div class=\"scroll\"><table>\n<tr><th class=\"l\">Model</th><th class=\"l\">Run</th>\
-         <th>Pt</th><th>q (Pa)</th><th>v (m/s)</th><th>T (°C)</th><th>Re_eff</th><th>U(Re_eff)</th>\
-         <th>Mars v, 6 m rover (m/s)</th><th>C_D</th><th>U(C_D)</th><th>Cx</th><th>U(Cx)</th><th>Cz</th>\
-         <th>U(Cz)</th><th class=\"l\">Tare</th><th class=\"l\">Drift corrected</th></tr>\n",
+        "<h2 id=\"points\">Points</h2>\n<p>One row per steady point (results.csv and results.json have every column). U: \
+         expanded uncertainty at 95 % coverage. Moment coefficients C_m = M / (q S d) about the moment centre, tunnel \
+         frame.</p>\n",
+    );
+    let _ = writeln!(
+        h,
+        "<div class=\"scroll\"><table>\n<tr><th class=\"l\">Campaign</th><th class=\"l\">Model</th><th class=\"l\">Run</th>\
+         <th>Pt</th><th>α (°)</th><th>β (°)</th><th>q (Pa)</th><th>v (m/s)</th><th>T (°C)</th><th>Re_eff</th><th>U(Re_eff)</th>\
+         {}<th>C_D</th><th>U(C_D)</th><th>Cx</th><th>U(Cx)</th><th>Cz</th><th>U(Cz)</th><th>Cmx</th><th>U(Cmx)</th>\
+         <th>Cmy</th><th>U(Cmy)</th><th>Cmz</th><th>U(Cmz)</th><th class=\"l\">Tare</th><th class=\"l\">Drift corrected</th></tr>",
+        if fs == FullScale::None { String::new() } else { format!("<th>{}</th>", escape(&fs.column())) }
     );
     for p in &res.points {
+        let fs_cell = fs.speed_ms(p.re_eff).map_or(String::new(), |v| format!("<td>{}</td>", fixed(v, 2)));
         let _ = writeln!(
             h,
-            "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
-             <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
+            "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td>\
+             <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{fs_cell}<td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
+             <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
              <td class=\"l\">{}</td><td class=\"l\">{}</td></tr>",
+            escape(&p.campaign),
             escape(&p.model),
             escape(&p.run_id),
             p.point,
+            p.alpha_deg,
+            p.beta_deg,
             fixed(p.q_pa, 1),
             fixed(p.v_ms, 2),
             fixed(p.t_c, 1),
             sig(p.re_eff, 5),
             sig(p.u_re_eff, 2),
-            fixed(analysis::mars_speed_ms(p.re_eff), 2),
             fixed(p.cd, 4),
             fixed(p.u_cd, 4),
             fixed(p.cx, 4),
             fixed(p.u_cx, 4),
             fixed(p.cz, 4),
             fixed(p.u_cz, 4),
+            fixed(p.cmx, 4),
+            fixed(p.u_cmx, 4),
+            fixed(p.cmy, 4),
+            fixed(p.u_cmy, 4),
+            fixed(p.cmz, 4),
+            fixed(p.u_cmz, 4),
             p.tare.as_str(),
             if p.drift_corrected { "yes" } else { "no" }
         );
@@ -320,7 +489,7 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
 
     // Runs.
     h.push_str(
-        "<h2 id=\"runs\">Run inventory</h2>\n<div class=\"scroll\"><table>\n<tr><th class=\"l\">Run</th>\
+        "<h2 id=\"runs\">Run inventory</h2>\n<div class=\"scroll\"><table>\n<tr><th class=\"l\">Campaign</th><th class=\"l\">Run</th>\
          <th class=\"l\">Kind</th><th class=\"l\">Model</th><th>α, β (°)</th><th>Length (s)</th>\
          <th>Load-cell samples</th><th>Tunnel samples</th><th>Load-cell lost (gaps)</th><th>Tunnel lost (gaps)</th>\
          <th>Bad lines</th><th>Drift removed ΔFx, ΔFy, ΔFz (N)</th><th>Saturated bins</th>\
@@ -350,9 +519,10 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
         let n_low = r.plateaus.iter().filter(|p| p.kind == PlateauKind::BelowMinQ).count();
         let _ = writeln!(
             h,
-            "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}, {}</td><td>{:.1}</td>\
+            "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}, {}</td><td>{:.1}</td>\
              <td>{}</td><td>{}</td><td>{} ({})</td><td>{} ({})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
              <td>{n_pts} / {n_low}</td><td class=\"l\">{}</td><td class=\"l\">{}</td></tr>",
+            escape(&r.campaign),
             escape(&r.meta.run_id),
             r.meta.kind.as_str(),
             escape(&r.meta.model),
@@ -382,8 +552,9 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
     for r in res.runs.iter().filter(|r| !r.events.is_empty()) {
         let _ = write!(
             h,
-            "<details><summary>Events of run {} ({})</summary>\n<table>\n<tr><th>t (s)</th><th class=\"l\">Kind</th>\
+            "<details><summary>Events of run {}{} ({})</summary>\n<table>\n<tr><th>t (s)</th><th class=\"l\">Kind</th>\
              <th class=\"l\">Detail</th></tr>\n",
+            if res.campaigns.len() > 1 { format!("{} / ", escape(&r.campaign)) } else { String::new() },
             escape(&r.meta.run_id),
             r.events.len()
         );
@@ -411,7 +582,8 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
         h,
         "<h2 id=\"blockage\">Blockage</h2>\n<p>Blockage ratio = model frontal area / test-section area \
          (thesis eq. 3.6); test section {} in × {} in = {:.4} m². Above 1 % a blockage correction is needed.</p>\n\
-         <table>\n<tr><th class=\"l\">Run</th><th class=\"l\">Model</th><th>d (m)</th><th>S (m²)</th><th>Blockage (%)</th></tr>\n",
+         <table>\n<tr><th class=\"l\">Campaign</th><th class=\"l\">Run</th><th class=\"l\">Model</th><th>α (°)</th><th>β (°)</th>\
+         <th>d (m)</th><th>S (m²)</th><th>Blockage (%)</th></tr>\n",
         res.tunnel.section_width_in,
         res.tunnel.section_height_in,
         res.tunnel.section_area_m2()
@@ -419,9 +591,12 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
     for r in res.runs.iter().filter(|r| r.meta.kind == RunKind::Model) {
         let _ = writeln!(
             h,
-            "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            escape(&r.campaign),
             escape(&r.meta.run_id),
             escape(&r.meta.model),
+            r.meta.alpha_deg,
+            r.meta.beta_deg,
             r.diameter_m.map_or("–".into(), |d| sig(d, 4)),
             r.area_m2.map_or("–".into(), |a| sig(a, 4)),
             r.blockage_pct.map_or("–".into(), |b| format!("{b:.3}"))
@@ -457,12 +632,20 @@ pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: O
             sha
         );
     }
+    for r in refs {
+        let _ = writeln!(
+            h,
+            "<tr><td class=\"l\">reference data</td><td class=\"l mono\">{}</td><td class=\"l mono\">{}</td></tr>",
+            escape(&r.path.display().to_string()),
+            escape(&r.sha256)
+        );
+    }
     h.push_str(
         "</table>\n<div class=\"scroll\"><table>\n<tr><th class=\"l\">Input file</th><th>Bytes</th>\
          <th class=\"l\">SHA-256</th></tr>\n",
     );
     for f in &res.inputs {
-        let shown = f.path.strip_prefix(&res.dir).unwrap_or(&f.path).display().to_string();
+        let shown = shown_input(res, &f.path);
         let _ = writeln!(
             h,
             "<tr><td class=\"l mono\">{}</td><td>{}</td><td class=\"l mono\">{}</td></tr>",

@@ -18,6 +18,7 @@
 pub mod analysis;
 pub mod figures;
 pub mod html;
+pub mod reference;
 pub mod style;
 pub mod svgtext;
 
@@ -39,6 +40,10 @@ pub struct ReportOptions {
     pub progress: bool,
     /// The model catalogue given on the command line, if any (for provenance).
     pub models_override: Option<PathBuf>,
+    /// Published data to overlay (`--reference`).
+    pub references: Vec<reference::Reference>,
+    /// The full-scale top axis of the C_D figures (`--full-scale`).
+    pub full_scale: analysis::FullScale,
 }
 
 /// What [`write_report`] wrote.
@@ -78,22 +83,56 @@ pub fn sphere_points(res: &CampaignResult) -> Vec<&PointResult> {
     points_of(res, "sphere")
 }
 
-/// Every figure of a campaign's report, in report order.
+/// Every figure of a campaign's report, in report order (no reference
+/// data, the default full-scale axis).
 pub fn figure_list(res: &CampaignResult) -> Vec<Figure<'_>> {
+    figure_list_with(res, &[], analysis::FullScale::default())
+}
+
+/// The reference series that belong on `model`'s figures.
+fn ref_series<'a>(refs: &'a [reference::Reference], model: &str) -> Vec<figures::RefSeries<'a>> {
+    let mut out = Vec::new();
+    for r in refs {
+        let pts = r.for_model(model);
+        for label in r.labels() {
+            let sel: Vec<&reference::RefPoint> = pts.iter().copied().filter(|p| p.label == label).collect();
+            if !sel.is_empty() {
+                out.push(figures::RefSeries { label, pts: sel });
+            }
+        }
+    }
+    out
+}
+
+/// Every figure of a report, with published data and a full-scale axis.
+pub fn figure_list_with<'a>(
+    res: &'a CampaignResult,
+    refs: &'a [reference::Reference],
+    full_scale: analysis::FullScale,
+) -> Vec<Figure<'a>> {
     let models = model_order(&res.points);
     let mut figs = Vec::new();
     for m in &models {
-        figs.push(Figure::CdRe { model: m.clone(), points: points_of(res, m) });
+        figs.push(Figure::CdRe { model: m.clone(), points: points_of(res, m), refs: ref_series(refs, m), full_scale });
     }
     let compared: Vec<(String, Vec<&PointResult>)> =
         models.iter().filter(|m| *m != "sphere").map(|m| (m.clone(), points_of(res, m))).collect();
     if !compared.is_empty() {
-        figs.push(Figure::Comparison { series: compared });
+        figs.push(Figure::Comparison { series: compared, full_scale });
     }
     let sphere = sphere_points(res);
     if !sphere.is_empty() {
         let deviations = SPHERE_CORRELATIONS.iter().map(|c| analysis::deviation(&sphere, c)).collect();
-        figs.push(Figure::Sphere { points: sphere, deviations });
+        figs.push(Figure::Sphere { points: sphere, deviations, refs: ref_series(refs, "sphere"), full_scale });
+    }
+    for m in &models {
+        let pts = points_of(res, m);
+        let mut atts: Vec<(f64, f64)> = pts.iter().map(|p| (p.alpha_deg, p.beta_deg)).collect();
+        atts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        atts.dedup();
+        if atts.len() > 1 {
+            figs.push(Figure::CdAttitude { model: m.clone(), points: pts });
+        }
     }
     for m in &models {
         figs.push(Figure::CxCz { model: m.clone(), points: points_of(res, m) });
@@ -101,8 +140,11 @@ pub fn figure_list(res: &CampaignResult) -> Vec<Figure<'_>> {
     let range6 = res.tunnel.range6();
     for r in res.runs.iter().filter(|r| r.meta.kind == RunKind::Tare) {
         if let Some(curve) = &r.tare_curve {
-            let used =
-                res.points.iter().filter(|p| p.tare_run.as_deref() == Some(r.meta.run_id.as_str())).collect();
+            let used = res
+                .points
+                .iter()
+                .filter(|p| p.campaign == r.campaign && p.tare_run.as_deref() == Some(r.meta.run_id.as_str()))
+                .collect();
             figs.push(Figure::Tare { run: r, curve, used });
         }
     }
@@ -118,7 +160,7 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
     let tables = crate::reduce::output::write_all(res, out)?;
     let fig_dir = out.join("figures");
     std::fs::create_dir_all(&fig_dir).with_context(|| format!("{}: cannot create", fig_dir.display()))?;
-    let figs = figure_list(res);
+    let figs = figure_list_with(res, &opts.references, opts.full_scale);
     let bar = if opts.progress {
         let b = indicatif::ProgressBar::new(figs.len() as u64);
         b.set_style(
@@ -153,7 +195,7 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
         .collect::<anyhow::Result<Vec<_>>>()?;
     bar.finish_and_clear();
     let models = opts.models_override.as_ref().map(|p| p.display().to_string());
-    let page = html::render_with(res, &files, models.as_deref());
+    let page = html::render_full(res, &files, models.as_deref(), &opts.references, opts.full_scale);
     let html_path = out.join("report.html");
     std::fs::write(&html_path, page).with_context(|| format!("{}: cannot write", html_path.display()))?;
     Ok(Report { html: html_path, tables, figures: files })
@@ -166,6 +208,7 @@ pub(crate) mod tests_support {
     /// A point with every field zero, for unit tests that set a few.
     pub fn blank_point() -> PointResult {
         PointResult {
+            campaign: String::new(),
             model: String::new(),
             run_id: String::new(),
             point: 0,
@@ -188,6 +231,14 @@ pub(crate) mod tests_support {
             u_cx: 0.0,
             u_cd: 0.0,
             u_cz: 0.0,
+            cmx: 0.0,
+            cmy: 0.0,
+            cmz: 0.0,
+            u_cmx: 0.0,
+            u_cmy: 0.0,
+            u_cmz: 0.0,
+            moment_centre_m: 0.0,
+            m_body_nm: [0.0; 3],
             k95: 0.0,
             dof_eff: 0.0,
             u_cd_stat: 0.0,

@@ -62,6 +62,8 @@ pub const SHADE_LOW: RGBColor = RGBColor(150, 150, 150);
 pub const GAP: RGBColor = RGBColor(200, 0, 0);
 /// Recorded events.
 pub const EVENT: RGBColor = RGBColor(110, 110, 110);
+/// Published reference data (open markers): dark grey, then a dark red-purple.
+pub const REFERENCE: [RGBColor; 2] = [RGBColor(60, 60, 60), RGBColor(120, 40, 90)];
 /// Grid lines.
 pub const GRID: RGBColor = RGBColor(225, 225, 225);
 
