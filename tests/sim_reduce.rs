@@ -2,7 +2,8 @@
 //! virtual runs written with `RunWriter` (no sockets, no daemon: the Net F/T
 //! path, F/T biased at wind-off) and reduced by `wtdaq::reduce`, compared
 //! with `wtdaq::sim::truth`. Ignored by default (≈ 30 s in the test profile):
-//! `cargo test --test sim_reduce -- --ignored --nocapture`.
+//! `cargo test --test sim_reduce -- --ignored --nocapture`. The moment test
+//! is short (three set-points) and runs by default.
 
 use std::path::Path;
 
@@ -24,6 +25,8 @@ struct Spec<'a> {
     beta_deg: f64,
     tare: Option<&'a str>,
     seed: u64,
+    /// run.toml `moment_centre_m` (None: key absent, default 0).
+    moment_centre_m: Option<f64>,
 }
 
 fn write_run(dir: &Path, s: &Spec, sched: &SimSchedule) {
@@ -35,6 +38,9 @@ fn write_run(dir: &Path, s: &Spec, sched: &SimSchedule) {
     meta.loadcell_rate_hz = LOADCELL_RATE_HZ;
     meta.tunnel_rate_hz = TUNNEL_RATE_HZ;
     meta.started_at = "2026-12-13T00:00:00Z".into();
+    if let Some(h) = s.moment_centre_m {
+        meta.extra.insert("moment_centre_m".into(), toml::Value::Float(h));
+    }
     let opts = WriterOptions { units: LoadcellUnits::Si, ..Default::default() };
     let mut w = RunWriter::create(&dir.join(s.id), &meta, opts).unwrap();
     let tm = TunnelModel::new(sched, AirModel::default(), 0.004, s.seed);
@@ -96,6 +102,7 @@ fn reduction_of_simulated_runs_recovers_the_truth() {
             beta_deg: 0.0,
             tare: None,
             seed: 1,
+            moment_centre_m: None,
         },
         Spec {
             id: "sphere-a0",
@@ -106,6 +113,7 @@ fn reduction_of_simulated_runs_recovers_the_truth() {
             beta_deg: 0.0,
             tare: Some("sting-a0"),
             seed: 2,
+            moment_centre_m: None,
         },
         Spec {
             id: "sting-a20b10",
@@ -116,6 +124,7 @@ fn reduction_of_simulated_runs_recovers_the_truth() {
             beta_deg: 10.0,
             tare: None,
             seed: 3,
+            moment_centre_m: None,
         },
         Spec {
             id: "ted2-a20b10",
@@ -126,6 +135,7 @@ fn reduction_of_simulated_runs_recovers_the_truth() {
             beta_deg: 10.0,
             tare: Some("sting-a20b10"),
             seed: 4,
+            moment_centre_m: None,
         },
     ];
     std::thread::scope(|sc| {
@@ -174,5 +184,102 @@ fn reduction_of_simulated_runs_recovers_the_truth() {
             p.q_pa,
             p.re_eff
         );
+    }
+}
+
+/// Height of a model's centre above the load cell's origin in the simulator, m.
+fn arm_m(d_m: f64) -> f64 {
+    truth::STING_LENGTH_M + d_m / 2.0
+}
+
+#[test]
+fn moment_coefficients_recover_the_simulated_couple() {
+    // A short campaign (three set-points held 9 s): a pitched and yawed
+    // sting and TED II, whose moment centre is set at the model's centre in
+    // run.toml, so the reduction must transfer the moments up the sting
+    // (M - r x F) and rotate them to the tunnel frame to find the truth.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("moments");
+    std::fs::create_dir_all(&dir).unwrap();
+    let full = SimSchedule::default_thesis();
+    let n = full.setpoints.len();
+    let sched = SimSchedule {
+        wind_off_s: 6.0,
+        transition_s: 3.0,
+        setpoints: [1, n / 2, n - 1].iter().map(|&i| (full.setpoints[i].0, 9.0)).collect(),
+    };
+    let d = 0.08;
+    let specs = [
+        Spec {
+            id: "sting-a20b10",
+            kind: RunKind::Tare,
+            model: "sting",
+            d_m: 0.0127,
+            alpha_deg: 20.0,
+            beta_deg: 10.0,
+            tare: None,
+            seed: 11,
+            moment_centre_m: None,
+        },
+        Spec {
+            id: "ted2-a20b10",
+            kind: RunKind::Model,
+            model: "ted2",
+            d_m: d,
+            alpha_deg: 20.0,
+            beta_deg: 10.0,
+            tare: Some("sting-a20b10"),
+            seed: 12,
+            moment_centre_m: Some(arm_m(d)),
+        },
+    ];
+    std::thread::scope(|sc| {
+        for s in &specs {
+            let (dir, sched) = (&dir, &sched);
+            sc.spawn(move || write_run(dir, s, sched));
+        }
+    });
+    let res = wtdaq::reduce::reduce_campaign(&dir, &Default::default()).unwrap();
+    assert_eq!(res.points.len(), 3, "{:?}", res.warnings);
+    let cm_true = truth::moment_coefficients("ted2").unwrap();
+    for p in &res.points {
+        let cm = [p.cmx, p.cmy, p.cmz];
+        let u = [p.u_cmx, p.u_cmy, p.u_cmz];
+        println!("q {:6.1} cm {cm:?} ± {u:?} truth {cm_true:?}", p.q_pa);
+        assert_eq!(p.moment_centre_m, arm_m(d));
+        for i in 0..3 {
+            assert!(
+                (cm[i] - cm_true[i]).abs() < 0.002_f64.max(u[i]),
+                "q {}: cm[{i}] {} vs truth {} (U {})",
+                p.q_pa,
+                cm[i],
+                cm_true[i],
+                u[i]
+            );
+            assert!(u[i] > 0.0 && u[i] < 0.01, "U(cm[{i}]) = {}", u[i]);
+        }
+    }
+    // The same runs with the moment centre at the balance's origin (run.toml
+    // key removed): the moment now also holds the model force's arm,
+    // r x C_F / d with r = (0, 0, arm) rotated to the tunnel frame.
+    let toml_path = dir.join("ted2-a20b10").join("run.toml");
+    let text = std::fs::read_to_string(&toml_path).unwrap();
+    let kept: Vec<&str> = text.lines().filter(|l| !l.starts_with("moment_centre_m")).collect();
+    std::fs::write(&toml_path, kept.join("\n") + "\n").unwrap();
+    let res0 = wtdaq::reduce::reduce_campaign(&dir, &Default::default()).unwrap();
+    for p in &res0.points {
+        assert_eq!(p.moment_centre_m, 0.0);
+        let c = truth::coefficients("ted2", p.re_eff).unwrap();
+        let r = wtdaq::frames::to_tunnel([0.0, 0.0, arm_m(d)], 20.0, 10.0);
+        let rxc = [r[1] * c[2] - r[2] * c[1], r[2] * c[0] - r[0] * c[2], r[0] * c[1] - r[1] * c[0]];
+        for i in 0..3 {
+            let expect = cm_true[i] + rxc[i] / d;
+            assert!(
+                (p.cm(i) - expect).abs() < 0.01 * expect.abs().max(0.5),
+                "q {}: cm[{i}] about the origin {} vs {expect}",
+                p.q_pa,
+                p.cm(i)
+            );
+        }
     }
 }

@@ -149,6 +149,13 @@ pub struct PointResult {
     pub area_m2: f64,
 }
 
+impl PointResult {
+    /// Moment coefficient `i` (0: cmx, 1: cmy, 2: cmz).
+    pub fn cm(&self, i: usize) -> f64 {
+        [self.cmx, self.cmy, self.cmz][i]
+    }
+}
+
 /// What a point is computed from.
 pub struct PointInputs<'a> {
     /// The run's load-cell bins.

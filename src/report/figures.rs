@@ -876,7 +876,12 @@ fn marks<'a, DB: DrawingBackend + 'a>(
     y1: f64,
     with_legend: bool,
 ) -> DResult<DB> {
-    let ev: Vec<f64> = run.events.iter().filter(|e| e.kind != "gap").map(|e| e.t_s).collect();
+    // Start and stop are the frame's edges: not drawn. Every other event is
+    // a line, labelled with its kind (in the top panel).
+    let shown = |k: &str| !matches!(k, "gap" | "start" | "stop");
+    let evs: Vec<(f64, &str)> =
+        run.events.iter().filter(|e| shown(&e.kind)).map(|e| (e.t_s, e.kind.as_str())).collect();
+    let ev: Vec<f64> = evs.iter().map(|e| e.0).collect();
     let a = chart.draw_series(
         ev.iter().map(|&t| PathElement::new(vec![(t, y0), (t, y1)], style::EVENT.stroke_width(1))),
     )?;
@@ -885,12 +890,26 @@ fn marks<'a, DB: DrawingBackend + 'a>(
             .inventory
             .event_counts
             .iter()
-            .filter(|(k, _)| *k != "gap")
+            .filter(|(k, _)| shown(k))
             .map(|(k, n)| format!("{k} {n}"))
             .collect();
         a.label(format!("events: {}", kinds.join(", "))).legend(|(x, y)| {
             PathElement::new(vec![(x + 15, y - 12), (x + 15, y + 12)], style::EVENT.stroke_width(2))
         });
+    }
+    if with_legend {
+        // Labels in up to three staggered rows so that neighbours do not overprint.
+        let lab = style::text(style::TICK_PX * 0.8).color(&style::EVENT);
+        let mut last: [i32; 3] = [i32::MIN; 3];
+        let mut labels = Vec::new();
+        for &(t, k) in evs.iter().take(60) {
+            let (px, _) = chart.backend_coord(&(t, y0));
+            let w = 14 * k.chars().count() as i32 + 12;
+            let Some(row) = (0..3).find(|&r| px > last[r] + 4) else { continue };
+            last[row] = px + w;
+            labels.push(EmptyElement::at((t, y0)) + Text::new(k.to_owned(), (5, -34 - 26 * row as i32), lab.clone()));
+        }
+        chart.draw_series(labels)?;
     }
     let mut gaps: Vec<f64> = run.loadcell.gaps.iter().chain(run.tunnel.gaps.iter()).map(|g| g.t_s).collect();
     gaps.extend(run.events.iter().filter(|e| e.kind == "gap").map(|e| e.t_s));

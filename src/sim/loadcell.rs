@@ -278,7 +278,14 @@ impl LoadcellGen {
             f_model[2] += 0.7 * qs * c;
         }
         let f_sting = truth::sting_force_n(q, self.lc.alpha_deg, self.lc.beta_deg);
-        let ft = self.lc.ft_body(f_model, f_sting);
+        let mut ft = self.lc.ft_body(f_model, f_sting);
+        // The model's own aerodynamic couple about its centre (tunnel frame), into the body frame.
+        if let Some(m_o) = truth::model_moment_nm(&self.lc.model, q, self.lc.diameter_m) {
+            let m_b = crate::frames::to_body(m_o, self.lc.alpha_deg, self.lc.beta_deg);
+            for i in 0..3 {
+                ft[3 + i] += m_b[i];
+            }
+        }
         let clean = self.lc.gauges_clean(&ft, dt_k);
         let (hs, hc) = (std::f64::consts::TAU * MAINS_HZ * t).sin_cos();
         let mut g = [0.0; 6];

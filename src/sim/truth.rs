@@ -66,6 +66,29 @@ pub fn coefficients(model: &str, re_eff: f64) -> Option<[f64; 3]> {
     }
 }
 
+/// Aerodynamic moment coefficients of a model about its own centre, in the
+/// tunnel frame O, referred to q·S·d: `[C_mx, C_my, C_mz]`. Small, constant,
+/// known values (ours, not measured): a symmetric body has none on average;
+/// these stand for the slight asymmetry of a 3D-printed model, so that the
+/// reduction's moments can be checked against a known truth. `None` for
+/// names that are not models (the bare sting).
+pub fn moment_coefficients(model: &str) -> Option<[f64; 3]> {
+    match model {
+        "sphere" => Some([0.002, -0.001, 0.0015]),
+        "box-kite" => Some([0.012, -0.004, 0.006]),
+        "ted1" | "ted2" | "ted3" => Some([0.008, -0.003, 0.004]),
+        _ => None,
+    }
+}
+
+/// The model's aerodynamic couple about its centre, tunnel frame, N·m:
+/// {M}_O = q S d {C_m} (S = π d²/4).
+pub fn model_moment_nm(model: &str, q_pa: f64, d_m: f64) -> Option<[f64; 3]> {
+    let c = moment_coefficients(model)?;
+    let qsd = q_pa * air::disc_area(d_m) * d_m;
+    Some(c.map(|ci| qsd * ci))
+}
+
 /// Strouhal number and fluctuating side-force coefficient amplitude of a
 /// model's vortex shedding: f = St·v/d. Sphere St ≈ 0.18 in the subcritical
 /// range (Achenbach 1974, *J. Fluid Mech.* 62); bluff plates ≈ 0.13.
