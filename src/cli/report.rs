@@ -50,11 +50,8 @@ fn parse_full_scale(s: &str) -> Result<wtdaq::report::analysis::FullScale, Strin
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     // Reference files first: a malformed one stops before the long reduction.
-    let references = args
-        .references
-        .iter()
-        .map(|p| report::reference::load(p))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let references =
+        args.references.iter().map(|p| report::reference::load(p)).collect::<anyhow::Result<Vec<_>>>()?;
     let (res, out) = args.c.reduce(true)?;
     let rep = report::write_report(
         &res,

@@ -21,7 +21,6 @@ use crate::air;
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::record::{self, EventRow, RunKind, RunMeta};
 
-
 use super::bins::{self, Binned, LoadcellBin, TunnelBin};
 use super::coefficients::{self, PointInputs, PointResult};
 use super::drift::{self, DriftLine};
@@ -445,9 +444,7 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
     let mut loaded = Vec::new();
     for (dir, rdirs) in dirs.iter().zip(&run_dirs) {
         let (tunnel, tunnel_source, models) = campaign_config(dir, opts)?;
-        let base = dir
-            .file_name()
-            .map_or_else(|| "campaign".into(), |s| s.to_string_lossy().into_owned());
+        let base = dir.file_name().map_or_else(|| "campaign".into(), |s| s.to_string_lossy().into_owned());
         let mut name = base.clone();
         let mut k = 1;
         while names.contains(&name) {
@@ -488,10 +485,13 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
             let known: Vec<String> = loaded
                 .iter()
                 .flat_map(|l| {
-                    l.runs
-                        .iter()
-                        .filter(|r| r.meta.kind == RunKind::Model)
-                        .map(|r| if multi { format!("{}/{}", l.source.name, r.meta.run_id) } else { r.meta.run_id.clone() })
+                    l.runs.iter().filter(|r| r.meta.kind == RunKind::Model).map(|r| {
+                        if multi {
+                            format!("{}/{}", l.source.name, r.meta.run_id)
+                        } else {
+                            r.meta.run_id.clone()
+                        }
+                    })
                 })
                 .collect();
             bail!(
@@ -513,7 +513,8 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
         let tunnel = &l.tunnel;
         for run in l.runs.iter().filter(|r| r.meta.kind == RunKind::Model) {
             let m = &run.meta;
-            let ov = overrides.iter().rev().find(|(i, id, _)| *i == ci && *id == m.run_id).map(|o| o.2.clone());
+            let ov =
+                overrides.iter().rev().find(|(i, id, _)| *i == ci && *id == m.run_id).map(|o| o.2.clone());
             let named = ov.clone().or_else(|| m.tare_run.clone());
             let source = if ov.is_some() {
                 "--tare".to_owned()
@@ -534,7 +535,11 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
                             let own: Vec<&RunReduction> =
                                 own_tares.iter().copied().filter(|t| t.meta.run_id == id).collect();
                             if own.is_empty() {
-                                loaded.iter().flat_map(|x| tares_of(x)).filter(|t| t.meta.run_id == id).collect()
+                                loaded
+                                    .iter()
+                                    .flat_map(|x| tares_of(x))
+                                    .filter(|t| t.meta.run_id == id)
+                                    .collect()
                             } else {
                                 own
                             }
@@ -621,11 +626,16 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
                 }
             }
             if index == 0 {
-                warnings.push(pre(&format!("{}: no steady point at or above {} psf", m.run_id, tunnel.min_q_psf)));
+                warnings.push(pre(&format!(
+                    "{}: no steady point at or above {} psf",
+                    m.run_id, tunnel.min_q_psf
+                )));
             }
             let extrap = points
                 .iter()
-                .filter(|p| p.campaign == *cname && p.run_id == m.run_id && p.tare == super::TareStatus::Extrapolated)
+                .filter(|p| {
+                    p.campaign == *cname && p.run_id == m.run_id && p.tare == super::TareStatus::Extrapolated
+                })
                 .count();
             if extrap > 0 {
                 warnings.push(pre(&format!(

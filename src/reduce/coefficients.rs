@@ -332,7 +332,14 @@ pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
                 let fo = frames::to_tunnel(fb, inp.alpha_deg, inp.beta_deg);
                 let mo = frames::to_tunnel(mb, inp.alpha_deg, inp.beta_deg);
                 let qs = q * inp.area_m2;
-                [fo[0] / qs, fo[1] / qs, fo[2] / qs, mo[0] / (qs * inp.d_m), mo[1] / (qs * inp.d_m), mo[2] / (qs * inp.d_m)]
+                [
+                    fo[0] / qs,
+                    fo[1] / qs,
+                    fo[2] / qs,
+                    mo[0] / (qs * inp.d_m),
+                    mo[1] / (qs * inp.d_m),
+                    mo[2] / (qs * inp.d_m),
+                ]
             })
             .collect()
     };

@@ -213,12 +213,11 @@ pub fn write_diagnostics(res: &CampaignResult, path: &Path) -> anyhow::Result<()
                 PlateauKind::BelowMinQ => "below-min-q",
             };
             let gaps = run.loadcell.gaps.iter().filter(|g| g.t_s >= p.t_start_s && g.t_s < p.t_end_s).count();
-            let pt = res
-                .points
-                .iter()
-                .find(|r| {
-                    r.campaign == run.campaign && r.run_id == run.meta.run_id && (r.t_start_s - p.t_start_s).abs() < 1e-9
-                });
+            let pt = res.points.iter().find(|r| {
+                r.campaign == run.campaign
+                    && r.run_id == run.meta.run_id
+                    && (r.t_start_s - p.t_start_s).abs() < 1e-9
+            });
             let mut row = vec![
                 run.meta.run_id.clone(),
                 kind.to_owned(),
@@ -332,7 +331,11 @@ pub fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> 
             inv.tunnel_lost.to_string(),
             inv.loadcell_gaps.to_string(),
             inv.tunnel_gaps.to_string(),
-            res.points.iter().filter(|p| p.campaign == r.campaign && p.run_id == r.meta.run_id).count().to_string(),
+            res.points
+                .iter()
+                .filter(|p| p.campaign == r.campaign && p.run_id == r.meta.run_id)
+                .count()
+                .to_string(),
             r.drift.corrected().to_string(),
             drift_fy,
             inv.saturated_bins.to_string(),
@@ -355,8 +358,12 @@ pub fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> 
 /// Write all three tables into `out`; returns their paths.
 pub fn write_all(res: &CampaignResult, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
-    let paths =
-        [out.join("results.csv"), out.join("diagnostics.csv"), out.join("runs.csv"), out.join("results.json")];
+    let paths = [
+        out.join("results.csv"),
+        out.join("diagnostics.csv"),
+        out.join("runs.csv"),
+        out.join("results.json"),
+    ];
     write_results(res, &paths[0])?;
     write_diagnostics(res, &paths[1])?;
     write_inventory(res, &paths[2])?;

@@ -189,11 +189,17 @@ impl FullScale {
         let (planet, atm) = match planet.trim().to_ascii_lowercase().as_str() {
             "mars" => ("mars", Atmosphere::MARS_TABLE_3_1),
             "earth" => ("earth", Atmosphere::EARTH_TABLE_3_1),
-            other => return Err(format!("`{other}` is not an atmosphere wtdaq knows: expected mars or earth")),
+            other => {
+                return Err(format!("`{other}` is not an atmosphere wtdaq knows: expected mars or earth"));
+            }
         };
         match d.trim().parse::<f64>() {
-            Ok(d) if d.is_finite() && d > 0.0 && d < 1e4 => Ok(FullScale::Body { planet, atm, diameter_m: d }),
-            _ => Err(format!("`{d}` is not a body diameter: expected a positive number of metres, e.g. {planet}:6")),
+            Ok(d) if d.is_finite() && d > 0.0 && d < 1e4 => {
+                Ok(FullScale::Body { planet, atm, diameter_m: d })
+            }
+            _ => Err(format!(
+                "`{d}` is not a body diameter: expected a positive number of metres, e.g. {planet}:6"
+            )),
         }
     }
 

@@ -125,6 +125,8 @@ pub struct BarLog {
     pub cap_half_px: i32,
     /// The bar was drawn after (over) the marker.
     pub bar_over_marker: bool,
+    /// Published reference data (open markers), not a measured point.
+    pub reference: bool,
 }
 
 thread_local! {
@@ -192,13 +194,18 @@ impl Figure<'_> {
                 "Drag coefficient of {}",
                 join_and(&series.iter().map(|s| analysis::display_name(&s.0)).collect::<Vec<_>>())
             ),
-            Figure::Sphere { refs, .. } => if refs.is_empty() {
-                "Validation sphere against published drag correlations".into()
-            } else {
-                "Validation sphere against published drag correlations and data".into()
-            },
+            Figure::Sphere { refs, .. } => {
+                if refs.is_empty() {
+                    "Validation sphere against published drag correlations".into()
+                } else {
+                    "Validation sphere against published drag correlations and data".into()
+                }
+            }
             Figure::CdAttitude { model, .. } => {
-                format!("{}: drag coefficient against the mounting angles α and β", analysis::display_name(model))
+                format!(
+                    "{}: drag coefficient against the mounting angles α and β",
+                    analysis::display_name(model)
+                )
             }
             Figure::CxCz { model, .. } => {
                 format!("{}: side and lift coefficients Cx, Cz (tunnel frame)", analysis::display_name(model))
@@ -305,6 +312,21 @@ impl Figure<'_> {
             Figure::Run { run, range6 } => run_chart(root, &title, run, range6),
             Figure::Tare { curve, used, .. } => tare_chart(root, &title, curve, used),
         }
+    }
+
+    /// Draw the figure (into an in-memory SVG) and return where each point's
+    /// marker and error bar went, in pixels: the data behind the figure, for
+    /// checks that bars are visible and every series is there.
+    pub fn bar_log(&self) -> Vec<BarLog> {
+        style::register_fonts();
+        BAR_LOG.with(|l| *l.borrow_mut() = Some(Vec::new()));
+        let mut doc = String::new();
+        {
+            let root = SVGBackend::with_string(&mut doc, self.size()).into_drawing_area();
+            let _ = self.draw(&root);
+            let _ = root.present();
+        }
+        BAR_LOG.with(|l| l.borrow_mut().take()).unwrap_or_default()
     }
 
     /// Write `<dir>/<stem>.png` and `.svg` under the figure's own stem.
@@ -437,7 +459,8 @@ fn attitude_series(
                 .copied()
                 .filter(|p| &p.campaign == fam && p.alpha_deg == a && p.beta_deg == b)
                 .collect();
-            let label = format!("{}{what} at {}, 95 % error bars", family_prefix(&fams, fam), attitude_text(a, b));
+            let label =
+                format!("{}{what} at {}, 95 % error bars", family_prefix(&fams, fam), attitude_text(a, b));
             let k = if all_atts.len() > 1 {
                 j
             } else if fams.len() > 1 {
@@ -539,10 +562,8 @@ fn draw_markers<'a, DB: DrawingBackend + 'a>(
     macro_rules! go {
         ($shape:expr) => {{
             let shape = $shape;
-            chart
-                .draw_series(pts.iter().map(|&p| EmptyElement::at(p) + shape(fill)))?
-                .label(label)
-                .legend(move |(x, y)| {
+            chart.draw_series(pts.iter().map(|&p| EmptyElement::at(p) + shape(fill)))?.label(label).legend(
+                move |(x, y)| {
                     let seg: Vec<(i32, i32)> = match line {
                         None => vec![],
                         Some(0) => vec![(x, y), (x + 30, y)],
@@ -554,16 +575,25 @@ fn draw_markers<'a, DB: DrawingBackend + 'a>(
                     };
                     EmptyElement::at((x + 15, y))
                         + shape(fill)
-                        + PathElement::new(seg.into_iter().map(|(a, b)| (a - x - 15, b - y)).collect::<Vec<_>>(), col.stroke_width(2))
-                        + PathElement::new(seg2.into_iter().map(|(a, b)| (a - x - 15, b - y)).collect::<Vec<_>>(), col.stroke_width(2))
-                });
+                        + PathElement::new(
+                            seg.into_iter().map(|(a, b)| (a - x - 15, b - y)).collect::<Vec<_>>(),
+                            col.stroke_width(2),
+                        )
+                        + PathElement::new(
+                            seg2.into_iter().map(|(a, b)| (a - x - 15, b - y)).collect::<Vec<_>>(),
+                            col.stroke_width(2),
+                        )
+                },
+            );
         }};
     }
     match k % 5 {
         0 => go!(move |f: ShapeStyle| Circle::new((0, 0), r, f)),
         1 => go!(move |f: ShapeStyle| TriangleMarker::new((0, 0), r + 2, f)),
         2 => go!(move |f: ShapeStyle| Rectangle::new([(-r + 1, -r + 1), (r - 1, r - 1)], f)),
-        3 => go!(move |f: ShapeStyle| Polygon::new(vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)], f)),
+        3 => {
+            go!(move |f: ShapeStyle| Polygon::new(vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)], f))
+        }
         _ => go!(move |_f: ShapeStyle| Cross::new((0, 0), r, col.stroke_width(3))),
     }
     Ok(())
@@ -610,7 +640,11 @@ fn coeff_chart<DB: DrawingBackend>(
         .map(|r| {
             (
                 r.label.clone(),
-                r.pts.iter().filter(|p| p.re >= x0 && p.re <= x1).map(|p| (p.re, p.cd, p.u_cd)).collect::<Vec<_>>(),
+                r.pts
+                    .iter()
+                    .filter(|p| p.re >= x0 && p.re <= x1)
+                    .map(|p| (p.re, p.cd, p.u_cd))
+                    .collect::<Vec<_>>(),
             )
         })
         .filter(|r| !r.1.is_empty())
@@ -703,12 +737,30 @@ fn coeff_body<'a, DB: DrawingBackend + 'a>(
         chart.draw_series(pts.iter().filter(|p| p.2 > 0.0).map(|&(x, y, u)| {
             ErrorBar::new_vertical(x, y - u, y, y + u, col.stroke_width(2), 2 * CAP_HALF_PX as u32)
         }))?;
+        BAR_LOG.with(|log| {
+            if let Some(log) = log.borrow_mut().as_mut() {
+                for &(x, y, u) in pts {
+                    let c = chart.backend_coord(&(x, y));
+                    let top = chart.backend_coord(&(x, y + u));
+                    log.push(BarLog {
+                        series: label.clone(),
+                        centre_px: c,
+                        marker_r_px: MARKER_R_PX,
+                        bar_half_px: (c.1 - top.1).abs(),
+                        cap_half_px: if u > 0.0 { CAP_HALF_PX } else { 0 },
+                        bar_over_marker: true,
+                        reference: true,
+                    });
+                }
+            }
+        });
     }
     let n = series.len();
     for (i, s) in series.iter().enumerate() {
         let col = colour(s.k);
         let dx = dodge(i, n, x1 - x0);
-        let pts: Vec<(f64, f64, f64, f64)> = s.pts.iter().map(|&(x, ux, y, uy)| (x + dx, ux, y, uy)).collect();
+        let pts: Vec<(f64, f64, f64, f64)> =
+            s.pts.iter().map(|&(x, ux, y, uy)| (x + dx, ux, y, uy)).collect();
         if let Some(l) = s.line {
             let mut line: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
             line.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -731,12 +783,13 @@ fn coeff_body<'a, DB: DrawingBackend + 'a>(
         draw_markers(chart, s.marker, &xy, col, s.label.clone(), false, s.line)?;
         let bar = col.stroke_width(2);
         let cap = 2 * CAP_HALF_PX as u32;
-        chart.draw_series(
-            pts.iter().map(|&(x, _, y, uy)| ErrorBar::new_vertical(x, y - finite(uy), y, y + finite(uy), bar, cap)),
-        )?;
-        chart.draw_series(
-            pts.iter().map(|&(x, ux, y, _)| ErrorBar::new_horizontal(y, x - finite(ux), x, x + finite(ux), bar, cap)),
-        )?;
+        chart
+            .draw_series(pts.iter().map(|&(x, _, y, uy)| {
+                ErrorBar::new_vertical(x, y - finite(uy), y, y + finite(uy), bar, cap)
+            }))?;
+        chart.draw_series(pts.iter().map(|&(x, ux, y, _)| {
+            ErrorBar::new_horizontal(y, x - finite(ux), x, x + finite(ux), bar, cap)
+        }))?;
         BAR_LOG.with(|log| {
             if let Some(log) = log.borrow_mut().as_mut() {
                 for &(x, _, y, uy) in &pts {
@@ -749,6 +802,7 @@ fn coeff_body<'a, DB: DrawingBackend + 'a>(
                         bar_half_px: (c.1 - top.1).abs(),
                         cap_half_px: CAP_HALF_PX,
                         bar_over_marker: true,
+                        reference: false,
                     });
                 }
             }
@@ -802,7 +856,14 @@ fn attitude_chart<DB: DrawingBackend>(
             draw_markers(&mut chart, fi, &xy, col, label, false, None)?;
             chart.draw_series(sel.iter().map(|p| {
                 let x = angle(p) + dx;
-                ErrorBar::new_vertical(x, p.cd - finite(p.u_cd), p.cd, p.cd + finite(p.u_cd), col.stroke_width(2), 2 * CAP_HALF_PX as u32)
+                ErrorBar::new_vertical(
+                    x,
+                    p.cd - finite(p.u_cd),
+                    p.cd,
+                    p.cd + finite(p.u_cd),
+                    col.stroke_width(2),
+                    2 * CAP_HALF_PX as u32,
+                )
             }))?;
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight)?;
@@ -907,7 +968,9 @@ fn marks<'a, DB: DrawingBackend + 'a>(
             let w = 14 * k.chars().count() as i32 + 12;
             let Some(row) = (0..3).find(|&r| px > last[r] + 4) else { continue };
             last[row] = px + w;
-            labels.push(EmptyElement::at((t, y0)) + Text::new(k.to_owned(), (5, -34 - 26 * row as i32), lab.clone()));
+            labels.push(
+                EmptyElement::at((t, y0)) + Text::new(k.to_owned(), (5, -34 - 26 * row as i32), lab.clone()),
+            );
         }
         chart.draw_series(labels)?;
     }
@@ -1156,7 +1219,15 @@ fn tare_chart<DB: DrawingBackend>(
             ErrorBar::new_vertical(p.q_pa, p.ft[i] - 2.0 * p.u[i], p.ft[i], p.ft[i] + 2.0 * p.u[i], bar, 16)
         }))?;
         let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.q_pa, p.ft[i])).collect();
-        draw_markers(&mut chart, i, &xy, col, format!("{name}: tare points (± 2u), linear interpolation"), false, None)?;
+        draw_markers(
+            &mut chart,
+            i,
+            &xy,
+            col,
+            format!("{name}: tare points (± 2u), linear interpolation"),
+            false,
+            None,
+        )?;
     }
     // The tare taken at each model point, drawn last so its legend entry comes last.
     for i in 0..3 {

@@ -13,9 +13,9 @@ use std::fmt::Write as _;
 
 use sha2::{Digest, Sha256};
 
+use super::analysis::FullScale;
 use super::analysis::{self, Deviation};
 use super::figures::FigureFile;
-use super::analysis::FullScale;
 use super::reference::Reference;
 use crate::correlations::SPHERE_CORRELATIONS;
 use crate::record::RunKind;
@@ -77,7 +77,11 @@ fn caption(
     let bars = "Error bars: expanded uncertainty at 95 % coverage in both C_D and Re_eff (GUM, \
                 Welch–Satterthwaite degrees of freedom), drawn over markers smaller than their caps.";
     let tfs = if res.campaigns.len() > 1 {
-        res.campaigns.iter().map(|c| format!("{} TF = {}", escape(&c.name), c.turbulence_factor)).collect::<Vec<_>>().join(", ")
+        res.campaigns
+            .iter()
+            .map(|c| format!("{} TF = {}", escape(&c.name), c.turbulence_factor))
+            .collect::<Vec<_>>()
+            .join(", ")
     } else {
         format!("TF = {} ({})", res.tunnel.turbulence_factor, escape(&res.tunnel.name))
     };
@@ -94,7 +98,9 @@ fn caption(
     let cited: Vec<String> = refs
         .iter()
         .filter(|r| match f.kind {
-            "cd-re" => model.as_deref().is_some_and(|m| r.points.iter().any(|p| p.model.as_deref().is_none_or(|x| analysis::file_stem(x) == m))),
+            "cd-re" => model.as_deref().is_some_and(|m| {
+                r.points.iter().any(|p| p.model.as_deref().is_none_or(|x| analysis::file_stem(x) == m))
+            }),
             "sphere" => !r.for_model("sphere").is_empty(),
             _ => false,
         })
@@ -403,7 +409,9 @@ pub fn render_full(
     // Reference data.
     h.push_str("<h2 id=\"references\">Reference data</h2>\n");
     if refs.is_empty() {
-        h.push_str("<p>No published data overlaid (<span class=\"mono\">--reference FILE.csv</span> adds it).</p>\n");
+        h.push_str(
+            "<p>No published data overlaid (<span class=\"mono\">--reference FILE.csv</span> adds it).</p>\n",
+        );
     } else {
         h.push_str(
             "<table>\n<tr><th class=\"l\">Series</th><th class=\"l\">On the figures of</th><th>Points</th><th>Re range</th>\

@@ -113,7 +113,12 @@ pub fn figure_list_with<'a>(
     let models = model_order(&res.points);
     let mut figs = Vec::new();
     for m in &models {
-        figs.push(Figure::CdRe { model: m.clone(), points: points_of(res, m), refs: ref_series(refs, m), full_scale });
+        figs.push(Figure::CdRe {
+            model: m.clone(),
+            points: points_of(res, m),
+            refs: ref_series(refs, m),
+            full_scale,
+        });
     }
     let compared: Vec<(String, Vec<&PointResult>)> =
         models.iter().filter(|m| *m != "sphere").map(|m| (m.clone(), points_of(res, m))).collect();
@@ -123,7 +128,12 @@ pub fn figure_list_with<'a>(
     let sphere = sphere_points(res);
     if !sphere.is_empty() {
         let deviations = SPHERE_CORRELATIONS.iter().map(|c| analysis::deviation(&sphere, c)).collect();
-        figs.push(Figure::Sphere { points: sphere, deviations, refs: ref_series(refs, "sphere"), full_scale });
+        figs.push(Figure::Sphere {
+            points: sphere,
+            deviations,
+            refs: ref_series(refs, "sphere"),
+            full_scale,
+        });
     }
     for m in &models {
         let pts = points_of(res, m);

@@ -84,7 +84,8 @@ pub fn builtin() -> anyhow::Result<Vec<Reference>> {
 
 /// Read a reference file.
 pub fn load(path: &Path) -> anyhow::Result<Reference> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read the reference file", path.display()))?;
+    let bytes =
+        std::fs::read(path).with_context(|| format!("{}: cannot read the reference file", path.display()))?;
     parse(&bytes, path)
 }
 
@@ -111,24 +112,36 @@ pub fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
             table.push_str(line);
         }
     }
-    let mut rdr = csv::ReaderBuilder::new().flexible(false).trim(csv::Trim::All).from_reader(table.as_bytes());
+    let mut rdr =
+        csv::ReaderBuilder::new().flexible(false).trim(csv::Trim::All).from_reader(table.as_bytes());
     let headers = rdr.headers().with_context(|| format!("{shown}: cannot read the header row"))?.clone();
     if headers.is_empty() || headers.iter().all(|h| h.is_empty()) {
-        bail!("{shown}: no header row (expected columns re (or re_eff) and cd, optionally u_cd, model, label)");
+        bail!(
+            "{shown}: no header row (expected columns re (or re_eff) and cd, optionally u_cd, model, label)"
+        );
     }
     let col = |names: &[&str]| headers.iter().position(|h| names.contains(&h.to_ascii_lowercase().as_str()));
     let Some(i_re) = col(&["re", "re_eff"]) else {
-        bail!("{shown}: the header row has no column `re` or `re_eff` (found: {})", headers.iter().collect::<Vec<_>>().join(", "));
+        bail!(
+            "{shown}: the header row has no column `re` or `re_eff` (found: {})",
+            headers.iter().collect::<Vec<_>>().join(", ")
+        );
     };
     let Some(i_cd) = col(&["cd"]) else {
-        bail!("{shown}: the header row has no column `cd` (found: {})", headers.iter().collect::<Vec<_>>().join(", "));
+        bail!(
+            "{shown}: the header row has no column `cd` (found: {})",
+            headers.iter().collect::<Vec<_>>().join(", ")
+        );
     };
     let (i_u, i_model, i_label) = (col(&["u_cd"]), col(&["model"]), col(&["label"]));
     let mut points = Vec::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| {
             let line = e.position().map_or(0, |p| p.line());
-            anyhow::anyhow!("{shown}: line {line}: not a row of the table ({e}); expected {} fields", headers.len())
+            anyhow::anyhow!(
+                "{shown}: line {line}: not a row of the table ({e}); expected {} fields",
+                headers.len()
+            )
         })?;
         let line = rec.position().map_or(0, |p| p.line());
         if rec.iter().all(|f| f.is_empty()) {
@@ -156,7 +169,8 @@ pub fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
             }
             _ => 0.0,
         };
-        let text_of = |i: Option<usize>| i.and_then(|i| rec.get(i)).filter(|s| !s.is_empty()).map(str::to_owned);
+        let text_of =
+            |i: Option<usize>| i.and_then(|i| rec.get(i)).filter(|s| !s.is_empty()).map(str::to_owned);
         points.push(RefPoint {
             re,
             cd,
@@ -220,6 +234,11 @@ mod tests {
         assert!(e.contains("no rows"), "{e}");
         let e = p("re,cd,u_cd\n1e4,0.4,-0.1\n").unwrap_err().to_string();
         assert!(e.contains("u_cd"), "{e}");
-        assert!(parse(&[0xff, 0xfe, 0x00], Path::new("x.csv")).unwrap_err().to_string().contains("not a text file"));
+        assert!(
+            parse(&[0xff, 0xfe, 0x00], Path::new("x.csv"))
+                .unwrap_err()
+                .to_string()
+                .contains("not a text file")
+        );
     }
 }
