@@ -281,7 +281,7 @@ fn retaring_from_the_command_line_and_a_missing_tare() {
     assert!(
         out.join("figures/cd_re_box-kite.png").is_file() && out.join("figures/run_kite-a0.png").is_file()
     );
-    let res = reduce_campaigns(&[a.clone()], &ReduceOptions::default()).unwrap();
+    let res = reduce_campaigns(std::slice::from_ref(&a), &ReduceOptions::default()).unwrap();
     let kite0: Vec<_> = res.points.iter().filter(|p| p.run_id == "kite-a0").collect();
     assert_eq!(kite0.len(), 3);
     assert!(kite0.iter().all(|p| p.tare == TareStatus::Missing && p.tare_run.is_none()));
@@ -295,7 +295,7 @@ fn retaring_from_the_command_line_and_a_missing_tare() {
 
     // --tare puts the right sting run back, overriding run.toml.
     let opts = ReduceOptions { tares: vec![("kite-a0".into(), "sting0".into())], ..Default::default() };
-    let res = reduce_campaigns(&[a.clone()], &opts).unwrap();
+    let res = reduce_campaigns(std::slice::from_ref(&a), &opts).unwrap();
     let kite0: Vec<_> = res.points.iter().filter(|p| p.run_id == "kite-a0").collect();
     assert!(
         kite0.iter().all(|p| p.tare == TareStatus::Interpolated && p.tare_run.as_deref() == Some("sting0"))
@@ -338,7 +338,7 @@ fn retaring_from_the_command_line_and_a_missing_tare() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("MODEL_RUN=TARE_RUN"));
     // A tare run named but not a tare run: reduced untared, flagged.
     let opts = ReduceOptions { tares: vec![("kite-a0".into(), "sphere1".into())], ..Default::default() };
-    let res = reduce_campaigns(&[a.clone()], &opts).unwrap();
+    let res = reduce_campaigns(std::slice::from_ref(&a), &opts).unwrap();
     assert!(res.points.iter().filter(|p| p.run_id == "kite-a0").all(|p| p.tare == TareStatus::Missing));
     assert!(res.warnings.iter().any(|w| w.contains("--tare names `sphere1`")));
 }

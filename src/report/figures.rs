@@ -635,7 +635,7 @@ fn coeff_chart<DB: DrawingBackend>(
         }
     }
     // Published points within the measured Re range (they never stretch the axis).
-    let refs_in: Vec<(String, Vec<(f64, f64, f64)>)> = refs
+    let refs_in: Vec<RefDrawn> = refs
         .iter()
         .map(|r| {
             (
@@ -692,6 +692,9 @@ fn coeff_chart<DB: DrawingBackend>(
     }
 }
 
+/// A reference series as drawn: label and (Re, C_D, U) within the axis.
+type RefDrawn = (String, Vec<(f64, f64, f64)>);
+
 /// How far series `i` of `n` is moved along x so that coincident series
 /// stand apart: a fraction of the axis span.
 pub fn dodge(i: usize, n: usize, span: f64) -> f64 {
@@ -704,7 +707,7 @@ fn coeff_body<'a, DB: DrawingBackend + 'a>(
     y_desc: &str,
     series: &[Series],
     curves: &[Curve],
-    refs: &[(String, Vec<(f64, f64, f64)>)],
+    refs: &[RefDrawn],
 ) -> DResult<DB> {
     let xd = decimals((x1 - x0) / 1e3);
     let yd = decimals(y1 - y0);
