@@ -25,7 +25,7 @@ re-tares a model run against another sting run. --full-scale sets the top axis.
 Examples:
   wtdaq report runs/demo --out reports/demo
   wtdaq report runs/demo --reference calibration/reference/roos-willmarth-1971-sphere.csv
-  wtdaq report runs/demo runs/demo-2 --full-scale earth:2 --out reports/compare
+  wtdaq report runs/demo demo-2/runs --full-scale earth:2 --out reports/compare
   xdg-open reports/demo/report.html";
 
 /// Arguments of `wtdaq report`.
