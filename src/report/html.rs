@@ -681,6 +681,14 @@ fn configuration(res: &CampaignResult, models_override: Option<&str>) -> Vec<(&'
     } else {
         out.push(("tunnel", res.tunnel_source.clone(), hash_file(std::path::Path::new(&res.tunnel_source))));
     }
+    for c in res.campaigns.iter().skip(1) {
+        let sha = if c.tunnel_source.starts_with("built-in") {
+            sha_hex(crate::config::NCSU_TUNNEL_TOML.as_bytes())
+        } else {
+            hash_file(std::path::Path::new(&c.tunnel_source))
+        };
+        out.push(("tunnel (later campaign)", format!("{}: {}", c.name, c.tunnel_source), sha));
+    }
     let ctoml = res.dir.join(crate::record::CAMPAIGN_TOML);
     let from_campaign = crate::record::read_table(&ctoml)
         .ok()
