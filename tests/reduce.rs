@@ -168,14 +168,16 @@ fn cli_refuses_bad_input_clearly() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(err.contains("m1/loadcell.csv: line 6, column"), "{err}");
-    // A tare_run that does not exist.
+    // A tare_run that does not exist: reduced without a tare, flagged, not refused.
     std::fs::write(&lc, text).unwrap();
     let toml = dir.join("m1/run.toml");
     let meta = std::fs::read_to_string(&toml).unwrap();
     std::fs::write(&toml, format!("{meta}tare_run = \"ghost\"\n")).unwrap();
     let o = wtdaq(&["reduce", dir.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("`tare_run` names `ghost`"), "{err}");
+    assert!(o.status.success() && err.contains("`tare_run` in") && err.contains("names `ghost`"), "{err}");
+    let results = std::fs::read_to_string(dir.join("o/results.csv")).unwrap();
+    assert!(results.lines().skip(1).all(|l| l.contains(",missing,")), "{results}");
     // A key of the wrong type.
     std::fs::write(&toml, meta.replace("alpha_deg = 0.0", "alpha_deg = \"level\"")).unwrap();
     let o = wtdaq(&["reduce", dir.to_str().unwrap()]);

@@ -215,7 +215,7 @@ fn report_of_a_synthetic_campaign() {
     for c in wtdaq::correlations::SPHERE_CORRELATIONS.iter() {
         assert!(html.contains(&*quick_xml::escape::escape(c.citation)), "{}", c.label);
     }
-    assert!(html.contains("Mars v, 6 m rover (m/s)"));
+    assert!(html.contains("Mars v, 6 m body (m/s)"));
     assert!(html.contains("Blockage ratio"));
     assert!(html.contains(concat!("wtdaq ", env!("CARGO_PKG_VERSION"))));
     for r in ["sting0", "sphere1", "boxkite1", "ted1-a", "ted2-a", "ted3-a", "zz-hostile"] {
