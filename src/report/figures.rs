@@ -737,9 +737,9 @@ fn coeff_body<'a, DB: DrawingBackend + 'a>(
         let col = style::REFERENCE[i % style::REFERENCE.len()];
         let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
         draw_markers(chart, 4 - (i % 5), &xy, col, label.clone(), true, None)?;
-        chart.draw_series(pts.iter().filter(|p| p.2 > 0.0).map(|&(x, y, u)| {
-            ErrorBar::new_vertical(x, y - u, y, y + u, col.stroke_width(2), 2 * CAP_HALF_PX as u32)
-        }))?;
+        let bars: Vec<(f64, f64, f64)> =
+            pts.iter().filter(|p| p.2 > 0.0).map(|&(x, y, u)| (x, y - u, y + u)).collect();
+        vbars(chart, &bars, col.stroke_width(2), CAP_HALF_PX)?;
         BAR_LOG.with(|log| {
             if let Some(log) = log.borrow_mut().as_mut() {
                 for &(x, y, u) in pts {
@@ -785,14 +785,13 @@ fn coeff_body<'a, DB: DrawingBackend + 'a>(
         let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
         draw_markers(chart, s.marker, &xy, col, s.label.clone(), false, s.line)?;
         let bar = col.stroke_width(2);
-        let cap = 2 * CAP_HALF_PX as u32;
-        chart
-            .draw_series(pts.iter().map(|&(x, _, y, uy)| {
-                ErrorBar::new_vertical(x, y - finite(uy), y, y + finite(uy), bar, cap)
-            }))?;
-        chart.draw_series(pts.iter().map(|&(x, ux, y, _)| {
-            ErrorBar::new_horizontal(y, x - finite(ux), x, x + finite(ux), bar, cap)
-        }))?;
+        let v: Vec<(f64, f64, f64)> =
+            pts.iter().map(|&(x, _, y, uy)| (x, y - finite(uy), y + finite(uy))).collect();
+        vbars(chart, &v, bar, CAP_HALF_PX)?;
+        // Re_eff's bars: short caps, so that a small U(Re) does not crowd the marker.
+        let h: Vec<(f64, f64, f64)> =
+            pts.iter().map(|&(x, ux, y, _)| (y, x - finite(ux), x + finite(ux))).collect();
+        hbars(chart, &h, bar, 5)?;
         BAR_LOG.with(|log| {
             if let Some(log) = log.borrow_mut().as_mut() {
                 for &(x, _, y, uy) in &pts {
@@ -811,6 +810,35 @@ fn coeff_body<'a, DB: DrawingBackend + 'a>(
             }
         });
     }
+    Ok(())
+}
+
+/// Vertical error bars (x, low, high) with caps `cap_half` px either side
+/// (plotters' `ErrorBar` would also ring the mean, hiding small markers).
+fn vbars<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    bars: &[(f64, f64, f64)],
+    st: ShapeStyle,
+    cap_half: i32,
+) -> DResult<DB> {
+    chart.draw_series(bars.iter().map(|&(x, lo, hi)| PathElement::new(vec![(x, lo), (x, hi)], st)))?;
+    chart.draw_series(bars.iter().flat_map(|&(x, lo, hi)| {
+        [lo, hi].map(|y| EmptyElement::at((x, y)) + PathElement::new(vec![(-cap_half, 0), (cap_half, 0)], st))
+    }))?;
+    Ok(())
+}
+
+/// Horizontal error bars (y, low, high) with caps `cap_half` px up and down.
+fn hbars<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    bars: &[(f64, f64, f64)],
+    st: ShapeStyle,
+    cap_half: i32,
+) -> DResult<DB> {
+    chart.draw_series(bars.iter().map(|&(y, lo, hi)| PathElement::new(vec![(lo, y), (hi, y)], st)))?;
+    chart.draw_series(bars.iter().flat_map(|&(y, lo, hi)| {
+        [lo, hi].map(|x| EmptyElement::at((x, y)) + PathElement::new(vec![(0, -cap_half), (0, cap_half)], st))
+    }))?;
     Ok(())
 }
 
@@ -857,17 +885,9 @@ fn attitude_chart<DB: DrawingBackend>(
                 "C_D at every Re_eff, 95 % error bars".to_owned()
             };
             draw_markers(&mut chart, fi, &xy, col, label, false, None)?;
-            chart.draw_series(sel.iter().map(|p| {
-                let x = angle(p) + dx;
-                ErrorBar::new_vertical(
-                    x,
-                    p.cd - finite(p.u_cd),
-                    p.cd,
-                    p.cd + finite(p.u_cd),
-                    col.stroke_width(2),
-                    2 * CAP_HALF_PX as u32,
-                )
-            }))?;
+            let bars: Vec<(f64, f64, f64)> =
+                sel.iter().map(|p| (angle(p) + dx, p.cd - finite(p.u_cd), p.cd + finite(p.u_cd))).collect();
+            vbars(&mut chart, &bars, col.stroke_width(2), CAP_HALF_PX)?;
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
