@@ -266,7 +266,10 @@ fn a_tare_without_plateaus_is_warned_and_its_points_flagged() {
     write_run(&dir, &m);
     let res = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
     let w = res.warnings.join("\n");
-    assert!(w.contains("kite: tare run sting has no steady point, so no tare curve"), "{w}");
+    assert!(
+        w.contains("kite: tare run sting has no steady point to subtract; reduced without a tare"),
+        "{w}"
+    );
     assert!(w.contains("sting: tare run without a steady point"), "{w}");
     assert_eq!(res.points.len(), 2);
     assert!(res.points.iter().all(|p| p.tare == TareStatus::Missing));

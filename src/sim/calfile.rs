@@ -129,7 +129,11 @@ mod tests {
             s.spawn(|| {
                 for _ in 0..200 {
                     let got = std::fs::read_to_string(&p).unwrap();
-                    assert!(got == "stale" || got == xml, "a reader saw a partial file ({} bytes)", got.len());
+                    assert!(
+                        got == "stale" || got == xml,
+                        "a reader saw a partial file ({} bytes)",
+                        got.len()
+                    );
                 }
             });
         });
