@@ -1,6 +1,8 @@
 //! Reduction benchmark: `wtdaq::reduce::reduce_campaign` on a synthetic
-//! campaign of about 1 GB of CSV, side by side with the obvious pandas
-//! script (benches/pandas_reduce.py) on the same files.
+//! campaign of about 700 MB of CSV and on its Parquet export (`wtdaq export
+//! parquet`), side by side with the polars and pandas scripts
+//! (benches/polars_reduce.py, benches/pandas_reduce.py) on the same files,
+//! interleaved in one run so that all four see the same load.
 //!
 //! Why a benchmark and not a test: speed depends on the machine and on who
 //! else is using it, so it is measured on demand (`cargo bench --bench
@@ -17,9 +19,10 @@
 //!
 //! Options (after `--`, or as environment variables):
 //! - `--runs N` / `WTDAQ_BENCH_RUNS=N`: timed repetitions (default 5).
-//! - `--no-pandas` / `WTDAQ_BENCH_NO_PANDAS=1`: skip the pandas comparison.
+//! - `--no-pandas` / `WTDAQ_BENCH_NO_PANDAS=1`: skip the pandas and polars comparison.
 //! - `--hour` / `WTDAQ_BENCH_HOUR=1`: instead, one one-hour 10 kHz run
-//!   (several GB, written once) reduced once, to measure peak memory.
+//!   (several GB, written once) reduced once from CSV, exported, and reduced
+//!   once from Parquet, to measure peak memory on each path.
 //!
 //! - `--check`: instead, reduce the bench campaign and the closed-loop
 //!   tests' standard campaign once each, write their outputs to
@@ -197,16 +200,16 @@ fn secs(d: Duration) -> f64 {
     d.as_secs_f64()
 }
 
-/// Whether python3 with pandas and numpy is there; why not, if not.
-fn pandas_available() -> Result<(), String> {
-    match Command::new("python3").args(["-c", "import pandas, numpy"]).output() {
+/// Whether python3 with `module` and numpy is there; why not, if not.
+fn python_has(module: &str) -> Result<(), String> {
+    match Command::new("python3").args(["-c", &format!("import {module}, numpy")]).output() {
         Ok(out) if out.status.success() => Ok(()),
-        Ok(_) => Err("python3 has no pandas/numpy (pip install pandas numpy)".into()),
+        Ok(_) => Err(format!("python3 has no {module}/numpy (pip install {module} numpy)")),
         Err(e) => Err(format!("cannot run python3 ({e})")),
     }
 }
 
-/// One run of the pandas script: (wall s, CPU s, stdout), or why it failed.
+/// One run of a Python script: (wall s, CPU s, stdout), or why it failed.
 fn run_pandas(script: &Path, dir: &Path) -> Result<(f64, f64, String), String> {
     let t0 = Instant::now();
     let c0 = cpu_s(false);
@@ -224,6 +227,56 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
+/// Wall and CPU seconds of repeated runs of one contender, and its last output.
+#[derive(Default)]
+struct Series {
+    wall: Vec<f64>,
+    cpu: Vec<f64>,
+    out: String,
+}
+
+impl Series {
+    fn medians(&mut self) -> (f64, f64) {
+        (median(&mut self.wall), median(&mut self.cpu))
+    }
+}
+
+/// Time `f` (this process's CPU time).
+fn timed<T>(series: &mut Series, f: impl FnOnce() -> T) -> T {
+    let t0 = Instant::now();
+    let c0 = cpu_s(true);
+    let r = f();
+    series.cpu.push(cpu_s(true) - c0);
+    series.wall.push(secs(t0.elapsed()));
+    r
+}
+
+/// Export `dir` afresh into `archive` (timed): (seconds, CSV bytes, Parquet bytes).
+fn export_archive(dir: &Path, archive: &Path) -> (f64, u64, u64) {
+    let fresh = archive.with_extension("new");
+    let _ = std::fs::remove_dir_all(&fresh);
+    let t0 = Instant::now();
+    let sum = wtdaq::archive::export_campaign(dir, &fresh, &Default::default()).expect("export bench campaign");
+    let el = secs(t0.elapsed());
+    let _ = std::fs::remove_dir_all(archive);
+    std::fs::rename(&fresh, archive).expect("move the archive into place");
+    (el, sum.csv_bytes, sum.parquet_bytes)
+}
+
+/// Bytes of a folder's files, recursively.
+fn tree_bytes(dir: &Path) -> u64 {
+    std::fs::read_dir(dir)
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| {
+                    let p = e.path();
+                    if p.is_dir() { tree_bytes(&p) } else { std::fs::metadata(&p).map_or(0, |m| m.len()) }
+                })
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
 fn main() {
     // `cargo bench` passes `--bench`; `cargo test --benches` (or
     // `--all-targets`) does not, and must not write a gigabyte of CSV.
@@ -238,8 +291,12 @@ fn main() {
     }
     let dir = root.join("standard");
     ensure_campaign(&dir, "standard", &campaign_specs());
+    let archive = root.join("standard-parquet");
     if o.check {
-        return check(&root, &dir);
+        if !wtdaq::archive::is_archive(&archive) {
+            export_archive(&dir, &archive);
+        }
+        return check(&root, &dir, &archive);
     }
     let bytes = stream_bytes(&dir);
     println!("campaign: {} ({} runs, {:.0} MB of stream CSV)", dir.display(), 6, mb(bytes));
@@ -249,85 +306,122 @@ fn main() {
         cpu_model(),
         load_avg()
     );
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/pandas_reduce.py");
-    let pandas = if o.pandas { pandas_available() } else { Err("--no-pandas".into()) };
-    if let Err(why) = &pandas {
-        println!("pandas comparison skipped: {why}");
+    let (ex_s, ex_csv, ex_pq) = export_archive(&dir, &archive);
+    println!(
+        "export: {:.0} MB of CSV (all three streams) to {:.0} MB of Parquet ({:.1}x smaller) in {ex_s:.2} s: {:.0} MB/s of CSV; load average {}",
+        mb(ex_csv),
+        mb(ex_pq),
+        ex_csv as f64 / ex_pq as f64,
+        mb(ex_csv) / ex_s,
+        load_avg()
+    );
+    println!("  archive on disk: {:.1} MB in {}", mb(tree_bytes(&archive)), archive.display());
+    let benches = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches");
+    let (pandas_py, polars_py) = (benches.join("pandas_reduce.py"), benches.join("polars_reduce.py"));
+    let pandas = if o.pandas { python_has("pandas") } else { Err("--no-pandas".into()) };
+    let polars = if o.pandas { python_has("polars") } else { Err("--no-pandas".into()) };
+    for (name, r) in [("pandas", &pandas), ("polars", &polars)] {
+        if let Err(why) = r {
+            println!("{name} comparison skipped: {why}");
+        }
     }
 
-    // Warm-up (fills the page cache), then timed repetitions; the pandas
-    // script runs between them (up to 3 times) so both see the same load.
+    // Warm-up (fills the page cache), then timed repetitions, interleaved:
+    // wtdaq on the CSV, wtdaq on the Parquet, and the scripts (up to 3
+    // times each), so every contender sees the same load.
     let t0 = Instant::now();
     let res = reduce_campaign(&dir, &ReduceOptions::default()).expect("reduce bench campaign");
+    let res_pq = reduce_campaign(&archive, &ReduceOptions::default()).expect("reduce bench archive");
     let first = t0.elapsed();
+    let worst_pq = res
+        .points
+        .iter()
+        .zip(&res_pq.points)
+        .map(|(a, b)| ((a.cd - b.cd) / a.cd).abs())
+        .fold(0.0f64, f64::max);
+    assert_eq!(res.points.len(), res_pq.points.len());
+    assert!(worst_pq <= 1e-9, "Parquet cd differs by {worst_pq}");
     let rss_reset = reset_peak_rss();
-    let (mut times, mut cpus) = (Vec::new(), Vec::new());
-    let (mut pd_wall, mut pd_cpu, mut pd_out) = (Vec::new(), Vec::new(), String::new());
+    let (mut csv_s, mut pq_s) = (Series::default(), Series::default());
+    let mut scripts: Vec<(&str, &Path, &Path, bool, Series)> = vec![
+        ("polars script, CSV", &polars_py, &dir, polars.is_ok(), Series::default()),
+        ("polars script, Parquet", &polars_py, &archive, polars.is_ok(), Series::default()),
+        ("pandas script, CSV", &pandas_py, &dir, pandas.is_ok(), Series::default()),
+    ];
     for i in 0..o.runs {
-        let t0 = Instant::now();
-        let c0 = cpu_s(true);
-        let r = reduce_campaign(&dir, &ReduceOptions::default()).expect("reduce bench campaign");
-        cpus.push(cpu_s(true) - c0);
-        times.push(secs(t0.elapsed()));
+        let r = timed(&mut csv_s, || reduce_campaign(&dir, &ReduceOptions::default()).expect("reduce csv"));
         assert_eq!(r.points.len(), res.points.len());
-        if pandas.is_ok() && i < 3 {
-            match run_pandas(&script, &dir) {
+        let r = timed(&mut pq_s, || reduce_campaign(&archive, &ReduceOptions::default()).expect("reduce pq"));
+        assert_eq!(r.points.len(), res.points.len());
+        for (name, script, on, ok, series) in scripts.iter_mut() {
+            if !*ok || i >= 3 {
+                continue;
+            }
+            match run_pandas(script, on) {
                 Ok((w, c, out)) => {
-                    pd_wall.push(w);
-                    pd_cpu.push(c);
-                    pd_out = out;
+                    series.wall.push(w);
+                    series.cpu.push(c);
+                    series.out = out;
                 }
-                Err(e) => println!("pandas script failed:\n{e}"),
+                Err(e) => {
+                    println!("{name} failed:\n{e}");
+                    *ok = false;
+                }
             }
         }
     }
     let rss = peak_rss_mb();
-    let cpu = median(&mut cpus);
-    let med = median(&mut times);
-    let best = times[0];
     println!("wtdaq reduce_campaign: {} points from {} runs", res.points.len(), res.runs.len());
     println!(
-        "  first (warm-up): {:.3} s; {} timed runs: best {best:.3} s, median {med:.3} s",
+        "  warm-up (CSV then Parquet): {:.3} s; {} timed runs of each, interleaved; Parquet cd within {worst_pq:.1e} of CSV",
         secs(first),
         o.runs
-    );
-    println!("  throughput: best {:.0} MB/s, median {:.0} MB/s", mb(bytes) / best, mb(bytes) / med);
-    println!(
-        "  CPU time per reduction (median): {cpu:.3} s ({:.0} MB per CPU-second); load average {} at the end",
-        mb(bytes) / cpu,
-        load_avg()
     );
     match (rss, rss_reset) {
         (Some(r), true) => println!("  peak RSS during the timed runs: {r:.0} MB"),
         (Some(r), false) => println!("  peak RSS of the process (could not reset): {r:.0} MB"),
         _ => println!("  peak RSS: not available"),
     }
-    if pd_wall.is_empty() {
+    let (cw, cc) = csv_s.medians();
+    let (pw, pc) = pq_s.medians();
+    println!("  MB/s below = MB of stream CSV ({:.0} MB) / wall seconds, whatever was read", mb(bytes));
+    println!("  {:<28} {:>9} {:>9} {:>7}  {:>9}", "median of runs", "wall s", "CPU s", "MB/s", "vs polars");
+    let polars_wall = scripts[0].4.wall.clone();
+    let pol = if polars_wall.is_empty() { None } else { Some(median(&mut polars_wall.clone())) };
+    let vs = |w: f64| pol.map_or_else(|| "-".to_owned(), |p| format!("{:.2}x", p / w));
+    println!("  {:<28} {cw:>9.3} {cc:>9.3} {:>7.0}  {:>9}", "wtdaq reduce, CSV", mb(bytes) / cw, vs(cw));
+    println!("  {:<28} {pw:>9.3} {pc:>9.3} {:>7.0}  {:>9}", "wtdaq reduce, Parquet", mb(bytes) / pw, vs(pw));
+    for (name, _, _, _, series) in scripts.iter_mut() {
+        if series.wall.is_empty() {
+            continue;
+        }
+        let (w, c) = series.medians();
+        println!("  {name:<28} {w:>9.3} {c:>9.3} {:>7.0}  {:>9}", mb(bytes) / w, vs(w));
+    }
+    println!("  Parquet vs CSV, wtdaq: {:.2}x faster in wall time, {:.2}x less CPU", cw / pw, cc / pc);
+    println!("  load average {} at the end", load_avg());
+    for (name, _, _, _, series) in &scripts {
+        if series.out.is_empty() {
+            continue;
+        }
+        for l in series.out.lines().filter(|l| l.starts_with("peak_rss")) {
+            println!("  {name}: {l}");
+        }
+        compare_points(name, &series.out, &res);
+    }
+    if scripts.iter().all(|s| s.4.out.is_empty()) {
         println!("  a few points (run, q_pa, cd, re_eff):");
         for p in res.points.iter().step_by(3) {
             println!("    {:<12} q {:7.2} cd {:.5} re_eff {:.0}", p.run_id, p.q_pa, p.cd, p.re_eff);
         }
-        return;
     }
-    let (pw, pc) = (median(&mut pd_wall), median(&mut pd_cpu));
-    println!(
-        "pandas script (benches/pandas_reduce.py), {} runs between the wtdaq ones, median:",
-        pd_wall.len()
-    );
-    println!("  {pw:.3} s wall ({:.0} MB/s, interpreter start included), {pc:.3} s CPU", mb(bytes) / pw);
-    for l in pd_out.lines().filter(|l| l.starts_with("peak_rss")) {
-        println!("  {l}");
-    }
-    println!(
-        "  wtdaq vs pandas: {:.2}x faster in wall time (medians), {:.2}x less CPU time",
-        pw / med,
-        pc / cpu
-    );
-    // Compare the coefficients point by point: same run, nearest q.
-    println!("  cd, wtdaq vs pandas (run, q_pa, cd wtdaq, cd pandas, difference):");
+}
+
+/// Compare a script's points with wtdaq's: same run, nearest q.
+fn compare_points(name: &str, out: &str, res: &wtdaq::reduce::CampaignResult) {
     let mut worst = 0.0f64;
     let mut n = 0;
-    for l in pd_out.lines().filter(|l| l.starts_with("point ")) {
+    for l in out.lines().filter(|l| l.starts_with("point ")) {
         let f: Vec<&str> = l.split_whitespace().collect();
         let (Some(run), Some(q), Some(cd)) = (
             f.get(1),
@@ -342,15 +436,13 @@ fn main() {
             .filter(|p| p.run_id == *run)
             .min_by(|a, b| (a.q_pa - q).abs().total_cmp(&(b.q_pa - q).abs()))
         else {
-            println!("    {run} q {q:.2}: no wtdaq point");
+            println!("    {name}: {run} q {q:.2}: no wtdaq point");
             continue;
         };
-        let d = (cd - p.cd) / p.cd;
-        worst = worst.max(d.abs());
+        worst = worst.max(((cd - p.cd) / p.cd).abs());
         n += 1;
-        println!("    {run:<12} q {:7.2} cd {:.5} {:.5} {:+.2} %", p.q_pa, p.cd, cd, 100.0 * d);
     }
-    println!("  {n} points compared, largest cd difference {:.2} %", 100.0 * worst);
+    println!("  {name}: {n} points compared with wtdaq's, largest cd difference {:.2} %", 100.0 * worst);
 }
 
 /// The one-hour run: reduce once, report time and peak RSS.
@@ -385,10 +477,34 @@ fn hour(root: &Path) {
         "  duration {:.0} s, {} load-cell samples",
         res.runs[0].inventory.duration_s, res.runs[0].inventory.loadcell_samples
     );
+    // The same run exported (timed), then reduced from Parquet.
+    let archive = root.join("hour-parquet");
+    let (ex_s, ex_csv, ex_pq) = export_archive(&dir, &archive);
+    let ex_rss = peak_rss_mb();
+    println!(
+        "  export: {:.0} MB of CSV to {:.0} MB of Parquet in {ex_s:.1} s ({:.0} MB/s); peak RSS so far {:.0} MB",
+        mb(ex_csv),
+        mb(ex_pq),
+        mb(ex_csv) / ex_s,
+        ex_rss.unwrap_or(0.0)
+    );
+    let rss_reset = reset_peak_rss();
+    let t0 = Instant::now();
+    let c0 = cpu_s(true);
+    let res_pq = reduce_campaign(&archive, &ReduceOptions::default()).expect("reduce one-hour archive");
+    let el = secs(t0.elapsed());
+    let cpu = cpu_s(true) - c0;
+    assert_eq!(res_pq.points, res.points);
+    println!(
+        "  Parquet: {} points (the same) in {el:.2} s; CPU time {cpu:.2} s; peak RSS {:.0} MB{}",
+        res_pq.points.len(),
+        peak_rss_mb().unwrap_or(0.0),
+        if rss_reset { "" } else { " (not reset: whole process)" }
+    );
 }
 
 /// Reduce once, write the outputs and fingerprint the bins.
-fn check(root: &Path, bench_dir: &Path) {
+fn check(root: &Path, bench_dir: &Path, bench_archive: &Path) {
     let closed = root.join("closed-loop");
     let marker = closed.join(".complete");
     if !marker.is_file() {
@@ -397,7 +513,9 @@ fn check(root: &Path, bench_dir: &Path) {
         common::standard_campaign(&closed);
         std::fs::write(&marker, "standard_campaign\n").expect("write marker");
     }
-    for (name, dir) in [("closed-loop", closed.as_path()), ("standard", bench_dir)] {
+    for (name, dir) in
+        [("closed-loop", closed.as_path()), ("standard", bench_dir), ("standard-parquet", bench_archive)]
+    {
         let res = reduce_campaign(dir, &ReduceOptions::default()).expect("reduce");
         let out = root.join("check").join(name);
         wtdaq::reduce::output::write_all(&res, &out).expect("write outputs");
@@ -409,8 +527,9 @@ fn check(root: &Path, bench_dir: &Path) {
             println!(
                 "{name} {:<14} loadcell {} tunnel {} plateaus {} warnings {:?}",
                 r.meta.run_id,
-                fp(format!("{:?}", r.loadcell)),
-                fp(format!("{:?}", r.tunnel)),
+                // Of the bins, not of the bytes read (CSV and Parquet differ there).
+                fp(format!("{:?}", wtdaq::reduce::bins::Binned { bytes: 0, ..r.loadcell.clone() })),
+                fp(format!("{:?}", wtdaq::reduce::bins::Binned { bytes: 0, ..r.tunnel.clone() })),
                 fp(format!("{:?}", r.plateaus)),
                 r.warnings
             );

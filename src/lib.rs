@@ -10,9 +10,11 @@
 //! - [`config`]: the tunnel file and the model catalogue.
 //! - [`record`]: the `wtdaq-run/1` run format, streaming reader and writer.
 //! - [`reduce`]: runs to coefficient-vs-Reynolds tables with uncertainties.
+//! - [`archive`]: campaigns exported to Parquet (docs/archive.md), read back by `reduce`.
 
 pub mod acquire;
 pub mod air;
+pub mod archive;
 pub mod calibration;
 pub mod config;
 pub mod correlations;

@@ -106,6 +106,10 @@ pub struct Args {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
+    /// When the run is finished, also write it as Parquet into RUN_DIR/parquet/
+    /// (the layout of `wtdaq export parquet`; the CSV files stay the record).
+    #[arg(long)]
+    export_parquet: bool,
 }
 
 fn secs(name: &str, s: f64) -> anyhow::Result<Duration> {
@@ -236,6 +240,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .build()
         .context("start the tokio runtime")?;
     let s = rt.block_on(acquire(cfg, None))?;
+    let exported = if a.export_parquet {
+        // Recording stays CSV (crash-safe, flushed every second); the finished run is exported beside it.
+        let out = s.run_dir.join("parquet");
+        let sum = wtdaq::archive::export_run(&s.run_dir, &out, &wtdaq::archive::ExportOptions::default())
+            .with_context(|| {
+                format!("the run is recorded (CSV) in {}, but exporting it to Parquet failed", s.run_dir.display())
+            })?;
+        Some((out, sum))
+    } else {
+        None
+    };
     if a.json {
         println!("{}", serde_json::to_string_pretty(&s)?);
     } else {
@@ -253,6 +268,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             r.loadcell.bad_lines + r.tunnel.bad_lines,
             r.loadcell.crc_errors,
             r.loadcell.overrun + r.tunnel.overrun
+        );
+    }
+    if let Some((out, sum)) = exported {
+        for w in &sum.warnings {
+            eprintln!("warning: {w}");
+        }
+        eprintln!(
+            "exported to {}: {:.1} MB of CSV as {:.1} MB of Parquet",
+            out.display(),
+            sum.csv_bytes as f64 / 1e6,
+            sum.parquet_bytes as f64 / 1e6
         );
     }
     Ok(())

@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 mod acquire;
 mod cal;
 mod demo;
+mod export;
 mod import;
 mod plan;
 mod reduce;
@@ -43,12 +44,15 @@ enum Command {
     /// Import recordings from other tools.
     #[command(subcommand)]
     Import(import::Command),
+    /// Export a campaign to an archive format (Parquet).
+    #[command(subcommand)]
+    Export(export::Command),
 }
 
 /// What `reduce` and `report` both take: the campaign and its configuration.
 #[derive(Debug, clap::Args)]
 pub(crate) struct CampaignArgs {
-    /// The campaign folder (a folder of run folders).
+    /// The campaign folder (a folder of run folders, or a Parquet archive from `wtdaq export parquet`).
     campaign: std::path::PathBuf,
     /// Output folder [default: reports/<campaign name>].
     #[arg(long)]
@@ -103,6 +107,7 @@ pub fn main() -> std::process::ExitCode {
         Command::Plan(a) => plan::run(a),
         Command::Cal(c) => cal::run(c),
         Command::Import(c) => import::run(c),
+        Command::Export(c) => export::run(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -79,6 +79,14 @@ pub enum RecordError {
         /// What is wrong.
         message: String,
     },
+    /// A Parquet file of an archive cannot be read as one (docs/archive.md).
+    #[error("{path}: {message}")]
+    Archive {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and what to do.
+        message: String,
+    },
     /// `run.toml` or `campaign.toml` is invalid.
     #[error("{path}: {message}")]
     Meta {

@@ -12,7 +12,10 @@
 
 use std::path::Path;
 
-use crate::record::{LoadcellReader, ReadWarning, RecordError, TunnelReader, read};
+use crate::archive;
+use crate::record::{
+    self, EventRow, LoadcellReader, ReadWarning, RecordError, RunMeta, TunnelReader, TunnelSample, read,
+};
 
 /// Default bin width, s.
 pub const DEFAULT_BIN_S: f64 = 0.1;
@@ -210,30 +213,93 @@ pub fn bin_tunnel(path: &Path, bin_s: f64) -> Result<Binned<TunnelBin>, RecordEr
     let mut r = TunnelReader::open(path)?;
     let mut out = Binned { bin_s, ..Default::default() };
     while let Some(s) = r.next_sample()? {
-        let k = bin_index(s.t_s, bin_s);
-        if k >= out.bins.len() {
-            out.bins.resize(k + 1, TunnelBin::default());
-        }
-        let b = &mut out.bins[k];
-        if b.n == 0 {
-            b.min_q_pa = s.q_pa;
-            b.max_q_pa = s.q_pa;
-        } else {
-            b.min_q_pa = b.min_q_pa.min(s.q_pa);
-            b.max_q_pa = b.max_q_pa.max(s.q_pa);
-        }
-        b.n += 1;
-        b.sum_t += s.t_s;
-        b.sum_q_pa += s.q_pa;
-        b.sum_t_k += s.t_k;
-        b.sum_rho_kgm3 += s.rho_kgm3;
-        b.sum_v_ms += s.v_ms;
-        out.t_last_s = s.t_s;
+        add_tunnel(&mut out, &s);
     }
     out.samples = r.rows();
     out.bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     collect_warnings(&mut out, r.warnings());
     Ok(out)
+}
+
+fn add_tunnel(out: &mut Binned<TunnelBin>, s: &TunnelSample) {
+    let k = bin_index(s.t_s, out.bin_s);
+    if k >= out.bins.len() {
+        out.bins.resize(k + 1, TunnelBin::default());
+    }
+    let b = &mut out.bins[k];
+    if b.n == 0 {
+        b.min_q_pa = s.q_pa;
+        b.max_q_pa = s.q_pa;
+    } else {
+        b.min_q_pa = b.min_q_pa.min(s.q_pa);
+        b.max_q_pa = b.max_q_pa.max(s.q_pa);
+    }
+    b.n += 1;
+    b.sum_t += s.t_s;
+    b.sum_q_pa += s.q_pa;
+    b.sum_t_k += s.t_k;
+    b.sum_rho_kgm3 += s.rho_kgm3;
+    b.sum_v_ms += s.v_ms;
+    out.t_last_s = s.t_s;
+}
+
+/// Read an archived load-cell stream (docs/archive.md) into bins: the same
+/// samples in the same order as from the CSV, so the same bins bit for bit.
+pub fn bin_loadcell_archive(path: &Path, bin_s: f64) -> Result<Binned<LoadcellBin>, RecordError> {
+    let mut out = Binned { bin_s, ..Default::default() };
+    let sum = archive::read::read_loadcell(path, &mut |samples| {
+        for (t, ft) in samples {
+            add_loadcell(&mut out, *t, ft);
+        }
+    })?;
+    out.samples = sum.rows;
+    out.bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    collect_warnings(&mut out, &sum.warnings);
+    Ok(out)
+}
+
+/// Read an archived tunnel stream into bins.
+pub fn bin_tunnel_archive(path: &Path, bin_s: f64) -> Result<Binned<TunnelBin>, RecordError> {
+    let mut out = Binned { bin_s, ..Default::default() };
+    let sum = archive::read::read_tunnel(path, &mut |s| add_tunnel(&mut out, s))?;
+    out.samples = sum.rows;
+    out.bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    collect_warnings(&mut out, &sum.warnings);
+    Ok(out)
+}
+
+/// The two stream files of a run folder, or of a run of an archive.
+pub fn stream_files(run_dir: &Path) -> [std::path::PathBuf; 2] {
+    match archive::ArchiveRun::of(run_dir) {
+        Some(run) => [run.part("loadcell"), run.part("tunnel")],
+        None => [run_dir.join(record::LOADCELL_CSV), run_dir.join(record::TUNNEL_CSV)],
+    }
+}
+
+/// What one run's files give: its `run.toml`, both streams binned, its events.
+pub type RunData = (RunMeta, Binned<LoadcellBin>, Binned<TunnelBin>, Vec<EventRow>);
+
+/// Read a run: a run folder of CSV files, or `<archive>/<run_id>` naming a
+/// run of a Parquet archive ([`archive::ArchiveRun::of`]). Both streams are
+/// read at once.
+pub fn read_run(run_dir: &Path, bin_s: f64, progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<RunData> {
+    if let Some(run) = archive::ArchiveRun::of(run_dir) {
+        let meta = archive::read::read_meta(&run)?;
+        let (lp, tp) = (run.part("loadcell"), run.part("tunnel"));
+        let (lc, tn) = rayon::join(|| bin_loadcell_archive(&lp, bin_s), || bin_tunnel_archive(&tp, bin_s));
+        let (lc, tn) = (lc?, tn?);
+        progress(lc.bytes + tn.bytes);
+        let events = archive::read::read_events(&run.part("events"))?;
+        return Ok((meta, lc, tn, events));
+    }
+    let meta = RunMeta::load(run_dir)?;
+    let lpath = run_dir.join(record::LOADCELL_CSV);
+    let tpath = run_dir.join(record::TUNNEL_CSV);
+    let (lc, tn) = rayon::join(|| bin_loadcell(&lpath, bin_s, progress), || bin_tunnel(&tpath, bin_s));
+    let (lc, tn) = (lc?, tn?);
+    progress(tn.bytes);
+    let (events, _) = record::read_events(&run_dir.join(record::EVENTS_CSV))?;
+    Ok((meta, lc, tn, events))
 }
 
 /// Sum of load-cell bins `a..b`: (n, Σt, Σch).

@@ -190,6 +190,9 @@ pub fn sha256_file(path: &Path) -> anyhow::Result<InputFile> {
 
 /// The run folders of a campaign, sorted by name.
 pub fn find_runs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    if let Some(runs) = crate::archive::run_dirs(dir)? {
+        return Ok(runs); // a Parquet archive: `<archive>/<run_id>` per run
+    }
     if !dir.is_dir() {
         bail!("{}: not a campaign folder (expected a folder of runs, each with a run.toml)", dir.display());
     }
@@ -233,14 +236,8 @@ pub fn reduce_run(
     bin_s: f64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> anyhow::Result<RunReduction> {
-    let meta = RunMeta::load(run_dir)?;
-    let lpath = run_dir.join(record::LOADCELL_CSV);
-    let tpath = run_dir.join(record::TUNNEL_CSV);
-    let (lc, tn) =
-        rayon::join(|| bins::bin_loadcell(&lpath, bin_s, progress), || bins::bin_tunnel(&tpath, bin_s));
-    let (lc, tn) = (lc?, tn?);
-    progress(tn.bytes);
-    let (events, _) = record::read_events(&run_dir.join(record::EVENTS_CSV))?;
+    // A run folder of CSV files, or a run of a Parquet archive (docs/archive.md).
+    let (meta, lc, tn, events) = bins::read_run(run_dir, bin_s, progress)?;
     let mut warnings = Vec::new();
     let plateaus = plateau::find_plateaus(&tn.bins, bin_s, tunnel, &events);
     let (z0, z1) = plateau::zero_windows(&plateaus, tn.bins.len());
@@ -348,7 +345,7 @@ pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<Campa
     let run_dirs = find_runs(dir)?;
     let total: u64 = run_dirs
         .iter()
-        .flat_map(|r| [r.join(record::LOADCELL_CSV), r.join(record::TUNNEL_CSV)])
+        .flat_map(|r| bins::stream_files(r))
         .filter_map(|p| std::fs::metadata(p).ok().map(|m| m.len()))
         .sum();
     let bar = if opts.progress {
@@ -475,6 +472,10 @@ pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<Campa
     }
     if let Some(t) = opts.tunnel.clone() {
         files.push(t);
+    }
+    if crate::archive::is_archive(dir) {
+        let ids: Vec<&str> = runs.iter().map(|r| r.meta.run_id.as_str()).collect();
+        files.extend(crate::archive::input_files(dir, &ids));
     }
     for r in &runs {
         for f in [record::RUN_TOML, record::LOADCELL_CSV, record::TUNNEL_CSV, record::EVENTS_CSV] {

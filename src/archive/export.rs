@@ -1,0 +1,567 @@
+//! `wtdaq export parquet`: CSV runs to the Parquet archive layout.
+//!
+//! Each CSV is read once, as text, with the same checks as the run readers
+//! (every field a finite number where a number belongs, `t_s` never going
+//! backwards, `seq` increasing, a partial last line left out and said), and
+//! written in batches: memory stays at a few row groups whatever the run's
+//! length. Every file is written as `*.partial` and renamed when complete,
+//! so a killed export never leaves a truncated file under a final name; an
+//! existing archive is never overwritten.
+
+use std::fs::File;
+use std::io::Read;
+use std::path::{Component, Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use anyhow::{Context, bail};
+use arrow_array::builder::StringBuilder;
+use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use csv::ByteRecord;
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, Encoding, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use parquet::schema::types::ColumnPath;
+use rayon::prelude::*;
+
+use super::{FORMAT, FORMAT_KEY, RUNS_PARQUET, part_path};
+use crate::record::{self, RecordError, RunMeta};
+
+/// Rows per batch handed to the writer.
+const BATCH_ROWS: usize = 65_536;
+/// Rows per row group (about 16 MB of load-cell values before compression).
+const ROW_GROUP_ROWS: usize = 262_144;
+
+/// How to export.
+#[derive(Debug, Clone)]
+pub struct ExportOptions {
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+    /// zstd level (1 fastest … 22 smallest); 3 is zstd's own default.
+    pub zstd_level: i32,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions { progress: false, zstd_level: 3 }
+    }
+}
+
+/// What an export wrote.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExportSummary {
+    /// Runs exported.
+    pub runs: usize,
+    /// Rows written, all streams.
+    pub rows: u64,
+    /// Bytes of CSV read.
+    pub csv_bytes: u64,
+    /// Bytes of Parquet written.
+    pub parquet_bytes: u64,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Things worth saying (partial last lines), each naming its file.
+    pub warnings: Vec<String>,
+}
+
+/// Which CSV of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stream {
+    Loadcell,
+    Tunnel,
+    Events,
+}
+
+impl Stream {
+    fn dir(self) -> &'static str {
+        match self {
+            Stream::Loadcell => "loadcell",
+            Stream::Tunnel => "tunnel",
+            Stream::Events => "events",
+        }
+    }
+    fn csv(self) -> &'static str {
+        match self {
+            Stream::Loadcell => record::LOADCELL_CSV,
+            Stream::Tunnel => record::TUNNEL_CSV,
+            Stream::Events => record::EVENTS_CSV,
+        }
+    }
+}
+
+/// The Parquet type a CSV column is stored as.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Kind {
+    /// float64, never null: `t_s` and every measurement.
+    F64,
+    /// int64, never null: `seq`.
+    Seq,
+    /// int64, null where the field is empty: `status`.
+    Status,
+    /// utf8: event kind and detail.
+    Text,
+}
+
+fn kind_of(stream: Stream, name: &str) -> Kind {
+    match (stream, name) {
+        (_, "t_s") => Kind::F64,
+        (Stream::Events, _) => Kind::Text,
+        (_, "seq") => Kind::Seq,
+        (_, "status") => Kind::Status,
+        _ => Kind::F64,
+    }
+}
+
+enum Column {
+    F64(Vec<f64>),
+    I64(Vec<i64>),
+    OptI64(Vec<Option<i64>>),
+    Text(StringBuilder),
+}
+
+impl Column {
+    fn new(kind: Kind) -> Column {
+        match kind {
+            Kind::F64 => Column::F64(Vec::with_capacity(BATCH_ROWS)),
+            Kind::Seq => Column::I64(Vec::with_capacity(BATCH_ROWS)),
+            Kind::Status => Column::OptI64(Vec::with_capacity(BATCH_ROWS)),
+            Kind::Text => Column::Text(StringBuilder::new()),
+        }
+    }
+    fn take(&mut self) -> ArrayRef {
+        match self {
+            Column::F64(v) => Arc::new(Float64Array::from(std::mem::take(v))),
+            Column::I64(v) => Arc::new(Int64Array::from(std::mem::take(v))),
+            Column::OptI64(v) => Arc::new(Int64Array::from(std::mem::take(v))),
+            Column::Text(b) => Arc::new(b.finish()),
+        }
+    }
+}
+
+/// Writer settings: zstd; floats byte-stream-split and integers
+/// delta-encoded, without dictionaries (measurements rarely repeat).
+fn properties(schema: &Schema, level: i32, source: &str) -> anyhow::Result<WriterProperties> {
+    let mut b = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(level).context("zstd level")?))
+        .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+        .set_key_value_metadata(Some(vec![
+            KeyValue::new(FORMAT_KEY.to_owned(), FORMAT.to_owned()),
+            KeyValue::new("wtdaq.source".to_owned(), source.to_owned()),
+        ]));
+    for f in schema.fields() {
+        let path = ColumnPath::from(f.name().as_str());
+        match f.data_type() {
+            DataType::Float64 => {
+                b = b
+                    .set_column_dictionary_enabled(path.clone(), false)
+                    .set_column_encoding(path, Encoding::BYTE_STREAM_SPLIT);
+            }
+            DataType::Int64 => {
+                b = b
+                    .set_column_dictionary_enabled(path.clone(), false)
+                    .set_column_encoding(path, Encoding::DELTA_BINARY_PACKED);
+            }
+            _ => {}
+        }
+    }
+    Ok(b.build())
+}
+
+/// A file being written under `<name>.partial`, renamed on [`Partial::commit`]
+/// and removed if dropped before (an export that failed half-way).
+struct Partial {
+    tmp: PathBuf,
+    dest: PathBuf,
+    done: bool,
+}
+
+impl Drop for Partial {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+impl Partial {
+    fn create(dest: &Path) -> anyhow::Result<(Partial, File)> {
+        if dest.exists() {
+            bail!("{}: already exists; an archive is never overwritten", dest.display());
+        }
+        if let Some(d) = dest.parent() {
+            std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create the folder", d.display()))?;
+        }
+        let mut tmp = dest.as_os_str().to_owned();
+        tmp.push(".partial");
+        let tmp = PathBuf::from(tmp);
+        let f = File::options()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .with_context(|| format!("{}: cannot create", tmp.display()))?;
+        Ok((Partial { tmp, dest: dest.to_owned(), done: false }, f))
+    }
+    fn commit(mut self) -> anyhow::Result<u64> {
+        std::fs::rename(&self.tmp, &self.dest)
+            .with_context(|| format!("{}: cannot rename to {}", self.tmp.display(), self.dest.display()))?;
+        self.done = true;
+        Ok(std::fs::metadata(&self.dest).map_or(0, |m| m.len()))
+    }
+}
+
+/// What exporting one CSV gave.
+struct StreamOut {
+    rows: u64,
+    csv_bytes: u64,
+    parquet_bytes: u64,
+    file: PathBuf,
+    warning: Option<String>,
+}
+
+fn bad_field(path: &Path, line: u64, column: &str, expected: &str, found: &[u8]) -> RecordError {
+    RecordError::BadField {
+        path: path.to_owned(),
+        line,
+        column: column.to_owned(),
+        expected: expected.to_owned(),
+        found: String::from_utf8_lossy(found).into_owned(),
+    }
+}
+
+/// Export one CSV stream to one Parquet file, checking it as the readers do.
+fn export_stream(
+    csv_path: &Path,
+    stream: Stream,
+    dest: &Path,
+    opts: &ExportOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> anyhow::Result<StreamOut> {
+    // The readers resolve the columns the reduction needs: a file they
+    // would refuse is refused here, with their message.
+    match stream {
+        Stream::Loadcell => drop(record::LoadcellReader::open(csv_path)?),
+        Stream::Tunnel => drop(record::TunnelReader::open(csv_path)?),
+        Stream::Events => {}
+    }
+    let mut file = File::open(csv_path).map_err(|e| RecordError::io(csv_path, e))?;
+    let len = file.metadata().map_err(|e| RecordError::io(csv_path, e))?.len();
+    let whole = record::read::whole_lines_len(&mut file).map_err(|e| RecordError::io(csv_path, e))?;
+    let warning = (whole < len).then(|| {
+        format!(
+            "{}: ends in a partial line ({} bytes, the writer was stopped mid-line); exported up to the last whole line",
+            csv_path.display(),
+            len - whole
+        )
+    });
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .buffer_capacity(1 << 17)
+        .from_reader(Box::new(file.take(whole)) as Box<dyn Read + Send>);
+    let headers: Vec<String> = rdr
+        .headers()
+        .map_err(|e| anyhow::anyhow!("{}: line 1 (header): {e}", csv_path.display()))?
+        .iter()
+        .map(|h| h.trim().to_ascii_lowercase())
+        .collect();
+    for (i, h) in headers.iter().enumerate() {
+        if h.is_empty() {
+            bail!("{}: line 1 (header): column {} has no name", csv_path.display(), i + 1);
+        }
+        if headers[..i].contains(h) {
+            bail!("{}: line 1 (header): column `{h}` appears twice", csv_path.display());
+        }
+    }
+    let kinds: Vec<Kind> = headers.iter().map(|h| kind_of(stream, h)).collect();
+    let schema: SchemaRef = Arc::new(Schema::new(
+        headers
+            .iter()
+            .zip(&kinds)
+            .map(|(h, k)| match k {
+                Kind::F64 => Field::new(h, DataType::Float64, false),
+                Kind::Seq => Field::new(h, DataType::Int64, false),
+                Kind::Status => Field::new(h, DataType::Int64, true),
+                Kind::Text => Field::new(h, DataType::Utf8, true),
+            })
+            .collect::<Vec<_>>(),
+    ));
+    let source = format!("{}", csv_path.file_name().map_or("".into(), |s| s.to_string_lossy()));
+    let (partial, out) = Partial::create(dest)?;
+    let mut w = ArrowWriter::try_new(out, schema.clone(), Some(properties(&schema, opts.zstd_level, &source)?))
+        .with_context(|| format!("{}: cannot start the Parquet file", dest.display()))?;
+    let mut cols: Vec<Column> = kinds.iter().map(|k| Column::new(*k)).collect();
+    let t_col = headers.iter().position(|h| h == "t_s");
+    let seq_col = headers.iter().position(|h| h == "seq" && stream != Stream::Events);
+    let mut rec = ByteRecord::new();
+    let (mut last_t, mut last_seq) = (f64::NEG_INFINITY, None::<i64>);
+    let (mut rows, mut in_batch, mut reported) = (0u64, 0usize, 0u64);
+    let flush = |w: &mut ArrowWriter<File>, cols: &mut Vec<Column>| -> anyhow::Result<()> {
+        let arrays: Vec<ArrayRef> = cols.iter_mut().map(Column::take).collect();
+        let batch = RecordBatch::try_new(schema.clone(), arrays)?;
+        w.write(&batch).with_context(|| format!("{}: cannot write", dest.display()))
+    };
+    loop {
+        let more = rdr.read_byte_record(&mut rec).map_err(|e| {
+            let line = e.position().map_or(0, |p| p.line());
+            anyhow::anyhow!("{}: line {line}: {e}", csv_path.display())
+        })?;
+        if !more {
+            break;
+        }
+        let line = rec.position().map_or(rows + 2, |p| p.line());
+        if rec.len() != headers.len() {
+            return Err(RecordError::BadRow {
+                path: csv_path.to_owned(),
+                line,
+                message: format!("{} fields, expected {} as in the header", rec.len(), headers.len()),
+            }
+            .into());
+        }
+        for (i, col) in cols.iter_mut().enumerate() {
+            let field = rec[i].trim_ascii();
+            match col {
+                Column::F64(v) => match fast_float2::parse::<f64, _>(field) {
+                    Ok(x) if x.is_finite() => v.push(x),
+                    _ => return Err(bad_field(csv_path, line, &headers[i], "a finite number", field).into()),
+                },
+                Column::I64(v) => v.push(parse_i64(field).ok_or_else(|| {
+                    bad_field(csv_path, line, &headers[i], "a whole number >= 0", field)
+                })?),
+                Column::OptI64(v) => v.push(if field.is_empty() {
+                    None
+                } else {
+                    Some(parse_i64(field).ok_or_else(|| {
+                        bad_field(csv_path, line, &headers[i], "a whole number >= 0", field)
+                    })?)
+                }),
+                Column::Text(b) => b.append_value(String::from_utf8_lossy(field)),
+            }
+        }
+        if let Some(c) = t_col {
+            let Column::F64(v) = &cols[c] else { unreachable!("t_s is float64") };
+            let t = *v.last().expect("pushed above");
+            if t < last_t && stream != Stream::Events {
+                return Err(RecordError::BadRow {
+                    path: csv_path.to_owned(),
+                    line,
+                    message: format!("`t_s` goes backwards: {t} after {last_t}"),
+                }
+                .into());
+            }
+            last_t = t;
+        }
+        if let Some(c) = seq_col {
+            let Column::I64(v) = &cols[c] else { unreachable!("seq is int64") };
+            let s = *v.last().expect("pushed above");
+            if let Some(prev) = last_seq
+                && s <= prev
+            {
+                return Err(RecordError::BadRow {
+                    path: csv_path.to_owned(),
+                    line,
+                    message: format!("`seq` does not increase: {s} after {prev}"),
+                }
+                .into());
+            }
+            last_seq = Some(s);
+        }
+        rows += 1;
+        in_batch += 1;
+        if in_batch == BATCH_ROWS {
+            flush(&mut w, &mut cols)?;
+            in_batch = 0;
+            let at = rec.position().map_or(reported, |p| p.byte());
+            progress(at.saturating_sub(reported));
+            reported = at;
+        }
+    }
+    if in_batch > 0 || rows == 0 {
+        flush(&mut w, &mut cols)?;
+    }
+    w.close().with_context(|| format!("{}: cannot finish the Parquet file", dest.display()))?;
+    progress(len.saturating_sub(reported));
+    let parquet_bytes = partial.commit()?;
+    Ok(StreamOut { rows, csv_bytes: len, parquet_bytes, file: dest.to_owned(), warning })
+}
+
+fn parse_i64(field: &[u8]) -> Option<i64> {
+    let n = std::str::from_utf8(field).ok()?.parse::<u64>().ok()?;
+    i64::try_from(n).ok()
+}
+
+/// Write `runs.parquet`: one row per run, the keys of its `run.toml` (with
+/// the campaign's defaults) as columns, and the whole table as `run_toml`
+/// so that keys wtdaq does not know survive the trip.
+fn write_runs(out: &Path, metas: &[RunMeta], opts: &ExportOptions) -> anyhow::Result<u64> {
+    let s = |f: &dyn Fn(&RunMeta) -> Option<String>| -> ArrayRef {
+        Arc::new(StringArray::from(metas.iter().map(f).collect::<Vec<_>>()))
+    };
+    let x = |f: &dyn Fn(&RunMeta) -> Option<f64>| -> ArrayRef {
+        Arc::new(Float64Array::from(metas.iter().map(f).collect::<Vec<_>>()))
+    };
+    let cols: Vec<(&str, DataType, bool, ArrayRef)> = vec![
+        ("run_id", DataType::Utf8, false, s(&|m| Some(m.run_id.clone()))),
+        ("format", DataType::Utf8, false, s(&|_| Some(record::FORMAT.to_owned()))),
+        ("kind", DataType::Utf8, false, s(&|m| Some(m.kind.as_str().to_owned()))),
+        ("model", DataType::Utf8, false, s(&|m| Some(m.model.clone()))),
+        ("diameter_m", DataType::Float64, true, x(&|m| m.diameter_m)),
+        ("reference_area_m2", DataType::Float64, true, x(&|m| m.reference_area_m2)),
+        ("alpha_deg", DataType::Float64, false, x(&|m| Some(m.alpha_deg))),
+        ("beta_deg", DataType::Float64, false, x(&|m| Some(m.beta_deg))),
+        ("tare_run", DataType::Utf8, true, s(&|m| m.tare_run.clone())),
+        ("loadcell_rate_hz", DataType::Float64, false, x(&|m| Some(m.loadcell_rate_hz))),
+        ("tunnel_rate_hz", DataType::Float64, false, x(&|m| Some(m.tunnel_rate_hz))),
+        ("started_at", DataType::Utf8, false, s(&|m| Some(m.started_at.clone()))),
+        ("tunnel", DataType::Utf8, true, s(&|m| m.tunnel.clone())),
+        ("calibration", DataType::Utf8, true, s(&|m| m.calibration.clone())),
+        ("notes", DataType::Utf8, true, s(&|m| m.notes.clone())),
+        ("run_toml", DataType::Utf8, false, s(&|m| Some(m.to_toml_string()))),
+    ];
+    let schema = Arc::new(Schema::new(
+        cols.iter().map(|(n, t, null, _)| Field::new(*n, t.clone(), *null)).collect::<Vec<_>>(),
+    ));
+    let batch = RecordBatch::try_new(schema.clone(), cols.into_iter().map(|c| c.3).collect())?;
+    let dest = out.join(RUNS_PARQUET);
+    let (partial, f) = Partial::create(&dest)?;
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(opts.zstd_level)?))
+        .set_key_value_metadata(Some(vec![KeyValue::new(FORMAT_KEY.to_owned(), FORMAT.to_owned())]))
+        .build();
+    let mut w = ArrowWriter::try_new(f, schema, Some(props))?;
+    w.write(&batch).with_context(|| format!("{}: cannot write", dest.display()))?;
+    w.close().with_context(|| format!("{}: cannot finish the Parquet file", dest.display()))?;
+    partial.commit()
+}
+
+/// Copy `campaign.toml` and the files it names (`tunnel`, `models`), so the
+/// archive reduces with the same configuration.
+fn copy_campaign_config(campaign: &Path, out: &Path, files: &mut Vec<PathBuf>) -> anyhow::Result<()> {
+    let src = campaign.join(record::CAMPAIGN_TOML);
+    if !src.is_file() {
+        return Ok(());
+    }
+    let table = record::read_table(&src)?;
+    let mut copies = vec![(src.clone(), out.join(record::CAMPAIGN_TOML))];
+    for key in ["tunnel", "models"] {
+        let Some(rel) = table.get(key).and_then(|v| v.as_str()) else { continue };
+        let rel = Path::new(rel);
+        if rel.is_absolute() {
+            continue; // resolves the same from the archive
+        }
+        if rel.components().any(|c| !matches!(c, Component::Normal(_) | Component::CurDir)) {
+            bail!(
+                "{}: key `{key}` names `{}`, outside the campaign folder; an archive must carry its configuration, so copy that file into the campaign and name it from there",
+                src.display(),
+                rel.display()
+            );
+        }
+        copies.push((campaign.join(rel), out.join(rel)));
+    }
+    for (from, to) in copies {
+        if to.exists() {
+            bail!("{}: already exists; an archive is never overwritten", to.display());
+        }
+        if let Some(d) = to.parent() {
+            std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create the folder", d.display()))?;
+        }
+        std::fs::copy(&from, &to).with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+        files.push(to);
+    }
+    Ok(())
+}
+
+/// Refuse an output folder that is not empty.
+fn check_out(out: &Path) -> anyhow::Result<()> {
+    if out.exists() {
+        let empty = out.is_dir() && std::fs::read_dir(out).map(|mut d| d.next().is_none()).unwrap_or(false);
+        if !empty {
+            bail!(
+                "{}: already exists and is not empty; an archive is never overwritten (choose a new --out)",
+                out.display()
+            );
+        }
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the folder", out.display()))
+}
+
+fn progress_bar(total: u64, show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::new(total);
+    b.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    b.set_message("exporting");
+    b
+}
+
+/// Export run folders (`run_dirs`) into archive `out`.
+fn export_runs(run_dirs: &[PathBuf], out: &Path, opts: &ExportOptions) -> anyhow::Result<ExportSummary> {
+    let metas: Vec<RunMeta> = run_dirs.iter().map(|r| RunMeta::load(r)).collect::<Result<_, _>>()?;
+    let jobs: Vec<(PathBuf, Stream, PathBuf)> = run_dirs
+        .iter()
+        .zip(&metas)
+        .flat_map(|(dir, m)| {
+            [Stream::Loadcell, Stream::Tunnel, Stream::Events]
+                .into_iter()
+                .map(move |s| (dir.join(s.csv()), s, part_path(out, s.dir(), &m.run_id)))
+        })
+        .filter(|(csv, s, _)| *s != Stream::Events || csv.is_file())
+        .collect();
+    let total: u64 = jobs.iter().filter_map(|(p, _, _)| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
+    let bar = progress_bar(total, opts.progress);
+    let done = AtomicU64::new(0);
+    let progress = |n: u64| {
+        let d = done.fetch_add(n, Ordering::Relaxed) + n;
+        bar.set_position(d.min(total));
+    };
+    // Largest first, so the two cores finish together.
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(std::fs::metadata(&jobs[i].0).map_or(0, |m| m.len())));
+    let outs: Vec<StreamOut> = order
+        .par_iter()
+        .map(|&i| {
+            let (csv, s, dest) = &jobs[i];
+            export_stream(csv, *s, dest, opts, &progress)
+        })
+        .collect::<anyhow::Result<_>>()?;
+    bar.finish_and_clear();
+    let mut sum = ExportSummary { runs: metas.len(), ..Default::default() };
+    for o in outs {
+        sum.rows += o.rows;
+        sum.csv_bytes += o.csv_bytes;
+        sum.parquet_bytes += o.parquet_bytes;
+        sum.files.push(o.file);
+        sum.warnings.extend(o.warning);
+    }
+    sum.parquet_bytes += write_runs(out, &metas, opts)?;
+    sum.files.push(out.join(RUNS_PARQUET));
+    sum.files.sort();
+    Ok(sum)
+}
+
+/// Export a campaign folder of CSV runs into a new archive folder `out`.
+pub fn export_campaign(campaign: &Path, out: &Path, opts: &ExportOptions) -> anyhow::Result<ExportSummary> {
+    if super::is_archive(campaign) {
+        bail!("{}: is already a Parquet archive (it holds runs.parquet)", campaign.display());
+    }
+    let run_dirs = crate::reduce::campaign::find_runs(campaign)?;
+    check_out(out)?;
+    let mut sum = export_runs(&run_dirs, out, opts)?;
+    copy_campaign_config(campaign, out, &mut sum.files)?;
+    Ok(sum)
+}
+
+/// Export one run folder into a new archive folder `out` holding that run
+/// alone (what `wtdaq acquire --export-parquet` writes beside the CSV).
+pub fn export_run(run_dir: &Path, out: &Path, opts: &ExportOptions) -> anyhow::Result<ExportSummary> {
+    if !run_dir.join(record::RUN_TOML).is_file() {
+        bail!("{}: not a run folder (no run.toml)", run_dir.display());
+    }
+    check_out(out)?;
+    export_runs(&[run_dir.to_owned()], out, opts)
+}

@@ -1,0 +1,367 @@
+//! Reading an archive back: the run table and each run's streams, with the
+//! checks and unit conversions of the CSV readers ([`crate::record::read`]),
+//! so that a run reduces to the same bins, bit for bit, from either.
+//!
+//! Only the columns the reduction needs are decoded. A file that is not
+//! Parquet (truncated, overwritten, a footer that does not parse) is an
+//! error naming the file and saying what to do; so is a column of the wrong
+//! type, a null or non-finite value (naming its row), `t_s` going
+//! backwards or `seq` not increasing. Rows are counted so that "line N"
+//! in a message is the line the sample had in the CSV (row 1 = line 2).
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float64Type, Int64Type};
+use arrow_array::{Array, RecordBatch};
+use arrow_schema::DataType;
+use parquet::arrow::ProjectionMask;
+use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
+
+use super::{ArchiveRun, RUNS_PARQUET};
+use crate::record::{EventRow, ReadWarning, RecordError, RunMeta, TunnelSample};
+use crate::units;
+
+/// Rows per decoded batch.
+const BATCH_ROWS: usize = 65_536;
+
+fn archive_err(path: &Path, message: impl Into<String>) -> RecordError {
+    RecordError::Archive { path: path.to_owned(), message: message.into() }
+}
+
+/// An open Parquet file, projected onto some of its columns.
+struct ParquetStream {
+    path: PathBuf,
+    reader: ParquetRecordBatchReader,
+    /// Rows handed out so far.
+    rows: u64,
+}
+
+/// The top-level column names of a Parquet file and a builder over it.
+fn builder(path: &Path) -> Result<(ParquetRecordBatchReaderBuilder<File>, Vec<String>), RecordError> {
+    let f = File::open(path).map_err(|e| RecordError::io(path, e))?;
+    let b = ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| {
+        archive_err(
+            path,
+            format!(
+                "not a readable Parquet file ({e}); it may be truncated or damaged: export the campaign again from its CSV runs"
+            ),
+        )
+    })?;
+    let names = b.schema().fields().iter().map(|f| f.name().to_ascii_lowercase()).collect();
+    Ok((b, names))
+}
+
+impl ParquetStream {
+    /// Open `path` and decode only `cols` (indices into its columns).
+    fn open(
+        path: &Path,
+        b: ParquetRecordBatchReaderBuilder<File>,
+        cols: &[usize],
+    ) -> Result<ParquetStream, RecordError> {
+        let mask = ProjectionMask::roots(b.parquet_schema(), cols.iter().copied());
+        let reader = b
+            .with_projection(mask)
+            .with_batch_size(BATCH_ROWS)
+            .build()
+            .map_err(|e| archive_err(path, format!("cannot read the Parquet file: {e}")))?;
+        Ok(ParquetStream { path: path.to_owned(), reader, rows: 0 })
+    }
+
+    fn next_batch(&mut self) -> Result<Option<RecordBatch>, RecordError> {
+        match self.reader.next() {
+            None => Ok(None),
+            Some(Ok(b)) => Ok(Some(b)),
+            Some(Err(e)) => Err(archive_err(
+                &self.path,
+                format!(
+                    "cannot decode the rows after row {} ({e}); the file may be damaged: export the campaign again from its CSV runs",
+                    self.rows
+                ),
+            )),
+        }
+    }
+
+    /// Column `name` of `batch` as float64 values, every one finite.
+    fn f64s<'a>(&self, batch: &'a RecordBatch, name: &str) -> Result<&'a [f64], RecordError> {
+        let a = column(&self.path, batch, name)?;
+        let Some(p) = a.as_primitive_opt::<Float64Type>() else {
+            return Err(wrong_type(&self.path, name, a.data_type(), "float64"));
+        };
+        self.no_nulls(p, name)?;
+        let v: &'a [f64] = p.values();
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(self.bad_row(i, name, "a finite number", &v[i].to_string()));
+        }
+        Ok(v)
+    }
+
+    /// Column `name` of `batch` as int64 values, every one >= 0.
+    fn i64s<'a>(&self, batch: &'a RecordBatch, name: &str) -> Result<&'a [i64], RecordError> {
+        let a = column(&self.path, batch, name)?;
+        let Some(p) = a.as_primitive_opt::<Int64Type>() else {
+            return Err(wrong_type(&self.path, name, a.data_type(), "int64"));
+        };
+        self.no_nulls(p, name)?;
+        let v: &'a [i64] = p.values();
+        if let Some(i) = v.iter().position(|x| *x < 0) {
+            return Err(self.bad_row(i, name, "a whole number >= 0", &v[i].to_string()));
+        }
+        Ok(v)
+    }
+
+    fn no_nulls(&self, a: &dyn Array, name: &str) -> Result<(), RecordError> {
+        if a.null_count() > 0 {
+            let i = (0..a.len()).find(|&i| a.is_null(i)).unwrap_or(0);
+            return Err(self.bad_row(i, name, "a value", "null"));
+        }
+        Ok(())
+    }
+
+    /// The CSV line of row `i` of the current batch.
+    fn line(&self, i: usize) -> u64 {
+        self.rows + i as u64 + 2
+    }
+
+    fn bad_row(&self, i: usize, name: &str, expected: &str, found: &str) -> RecordError {
+        RecordError::BadField {
+            path: self.path.clone(),
+            line: self.line(i),
+            column: name.to_owned(),
+            expected: expected.to_owned(),
+            found: found.to_owned(),
+        }
+    }
+}
+
+fn column<'a>(path: &Path, batch: &'a RecordBatch, name: &str) -> Result<&'a dyn Array, RecordError> {
+    let schema = batch.schema();
+    let i = schema
+        .fields()
+        .iter()
+        .position(|f| f.name().eq_ignore_ascii_case(name))
+        .ok_or_else(|| RecordError::MissingColumn { path: path.to_owned(), expected: format!("`{name}`") })?;
+    Ok(batch.column(i).as_ref())
+}
+
+fn wrong_type(path: &Path, name: &str, found: &DataType, expected: &str) -> RecordError {
+    archive_err(path, format!("column `{name}` is stored as {found}, expected {expected}"))
+}
+
+/// The first of `names` among `cols`: (index, which name).
+fn col_of(path: &Path, cols: &[String], names: &[&str]) -> Result<(usize, usize), RecordError> {
+    names.iter().enumerate().find_map(|(k, n)| cols.iter().position(|c| c == n).map(|i| (i, k))).ok_or_else(
+        || RecordError::MissingColumn {
+            path: path.to_owned(),
+            expected: names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(" or "),
+        },
+    )
+}
+
+/// `t_s` never backwards, `seq` increasing, gaps recorded: the checks of a CSV stream.
+struct Order {
+    last_t: f64,
+    last_seq: Option<i64>,
+    warnings: Vec<ReadWarning>,
+}
+
+impl Order {
+    fn new() -> Order {
+        Order { last_t: f64::NEG_INFINITY, last_seq: None, warnings: Vec::new() }
+    }
+    fn check(&mut self, s: &ParquetStream, i: usize, t: f64, seq: Option<i64>) -> Result<(), RecordError> {
+        if t < self.last_t {
+            return Err(RecordError::BadRow {
+                path: s.path.clone(),
+                line: s.line(i),
+                message: format!("`t_s` goes backwards: {t} after {}", self.last_t),
+            });
+        }
+        self.last_t = t;
+        if let Some(seq) = seq {
+            if let Some(prev) = self.last_seq {
+                if seq <= prev {
+                    return Err(RecordError::BadRow {
+                        path: s.path.clone(),
+                        line: s.line(i),
+                        message: format!("`seq` does not increase: {seq} after {prev}"),
+                    });
+                }
+                if seq > prev + 1 {
+                    self.warnings.push(ReadWarning::Gap {
+                        path: s.path.clone(),
+                        line: s.line(i),
+                        t_s: t,
+                        after_seq: prev as u64,
+                        lost: (seq - prev - 1) as u64,
+                    });
+                }
+            }
+            self.last_seq = Some(seq);
+        }
+        Ok(())
+    }
+}
+
+/// What a stream read gave besides its samples.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StreamSummary {
+    /// Rows read.
+    pub rows: u64,
+    /// Gaps in `seq`, in file order.
+    pub warnings: Vec<ReadWarning>,
+}
+
+/// Read an archived load-cell stream, handing `sink` each batch of
+/// `(t_s, [Fx, Fy, Fz, Tx, Ty, Tz])` in N and N·m, in file order.
+pub fn read_loadcell(path: &Path, sink: &mut dyn FnMut(&[(f64, [f64; 6])])) -> Result<StreamSummary, RecordError> {
+    let (b, cols) = builder(path)?;
+    let mut names = vec![cols[col_of(path, &cols, &["t_s"])?.0].clone(), cols[col_of(path, &cols, &["seq"])?.0].clone()];
+    let mut scale = [0.0; 6];
+    for (i, (axis, si, other, k)) in [
+        ("fx", "_n", "_lbf", units::N_PER_LBF),
+        ("fy", "_n", "_lbf", units::N_PER_LBF),
+        ("fz", "_n", "_lbf", units::N_PER_LBF),
+        ("tx", "_nm", "_lbfin", units::NM_PER_LBFIN),
+        ("ty", "_nm", "_lbfin", units::NM_PER_LBFIN),
+        ("tz", "_nm", "_lbfin", units::NM_PER_LBFIN),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (c, which) = col_of(path, &cols, &[&format!("{axis}{si}"), &format!("{axis}{other}")])?;
+        names.push(cols[c].clone());
+        scale[i] = if which == 0 { 1.0 } else { k };
+    }
+    let idx: Vec<usize> = names.iter().map(|n| cols.iter().position(|c| c == n).expect("found above")).collect();
+    let mut s = ParquetStream::open(path, b, &idx)?;
+    let mut order = Order::new();
+    let mut out: Vec<(f64, [f64; 6])> = Vec::with_capacity(BATCH_ROWS);
+    while let Some(batch) = s.next_batch()? {
+        let t = s.f64s(&batch, &names[0])?;
+        let seq = s.i64s(&batch, &names[1])?;
+        let ch: Vec<&[f64]> = names[2..].iter().map(|n| s.f64s(&batch, n)).collect::<Result<_, _>>()?;
+        out.clear();
+        for i in 0..batch.num_rows() {
+            order.check(&s, i, t[i], Some(seq[i]))?;
+            let mut ft = [0.0; 6];
+            for k in 0..6 {
+                ft[k] = ch[k][i] * scale[k];
+            }
+            out.push((t[i], ft));
+        }
+        sink(&out);
+        s.rows += batch.num_rows() as u64;
+    }
+    Ok(StreamSummary { rows: s.rows, warnings: order.warnings })
+}
+
+/// Read an archived tunnel stream, handing `sink` each sample in SI.
+pub fn read_tunnel(path: &Path, sink: &mut dyn FnMut(&TunnelSample)) -> Result<StreamSummary, RecordError> {
+    let (b, cols) = builder(path)?;
+    let t_c = col_of(path, &cols, &["t_s"])?.0;
+    let seq_c = cols.iter().position(|c| c == "seq");
+    let (q_c, qk) = col_of(path, &cols, &["q_pa", "q_psf"])?;
+    let (temp_c, tk) = col_of(path, &cols, &["t_c", "t_f"])?;
+    let rho_c = col_of(path, &cols, &["rho_kgm3"])?.0;
+    let v_c = cols.iter().position(|c| c == "v_ms");
+    let q_scale = if qk == 0 { 1.0 } else { units::PA_PER_PSF };
+    let idx: Vec<usize> = [Some(t_c), seq_c, Some(q_c), Some(temp_c), Some(rho_c), v_c].into_iter().flatten().collect();
+    let mut s = ParquetStream::open(path, b, &idx)?;
+    let mut order = Order::new();
+    while let Some(batch) = s.next_batch()? {
+        let t = s.f64s(&batch, &cols[t_c])?;
+        let seq = seq_c.map(|c| s.i64s(&batch, &cols[c])).transpose()?;
+        let q = s.f64s(&batch, &cols[q_c])?;
+        let temp = s.f64s(&batch, &cols[temp_c])?;
+        let rho = s.f64s(&batch, &cols[rho_c])?;
+        let v = v_c.map(|c| s.f64s(&batch, &cols[c])).transpose()?;
+        for i in 0..batch.num_rows() {
+            order.check(&s, i, t[i], seq.map(|v| v[i]))?;
+            let q_pa = q[i] * q_scale;
+            let t_k = if tk == 1 { units::degf_to_k(temp[i]) } else { units::degc_to_k(temp[i]) };
+            if t_k <= 0.0 {
+                return Err(s.bad_row(i, &cols[temp_c], "a temperature above absolute zero", &temp[i].to_string()));
+            }
+            let rho_kgm3 = rho[i];
+            if rho_kgm3 <= 0.0 {
+                return Err(s.bad_row(i, &cols[rho_c], "a positive density", &rho_kgm3.to_string()));
+            }
+            let v_ms = match v {
+                Some(v) => v[i],
+                None => crate::air::speed_from_q(q_pa, rho_kgm3),
+            };
+            sink(&TunnelSample { t_s: t[i], seq: seq.map(|v| v[i] as u64), q_pa, t_k, rho_kgm3, v_ms });
+        }
+        s.rows += batch.num_rows() as u64;
+    }
+    Ok(StreamSummary { rows: s.rows, warnings: order.warnings })
+}
+
+/// Read a string column of one batch (kind, detail, run_toml): nulls read as "".
+fn strings(path: &Path, batch: &RecordBatch, name: &str) -> Result<Vec<String>, RecordError> {
+    let a = column(path, batch, name)?;
+    let Some(s) = a.as_string_opt::<i32>() else {
+        return Err(wrong_type(path, name, a.data_type(), "utf8"));
+    };
+    Ok((0..s.len()).map(|i| if s.is_null(i) { String::new() } else { s.value(i).to_owned() }).collect())
+}
+
+/// Read an archived event log; a run without one has no events.
+pub fn read_events(path: &Path) -> Result<Vec<EventRow>, RecordError> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let (b, cols) = builder(path)?;
+    let t_c = col_of(path, &cols, &["t_s"])?.0;
+    let kind_c = col_of(path, &cols, &["kind"])?.0;
+    let detail_c = cols.iter().position(|c| c == "detail");
+    let idx: Vec<usize> = [Some(t_c), Some(kind_c), detail_c].into_iter().flatten().collect();
+    let mut s = ParquetStream::open(path, b, &idx)?;
+    let mut out = Vec::new();
+    while let Some(batch) = s.next_batch()? {
+        let t = s.f64s(&batch, &cols[t_c])?;
+        let kind = strings(path, &batch, &cols[kind_c])?;
+        let detail = detail_c.map(|c| strings(path, &batch, &cols[c])).transpose()?;
+        for i in 0..batch.num_rows() {
+            if kind[i].is_empty() {
+                return Err(s.bad_row(i, &cols[kind_c], "an event kind", ""));
+            }
+            out.push(EventRow {
+                t_s: t[i],
+                kind: kind[i].clone(),
+                detail: detail.as_ref().map_or_else(String::new, |d| d[i].clone()),
+            });
+        }
+        s.rows += batch.num_rows() as u64;
+    }
+    Ok(out)
+}
+
+/// Every run of an archive, from `runs.parquet` (its `run_toml` column).
+pub fn read_runs(root: &Path) -> Result<Vec<RunMeta>, RecordError> {
+    let path = root.join(RUNS_PARQUET);
+    let (b, cols) = builder(&path)?;
+    let c = col_of(&path, &cols, &["run_toml"])?.0;
+    let mut s = ParquetStream::open(&path, b, &[c])?;
+    let mut out = Vec::new();
+    while let Some(batch) = s.next_batch()? {
+        for (i, text) in strings(&path, &batch, "run_toml")?.into_iter().enumerate() {
+            let table = text.parse::<toml::Table>().map_err(|e| {
+                archive_err(&path, format!("row {}: column `run_toml` is not valid TOML: {e}", s.rows + i as u64 + 1))
+            })?;
+            out.push(RunMeta::from_table(&table, &path)?);
+        }
+        s.rows += batch.num_rows() as u64;
+    }
+    Ok(out)
+}
+
+/// The `run.toml` of one archived run.
+pub fn read_meta(run: &ArchiveRun) -> Result<RunMeta, RecordError> {
+    let path = run.root.join(RUNS_PARQUET);
+    read_runs(&run.root)?.into_iter().find(|m| m.run_id == run.run_id).ok_or_else(|| {
+        archive_err(&path, format!("has no run `{}`", run.run_id))
+    })
+}
