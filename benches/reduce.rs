@@ -256,7 +256,8 @@ fn export_archive(dir: &Path, archive: &Path) -> (f64, u64, u64) {
     let fresh = archive.with_extension("new");
     let _ = std::fs::remove_dir_all(&fresh);
     let t0 = Instant::now();
-    let sum = wtdaq::archive::export_campaign(dir, &fresh, &Default::default()).expect("export bench campaign");
+    let sum =
+        wtdaq::archive::export_campaign(dir, &fresh, &Default::default()).expect("export bench campaign");
     let el = secs(t0.elapsed());
     let _ = std::fs::remove_dir_all(archive);
     std::fs::rename(&fresh, archive).expect("move the archive into place");

@@ -21,7 +21,7 @@ def with_duckdb(archive, reports):
     print("mean C_D per model, all campaigns")
     print(con.sql(f"""
         SELECT model, count(*) AS points, avg(cd) AS mean_cd, stddev(cd) AS sd_cd
-        FROM read_csv('{reports}/*/results.csv', filename = true)
+        FROM read_csv('{reports}/*/results.csv', types = {{'cd': 'DOUBLE'}})
         GROUP BY model ORDER BY mean_cd
     """))
     print("runs")
@@ -35,7 +35,7 @@ def with_duckdb(archive, reports):
     print(con.sql(f"""
         WITH lc AS (
           SELECT regexp_extract(filename, '{archive}/([^/]+)/', 1) AS campaign, run_id, t_s,
-                 coalesce(fy_n, fy_lbf * {N_PER_LBF}) AS fy_n
+                 fy_n
           FROM read_parquet('{archive}/*/loadcell/*/*.parquet',
                             hive_partitioning = true, union_by_name = true, filename = true)
         ), ends AS (
@@ -57,7 +57,7 @@ def with_polars(archive, reports):
 
     print("mean C_D per model, all campaigns")
     print(
-        pl.scan_csv(f"{reports}/*/results.csv")
+        pl.scan_csv(f"{reports}/*/results.csv", schema_overrides={"cd": pl.Float64})
         .group_by("model")
         .agg(pl.len().alias("points"), pl.col("cd").mean().alias("mean_cd"), pl.col("cd").std().alias("sd_cd"))
         .sort("mean_cd")

@@ -56,7 +56,10 @@ fn round_trip_csv_to_parquet_to_reduce_gives_identical_points() {
     let csv = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
     let pq = reduce::reduce_campaign(&out, &ReduceOptions::default()).unwrap();
     // The physics is recovered (so the comparison below is not of two empty tables) ...
-    assert_eq!(csv.points.len(), truth.iter().map(|(_, t)| t.iter().filter(|p| p.q_pa > 57.46).count()).sum());
+    assert_eq!(
+        csv.points.len(),
+        truth.iter().map(|(_, t)| t.iter().filter(|p| p.q_pa > 57.46).count()).sum()
+    );
     // ... and every point is the same from the archive.
     assert_eq!(pq.points.len(), csv.points.len());
     for (a, b) in pq.points.iter().zip(&csv.points) {
@@ -99,16 +102,19 @@ fn partitions_are_hive_style_and_read_back_with_the_parquet_crate() {
     // runs.parquet: one row per run, with the run.toml keys.
     let runs = SerializedFileReader::new(std::fs::File::open(out.join("runs.parquet")).unwrap()).unwrap();
     assert_eq!(runs.metadata().file_metadata().num_rows(), 2);
-    let names: Vec<String> =
-        runs.metadata().file_metadata().schema_descr().columns().iter().map(|c| c.name().to_owned()).collect();
+    let names: Vec<String> = runs
+        .metadata()
+        .file_metadata()
+        .schema_descr()
+        .columns()
+        .iter()
+        .map(|c| c.name().to_owned())
+        .collect();
     for key in ["run_id", "kind", "model", "diameter_m", "alpha_deg", "beta_deg", "tare_run", "started_at"] {
         assert!(names.iter().any(|n| n == key), "{key} in {names:?}");
     }
-    let ids: Vec<String> = runs
-        .get_row_iter(None)
-        .unwrap()
-        .map(|r| r.unwrap().get_string(0).unwrap().clone())
-        .collect();
+    let ids: Vec<String> =
+        runs.get_row_iter(None).unwrap().map(|r| r.unwrap().get_string(0).unwrap().clone()).collect();
     assert_eq!(ids, ["sphere", "sting"]);
 
     for (stream, csv) in [("loadcell", "loadcell.csv"), ("tunnel", "tunnel.csv"), ("events", "events.csv")] {
@@ -224,7 +230,10 @@ fn damaged_parquet_files_give_a_clear_error_naming_the_file() {
             e.contains("run_id=sphere/part-0.parquet") && e.contains("not a readable Parquet file"),
             "{what}: {e}"
         );
-        assert!(!e.contains("Error {") && !e.contains("ParquetError("), "{what}: a sentence, not a dump: {e}");
+        assert!(
+            !e.contains("Error {") && !e.contains("ParquetError("),
+            "{what}: a sentence, not a dump: {e}"
+        );
     }
     // Bytes scrambled in the middle (the data pages): decoding fails, or the
     // values read back are not the ones recorded, which the reduction must
@@ -260,11 +269,16 @@ fn bad_csv_is_named_by_line_and_column_and_leaves_no_final_file() {
     let out = dir.parent().unwrap().join("archive");
     let e = format!("{:#}", archive::export_campaign(&dir, &out, &ExportOptions::default()).unwrap_err());
     assert!(
-        e.contains("sphere/loadcell.csv: line 1235, column `fz_lbf`: expected a finite number, found `12.5x`"),
+        e.contains(
+            "sphere/loadcell.csv: line 1235, column `fz_lbf`: expected a finite number, found `12.5x`"
+        ),
         "{e}"
     );
     assert!(!out.join("loadcell/run_id=sphere/part-0.parquet").exists());
-    assert!(!out.join("loadcell/run_id=sphere/part-0.parquet.partial").exists(), "nothing half-written is left");
+    assert!(
+        !out.join("loadcell/run_id=sphere/part-0.parquet.partial").exists(),
+        "nothing half-written is left"
+    );
     // A partial last line (a killed recorder) is exported up to the last whole line, and said.
     std::fs::write(&p, text.clone() + "99.5,99").unwrap();
     let out2 = dir.parent().unwrap().join("archive2");

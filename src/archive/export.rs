@@ -191,7 +191,8 @@ impl Partial {
             bail!("{}: already exists; an archive is never overwritten", dest.display());
         }
         if let Some(d) = dest.parent() {
-            std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create the folder", d.display()))?;
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("{}: cannot create the folder", d.display()))?;
         }
         let mut tmp = dest.as_os_str().to_owned();
         tmp.push(".partial");
@@ -288,8 +289,9 @@ fn export_stream(
     ));
     let source = format!("{}", csv_path.file_name().map_or("".into(), |s| s.to_string_lossy()));
     let (partial, out) = Partial::create(dest)?;
-    let mut w = ArrowWriter::try_new(out, schema.clone(), Some(properties(&schema, opts.zstd_level, &source)?))
-        .with_context(|| format!("{}: cannot start the Parquet file", dest.display()))?;
+    let mut w =
+        ArrowWriter::try_new(out, schema.clone(), Some(properties(&schema, opts.zstd_level, &source)?))
+            .with_context(|| format!("{}: cannot start the Parquet file", dest.display()))?;
     let mut cols: Vec<Column> = kinds.iter().map(|k| Column::new(*k)).collect();
     let t_col = headers.iter().position(|h| h == "t_s");
     let seq_col = headers.iter().position(|h| h == "seq" && stream != Stream::Events);
@@ -325,9 +327,11 @@ fn export_stream(
                     Ok(x) if x.is_finite() => v.push(x),
                     _ => return Err(bad_field(csv_path, line, &headers[i], "a finite number", field).into()),
                 },
-                Column::I64(v) => v.push(parse_i64(field).ok_or_else(|| {
-                    bad_field(csv_path, line, &headers[i], "a whole number >= 0", field)
-                })?),
+                Column::I64(v) => {
+                    v.push(parse_i64(field).ok_or_else(|| {
+                        bad_field(csv_path, line, &headers[i], "a whole number >= 0", field)
+                    })?)
+                }
                 Column::OptI64(v) => v.push(if field.is_empty() {
                     None
                 } else {
@@ -463,9 +467,11 @@ fn copy_campaign_config(campaign: &Path, out: &Path, files: &mut Vec<PathBuf>) -
             bail!("{}: already exists; an archive is never overwritten", to.display());
         }
         if let Some(d) = to.parent() {
-            std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create the folder", d.display()))?;
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("{}: cannot create the folder", d.display()))?;
         }
-        std::fs::copy(&from, &to).with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+        std::fs::copy(&from, &to)
+            .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
         files.push(to);
     }
     Ok(())
@@ -491,9 +497,11 @@ fn progress_bar(total: u64, show: bool) -> indicatif::ProgressBar {
     }
     let b = indicatif::ProgressBar::new(total);
     b.set_style(
-        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     b.set_message("exporting");
     b

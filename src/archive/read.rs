@@ -137,11 +137,10 @@ impl ParquetStream {
 
 fn column<'a>(path: &Path, batch: &'a RecordBatch, name: &str) -> Result<&'a dyn Array, RecordError> {
     let schema = batch.schema();
-    let i = schema
-        .fields()
-        .iter()
-        .position(|f| f.name().eq_ignore_ascii_case(name))
-        .ok_or_else(|| RecordError::MissingColumn { path: path.to_owned(), expected: format!("`{name}`") })?;
+    let i =
+        schema.fields().iter().position(|f| f.name().eq_ignore_ascii_case(name)).ok_or_else(|| {
+            RecordError::MissingColumn { path: path.to_owned(), expected: format!("`{name}`") }
+        })?;
     Ok(batch.column(i).as_ref())
 }
 
@@ -215,9 +214,13 @@ pub struct StreamSummary {
 
 /// Read an archived load-cell stream, handing `sink` each batch of
 /// `(t_s, [Fx, Fy, Fz, Tx, Ty, Tz])` in N and N·m, in file order.
-pub fn read_loadcell(path: &Path, sink: &mut dyn FnMut(&[(f64, [f64; 6])])) -> Result<StreamSummary, RecordError> {
+pub fn read_loadcell(
+    path: &Path,
+    sink: &mut dyn FnMut(&[(f64, [f64; 6])]),
+) -> Result<StreamSummary, RecordError> {
     let (b, cols) = builder(path)?;
-    let mut names = vec![cols[col_of(path, &cols, &["t_s"])?.0].clone(), cols[col_of(path, &cols, &["seq"])?.0].clone()];
+    let mut names =
+        vec![cols[col_of(path, &cols, &["t_s"])?.0].clone(), cols[col_of(path, &cols, &["seq"])?.0].clone()];
     let mut scale = [0.0; 6];
     for (i, (axis, si, other, k)) in [
         ("fx", "_n", "_lbf", units::N_PER_LBF),
@@ -234,7 +237,8 @@ pub fn read_loadcell(path: &Path, sink: &mut dyn FnMut(&[(f64, [f64; 6])])) -> R
         names.push(cols[c].clone());
         scale[i] = if which == 0 { 1.0 } else { k };
     }
-    let idx: Vec<usize> = names.iter().map(|n| cols.iter().position(|c| c == n).expect("found above")).collect();
+    let idx: Vec<usize> =
+        names.iter().map(|n| cols.iter().position(|c| c == n).expect("found above")).collect();
     let mut s = ParquetStream::open(path, b, &idx)?;
     let mut order = Order::new();
     let mut out: Vec<(f64, [f64; 6])> = Vec::with_capacity(BATCH_ROWS);
@@ -267,7 +271,8 @@ pub fn read_tunnel(path: &Path, sink: &mut dyn FnMut(&TunnelSample)) -> Result<S
     let rho_c = col_of(path, &cols, &["rho_kgm3"])?.0;
     let v_c = cols.iter().position(|c| c == "v_ms");
     let q_scale = if qk == 0 { 1.0 } else { units::PA_PER_PSF };
-    let idx: Vec<usize> = [Some(t_c), seq_c, Some(q_c), Some(temp_c), Some(rho_c), v_c].into_iter().flatten().collect();
+    let idx: Vec<usize> =
+        [Some(t_c), seq_c, Some(q_c), Some(temp_c), Some(rho_c), v_c].into_iter().flatten().collect();
     let mut s = ParquetStream::open(path, b, &idx)?;
     let mut order = Order::new();
     while let Some(batch) = s.next_batch()? {
@@ -282,7 +287,12 @@ pub fn read_tunnel(path: &Path, sink: &mut dyn FnMut(&TunnelSample)) -> Result<S
             let q_pa = q[i] * q_scale;
             let t_k = if tk == 1 { units::degf_to_k(temp[i]) } else { units::degc_to_k(temp[i]) };
             if t_k <= 0.0 {
-                return Err(s.bad_row(i, &cols[temp_c], "a temperature above absolute zero", &temp[i].to_string()));
+                return Err(s.bad_row(
+                    i,
+                    &cols[temp_c],
+                    "a temperature above absolute zero",
+                    &temp[i].to_string(),
+                ));
             }
             let rho_kgm3 = rho[i];
             if rho_kgm3 <= 0.0 {
@@ -349,7 +359,10 @@ pub fn read_runs(root: &Path) -> Result<Vec<RunMeta>, RecordError> {
     while let Some(batch) = s.next_batch()? {
         for (i, text) in strings(&path, &batch, "run_toml")?.into_iter().enumerate() {
             let table = text.parse::<toml::Table>().map_err(|e| {
-                archive_err(&path, format!("row {}: column `run_toml` is not valid TOML: {e}", s.rows + i as u64 + 1))
+                archive_err(
+                    &path,
+                    format!("row {}: column `run_toml` is not valid TOML: {e}", s.rows + i as u64 + 1),
+                )
             })?;
             out.push(RunMeta::from_table(&table, &path)?);
         }
@@ -361,7 +374,8 @@ pub fn read_runs(root: &Path) -> Result<Vec<RunMeta>, RecordError> {
 /// The `run.toml` of one archived run.
 pub fn read_meta(run: &ArchiveRun) -> Result<RunMeta, RecordError> {
     let path = run.root.join(RUNS_PARQUET);
-    read_runs(&run.root)?.into_iter().find(|m| m.run_id == run.run_id).ok_or_else(|| {
-        archive_err(&path, format!("has no run `{}`", run.run_id))
-    })
+    read_runs(&run.root)?
+        .into_iter()
+        .find(|m| m.run_id == run.run_id)
+        .ok_or_else(|| archive_err(&path, format!("has no run `{}`", run.run_id)))
 }

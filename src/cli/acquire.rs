@@ -245,7 +245,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let out = s.run_dir.join("parquet");
         let sum = wtdaq::archive::export_run(&s.run_dir, &out, &wtdaq::archive::ExportOptions::default())
             .with_context(|| {
-                format!("the run is recorded (CSV) in {}, but exporting it to Parquet failed", s.run_dir.display())
+                format!(
+                    "the run is recorded (CSV) in {}, but exporting it to Parquet failed",
+                    s.run_dir.display()
+                )
             })?;
         Some((out, sum))
     } else {
