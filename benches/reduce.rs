@@ -24,10 +24,12 @@
 //!   (several GB, written once) reduced once from CSV, exported, and reduced
 //!   once from Parquet, to measure peak memory on each path.
 //!
-//! - `--check`: instead, reduce the bench campaign and the closed-loop
-//!   tests' standard campaign once each, write their outputs to
-//!   `target/bench-campaign/check/` and print a SHA-256 fingerprint of every
-//!   run's bins, to show that a speed change left the results identical.
+//! - `--check`: instead, reduce the bench campaign, its Parquet export and
+//!   the closed-loop tests' standard campaign once each, write their outputs
+//!   to `target/bench-campaign/check/` and print a SHA-256 fingerprint of
+//!   every run's bins (not counting the bytes read), to show that a speed
+//!   change left the results identical and that the export reduces to the
+//!   same bins as the CSV.
 //!
 //! Run as a test (`cargo test --benches`), it does nothing: only `cargo
 //! bench` (which passes `--bench`) runs it.
@@ -345,9 +347,9 @@ fn main() {
     let rss_reset = reset_peak_rss();
     let (mut csv_s, mut pq_s) = (Series::default(), Series::default());
     let mut scripts: Vec<(&str, &Path, &Path, bool, Series)> = vec![
-        ("polars script, CSV", &polars_py, &dir, polars.is_ok(), Series::default()),
-        ("polars script, Parquet", &polars_py, &archive, polars.is_ok(), Series::default()),
-        ("pandas script, CSV", &pandas_py, &dir, pandas.is_ok(), Series::default()),
+        ("polars script, CSV", polars_py.as_path(), dir.as_path(), polars.is_ok(), Series::default()),
+        ("polars script, Parquet", polars_py.as_path(), archive.as_path(), polars.is_ok(), Series::default()),
+        ("pandas script, CSV", pandas_py.as_path(), dir.as_path(), pandas.is_ok(), Series::default()),
     ];
     for i in 0..o.runs {
         let r = timed(&mut csv_s, || reduce_campaign(&dir, &ReduceOptions::default()).expect("reduce csv"));
@@ -387,8 +389,8 @@ fn main() {
     let (pw, pc) = pq_s.medians();
     println!("  MB/s below = MB of stream CSV ({:.0} MB) / wall seconds, whatever was read", mb(bytes));
     println!("  {:<28} {:>9} {:>9} {:>7}  {:>9}", "median of runs", "wall s", "CPU s", "MB/s", "vs polars");
-    let polars_wall = scripts[0].4.wall.clone();
-    let pol = if polars_wall.is_empty() { None } else { Some(median(&mut polars_wall.clone())) };
+    let mut polars_wall = scripts[0].4.wall.clone();
+    let pol = if polars_wall.is_empty() { None } else { Some(median(&mut polars_wall)) };
     let vs = |w: f64| pol.map_or_else(|| "-".to_owned(), |p| format!("{:.2}x", p / w));
     println!("  {:<28} {cw:>9.3} {cc:>9.3} {:>7.0}  {:>9}", "wtdaq reduce, CSV", mb(bytes) / cw, vs(cw));
     println!("  {:<28} {pw:>9.3} {pc:>9.3} {:>7.0}  {:>9}", "wtdaq reduce, Parquet", mb(bytes) / pw, vs(pw));

@@ -242,8 +242,12 @@ fn export_stream(
     // The readers resolve the columns the reduction needs: a file they
     // would refuse is refused here, with their message.
     match stream {
-        Stream::Loadcell => drop(record::LoadcellReader::open(csv_path)?),
-        Stream::Tunnel => drop(record::TunnelReader::open(csv_path)?),
+        Stream::Loadcell => {
+            record::LoadcellReader::open(csv_path)?;
+        }
+        Stream::Tunnel => {
+            record::TunnelReader::open(csv_path)?;
+        }
         Stream::Events => {}
     }
     let mut file = File::open(csv_path).map_err(|e| RecordError::io(csv_path, e))?;
@@ -287,7 +291,7 @@ fn export_stream(
             })
             .collect::<Vec<_>>(),
     ));
-    let source = format!("{}", csv_path.file_name().map_or("".into(), |s| s.to_string_lossy()));
+    let source = csv_path.file_name().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
     let (partial, out) = Partial::create(dest)?;
     let mut w =
         ArrowWriter::try_new(out, schema.clone(), Some(properties(&schema, opts.zstd_level, &source)?))

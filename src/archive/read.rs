@@ -212,12 +212,12 @@ pub struct StreamSummary {
     pub warnings: Vec<ReadWarning>,
 }
 
+/// A load-cell sample as binning needs it: `t_s` and Fx..Tz (N, N·m).
+pub type TimedFt = (f64, [f64; 6]);
+
 /// Read an archived load-cell stream, handing `sink` each batch of
 /// `(t_s, [Fx, Fy, Fz, Tx, Ty, Tz])` in N and N·m, in file order.
-pub fn read_loadcell(
-    path: &Path,
-    sink: &mut dyn FnMut(&[(f64, [f64; 6])]),
-) -> Result<StreamSummary, RecordError> {
+pub fn read_loadcell(path: &Path, sink: &mut dyn FnMut(&[TimedFt])) -> Result<StreamSummary, RecordError> {
     let (b, cols) = builder(path)?;
     let mut names =
         vec![cols[col_of(path, &cols, &["t_s"])?.0].clone(), cols[col_of(path, &cols, &["seq"])?.0].clone()];
@@ -241,7 +241,7 @@ pub fn read_loadcell(
         names.iter().map(|n| cols.iter().position(|c| c == n).expect("found above")).collect();
     let mut s = ParquetStream::open(path, b, &idx)?;
     let mut order = Order::new();
-    let mut out: Vec<(f64, [f64; 6])> = Vec::with_capacity(BATCH_ROWS);
+    let mut out: Vec<TimedFt> = Vec::with_capacity(BATCH_ROWS);
     while let Some(batch) = s.next_batch()? {
         let t = s.f64s(&batch, &names[0])?;
         let seq = s.i64s(&batch, &names[1])?;
