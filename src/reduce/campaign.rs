@@ -217,6 +217,9 @@ pub fn find_runs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 /// other sub-folder (one without a `run.toml`, or whose `run.toml` is not a
 /// regular file), naming it: a run that is not reduced is never silent.
 pub fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<String>)> {
+    if let Some(runs) = crate::archive::run_dirs(dir)? {
+        return Ok((runs, Vec::new())); // a Parquet archive: `<archive>/<run_id>` per run
+    }
     if !dir.is_dir() {
         bail!("{}: not a campaign folder (expected a folder of runs, each with a run.toml)", dir.display());
     }
@@ -334,18 +337,17 @@ pub fn reduce_run(
     bin_s: f64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> anyhow::Result<RunReduction> {
-    let meta = RunMeta::load(run_dir)?;
-    let lpath = run_dir.join(record::LOADCELL_CSV);
-    let tpath = run_dir.join(record::TUNNEL_CSV);
-    let (range, range_from) = loadcell_range(&meta, run_dir, tunnel);
-    let limits = SampleLimits::for_run(range, tunnel);
-    let (lc, tn) = rayon::join(
-        || bins::bin_loadcell_checked(&lpath, bin_s, &limits, progress),
-        || bins::bin_tunnel_checked(&tpath, bin_s, &limits),
-    );
-    let (lc, tn) = (lc?, tn?);
-    progress(tn.bytes);
-    let (events, _) = record::read_events(&run_dir.join(record::EVENTS_CSV))?;
+    // A run folder of CSV files, or a run of a Parquet archive (docs/archive.md).
+    let (mut range, mut range_from) = (tunnel.range6(), None);
+    let (meta, lc, tn, events) = bins::read_run(
+        run_dir,
+        bin_s,
+        |meta| {
+            (range, range_from) = loadcell_range(meta, run_dir, tunnel);
+            SampleLimits::for_run(range, tunnel)
+        },
+        progress,
+    )?;
     let mut warnings = Vec::new();
     warnings.extend(rejected_warning(record::LOADCELL_CSV, &lc));
     warnings.extend(rejected_warning(record::TUNNEL_CSV, &tn));
@@ -552,7 +554,7 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
     let total: u64 = run_dirs
         .iter()
         .flatten()
-        .flat_map(|r| [r.join(record::LOADCELL_CSV), r.join(record::TUNNEL_CSV)])
+        .flat_map(|r| bins::stream_files(r))
         .filter_map(|p| std::fs::metadata(p).ok().map(|m| m.len()))
         .sum();
     let bar = if opts.progress {
@@ -808,6 +810,10 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
         let ctoml = l.source.dir.join(record::CAMPAIGN_TOML);
         if ctoml.is_file() {
             files.push(ctoml);
+        }
+        if crate::archive::is_archive(&l.source.dir) {
+            let ids: Vec<&str> = l.runs.iter().map(|r| r.meta.run_id.as_str()).collect();
+            files.extend(crate::archive::input_files(&l.source.dir, &ids));
         }
         for r in &l.runs {
             for f in [record::RUN_TOML, record::LOADCELL_CSV, record::TUNNEL_CSV, record::EVENTS_CSV] {
