@@ -61,6 +61,12 @@ pub struct AcquireConfig {
     pub status_line: bool,
     /// Handle SIGINT/SIGTERM (off when embedded, e.g. in tests).
     pub signals: bool,
+    /// The live console's state (docs/contracts.md §7); `None`: none kept.
+    pub console: Option<super::live::ConsoleSetup>,
+    /// Serve the console at this `HOST:PORT` (with this token); `None`: not served.
+    pub live: Option<(String, Option<String>)>,
+    /// The `--schedule` file, copied into the run as `schedule.toml` (§8).
+    pub schedule_file: Option<PathBuf>,
 }
 
 impl AcquireConfig {
@@ -78,6 +84,9 @@ impl AcquireConfig {
             window: 256,
             status_line: false,
             signals: true,
+            console: None,
+            live: None,
+            schedule_file: None,
         }
     }
 }
@@ -233,6 +242,9 @@ pub struct AcquireSummary {
     /// What the recorder wrote and the counters.
     #[serde(flatten)]
     pub recorder: RecorderSummary,
+    /// The live console's final points and set-points, when it ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<super::live::ConsoleSummary>,
 }
 
 /// Record a run. `live` receives 20 Hz means if given.
@@ -278,7 +290,9 @@ pub async fn acquire(
     meta.extra.insert("loadcell_uri".into(), toml::Value::String(lc.uri.to_string()));
     meta.extra.insert("tunnel_uri".into(), toml::Value::String(tun.uri.to_string()));
     if let Some((_, path, sha)) = &lc.cal {
-        meta.calibration = Some(path.clone());
+        // The run keeps its own copy (docs/contracts.md §8); the original path is noted.
+        meta.calibration = Some(super::live::CALIBRATION_COPY.into());
+        meta.extra.insert("calibration_source".into(), toml::Value::String(path.clone()));
         meta.extra.insert("calibration_sha256".into(), toml::Value::String(sha.clone()));
         let mode = if lc.bias == BiasMode::Start { "start" } else { "none" };
         meta.extra.insert("bias".into(), toml::Value::String(mode.into()));
@@ -286,8 +300,16 @@ pub async fn acquire(
             meta.extra.insert("bias_gauges_v".into(), toml::Value::Array(vec![toml::Value::Float(0.0); 6]));
         }
     }
+    if cfg.schedule_file.is_some() {
+        meta.extra.insert("schedule".into(), toml::Value::String(super::live::SCHEDULE_COPY.into()));
+    }
     let (units, status, gauges) = units_of(&lc);
     let mut writer = RunWriter::create(&cfg.out, &meta, WriterOptions { units, status, gauges })?;
+    super::live::keep_inputs(
+        &cfg.out,
+        lc.cal.as_ref().map(|(_, p, _)| Path::new(p)),
+        cfg.schedule_file.as_deref(),
+    )?;
     writer.event(
         0.0,
         "start",
@@ -298,12 +320,27 @@ pub async fn acquire(
     let run = RunClock::new();
     let stats = [Arc::new(StreamStats::default()), Arc::new(StreamStats::default())];
     let (tx, rx) = mpsc::channel::<Msg>(cfg.queue.max(4));
+    let console = cfg.console.clone().map(|c| super::live::Console::new(c, run.clone(), stats.clone()));
+    let server = match (&console, &cfg.live) {
+        (Some(c), Some((addr, token))) => Some(super::live::serve(c.clone(), addr, token.clone()).await?),
+        _ => None,
+    };
+    if let Some(s) = &server {
+        match &s.token {
+            Some(t) => eprintln!(
+                "live: {}?token={t} (marks need the token: the console is reachable beyond this machine)",
+                s.url
+            ),
+            None => eprintln!("live: {}", s.url),
+        }
+    }
     let ctx = RecorderCtx {
         meta: meta.clone(),
         run: run.clone(),
         stats: stats.clone(),
         status_line: cfg.status_line,
         live,
+        console: console.clone(),
     };
     let recorder = std::thread::Builder::new()
         .name("recorder".into())
@@ -384,10 +421,22 @@ pub async fn acquire(
         .context("join the recorder")?
         .map_err(|_| anyhow::anyhow!("the recorder thread panicked"))?
         .with_context(|| format!("recording {}", cfg.out.display()))?;
+    let url = server.as_ref().map(|s| s.url.clone());
+    if let Some(s) = server {
+        s.stop().await;
+    }
+    let live = match console {
+        Some(c) => Some(
+            tokio::task::spawn_blocking(move || c.finish(url))
+                .await
+                .context("the live console's last points")?,
+        ),
+        None => None,
+    };
     if let Some(e) = first_err {
         return Err(e.context(format!("the run in {} was stopped and kept", cfg.out.display())));
     }
-    Ok(AcquireSummary { run_dir: cfg.out.clone(), recorder: summary })
+    Ok(AcquireSummary { run_dir: cfg.out.clone(), recorder: summary, live })
 }
 
 fn spawn_signal_handler(trigger: Trigger) {

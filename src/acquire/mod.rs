@@ -17,6 +17,7 @@
 //! | [`seq`] | wrap-safe sequence numbers and the reorder window |
 //! | [`clock`] | the run's one clock: time from sequence numbers |
 //! | [`stream`] | the per-stream pipeline, events, queues, reconnects |
+//! | [`live`] | the operator's live console over HTTP, schedule-driven runs |
 //! | [`recorder`] | the single writer of the run, flushes, live 20 Hz means |
 //! | [`status`] | counters and the status line |
 //! | [`shutdown`] | stopping cleanly on `--duration`, SIGINT, SIGTERM |
@@ -32,6 +33,7 @@ pub mod clock;
 pub mod daemon;
 pub mod gauge;
 pub mod lines;
+pub mod live;
 pub mod netft;
 pub mod recorder;
 pub mod replay;

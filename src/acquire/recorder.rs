@@ -108,6 +108,8 @@ pub struct RecorderCtx {
     pub status_line: bool,
     /// Where live frames go (a send with no listener is fine).
     pub live: Option<broadcast::Sender<Live>>,
+    /// The live console, fed everything written (docs/contracts.md §7).
+    pub console: Option<Arc<super::live::Console>>,
 }
 
 /// What was recorded.
@@ -140,6 +142,7 @@ pub fn run_recorder(
     let mut last_status = Instant::now();
     let mut last_counts = (0u64, 0u64);
     let mut latest = Latest::default();
+    let mut last_data = [Instant::now(); 2];
     let mut started = false;
     let mut lc_bin: Bin<6> = Bin::default();
     let mut tun_bin: Bin<4> = Bin::default();
@@ -161,9 +164,13 @@ pub fn run_recorder(
                 }
                 if let Some(s) = batch.last() {
                     latest.ft = s.ft;
+                    last_data[0] = Instant::now();
                     sum.last_t_s = sum.last_t_s.max(s.t_s);
                 }
                 sum.loadcell_rows += batch.len() as u64;
+                if let Some(c) = &ctx.console {
+                    c.loadcell(&batch);
+                }
             }
             Msg::Tunnel(batch) => {
                 for s in &batch {
@@ -182,13 +189,21 @@ pub fn run_recorder(
                 if let Some(s) = batch.last() {
                     latest.q_pa = s.q_pa;
                     latest.v_ms = s.v_ms;
+                    latest.t_k = s.t_k;
+                    last_data[1] = Instant::now();
                     sum.last_t_s = sum.last_t_s.max(s.t_s);
                 }
                 sum.tunnel_rows += batch.len() as u64;
+                if let Some(c) = &ctx.console {
+                    c.tunnel(&batch);
+                }
             }
             Msg::Event(e) => {
                 w.event(e.t_s, e.kind, &e.detail)?;
                 sum.events += 1;
+                if let Some(c) = &ctx.console {
+                    c.event(e.t_s, e.kind, &e.detail);
+                }
             }
             Msg::Bias { gauges_v, thermistor_v, samples } => {
                 let arr = toml::Value::Array(gauges_v.iter().map(|v| toml::Value::Float(*v)).collect());
@@ -201,6 +216,14 @@ pub fn run_recorder(
             }
             Msg::Tick => {}
             Msg::Stop(reason) => stop_reason = reason,
+        }
+        // Marks and set-point notes from the console, written like any event.
+        for (t, kind, detail) in ctx.console.as_ref().map(|c| c.take_pending()).unwrap_or_default() {
+            w.event(t, kind, &detail)?;
+            sum.events += 1;
+            if let Some(c) = &ctx.console {
+                c.event(t, kind, &detail);
+            }
         }
         if !started && let Some(at) = ctx.run.started_at() {
             started = true;
@@ -220,6 +243,7 @@ pub fn run_recorder(
             ];
             last_counts = (sum.loadcell_rows, sum.tunnel_rows);
             last_status = Instant::now();
+            latest.stale = last_data.map(|t| t.elapsed() >= Duration::from_secs(1));
             if ctx.status_line {
                 let line = status_line(
                     ctx.run.now_s(),

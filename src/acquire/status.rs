@@ -92,6 +92,10 @@ pub struct Latest {
     pub q_pa: f64,
     /// Last speed, m/s.
     pub v_ms: f64,
+    /// Last static temperature, K.
+    pub t_k: f64,
+    /// Load cell, tunnel: no sample for a second (shown DISCONNECTED, values withheld).
+    pub stale: [bool; 2],
 }
 
 /// One line: time, rates, losses, q and forces, queue use.
@@ -120,17 +124,28 @@ pub fn status_line(
         v.join(" ")
     };
     let f = latest.ft;
+    let tunnel = if latest.stale[1] {
+        "q, T, v: TUNNEL DISCONNECTED".to_owned()
+    } else {
+        format!(
+            "q {:7.1} Pa {:6.2} psf T {:5.1} C v {:5.1} m/s",
+            latest.q_pa,
+            crate::units::pa_to_psf(latest.q_pa),
+            crate::units::k_to_degc(latest.t_k),
+            latest.v_ms
+        )
+    };
+    let loads = if latest.stale[0] {
+        "F: LOAD CELL DISCONNECTED".to_owned()
+    } else {
+        format!("F {:+8.3} {:+8.3} {:+8.3} N", f[0], f[1], f[2])
+    };
     format!(
-        "[{t_s:7.1} s] loadcell {:6.0} S/s ({}) | tunnel {:5.0} S/s ({}) | q {:7.1} Pa v {:5.1} m/s | F {:+8.3} {:+8.3} {:+8.3} N | queue {}/{}",
+        "[{t_s:7.1} s] loadcell {:6.0} S/s ({}) | tunnel {:5.0} S/s ({}) | {tunnel} | {loads} | queue {}/{}",
         rates[0],
         losses(lc),
         rates[1],
         losses(tun),
-        latest.q_pa,
-        latest.v_ms,
-        f[0],
-        f[1],
-        f[2],
         queue.0,
         queue.1
     )
@@ -158,5 +173,15 @@ mod tests {
         );
         lc.crc_errors = 1;
         assert!(status_line(1.0, [0.0; 2], &lc, &tun, &Latest::default(), (0, 1)).contains("crc 1"));
+    }
+
+    #[test]
+    fn the_line_shows_psf_and_temperature_and_a_disconnected_stream() {
+        let s = StatsSnapshot::default();
+        let latest = Latest { q_pa: 478.80259, t_k: 293.15, v_ms: 28.0, ..Default::default() };
+        let l = status_line(1.0, [0.0; 2], &s, &s, &latest, (0, 1));
+        assert!(l.contains("10.00 psf") && l.contains("T  20.0 C"), "{l}");
+        let l = status_line(1.0, [0.0; 2], &s, &s, &Latest { stale: [false, true], ..latest }, (0, 1));
+        assert!(l.contains("TUNNEL DISCONNECTED") && !l.contains("psf"), "{l}");
     }
 }

@@ -106,6 +106,16 @@ pub struct Args {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
+    /// Serve the live console at HOST:PORT while recording, or `off` (a taken port falls back to a free one).
+    #[arg(long, default_value = wtdaq::acquire::live::DEFAULT_ADDR, value_name = "ADDR|off")]
+    live: String,
+    /// The token a console bound beyond loopback needs for marks (default: one is generated and printed).
+    #[arg(long)]
+    live_token: Option<String>,
+    /// Follow this wtdaq-schedule/1 file (as `wtdaq plan --out` writes): the console prompts each
+    /// set-point and counts its hold down; the run keeps it as schedule.toml.
+    #[arg(long, value_name = "FILE")]
+    schedule: Option<PathBuf>,
 }
 
 fn secs(name: &str, s: f64) -> anyhow::Result<Duration> {
@@ -160,7 +170,11 @@ fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
 /// `sim:[?speed=X&seed=N&schedule=FILE&protocol=P&drop=P&corrupt=P]` for both
 /// streams: start the built-in virtual rig (CONTRACTS §2.5) for this run's
 /// model and attitude, and record from its loopback addresses.
-fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<wtdaq::sim::RigHandle>> {
+fn start_sim(
+    a: &Args,
+    meta: &RunMeta,
+    schedule: Option<&wtdaq::plan::Schedule>,
+) -> anyhow::Result<Option<wtdaq::sim::RigHandle>> {
     use wtdaq::sim::{ClockStart, Faults, Rig, RigConfig, SimSchedule};
     let (l, t) = (a.loadcell.starts_with("sim:"), a.tunnel.starts_with("sim:"));
     if !l && !t {
@@ -177,6 +191,10 @@ fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<wtdaq::sim::RigH
         clock: ClockStart::FirstConnect,
         ..RigConfig::default()
     };
+    if let Some(s) = schedule {
+        // --schedule drives the virtual tunnel too, unless the address names its own.
+        cfg.schedule = SimSchedule::from(s);
+    }
     let mut faults = Faults::none();
     let query = a.loadcell.split_once('?').map_or("", |(_, q)| q);
     for kv in query.split('&').filter(|s| !s.is_empty()) {
@@ -211,9 +229,43 @@ fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<wtdaq::sim::RigH
     Ok(Some(rig))
 }
 
+/// A model run needs its reference diameter before the tunnel starts, not at
+/// `wtdaq reduce` (one check; the lead may fold it into the pre-flight of issue 10).
+fn refuse_without_diameter(meta: &RunMeta) -> anyhow::Result<()> {
+    if meta.kind == RunKind::Model && meta.diameter_m.is_none() {
+        anyhow::bail!(
+            "--model `{}` is not in the model catalogue, so its reference diameter is unknown: give --diameter METRES (nothing was recorded)",
+            meta.model
+        );
+    }
+    Ok(())
+}
+
 pub fn run(a: Args) -> anyhow::Result<()> {
     let meta = meta_of(&a)?;
-    let rig = start_sim(&a, &meta)?;
+    refuse_without_diameter(&meta)?;
+    let schedule = a
+        .schedule
+        .as_ref()
+        .map(|p| wtdaq::plan::load_schedule(p).map_err(|e| anyhow::anyhow!("--schedule: {e}")))
+        .transpose()?;
+    let live = match a.live.as_str() {
+        "off" => None,
+        addr => Some((addr.to_owned(), a.live_token.clone())),
+    };
+    let (setup, notes) = wtdaq::acquire::live::ConsoleSetup::for_run(&meta, &a.out, schedule.clone())?;
+    eprint!(
+        "{}",
+        wtdaq::acquire::live::preflight(
+            &meta,
+            &a.loadcell,
+            &a.tunnel,
+            schedule.as_ref(),
+            live.is_some(),
+            &notes
+        )
+    );
+    let rig = start_sim(&a, &meta, schedule.as_ref().filter(|_| !a.loadcell.contains("schedule=")))?;
     let (lc, tn) = match &rig {
         Some(r) => (r.loadcell_uri.clone(), r.tunnel_uri.clone()),
         None => (a.loadcell.clone(), a.tunnel.clone()),
@@ -230,6 +282,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     cfg.window = a.window.max(64);
     cfg.queue = a.queue.max(4);
     cfg.status_line = !a.quiet;
+    if live.is_some() || schedule.is_some() {
+        cfg.console = Some(setup);
+    }
+    cfg.live = live;
+    cfg.schedule_file = a.schedule.clone();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -254,6 +311,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             r.loadcell.crc_errors,
             r.loadcell.overrun + r.tunnel.overrun
         );
+    }
+    if let (Some(l), Some(sched)) = (&s.live, &schedule) {
+        eprintln!("{}", wtdaq::acquire::live::planned_vs_taken(sched, l));
     }
     Ok(())
 }

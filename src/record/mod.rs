@@ -21,7 +21,7 @@ pub use meta::{FORMAT, RunKind, RunMeta, read_table};
 pub use read::{
     EventRow, LoadcellReader, LoadcellSample, ReadWarning, TunnelReader, TunnelSample, read_events,
 };
-pub use write::{LoadcellUnits, RunWriter, WriterOptions};
+pub use write::{LoadcellUnits, PRECISION, RunWriter, WriterOptions};
 
 use std::path::PathBuf;
 

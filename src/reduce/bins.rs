@@ -44,7 +44,8 @@ impl LoadcellBin {
     pub fn t_mean(&self) -> f64 {
         self.sum_t / self.n as f64
     }
-    fn add(&mut self, t: f64, ft: &[f64; 6]) {
+    /// Add one sample (the reading of a run and the live console bin alike).
+    pub fn add(&mut self, t: f64, ft: &[f64; 6]) {
         if self.n == 0 {
             self.min = *ft;
             self.max = *ft;
@@ -92,6 +93,23 @@ impl TunnelBin {
     /// Mean time, s.
     pub fn t_mean(&self) -> f64 {
         self.sum_t / self.n as f64
+    }
+    /// Add one sample, in the same order of operations as [`bin_tunnel`]
+    /// (the live console bins with it).
+    pub fn add(&mut self, s: &crate::record::TunnelSample) {
+        if self.n == 0 {
+            self.min_q_pa = s.q_pa;
+            self.max_q_pa = s.q_pa;
+        } else {
+            self.min_q_pa = self.min_q_pa.min(s.q_pa);
+            self.max_q_pa = self.max_q_pa.max(s.q_pa);
+        }
+        self.n += 1;
+        self.sum_t += s.t_s;
+        self.sum_q_pa += s.q_pa;
+        self.sum_t_k += s.t_k;
+        self.sum_rho_kgm3 += s.rho_kgm3;
+        self.sum_v_ms += s.v_ms;
     }
 }
 

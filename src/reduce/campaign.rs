@@ -206,7 +206,7 @@ pub fn find_runs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// Campaign-level configuration: tunnel and model catalogue.
-fn campaign_config(
+pub fn campaign_config(
     dir: &Path,
     opts: &ReduceOptions,
 ) -> anyhow::Result<(TunnelConfig, String, ModelCatalogue)> {
@@ -241,6 +241,23 @@ pub fn reduce_run(
     let (lc, tn) = (lc?, tn?);
     progress(tn.bytes);
     let (events, _) = record::read_events(&run_dir.join(record::EVENTS_CSV))?;
+    reduce_binned(meta, run_dir, lc, tn, events, tunnel, models, bin_s)
+}
+
+/// A run already binned, reduced: plateaus, zeros, tare curve, inventory and
+/// warnings. [`reduce_run`] calls it after reading the files; the live
+/// console (docs/contracts.md §7) calls it on the bins recorded so far.
+#[allow(clippy::too_many_arguments)]
+pub fn reduce_binned(
+    meta: RunMeta,
+    run_dir: &Path,
+    lc: Binned<LoadcellBin>,
+    tn: Binned<TunnelBin>,
+    events: Vec<EventRow>,
+    tunnel: &TunnelConfig,
+    models: &ModelCatalogue,
+    bin_s: f64,
+) -> anyhow::Result<RunReduction> {
     let mut warnings = Vec::new();
     let plateaus = plateau::find_plateaus(&tn.bins, bin_s, tunnel, &events);
     let (z0, z1) = plateau::zero_windows(&plateaus, tn.bins.len());
@@ -341,6 +358,45 @@ pub fn reduce_run(
     })
 }
 
+/// The points of one model run: every `Point` plateau reduced (zero, tare,
+/// coefficients), numbered from 1. `wtdaq reduce` and the live console
+/// (docs/contracts.md §7) both call this.
+pub fn model_points(
+    run: &RunReduction,
+    tare: Option<&TareCurve>,
+    d_m: f64,
+    u_d_m: f64,
+    area_m2: f64,
+    tunnel: &TunnelConfig,
+    bin_s: f64,
+) -> Vec<PointResult> {
+    let m = &run.meta;
+    let mut points = Vec::new();
+    for p in run.plateaus.iter().filter(|p| p.kind == PlateauKind::Point) {
+        let inp = PointInputs {
+            loadcell: &run.loadcell.bins,
+            tunnel: &run.tunnel.bins,
+            bin_s,
+            plateau: p,
+            drift: &run.drift,
+            tare,
+            alpha_deg: m.alpha_deg,
+            beta_deg: m.beta_deg,
+            d_m,
+            u_d_m,
+            area_m2,
+            cfg: tunnel,
+        };
+        if let Some(mut r) = coefficients::reduce_point(&inp) {
+            r.model = m.model.clone();
+            r.run_id = m.run_id.clone();
+            r.point = points.len() + 1;
+            points.push(r);
+        }
+    }
+    points
+}
+
 /// Reduce a whole campaign folder.
 pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<CampaignResult> {
     let (tunnel, tunnel_source, models) = campaign_config(dir, opts)?;
@@ -425,30 +481,12 @@ pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<Campa
         let curve = tare.and_then(|t| t.tare_curve.as_ref());
         let spec = models.get(&m.model);
         let d_m = run.diameter_m.expect("checked in reduce_run");
-        let mut index = 0;
-        for p in run.plateaus.iter().filter(|p| p.kind == PlateauKind::Point) {
-            let inp = PointInputs {
-                loadcell: &run.loadcell.bins,
-                tunnel: &run.tunnel.bins,
-                bin_s,
-                plateau: p,
-                drift: &run.drift,
-                tare: curve,
-                alpha_deg: m.alpha_deg,
-                beta_deg: m.beta_deg,
-                d_m,
-                u_d_m: spec.map_or(0.0, |s| s.diameter_u_m),
-                area_m2: run.area_m2.expect("area follows from diameter"),
-                cfg: &tunnel,
-            };
-            if let Some(mut r) = coefficients::reduce_point(&inp) {
-                index += 1;
-                r.model = m.model.clone();
-                r.run_id = m.run_id.clone();
-                r.point = index;
-                points.push(r);
-            }
-        }
+        let area_m2 = run.area_m2.expect("area follows from diameter");
+        let u_d_m = spec.map_or(0.0, |s| s.diameter_u_m);
+        let run_points = model_points(run, curve, d_m, u_d_m, area_m2, &tunnel, bin_s);
+        let index = run_points.len();
+        points.extend(run_points);
+        warnings.extend(crate::acquire::live::schedule_warnings(run, &points, &tunnel));
         if index == 0 {
             warnings.push(format!("{}: no steady point at or above {} psf", m.run_id, tunnel.min_q_psf));
         }

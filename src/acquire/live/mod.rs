@@ -1,0 +1,780 @@
+//! The operator's live console: what `wtdaq acquire` shows while it records
+//! (docs/contracts.md §7 and §8).
+//!
+//! The idea: the recorder hands every sample and event it writes to a
+//! [`Console`] as well. The console keeps the same 0.1 s bins `wtdaq reduce`
+//! builds from the files (sums, extremes, counts, with the reduction's own
+//! [`LoadcellBin::add`] and [`TunnelBin::add`]), so everything it shows is
+//! computed from the run as recorded so far:
+//!
+//! - the 0.1 s means of q, T, ρ, v and the six loads, and each load as a % of
+//!   the load cell's rated range (warning at 80 %, alarm at saturation);
+//! - whether each instrument is delivering: a stream with no sample for a
+//!   second is shown *disconnected* and its numbers are withheld (`null`),
+//!   never shown stale;
+//! - whether q is steady within the tunnel's tolerance, and for how long;
+//! - for a schedule-driven run (`--schedule`), the current and next
+//!   set-point with the hold counted down;
+//! - the points taken so far: once a second the bins go through
+//!   [`reduce_binned`] and [`model_points`], the very functions `wtdaq
+//!   reduce` runs on the files, with the tare curve of `--tare-run` when that
+//!   run is in the campaign folder (points are flagged "no tare" otherwise).
+//!   After the last sample the final points are the offline points, up to
+//!   the rounding of the CSV files.
+//!
+//! The HTTP side ([`server`]) serves one embedded page (`page.html`, no
+//! network loads) and `/api/status`, `/api/stream` (server-sent events) and
+//! `POST /api/mark`. A mark is queued here and written by the recorder as a
+//! `mark` event, the same as any other event, so the reduction honours it.
+
+pub mod server;
+
+use std::collections::VecDeque;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use serde_json::{Value, json};
+use tokio::sync::broadcast;
+
+use super::clock::RunClock;
+use super::status::StreamStats;
+use crate::config::{ModelCatalogue, TunnelConfig};
+use crate::plan::Schedule;
+use crate::record::{EventRow, LoadcellSample, RunKind, RunMeta, TunnelSample};
+use crate::reduce::bins::{Binned, DEFAULT_BIN_S, LoadcellBin, TunnelBin, bin_index};
+use crate::reduce::campaign::{model_points, reduce_binned};
+use crate::reduce::plateau::steady_tolerance;
+use crate::reduce::tare::TareCurve;
+use crate::reduce::{PointResult, RunReduction};
+use crate::units;
+
+pub use server::{LiveServer, serve};
+
+/// Default console address (docs/contracts.md §7).
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8750";
+
+/// A stream that has delivered nothing for this long is shown disconnected.
+pub const STALE_S: f64 = 1.0;
+
+/// Events kept for the console's log tail.
+pub const EVENT_TAIL: usize = 50;
+
+/// q must be steady this long before it counts as steady, s.
+pub const STEADY_MIN_S: f64 = 1.0;
+
+/// Load as % of range that turns the bar amber.
+pub const WARN_PCT: f64 = 80.0;
+
+/// The run's own copy of its calibration file (docs/contracts.md §8).
+pub const CALIBRATION_COPY: &str = "calibration.cal";
+
+/// The run's own copy of its schedule (docs/contracts.md §8).
+pub const SCHEDULE_COPY: &str = "schedule.toml";
+
+/// Copy the calibration and the schedule a run was recorded with into its
+/// folder, so it can be reduced again without them (a `sim:` calibration
+/// is a temporary file). Refuses to overwrite anything.
+pub fn keep_inputs(
+    run_dir: &Path,
+    calibration: Option<&Path>,
+    schedule: Option<&Path>,
+) -> anyhow::Result<()> {
+    for (src, name) in [(calibration, CALIBRATION_COPY), (schedule, SCHEDULE_COPY)] {
+        let Some(src) = src else { continue };
+        let dst = run_dir.join(name);
+        let bytes = std::fs::read(src).map_err(|e| {
+            anyhow::anyhow!("{}: cannot read it to keep a copy in the run: {e}", src.display())
+        })?;
+        let mut f = std::fs::OpenOptions::new().write(true).create_new(true).open(&dst).map_err(|e| {
+            anyhow::anyhow!("{}: cannot create it (nothing is overwritten): {e}", dst.display())
+        })?;
+        std::io::Write::write_all(&mut f, &bytes)
+            .and_then(|_| f.sync_all())
+            .map_err(|e| anyhow::anyhow!("{}: cannot write it: {e}", dst.display()))?;
+    }
+    Ok(())
+}
+
+/// How the console is set up before recording starts.
+#[derive(Debug, Clone)]
+pub struct ConsoleSetup {
+    /// The run's description.
+    pub meta: RunMeta,
+    /// The tunnel (steadiness tolerance, minimum q, load-cell range).
+    pub tunnel: TunnelConfig,
+    /// The model catalogue (diameter and its uncertainty).
+    pub models: ModelCatalogue,
+    /// The tare curve of `--tare-run`, when that run is in the campaign folder.
+    pub tare: Option<TareCurve>,
+    /// The schedule of a `--schedule` run.
+    pub schedule: Option<Schedule>,
+}
+
+impl ConsoleSetup {
+    /// The setup for a run about to be recorded into `run_dir`: the campaign
+    /// folder's tunnel and catalogue (or the built-in ones), and the tare
+    /// run's curve if it is already there. Returns the setup and what the
+    /// operator should be told (a missing tare run).
+    pub fn for_run(
+        meta: &RunMeta,
+        run_dir: &Path,
+        schedule: Option<Schedule>,
+    ) -> anyhow::Result<(ConsoleSetup, Vec<String>)> {
+        let campaign = run_dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let opts = crate::reduce::ReduceOptions::default();
+        let (tunnel, _, models) = crate::reduce::campaign::campaign_config(campaign, &opts)?;
+        let mut notes = Vec::new();
+        let mut tare = None;
+        if meta.kind == RunKind::Model {
+            match &meta.tare_run {
+                Some(id) => {
+                    let dir = campaign.join(id);
+                    if dir.join(crate::record::RUN_TOML).is_file() {
+                        let r = crate::reduce::reduce_run(&dir, &tunnel, &models, DEFAULT_BIN_S, &|_| {})?;
+                        tare = r.tare_curve;
+                        if tare.is_none() {
+                            notes.push(format!(
+                                "tare run `{id}` in {} is not a tare run: live points are shown without tare",
+                                campaign.display()
+                            ));
+                        }
+                    } else {
+                        notes.push(format!(
+                            "tare run `{id}` is not yet in {}: live points are shown flagged \"no tare\" (wtdaq reduce will need it)",
+                            campaign.display()
+                        ));
+                    }
+                }
+                None => notes.push("no --tare-run: live points are shown flagged \"no tare\"".into()),
+            }
+        }
+        Ok((ConsoleSetup { meta: meta.clone(), tunnel, models, tare, schedule }, notes))
+    }
+}
+
+/// What a set-point has come to.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SetpointState {
+    /// 1-based index in the schedule.
+    pub index: usize,
+    /// Held for its whole `hold_s`.
+    pub held: bool,
+    /// Longest time it was held steady, s.
+    pub held_s: f64,
+}
+
+/// What the console ends with, for the summary.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct ConsoleSummary {
+    /// The console's address, when it was served.
+    pub url: Option<String>,
+    /// The final points, from the reduction of everything recorded.
+    pub points: Vec<PointResult>,
+    /// Each planned set-point (schedule-driven runs).
+    pub setpoints: Vec<SetpointState>,
+    /// Planned set-points without a point (1-based indices).
+    pub setpoints_without_point: Vec<usize>,
+}
+
+struct StreamView {
+    last_wall: Option<Instant>,
+}
+
+struct Inner {
+    lc: Binned<LoadcellBin>,
+    tn: Binned<TunnelBin>,
+    events: Vec<EventRow>,
+    tail: VecDeque<EventRow>,
+    views: [StreamView; 2],
+    points: Vec<PointResult>,
+    zero: Option<[f64; 6]>,
+    tare_flag: &'static str,
+    setpoints: Vec<SetpointState>,
+    current: usize,
+    pending: Vec<(f64, &'static str, String)>,
+    mark_open: bool,
+}
+
+/// The console's state: fed by the recorder, read by the HTTP side.
+pub struct Console {
+    setup: ConsoleSetup,
+    run: Arc<RunClock>,
+    stats: [Arc<StreamStats>; 2],
+    inner: Mutex<Inner>,
+    frames: broadcast::Sender<Arc<str>>,
+    range: [f64; 6],
+    diameter_m: Option<f64>,
+    u_d_m: f64,
+    area_m2: Option<f64>,
+}
+
+/// Whether `q_pa` is at the set-point `sp_q_pa`: within the tunnel's steady
+/// tolerance, or 10 % (a tunnel is set by hand to about the planned q).
+pub fn at_setpoint(tunnel: &TunnelConfig, sp_q_pa: f64, q_pa: f64) -> bool {
+    (q_pa - sp_q_pa).abs() <= steady_tolerance(tunnel, sp_q_pa).max(0.1 * sp_q_pa.abs())
+}
+
+/// Which planned set-points have no point among `points` (1-based).
+pub fn setpoints_without_point(
+    schedule: &Schedule,
+    points: &[PointResult],
+    tunnel: &TunnelConfig,
+) -> Vec<usize> {
+    schedule
+        .setpoints
+        .iter()
+        .enumerate()
+        .filter(|(_, sp)| !points.iter().any(|p| at_setpoint(tunnel, sp.q_pa, p.q_pa)))
+        .map(|(i, _)| i + 1)
+        .collect()
+}
+
+/// `wtdaq reduce`'s warnings for a schedule-driven run (docs/contracts.md
+/// §8): one per planned set-point without a reduced point, naming the run
+/// and the set-point. `points` may hold other runs' points too.
+pub fn schedule_warnings(run: &RunReduction, points: &[PointResult], tunnel: &TunnelConfig) -> Vec<String> {
+    let Some(file) = run.meta.extra.get("schedule").and_then(|v| v.as_str()) else { return Vec::new() };
+    let id = &run.meta.run_id;
+    let path = run.dir.join(file);
+    let schedule = match crate::plan::load_schedule(&path) {
+        Ok(s) => s,
+        Err(e) => {
+            return vec![format!("{id}: its schedule cannot be read, so planned points are not checked: {e}")];
+        }
+    };
+    let mine: Vec<PointResult> = points.iter().filter(|p| &p.run_id == id).cloned().collect();
+    setpoints_without_point(&schedule, &mine, tunnel)
+        .into_iter()
+        .map(|k| {
+            let sp = &schedule.setpoints[k - 1];
+            format!(
+                "{id}: planned set-point {k} (q {:.1} Pa, {:.2} psf, hold {} s) has no reduced point",
+                sp.q_pa,
+                units::pa_to_psf(sp.q_pa),
+                sp.hold_s
+            )
+        })
+        .collect()
+}
+
+/// The pre-flight summary printed before recording: what will be recorded,
+/// from where, against what, and what the operator should know (`notes`,
+/// e.g. a tare run not yet in the campaign folder).
+pub fn preflight(
+    meta: &RunMeta,
+    loadcell: &str,
+    tunnel: &str,
+    schedule: Option<&Schedule>,
+    live: bool,
+    notes: &[String],
+) -> String {
+    let mut out = String::from("pre-flight: will record\n");
+    let what = match meta.kind {
+        RunKind::Model => format!(
+            "  run {}: model {} (d = {} m), alpha {} deg, beta {} deg, tare run {}\n",
+            meta.run_id,
+            meta.model,
+            meta.diameter_m.map_or("unknown".into(), |d| format!("{d}")),
+            meta.alpha_deg,
+            meta.beta_deg,
+            meta.tare_run.as_deref().unwrap_or("none")
+        ),
+        RunKind::Tare => format!(
+            "  run {}: tare (sting alone, {}), alpha {} deg, beta {} deg\n",
+            meta.run_id, meta.model, meta.alpha_deg, meta.beta_deg
+        ),
+    };
+    out.push_str(&what);
+    out.push_str(&format!("  load cell {loadcell}\n  tunnel    {tunnel}\n"));
+    match schedule {
+        Some(s) => {
+            let hold: f64 = s.setpoints.iter().map(|p| p.hold_s).sum();
+            let qs: Vec<String> =
+                s.setpoints.iter().map(|p| format!("{:.2}", units::pa_to_psf(p.q_pa))).collect();
+            out.push_str(&format!(
+                "  schedule: {} set-points ({} psf), {hold:.0} s of holds, kept as {SCHEDULE_COPY}\n",
+                s.setpoints.len(),
+                qs.join(", ")
+            ));
+        }
+        None => out.push_str("  no schedule: q as the tunnel is run\n"),
+    }
+    if !live {
+        out.push_str("  live console off\n");
+    }
+    for n in notes {
+        out.push_str(&format!("warning: {n}\n"));
+    }
+    out
+}
+
+/// The end-of-run comparison of a schedule-driven run: each planned
+/// set-point, whether its hold was complete, and whether it gave a point.
+pub fn planned_vs_taken(schedule: &Schedule, summary: &ConsoleSummary) -> String {
+    let n = schedule.setpoints.len();
+    let taken = n - summary.setpoints_without_point.len();
+    let mut out = format!("schedule: {n} set-points planned, {taken} taken as points\n");
+    for (i, sp) in schedule.setpoints.iter().enumerate() {
+        let held = summary.setpoints.get(i).map_or(0.0, |s| s.held_s);
+        let point = if summary.setpoints_without_point.contains(&(i + 1)) { "NO POINT" } else { "point" };
+        out.push_str(&format!(
+            "  {:>2}. q {:7.2} psf ({:7.1} Pa), hold {:4.0} s: held {:5.1} s, {point}\n",
+            i + 1,
+            units::pa_to_psf(sp.q_pa),
+            sp.q_pa,
+            sp.hold_s,
+            held
+        ));
+    }
+    out.trim_end().to_owned()
+}
+
+/// `x` as the run's files hold it: printed with `decimals` and read back.
+fn as_written(x: f64, decimals: usize) -> f64 {
+    format!("{x:.decimals$}").parse().unwrap_or(x)
+}
+
+fn num(x: f64) -> Value {
+    if x.is_finite() { json!(x) } else { Value::Null }
+}
+
+impl Console {
+    /// A console for a run on `run`'s clock with these stream counters
+    /// (load cell, tunnel).
+    pub fn new(setup: ConsoleSetup, run: Arc<RunClock>, stats: [Arc<StreamStats>; 2]) -> Arc<Console> {
+        let spec = setup.models.get(&setup.meta.model);
+        let diameter_m = setup.meta.diameter_m.or(spec.map(|s| s.diameter_m));
+        let area_m2 = setup
+            .meta
+            .reference_area_m2
+            .or(spec.and_then(|s| s.reference_area_m2))
+            .or(diameter_m.map(crate::air::disc_area));
+        let n_sp = setup.schedule.as_ref().map_or(0, |s| s.setpoints.len());
+        let tare_flag = if setup.tare.is_some() { "tare" } else { "no tare" };
+        let (frames, _) = broadcast::channel(256);
+        Arc::new(Console {
+            range: setup.tunnel.range6(),
+            u_d_m: spec.map_or(0.0, |s| s.diameter_u_m),
+            diameter_m,
+            area_m2,
+            setup,
+            run,
+            stats,
+            inner: Mutex::new(Inner {
+                lc: Binned { bin_s: DEFAULT_BIN_S, ..Default::default() },
+                tn: Binned { bin_s: DEFAULT_BIN_S, ..Default::default() },
+                events: Vec::new(),
+                tail: VecDeque::new(),
+                views: [StreamView { last_wall: None }, StreamView { last_wall: None }],
+                points: Vec::new(),
+                zero: None,
+                tare_flag,
+                setpoints: (1..=n_sp)
+                    .map(|index| SetpointState { index, held: false, held_s: 0.0 })
+                    .collect(),
+                current: 0,
+                pending: Vec::new(),
+                mark_open: false,
+            }),
+            frames,
+        })
+    }
+
+    /// The run time now: that of the latest sample recorded (the run's one
+    /// clock, docs/contracts.md §1), or the host clock before any sample.
+    fn now_s(&self, g: &Inner) -> f64 {
+        if g.lc.samples + g.tn.samples > 0 { g.lc.t_last_s.max(g.tn.t_last_s) } else { self.run.now_s() }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Load-cell samples as recorded.
+    pub fn loadcell(&self, batch: &[LoadcellSample]) {
+        let mut g = self.lock();
+        for s in batch {
+            // Binned at the time as written, so a sample falls in the bin the
+            // reduction of the file puts it in.
+            let t_s = as_written(s.t_s, 6);
+            let k = bin_index(t_s, g.lc.bin_s);
+            if k >= g.lc.bins.len() {
+                g.lc.bins.resize(k + 1, LoadcellBin::default());
+            }
+            g.lc.bins[k].add(t_s, &s.ft);
+            g.lc.t_last_s = t_s;
+        }
+        g.lc.samples += batch.len() as u64;
+        if !batch.is_empty() {
+            g.views[0].last_wall = Some(Instant::now());
+        }
+    }
+
+    /// Tunnel samples as recorded.
+    pub fn tunnel(&self, batch: &[TunnelSample]) {
+        let mut g = self.lock();
+        for s in batch {
+            // The values as `tunnel.csv` holds them (crate::record::PRECISION).
+            let p = &crate::record::PRECISION;
+            let s = TunnelSample {
+                t_s: as_written(s.t_s, 6),
+                seq: s.seq,
+                q_pa: as_written(s.q_pa, p.q_pa),
+                t_k: units::degc_to_k(as_written(units::k_to_degc(s.t_k), p.temp)),
+                rho_kgm3: as_written(s.rho_kgm3, p.rho_kgm3),
+                v_ms: as_written(s.v_ms, p.v_ms),
+            };
+            let k = bin_index(s.t_s, g.tn.bin_s);
+            if k >= g.tn.bins.len() {
+                g.tn.bins.resize(k + 1, TunnelBin::default());
+            }
+            g.tn.bins[k].add(&s);
+            g.tn.t_last_s = s.t_s;
+        }
+        g.tn.samples += batch.len() as u64;
+        if !batch.is_empty() {
+            g.views[1].last_wall = Some(Instant::now());
+        }
+    }
+
+    /// An event as recorded.
+    pub fn event(&self, t_s: f64, kind: &str, detail: &str) {
+        let t_s = as_written(t_s, 6);
+        let row = EventRow { t_s, kind: kind.to_owned(), detail: detail.to_owned() };
+        let frame: Arc<str> = format!("event: event\ndata: {}\n\n", json!(row)).into();
+        let mut g = self.lock();
+        g.tail.push_back(row.clone());
+        if g.tail.len() > EVENT_TAIL {
+            g.tail.pop_front();
+        }
+        g.events.push(row);
+        drop(g);
+        let _ = self.frames.send(frame);
+    }
+
+    /// Events the console wants written (marks, set-points), for the recorder.
+    pub fn take_pending(&self) -> Vec<(f64, &'static str, String)> {
+        std::mem::take(&mut self.lock().pending)
+    }
+
+    /// An operator's mark (`start`, `end`, or empty to toggle) at the current
+    /// run time; returns the event as it will be written.
+    pub fn mark(&self, kind: &str) -> Result<EventRow, String> {
+        let mut g = self.lock();
+        let t_s = self.now_s(&g);
+        let detail = match kind.trim() {
+            "start" => "start",
+            "end" => "end",
+            "" | "toggle" => {
+                if g.mark_open {
+                    "end"
+                } else {
+                    "start"
+                }
+            }
+            other => return Err(format!("a mark is `start` or `end`, not `{other}`")),
+        };
+        g.mark_open = detail == "start";
+        let detail = format!("{detail} (console)");
+        g.pending.push((t_s, "mark", detail.clone()));
+        Ok(EventRow { t_s, kind: "mark".into(), detail })
+    }
+
+    /// The frames the SSE clients get (status objects and events, already framed).
+    pub fn subscribe(&self) -> broadcast::Receiver<Arc<str>> {
+        self.frames.subscribe()
+    }
+
+    /// Run the reduction on the bins so far and keep its points (about once a second).
+    pub fn recompute(&self) {
+        let (lc, tn, events) = {
+            let g = self.lock();
+            (g.lc.clone(), g.tn.clone(), g.events.clone())
+        };
+        let (points, zero) = self.points_of(lc, tn, events);
+        let mut g = self.lock();
+        g.points = points;
+        g.zero = zero;
+    }
+
+    fn points_of(
+        &self,
+        lc: Binned<LoadcellBin>,
+        tn: Binned<TunnelBin>,
+        events: Vec<EventRow>,
+    ) -> (Vec<PointResult>, Option<[f64; 6]>) {
+        let s = &self.setup;
+        let Ok(run) = reduce_binned(
+            s.meta.clone(),
+            Path::new("."),
+            lc,
+            tn,
+            events,
+            &s.tunnel,
+            &s.models,
+            DEFAULT_BIN_S,
+        ) else {
+            return (Vec::new(), None);
+        };
+        let zero = run.drift.start.map(|z| z.mean);
+        if s.meta.kind != RunKind::Model {
+            return (Vec::new(), zero);
+        }
+        let (Some(d), Some(a)) = (self.diameter_m, self.area_m2) else { return (Vec::new(), zero) };
+        (model_points(&run, s.tare.as_ref(), d, self.u_d_m, a, &s.tunnel, DEFAULT_BIN_S), zero)
+    }
+
+    /// The final points, after the last sample, and what became of the schedule.
+    pub fn finish(&self, url: Option<String>) -> ConsoleSummary {
+        self.recompute();
+        let g = self.lock();
+        let without = self
+            .setup
+            .schedule
+            .as_ref()
+            .map(|s| setpoints_without_point(s, &g.points, &self.setup.tunnel))
+            .unwrap_or_default();
+        ConsoleSummary {
+            url,
+            points: g.points.clone(),
+            setpoints: g.setpoints.clone(),
+            setpoints_without_point: without,
+        }
+    }
+
+    /// The status object of docs/contracts.md §7; also moves the schedule on.
+    pub fn status(&self) -> Value {
+        let now = Instant::now();
+        let mut g = self.lock();
+        let bin_s = g.tn.bin_s;
+        let connected: [bool; 2] =
+            std::array::from_fn(|i| g.views[i].last_wall.is_some_and(|t| (now - t).as_secs_f64() < STALE_S));
+        let stats = [self.stats[0].snapshot(), self.stats[1].snapshot()];
+        // The last complete bin is the one before the last (still filling).
+        let last_tn = g.tn.bins.len().checked_sub(2).map(|k| g.tn.bins[k]).filter(|b| b.n > 0);
+        let last_lc = g.lc.bins.len().checked_sub(2).map(|k| g.lc.bins[k]).filter(|b| b.n > 0);
+        let rate = |n: &[u32]| n.iter().map(|&x| x as f64).sum::<f64>() / (n.len().max(1) as f64 * bin_s);
+        let recent = |len: usize| len.saturating_sub(11)..len.saturating_sub(1);
+        let lc_rate = rate(&g.lc.bins[recent(g.lc.bins.len())].iter().map(|b| b.n).collect::<Vec<_>>());
+        let tn_rate = rate(&g.tn.bins[recent(g.tn.bins.len())].iter().map(|b| b.n).collect::<Vec<_>>());
+        let stream = |i: usize, rate_hz: f64| {
+            let s = &stats[i];
+            json!({
+                "connected": connected[i],
+                "rate_hz": if connected[i] { num(rate_hz) } else { json!(0.0) },
+                "samples": s.samples,
+                "lost": s.lost,
+                "reconnects": s.reconnects,
+                "overrun": s.overrun,
+                "bad": s.bad_lines + s.crc_errors + s.bad_records,
+                "saturations": s.saturations,
+            })
+        };
+        let tun = last_tn.filter(|_| connected[1]);
+        let mean = |f: fn(&TunnelBin) -> f64| tun.map_or(Value::Null, |b| num(f(&b) / b.n as f64));
+        let q_pa = tun.map(|b| b.q_pa());
+        let lcb = last_lc.filter(|_| connected[0]);
+        let zero = g.zero.unwrap_or([0.0; 6]);
+        let loads = lcb.map(|b| {
+            let m = b.mean();
+            std::array::from_fn::<f64, 6, _>(|i| m[i] - zero[i])
+        });
+        let load_pct: Vec<Value> = (0..6)
+            .map(|i| match lcb {
+                Some(b) if self.range[i] > 0.0 => {
+                    num(100.0 * b.max[i].abs().max(b.min[i].abs()) / self.range[i])
+                }
+                _ => Value::Null,
+            })
+            .collect();
+        // Steadiness: how long the 0.1 s means of q have stayed within the
+        // tunnel's tolerance of the mean of the last second.
+        let (steady, steady_s) =
+            if connected[1] { steady_of(&g.tn.bins, bin_s, &self.setup.tunnel) } else { (false, 0.0) };
+        let setpoint = self.advance_schedule(&mut g, steady, steady_s, q_pa);
+        let points: Vec<Value> = g
+            .points
+            .iter()
+            .map(|p| {
+                json!({
+                    "point": p.point, "q_pa": num(p.q_pa), "q_psf": num(units::pa_to_psf(p.q_pa)),
+                    "re_eff": num(p.re_eff), "cd": num(p.cd), "u_cd": num(p.u_cd),
+                    "t_start_s": num(p.t_start_s), "t_end_s": num(p.t_end_s),
+                    "tare": g.tare_flag, "drift_corrected": p.drift_corrected,
+                })
+            })
+            .collect();
+        let t_s = self.now_s(&g);
+        json!({
+            "run_id": self.setup.meta.run_id,
+            "model": self.setup.meta.model,
+            "kind": self.setup.meta.kind.as_str(),
+            "t_s": num(t_s),
+            "loadcell": stream(0, lc_rate),
+            "tunnel": stream(1, tn_rate),
+            "q_pa": q_pa.map_or(Value::Null, num),
+            "q_psf": q_pa.map_or(Value::Null, |q| num(units::pa_to_psf(q))),
+            "t_c": tun.map_or(Value::Null, |b| num(units::k_to_degc(b.sum_t_k / b.n as f64))),
+            "rho_kgm3": mean(|b| b.sum_rho_kgm3),
+            "v_ms": mean(|b| b.sum_v_ms),
+            "forces_n": loads.map_or(Value::Null, |l| json!([num(l[0]), num(l[1]), num(l[2])])),
+            "torques_nm": loads.map_or(Value::Null, |l| json!([num(l[3]), num(l[4]), num(l[5])])),
+            "zero_known": g.zero.is_some(),
+            "load_pct": load_pct,
+            "load_warn_pct": WARN_PCT,
+            "steady": steady,
+            "steady_s": num(steady_s),
+            "setpoint": setpoint,
+            "points": points,
+            "tare": g.tare_flag,
+            "events": g.tail.iter().rev().take(20).collect::<Vec<_>>(),
+            "mark_open": g.mark_open,
+        })
+    }
+
+    fn advance_schedule(&self, g: &mut Inner, steady: bool, steady_s: f64, q_pa: Option<f64>) -> Value {
+        let Some(sched) = &self.setup.schedule else { return Value::Null };
+        let tunnel = &self.setup.tunnel;
+        let n = sched.setpoints.len();
+        if let (true, Some(q)) = (steady, q_pa) {
+            // The tunnel may have moved on to a later set-point: follow it.
+            if let Some(j) = (g.current..n).find(|&j| at_setpoint(tunnel, sched.setpoints[j].q_pa, q))
+                && j > g.current
+            {
+                let t = self.now_s(g);
+                for k in g.current..j {
+                    if !g.setpoints[k].held {
+                        g.pending.push((
+                            t,
+                            "setpoint",
+                            format!("set-point {} left before its hold was complete", k + 1),
+                        ));
+                    }
+                }
+                g.current = j;
+            }
+        }
+        if g.current >= n {
+            return json!({"index": null, "done": true, "planned": n,
+                "held": g.setpoints.iter().filter(|s| s.held).count()});
+        }
+        let k = g.current;
+        let sp = &sched.setpoints[k];
+        let here = steady && q_pa.is_some_and(|q| at_setpoint(tunnel, sp.q_pa, q));
+        let held_s = if here { steady_s } else { 0.0 };
+        let st = &mut g.setpoints[k];
+        st.held_s = st.held_s.max(held_s);
+        let remaining = (sp.hold_s - held_s).max(0.0);
+        if here && held_s >= sp.hold_s && !st.held {
+            st.held = true;
+            let t = self.now_s(g);
+            g.pending.push((
+                t,
+                "setpoint",
+                format!("set-point {} (q {:.1} Pa) held {:.0} s", k + 1, sp.q_pa, sp.hold_s),
+            ));
+            g.current += 1;
+        }
+        let next = sched.setpoints.get(k + 1).map(|s| json!({"index": k + 2, "q_pa": num(s.q_pa), "q_psf": num(units::pa_to_psf(s.q_pa)), "hold_s": num(s.hold_s)}));
+        json!({
+            "index": k + 1,
+            "of": n,
+            "q_pa": num(sp.q_pa),
+            "q_psf": num(units::pa_to_psf(sp.q_pa)),
+            "hold_s": num(sp.hold_s),
+            "held_s": num(held_s),
+            "remaining": num(remaining),
+            "at_setpoint": here,
+            "next": next,
+            "done": false,
+        })
+    }
+
+    /// Decimated history for the whole-run charts: every `every`-th 0.1 s
+    /// bin as `[t_s, q_pa, fx, fy, fz, tx, ty, tz]` (zero removed when known).
+    pub fn history(&self, every: usize) -> Value {
+        let g = self.lock();
+        let zero = g.zero.unwrap_or([0.0; 6]);
+        let n = g.tn.bins.len().min(g.lc.bins.len()).saturating_sub(1);
+        let rows: Vec<Value> = (0..n)
+            .step_by(every.max(1))
+            .filter(|&k| g.tn.bins[k].n > 0 && g.lc.bins[k].n > 0)
+            .map(|k| {
+                let m = g.lc.bins[k].mean();
+                let mut row = vec![num(g.tn.bins[k].t_mean()), num(g.tn.bins[k].q_pa())];
+                row.extend((0..6).map(|i| num(m[i] - zero[i])));
+                Value::Array(row)
+            })
+            .collect();
+        json!({ "rows": rows })
+    }
+
+    /// Publish the status to the SSE clients.
+    pub fn publish(&self) {
+        if self.frames.receiver_count() == 0 {
+            // Still move the schedule on.
+            let _ = self.status();
+            return;
+        }
+        let frame: Arc<str> = format!("event: status\ndata: {}\n\n", self.status()).into();
+        let _ = self.frames.send(frame);
+    }
+}
+
+/// Whether q is steady and for how long, from the complete 0.1 s bins.
+fn steady_of(bins: &[TunnelBin], bin_s: f64, tunnel: &TunnelConfig) -> (bool, f64) {
+    let done = &bins[..bins.len().saturating_sub(1)];
+    let per_s = (STEADY_MIN_S / bin_s).round() as usize;
+    if done.len() < per_s {
+        return (false, 0.0);
+    }
+    let last = &done[done.len() - per_s..];
+    if last.iter().any(|b| b.n == 0) {
+        return (false, 0.0);
+    }
+    let q_ref = last.iter().map(|b| b.q_pa()).sum::<f64>() / per_s as f64;
+    let tol = steady_tolerance(tunnel, q_ref);
+    let held = done.iter().rev().take_while(|b| b.n > 0 && (b.q_pa() - q_ref).abs() <= tol).count();
+    let steady_s = held as f64 * bin_s;
+    (held >= per_s, steady_s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bins_of(q: &[f64]) -> Vec<TunnelBin> {
+        q.iter()
+            .map(|&q| {
+                let mut b = TunnelBin::default();
+                b.add(&TunnelSample { t_s: 0.0, seq: None, q_pa: q, t_k: 293.0, rho_kgm3: 1.2, v_ms: 1.0 });
+                b
+            })
+            .collect()
+    }
+
+    #[test]
+    fn steady_counts_the_time_within_tolerance() {
+        let cfg = TunnelConfig::ncsu();
+        // A ramp, then 3 s flat at 300 Pa, then a bin still filling.
+        let mut q: Vec<f64> = (0..20).map(|k| 100.0 + 10.0 * k as f64).collect();
+        q.extend(std::iter::repeat_n(300.0, 30));
+        q.push(0.0);
+        let (steady, s) = steady_of(&bins_of(&q), 0.1, &cfg);
+        assert!(steady);
+        assert!((s - 3.0).abs() < 0.25, "{s}");
+        // Still ramping: not steady.
+        let ramp: Vec<f64> = (0..40).map(|k| 100.0 + 20.0 * k as f64).collect();
+        assert!(!steady_of(&bins_of(&ramp), 0.1, &cfg).0);
+    }
+
+    #[test]
+    fn setpoints_match_within_ten_percent_or_the_tolerance() {
+        let cfg = TunnelConfig::ncsu();
+        assert!(at_setpoint(&cfg, 300.0, 320.0));
+        assert!(!at_setpoint(&cfg, 300.0, 340.0));
+        // Near zero the absolute tolerance applies.
+        assert!(at_setpoint(&cfg, 0.0, steady_tolerance(&cfg, 0.0) * 0.5));
+    }
+}

@@ -1,0 +1,407 @@
+//! The live console (docs/contracts.md §7) and schedule-driven runs (§8),
+//! against a real `wtdaq acquire` on the virtual rig: every endpoint over
+//! real loopback HTTP (JSON keys and units, SSE framing, marks landing in
+//! events.csv, the token rule, the loopback default), the run's own copies
+//! of its schedule and calibration, the planned-against-taken summary and
+//! `wtdaq reduce`'s warnings; and the final live points against `wtdaq
+//! reduce`'s for the same run.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use wtdaq::record::{RunKind, RunMeta, read_events};
+
+/// One HTTP/1.1 request over a fresh connection: (status, headers, body).
+fn http(url: &str, method: &str, path: &str, headers: &[(&str, &str)], body: &str) -> (u16, String, String) {
+    let host = url.trim_start_matches("http://").trim_end_matches('/');
+    let mut s = TcpStream::connect(host).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        body.len()
+    );
+    for (k, v) in headers {
+        req.push_str(&format!("{k}: {v}\r\n"));
+    }
+    req.push_str("\r\n");
+    req.push_str(body);
+    s.write_all(req.as_bytes()).unwrap();
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).unwrap();
+    let text = String::from_utf8_lossy(&raw).into_owned();
+    let (head, rest) = text.split_once("\r\n\r\n").unwrap();
+    let code = head.split_whitespace().nth(1).unwrap().parse().unwrap();
+    (code, head.to_ascii_lowercase(), rest.to_owned())
+}
+
+fn json_of(url: &str, path: &str) -> Value {
+    let (code, head, body) = http(url, "GET", path, &[], "");
+    assert_eq!(code, 200, "{path}: {body}");
+    assert!(head.contains("application/json"), "{head}");
+    serde_json::from_str(&body).unwrap_or_else(|e| panic!("{path}: {e}: {body}"))
+}
+
+/// Start `wtdaq acquire` and wait for its `live:` line; returns the child,
+/// the URL (with any token) and the rest of stderr as it comes.
+fn start(args: &[&str]) -> (Child, String, mpsc::Receiver<String>, Vec<String>) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+        .arg("acquire")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let err = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(err).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let t0 = Instant::now();
+    let mut seen = Vec::new();
+    while t0.elapsed() < Duration::from_secs(20) {
+        if let Ok(l) = rx.recv_timeout(Duration::from_millis(100)) {
+            if let Some(u) = l.strip_prefix("live: ") {
+                let url = u.split_whitespace().next().unwrap().to_owned();
+                return (child, url, rx, seen);
+            }
+            seen.push(l);
+        }
+    }
+    let _ = child.kill();
+    panic!("no `live:` line on stderr: {seen:?}");
+}
+
+fn finish(mut child: Child, rx: mpsc::Receiver<String>) -> (String, String) {
+    let mut out = String::new();
+    child.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    let st = child.wait().unwrap();
+    let err: Vec<String> = rx.iter().collect();
+    let err = err.join("\n");
+    assert!(st.success(), "{err}");
+    (out, err)
+}
+
+fn write_schedule(path: &Path, setpoints: &[(f64, f64)]) {
+    let mut s = String::from("format = \"wtdaq-schedule/1\"\nwind_off_s = 11.0\ntransition_s = 4.0\n");
+    for (q, hold) in setpoints {
+        s.push_str(&format!("[[setpoint]]\nq_pa = {q}\nhold_s = {hold}\n"));
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+/// Read SSE from `/api/stream` for `secs`: the frames as (event, data).
+fn read_stream(url: &str, secs: f64) -> (String, Vec<(String, String)>) {
+    let host = url.trim_start_matches("http://").trim_end_matches('/').to_owned();
+    let mut s = TcpStream::connect(&host).unwrap();
+    s.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    write!(s, "GET /api/stream HTTP/1.1\r\nHost: {host}\r\nAccept: text/event-stream\r\n\r\n").unwrap();
+    let t0 = Instant::now();
+    let mut raw = Vec::new();
+    let mut buf = [0u8; 65536];
+    while t0.elapsed().as_secs_f64() < secs {
+        match s.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => raw.extend_from_slice(&buf[..n]),
+            Err(_) => {}
+        }
+    }
+    let text = String::from_utf8_lossy(&raw).into_owned();
+    let (head, body) = text.split_once("\r\n\r\n").unwrap();
+    // Chunked transfer: strip the chunk-size lines (hex alone on a line).
+    let mut frames = Vec::new();
+    let (mut ev, mut data) = (String::new(), String::new());
+    for line in body.split("\r\n").flat_map(|c| c.split('\n')) {
+        if let Some(e) = line.strip_prefix("event: ") {
+            ev = e.to_owned();
+        } else if let Some(d) = line.strip_prefix("data: ") {
+            data = d.to_owned();
+        } else if line.is_empty() && !ev.is_empty() && !data.is_empty() {
+            frames.push((std::mem::take(&mut ev), std::mem::take(&mut data)));
+        }
+    }
+    (head.to_ascii_lowercase(), frames)
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+/// Every endpoint during a schedule-driven run on the virtual rig, then the
+/// run's own copies, the planned-against-taken summary and the reduction's
+/// warning for the set-point that was planned but never run.
+#[test]
+fn the_console_serves_a_schedule_driven_run() {
+    let dir = tempfile::tempdir().unwrap();
+    // The plan: 120 Pa then 400 Pa; the tunnel (the rig) only runs 400 Pa.
+    let plan = dir.path().join("plan.toml");
+    write_schedule(&plan, &[(120.0, 12.0), (400.0, 12.0)]);
+    let tunnel = dir.path().join("tunnel.toml");
+    write_schedule(&tunnel, &[(400.0, 24.0)]);
+    let campaign = dir.path().join("c");
+    let run = campaign.join("sphere-a0");
+    let (child, url, rx, before) = start(&[
+        "--loadcell",
+        &format!("sim:?speed=8&seed=5&schedule={}", tunnel.display()),
+        "--tunnel",
+        "sim:",
+        "--out",
+        run.to_str().unwrap(),
+        "--model",
+        "sphere",
+        "--schedule",
+        plan.to_str().unwrap(),
+        "--live",
+        "127.0.0.1:0",
+        "--quiet",
+    ]);
+    assert!(url.starts_with("http://127.0.0.1:"), "{url}");
+
+    // The page: self-contained, updating from the stream.
+    let (code, head, page) = http(&url, "GET", "/", &[], "");
+    assert_eq!(code, 200);
+    assert!(head.contains("text/html"), "{head}");
+    assert!(page.contains("<canvas") && page.contains("api/stream"), "the page draws and streams");
+    for external in ["src=\"http", "href=\"http", "@import", "<link"] {
+        assert!(!page.contains(external), "the page loads nothing from the network: found {external}");
+    }
+
+    // Status while q is up (the rig holds 400 Pa from about 1.9 s to 4.9 s of host time).
+    let t0 = Instant::now();
+    let mut st = json_of(&url, "/api/status");
+    while t0.elapsed() < Duration::from_secs(15)
+        && !(st["q_pa"].as_f64().unwrap_or(0.0) > 300.0 && st["steady"] == true)
+    {
+        std::thread::sleep(Duration::from_millis(100));
+        st = json_of(&url, "/api/status");
+    }
+    assert_eq!(st["run_id"], "sphere-a0");
+    let q_pa = st["q_pa"].as_f64().expect("q_pa");
+    assert!(close(q_pa, 400.0, 40.0), "{st}");
+    assert!(close(st["q_psf"].as_f64().unwrap(), q_pa / 47.880259, 1e-6), "q_psf is q_pa in psf: {st}");
+    let t_c = st["t_c"].as_f64().unwrap();
+    assert!((0.0..50.0).contains(&t_c), "t_c in °C: {st}");
+    let rho = st["rho_kgm3"].as_f64().unwrap();
+    assert!((0.9..1.4).contains(&rho), "rho in kg/m³: {st}");
+    let v = st["v_ms"].as_f64().unwrap();
+    assert!(close(v, (2.0 * q_pa / rho).sqrt(), 1.0), "v = sqrt(2q/rho) in m/s: {st}");
+    for s in ["loadcell", "tunnel"] {
+        assert_eq!(st[s]["connected"], true, "{st}");
+        for k in ["rate_hz", "samples", "lost"] {
+            assert!(st[s][k].is_number(), "{s}.{k}: {st}");
+        }
+    }
+    let lc_rate = st["loadcell"]["rate_hz"].as_f64().unwrap();
+    assert!(close(lc_rate, 10_000.0, 1500.0), "load-cell rate in run-time Hz: {st}");
+    let tn_rate = st["tunnel"]["rate_hz"].as_f64().unwrap();
+    assert!(close(tn_rate, 1000.0, 150.0), "{st}");
+    assert_eq!(st["forces_n"].as_array().unwrap().len(), 3);
+    assert_eq!(st["torques_nm"].as_array().unwrap().len(), 3);
+    // Drag of sphere and sting at 400 Pa, along the free stream (body y at α = β = 0):
+    // at least the sphere's C_D q S (C_D ≈ 0.4), and far above the cross loads.
+    let f: Vec<f64> = (0..3).map(|i| st["forces_n"][i].as_f64().unwrap()).collect();
+    assert!(f[1].abs() > 0.4 * q_pa * std::f64::consts::PI * 0.04 * 0.04, "{st}");
+    assert!(f[1].abs() > 10.0 * f[0].abs().max(f[2].abs()), "{st}");
+    let pct = st["load_pct"].as_array().unwrap();
+    assert_eq!(pct.len(), 6);
+    assert!(pct.iter().all(|p| p.as_f64().is_some_and(|p| (0.0..100.0).contains(&p))), "{st}");
+    assert!(st["steady_s"].as_f64().unwrap() >= 1.0, "{st}");
+    // The console has moved past the set-point the tunnel skipped.
+    let sp = &st["setpoint"];
+    assert_eq!(sp["index"], 2, "{st}");
+    assert_eq!(sp["q_pa"], 400.0);
+    assert!(close(sp["q_psf"].as_f64().unwrap(), 400.0 / 47.880259, 1e-6));
+    assert_eq!(sp["hold_s"], 12.0);
+    let (held, rem) = (sp["held_s"].as_f64().unwrap(), sp["remaining"].as_f64().unwrap());
+    assert!(held > 0.0 && close(held + rem, 12.0, 1e-9), "remaining counts the hold down: {sp}");
+    assert!(st["points"].is_array());
+
+    // SSE: the status at least 5 times a second, well framed, and each
+    // event as it is recorded (a mark posted while listening).
+    let u = url.clone();
+    let listener = std::thread::spawn(move || read_stream(&u, 1.2));
+    std::thread::sleep(Duration::from_millis(300));
+    let (code, _, body) = http(&url, "POST", "/api/mark", &[], "start");
+    assert_eq!(code, 200, "{body}");
+    let m: Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(m["kind"], "mark");
+    assert!(m["detail"].as_str().unwrap().starts_with("start"));
+    let t_start = m["t_s"].as_f64().unwrap();
+    let (head, frames) = listener.join().unwrap();
+    assert!(head.contains("text/event-stream"), "{head}");
+    let statuses: Vec<Value> =
+        frames.iter().filter(|(e, _)| e == "status").map(|(_, d)| serde_json::from_str(d).unwrap()).collect();
+    assert!(statuses.len() >= 6, "{} status frames in 1.2 s", statuses.len());
+    assert!(statuses.iter().all(|s| s["run_id"] == "sphere-a0" && s["t_s"].is_number()));
+    let ts: Vec<f64> = statuses.iter().map(|s| s["t_s"].as_f64().unwrap()).collect();
+    assert!(ts.windows(2).all(|w| w[1] >= w[0]), "run time goes forward: {ts:?}");
+    let ev: Vec<Value> =
+        frames.iter().filter(|(e, _)| e == "event").map(|(_, d)| serde_json::from_str(d).unwrap()).collect();
+    assert!(
+        ev.iter().any(|e| e["kind"] == "mark" && e["detail"].as_str().unwrap().starts_with("start")),
+        "{ev:?}"
+    );
+
+    // The end mark by query; a wrong kind is refused.
+    let (code, _, body) = http(&url, "POST", "/api/mark?kind=end", &[], "");
+    assert_eq!(code, 200, "{body}");
+    let (code, _, body) = http(&url, "POST", "/api/mark?kind=sideways", &[], "");
+    assert_eq!(code, 400);
+    assert!(body.contains("`start` or `end`"), "{body}");
+    // The whole-run history for the charts.
+    let h = json_of(&url, "/api/history");
+    assert!(h["rows"].as_array().unwrap().len() > 10 && h["rows"][0].as_array().unwrap().len() == 8, "{h}");
+
+    let (_, err) = finish(child, rx);
+    // Planned against taken: set-point 1 never ran.
+    assert!(err.contains("schedule: 2 set-points planned, 1 taken as points"), "{err}");
+    assert!(err.lines().any(|l| l.contains(" 1. q") && l.contains("NO POINT")), "{err}");
+    let before = before.join("\n");
+    assert!(before.contains("pre-flight: will record") && before.contains("2 set-points"), "{before}");
+    assert!(before.contains("no --tare-run"), "{before}");
+
+    let (events, _) = read_events(&run.join("events.csv")).unwrap();
+    let marks: Vec<_> = events.iter().filter(|e| e.kind == "mark").collect();
+    assert_eq!(marks.len(), 2, "{events:?}");
+    assert!(marks[0].detail.starts_with("start") && marks[1].detail.starts_with("end"));
+    assert!(close(marks[0].t_s, t_start, 1e-5));
+
+    // The run keeps its schedule and its calibration.
+    let meta = RunMeta::load(&run).unwrap();
+    assert_eq!(meta.extra["schedule"].as_str(), Some("schedule.toml"));
+    assert_eq!(std::fs::read(run.join("schedule.toml")).unwrap(), std::fs::read(&plan).unwrap());
+    assert_eq!(meta.calibration.as_deref(), Some("calibration.cal"));
+    let cal = wtdaq::reduce::campaign::sha256_file(&run.join("calibration.cal")).unwrap();
+    assert_eq!(meta.extra["calibration_sha256"].as_str(), Some(cal.sha256.as_str()));
+    wtdaq::calibration::Calibration::load(&run.join("calibration.cal")).unwrap();
+
+    // wtdaq reduce names the run and the planned set-point without a point.
+    let res = wtdaq::reduce::reduce_campaign(&campaign, &Default::default()).unwrap();
+    let w: Vec<_> = res.warnings.iter().filter(|w| w.contains("planned set-point")).collect();
+    assert_eq!(w.len(), 1, "{:?}", res.warnings);
+    assert!(w[0].starts_with("sphere-a0: planned set-point 1 (q 120.0 Pa"), "{w:?}");
+}
+
+/// Beyond loopback a mark needs the token (reading does not); the default
+/// address is loopback.
+#[test]
+fn the_token_rule_and_the_loopback_default() {
+    let dir = tempfile::tempdir().unwrap();
+    let sched = dir.path().join("s.toml");
+    write_schedule(&sched, &[(300.0, 20.0)]);
+    let sim = format!("sim:?speed=8&seed=2&schedule={}", sched.display());
+    let base = |out: &str| {
+        vec![
+            "--loadcell".to_owned(),
+            sim.clone(),
+            "--tunnel".into(),
+            "sim:".into(),
+            "--out".into(),
+            dir.path().join("c").join(out).display().to_string(),
+            "--kind".into(),
+            "tare".into(),
+            "--quiet".into(),
+        ]
+    };
+    let mut a = base("sting-a0");
+    a.extend(["--live".into(), "0.0.0.0:0".into()]);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let (child, url, rx, _) = start(&a);
+    let (url, token) = url.split_once("?token=").expect("a generated token is printed");
+    assert!(token.len() >= 16, "{token}");
+    assert_eq!(json_of(url, "/api/status")["kind"], "tare", "reading needs no token");
+    let (code, _, body) = http(url, "POST", "/api/mark", &[], "start");
+    assert_eq!(code, 401, "{body}");
+    assert!(body.contains("token"), "{body}");
+    let (code, _, _) = http(url, "POST", "/api/mark?kind=start&token=wrong", &[], "");
+    assert_eq!(code, 401);
+    let (code, _, body) = http(url, "POST", &format!("/api/mark?kind=start&token={token}"), &[], "");
+    assert_eq!(code, 200, "{body}");
+    let bearer = format!("Bearer {token}");
+    let (code, _, body) = http(url, "POST", "/api/mark", &[("Authorization", &bearer)], "end");
+    assert_eq!(code, 200, "{body}");
+
+    // No --live: the default address, on loopback (or a free loopback port if 8750 is taken).
+    let b = base("sting-a1");
+    let b: Vec<&str> = b.iter().map(String::as_str).collect();
+    let (child2, url2, rx2, _) = start(&b);
+    assert!(url2.starts_with("http://127.0.0.1:") && !url2.contains("token"), "{url2}");
+    let (code, _, _) = http(&url2, "POST", "/api/mark", &[], "start");
+    assert_eq!(code, 200, "on loopback anyone on the machine may mark");
+    finish(child, rx);
+    finish(child2, rx2);
+    let (events, _) = read_events(&dir.path().join("c/sting-a0/events.csv")).unwrap();
+    assert_eq!(events.iter().filter(|e| e.kind == "mark").count(), 2, "the refused marks were not written");
+}
+
+/// The final live points are `wtdaq reduce`'s points for the same run, tare included.
+#[test]
+fn final_live_points_equal_the_offline_reduction() {
+    use wtdaq::acquire::live::ConsoleSetup;
+    use wtdaq::acquire::{AcquireConfig, acquire};
+    use wtdaq::sim::{ClockStart, Rig, RigConfig, SimSchedule};
+
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = dir.path().join("c");
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    let schedule = SimSchedule {
+        wind_off_s: 10.0,
+        transition_s: 4.0,
+        setpoints: [150.0, 450.0].iter().map(|&q| (q, 10.0)).collect(),
+    };
+    let speed = 10.0;
+    let mut live = Vec::new();
+    for (id, model, tare) in [("sting-a0", "sting", None), ("sphere-a0", "sphere", Some("sting-a0"))] {
+        let rig = Rig::start(RigConfig {
+            model: model.into(),
+            schedule: schedule.clone(),
+            speed,
+            seed: 11,
+            clock: ClockStart::FirstConnect,
+            cal_path: Some(dir.path().join(format!("{id}.cal"))),
+            ..RigConfig::default()
+        })
+        .unwrap();
+        let kind = if tare.is_none() { RunKind::Tare } else { RunKind::Model };
+        let mut meta = RunMeta::new(id, kind, model);
+        meta.diameter_m = (kind == RunKind::Model).then_some(rig.diameter_m);
+        meta.tare_run = tare.map(String::from);
+        let out = campaign.join(id);
+        let (setup, notes) = ConsoleSetup::for_run(&meta, &out, None).unwrap();
+        if kind == RunKind::Model {
+            assert!(
+                setup.tare.is_some() && notes.is_empty(),
+                "the tare run is read from the campaign: {notes:?}"
+            );
+        }
+        let mut cfg = AcquireConfig::new(&rig.loadcell_uri, &rig.tunnel_uri, &out, meta);
+        cfg.duration = Some(Duration::from_secs_f64((rig.duration_s - 2.0) / speed));
+        cfg.signals = false;
+        cfg.console = Some(setup);
+        cfg.live = Some(("127.0.0.1:0".into(), None));
+        let s = rt.block_on(acquire(cfg, None)).unwrap();
+        live = s.live.unwrap().points;
+    }
+    let res = wtdaq::reduce::reduce_campaign(&campaign, &Default::default()).unwrap();
+    let offline: Vec<_> = res.points.iter().filter(|p| p.run_id == "sphere-a0").collect();
+    assert_eq!(live.len(), 2, "{live:?}");
+    assert_eq!(live.len(), offline.len());
+    for (l, o) in live.iter().zip(&offline) {
+        assert_eq!(l.point, o.point);
+        assert_eq!((l.t_start_s, l.t_end_s), (o.t_start_s, o.t_end_s), "the same window");
+        assert_eq!(l.tare, o.tare);
+        assert_eq!(l.drift_corrected, o.drift_corrected);
+        assert_eq!(l.samples_loadcell, o.samples_loadcell);
+        // Equal up to the rounding of the numbers in the CSV files (1e-6 N).
+        assert!(close(l.cd, o.cd, 1e-6), "cd {} vs {}", l.cd, o.cd);
+        assert!(close(l.u_cd, o.u_cd, 1e-6), "u_cd {} vs {}", l.u_cd, o.u_cd);
+        assert!(close(l.re_eff, o.re_eff, 1e-6 * o.re_eff), "re_eff {} vs {}", l.re_eff, o.re_eff);
+        assert!(close(l.q_pa, o.q_pa, 1e-9), "q {} vs {}", l.q_pa, o.q_pa);
+    }
+}
