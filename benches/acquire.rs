@@ -10,6 +10,8 @@
 //!    behind. Reported: the highest R with no loss.
 //! 3. CPU: the real `wtdaq acquire` binary recording 10 kHz gauge frames and
 //!    the 1 kHz tunnel for 10 s; user+system CPU over wall time.
+//! 4. The same with the live console served and two SSE clients connected
+//!    (the rig in its own `wtdaq sim` process): CPU, losses, frames sent.
 
 use std::io::Write;
 use std::net::TcpListener;
@@ -270,6 +272,96 @@ fn cpu_of_binary() {
     );
 }
 
+/// The live console's cost: `wtdaq acquire --live` recording 10 kHz gauge
+/// frames + the 1 kHz tunnel from a `wtdaq sim` process (so the rig's CPU is
+/// not counted) for `secs`, with two SSE clients reading `/api/stream`
+/// throughout. Returns (CPU s, wall s, lost + overrun, status frames read).
+fn run_live(secs: u32) -> (f64, f64, u64, usize) {
+    use std::io::{BufRead, BufReader, Read};
+    let dir = tempfile::tempdir().unwrap();
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+        .args(["sim", "--speed", "1", "--cal", dir.path().join("sim.cal").to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(sim.stdout.take().unwrap()).lines().map_while(Result::ok);
+    let (mut lc, mut tn) = (None, None);
+    for l in lines.by_ref() {
+        if let Some(u) = l.strip_prefix("loadcell-uri=") {
+            lc = Some(u.to_owned());
+        } else if let Some(u) = l.strip_prefix("tunnel-uri=") {
+            tn = Some(u.to_owned());
+        }
+        if lc.is_some() && tn.is_some() {
+            break;
+        }
+    }
+    std::thread::spawn(move || for _ in lines {});
+    let (lc, tn) = (lc.expect("sim printed its load-cell address"), tn.expect("and its tunnel's"));
+    let cpu0 = children_cpu_s();
+    let t = Instant::now();
+    let mut acq = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+        .args(["acquire", "--loadcell", &lc, "--tunnel", &tn, "--out"])
+        .arg(dir.path().join("c").join("live"))
+        .args([
+            "--model",
+            "sphere",
+            "--duration",
+            &secs.to_string(),
+            "--quiet",
+            "--json",
+            "--live",
+            "127.0.0.1:0",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(acq.stderr.take().unwrap()).lines().map_while(Result::ok);
+    let url = err.by_ref().find_map(|l| l.strip_prefix("live: ").map(|u| u.trim().to_owned())).unwrap();
+    std::thread::spawn(move || for _ in err {});
+    let host = url.trim_start_matches("http://").trim_end_matches('/').to_owned();
+    let clients: Vec<_> = (0..2)
+        .map(|_| {
+            let host = host.clone();
+            std::thread::spawn(move || {
+                let mut s = std::net::TcpStream::connect(&host).unwrap();
+                write!(s, "GET /api/stream HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+                let mut text = Vec::new();
+                let _ = s.read_to_end(&mut text);
+                String::from_utf8_lossy(&text).matches("event: status").count()
+            })
+        })
+        .collect();
+    let mut out = String::new();
+    acq.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    assert!(acq.wait().unwrap().success());
+    let wall = t.elapsed().as_secs_f64();
+    let cpu = children_cpu_s() - cpu0;
+    let frames: usize = clients.into_iter().map(|c| c.join().unwrap()).sum();
+    let _ = sim.kill();
+    let _ = sim.wait();
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let lost = ["loadcell", "tunnel"]
+        .iter()
+        .map(|k| v[k]["lost"].as_u64().unwrap() + v[k]["overrun"].as_u64().unwrap())
+        .sum();
+    (cpu, wall, lost, frames)
+}
+
+fn live_cpu() {
+    let (c2, w2, _, _) = run_live(2);
+    let (c, w, lost, frames) = run_live(20);
+    println!(
+        "wtdaq acquire --live at 10 kHz + 1 kHz with two SSE clients: 20 s run {c:.2} s CPU over {w:.2} s wall = {:.1} % of one core; \
+         steady state (20 s minus 2 s run) {:.1} %; lost + overrun {lost}; {frames} status frames to the two clients ({:.1}/s each)",
+        100.0 * c / w,
+        100.0 * (c - c2) / (w - w2),
+        frames as f64 / w / 2.0
+    );
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
@@ -298,4 +390,5 @@ fn main() {
     }
     println!("sustained loss-free rate: at least {best:.0} gauge samples/s");
     cpu_of_binary();
+    live_cpu();
 }

@@ -75,6 +75,7 @@ fn start(args: &[&str]) -> (Child, String, mpsc::Receiver<String>, Vec<String>) 
         }
     }
     let _ = child.kill();
+    let _ = child.wait();
     panic!("no `live:` line on stderr: {seen:?}");
 }
 
@@ -279,7 +280,7 @@ fn the_console_serves_a_schedule_driven_run() {
     assert_eq!(meta.calibration.as_deref(), Some("calibration.cal"));
     let cal = wtdaq::reduce::campaign::sha256_file(&run.join("calibration.cal")).unwrap();
     assert_eq!(meta.extra["calibration_sha256"].as_str(), Some(cal.sha256.as_str()));
-    wtdaq::calibration::Calibration::load(&run.join("calibration.cal")).unwrap();
+    wtdaq::calibration::Calibration::load(run.join("calibration.cal")).unwrap();
 
     // wtdaq reduce names the run and the planned set-point without a point.
     let res = wtdaq::reduce::reduce_campaign(&campaign, &Default::default()).unwrap();

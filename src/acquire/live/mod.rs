@@ -188,6 +188,8 @@ struct Inner {
     tail: VecDeque<EventRow>,
     views: [StreamView; 2],
     points: Vec<PointResult>,
+    /// q of each point so far (model points, or a tare run's tare curve).
+    point_q_pa: Vec<f64>,
     zero: Option<[f64; 6]>,
     tare_flag: &'static str,
     setpoints: Vec<SetpointState>,
@@ -221,11 +223,16 @@ pub fn setpoints_without_point(
     points: &[PointResult],
     tunnel: &TunnelConfig,
 ) -> Vec<usize> {
+    setpoints_without(schedule, &points.iter().map(|p| p.q_pa).collect::<Vec<_>>(), tunnel)
+}
+
+/// Which planned set-points have no point at any of the q values `q_pa` (1-based).
+fn setpoints_without(schedule: &Schedule, q_pa: &[f64], tunnel: &TunnelConfig) -> Vec<usize> {
     schedule
         .setpoints
         .iter()
         .enumerate()
-        .filter(|(_, sp)| !points.iter().any(|p| at_setpoint(tunnel, sp.q_pa, p.q_pa)))
+        .filter(|(_, sp)| !q_pa.iter().any(|&q| at_setpoint(tunnel, sp.q_pa, q)))
         .map(|(i, _)| i + 1)
         .collect()
 }
@@ -240,7 +247,9 @@ pub fn schedule_warnings(run: &RunReduction, points: &[PointResult], tunnel: &Tu
     let schedule = match crate::plan::load_schedule(&path) {
         Ok(s) => s,
         Err(e) => {
-            return vec![format!("{id}: its schedule cannot be read, so planned points are not checked: {e}")];
+            return vec![format!(
+                "{id}: its schedule cannot be read, so planned points are not checked: {e}"
+            )];
         }
     };
     let mine: Vec<PointResult> = points.iter().filter(|p| &p.run_id == id).cloned().collect();
@@ -368,6 +377,7 @@ impl Console {
                 tail: VecDeque::new(),
                 views: [StreamView { last_wall: None }, StreamView { last_wall: None }],
                 points: Vec::new(),
+                point_q_pa: Vec::new(),
                 zero: None,
                 tare_flag,
                 setpoints: (1..=n_sp)
@@ -492,9 +502,10 @@ impl Console {
             let g = self.lock();
             (g.lc.clone(), g.tn.clone(), g.events.clone())
         };
-        let (points, zero) = self.points_of(lc, tn, events);
+        let (points, point_q_pa, zero) = self.points_of(lc, tn, events);
         let mut g = self.lock();
         g.points = points;
+        g.point_q_pa = point_q_pa;
         g.zero = zero;
     }
 
@@ -503,7 +514,7 @@ impl Console {
         lc: Binned<LoadcellBin>,
         tn: Binned<TunnelBin>,
         events: Vec<EventRow>,
-    ) -> (Vec<PointResult>, Option<[f64; 6]>) {
+    ) -> (Vec<PointResult>, Vec<f64>, Option<[f64; 6]>) {
         let s = &self.setup;
         let Ok(run) = reduce_binned(
             s.meta.clone(),
@@ -515,14 +526,20 @@ impl Console {
             &s.models,
             DEFAULT_BIN_S,
         ) else {
-            return (Vec::new(), None);
+            return (Vec::new(), Vec::new(), None);
         };
         let zero = run.drift.start.map(|z| z.mean);
         if s.meta.kind != RunKind::Model {
-            return (Vec::new(), zero);
+            // A tare run's points are its tare curve.
+            let q = run.tare_curve.iter().flat_map(|c| c.points.iter().map(|p| p.q_pa)).collect();
+            return (Vec::new(), q, zero);
         }
-        let (Some(d), Some(a)) = (self.diameter_m, self.area_m2) else { return (Vec::new(), zero) };
-        (model_points(&run, s.tare.as_ref(), d, self.u_d_m, a, &s.tunnel, DEFAULT_BIN_S), zero)
+        let (Some(d), Some(a)) = (self.diameter_m, self.area_m2) else {
+            return (Vec::new(), Vec::new(), zero);
+        };
+        let points = model_points(&run, s.tare.as_ref(), d, self.u_d_m, a, &s.tunnel, DEFAULT_BIN_S);
+        let q = points.iter().map(|p| p.q_pa).collect();
+        (points, q, zero)
     }
 
     /// The final points, after the last sample, and what became of the schedule.
@@ -533,7 +550,7 @@ impl Console {
             .setup
             .schedule
             .as_ref()
-            .map(|s| setpoints_without_point(s, &g.points, &self.setup.tunnel))
+            .map(|s| setpoints_without(s, &g.point_q_pa, &self.setup.tunnel))
             .unwrap_or_default();
         ConsoleSummary {
             url,

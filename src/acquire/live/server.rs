@@ -123,7 +123,7 @@ pub async fn serve(console: Arc<Console>, addr: &str, token: Option<String>) -> 
                 _ = iv.tick() => {}
             }
             k += 1;
-            if k % 5 == 0 {
+            if k.is_multiple_of(5) {
                 let c = console.clone();
                 let _ = tokio::task::spawn_blocking(move || c.recompute()).await;
             }
