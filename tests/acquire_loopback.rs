@@ -135,7 +135,10 @@ fn gauge_frames_and_tunnel_text_over_tcp_sample_for_sample() {
 
     // run.toml: addresses, calibration and its hash, the bias used.
     let meta = RunMeta::load(&run).unwrap();
-    assert_eq!(meta.calibration.as_deref(), Some(FT11712));
+    // The run keeps its own copy of the calibration it was recorded with (docs/contracts.md §8).
+    assert_eq!(meta.calibration.as_deref(), Some("calibration.cal"));
+    assert_eq!(meta.extra["calibration_source"].as_str(), Some(FT11712));
+    assert_eq!(std::fs::read(run.join("calibration.cal")).unwrap(), std::fs::read(FT11712).unwrap());
     assert_eq!(meta.loadcell_rate_hz, 2000.0);
     let sha: String =
         sha2::Sha256::digest(std::fs::read(FT11712).unwrap()).iter().map(|b| format!("{b:02x}")).collect();

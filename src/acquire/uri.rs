@@ -181,8 +181,15 @@ impl Uri {
         }
         let uri = Uri { text: s.to_owned(), scheme, format, params };
         if let Some(r) = uri.param("rate") {
-            uri.positive("rate")
+            let hz = uri
+                .positive("rate")
                 .map_err(|_| err(format!("`rate={r}` must be a positive number of samples per second")))?;
+            if hz.is_some_and(|hz| hz > super::daemon::MAX_RATE_HZ) {
+                return Err(err(format!(
+                    "`rate={r}`: expected a sample rate above 0 and at most {} Hz",
+                    super::daemon::MAX_RATE_HZ
+                )));
+            }
         }
         if let Some(sp) = uri.param("speed")
             && sp != "max"

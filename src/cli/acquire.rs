@@ -113,6 +113,16 @@ pub struct Args {
     /// (the layout of `wtdaq export parquet`; the CSV files stay the record).
     #[arg(long)]
     export_parquet: bool,
+    /// Serve the live console at HOST:PORT while recording, or `off` (a taken port falls back to a free one).
+    #[arg(long, default_value = wtdaq::acquire::live::DEFAULT_ADDR, value_name = "ADDR|off")]
+    live: String,
+    /// The token a console bound beyond loopback needs for marks (default: one is generated and printed).
+    #[arg(long)]
+    live_token: Option<String>,
+    /// Follow this wtdaq-schedule/1 file (as `wtdaq plan --out` writes): the console prompts each
+    /// set-point and counts its hold down; the run keeps it as schedule.toml.
+    #[arg(long, value_name = "FILE")]
+    schedule: Option<PathBuf>,
 }
 
 /// Longest connect or stall timeout accepted, s.
@@ -167,8 +177,12 @@ fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
 /// `sim:[?speed=X&seed=N&schedule=FILE&protocol=P&drop=P&corrupt=P]` for both
 /// streams: start the built-in virtual rig (docs/contracts.md §2.5) for this run's
 /// model and attitude, and record from its loopback addresses.
-fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<(wtdaq::sim::RigHandle, f64)>> {
-    use wtdaq::sim::{ClockStart, Faults, Rig, RigConfig, SimSchedule};
+fn sim_config(
+    a: &Args,
+    meta: &RunMeta,
+    schedule: Option<&wtdaq::plan::Schedule>,
+) -> anyhow::Result<Option<wtdaq::sim::RigConfig>> {
+    use wtdaq::sim::{ClockStart, Faults, RigConfig, SimSchedule};
     let (l, t) = (a.loadcell.starts_with("sim:"), a.tunnel.starts_with("sim:"));
     if !l && !t {
         return Ok(None);
@@ -184,6 +198,10 @@ fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<(wtdaq::sim::Rig
         clock: ClockStart::FirstConnect,
         ..RigConfig::default()
     };
+    if let Some(s) = schedule {
+        // --schedule drives the virtual tunnel too, unless the address names its own.
+        cfg.schedule = SimSchedule::from(s);
+    }
     let mut faults = Faults::none();
     let query = a.loadcell.split_once('?').map_or("", |(_, q)| q);
     for kv in query.split('&').filter(|s| !s.is_empty()) {
@@ -217,15 +235,20 @@ fn start_sim(a: &Args, meta: &RunMeta) -> anyhow::Result<Option<(wtdaq::sim::Rig
         }
     }
     cfg.loadcell_faults = faults;
+    Ok(Some(cfg))
+}
+
+/// Start the virtual rig a [`sim_config`] describes; also gives its speed.
+fn start_sim(cfg: wtdaq::sim::RigConfig) -> anyhow::Result<(wtdaq::sim::RigHandle, f64)> {
     let speed = cfg.speed;
-    let rig = Rig::start(cfg).context("starting the virtual rig (sim:)")?;
+    let rig = wtdaq::sim::Rig::start(cfg).context("starting the virtual rig (sim:)")?;
     errln!(
         "sim: virtual rig at {} and {} ({:.0} s of tunnel time)",
         rig.loadcell_uri,
         rig.tunnel_uri,
         rig.duration_s
     );
-    Ok(Some((rig, speed)))
+    Ok((rig, speed))
 }
 
 /// An unknown model is warned about before anything is recorded; a model run
@@ -266,7 +289,36 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let window = num::count("--window", a.window, 64, 1 << 20, "a reorder window in samples")?;
     let queue = num::count("--queue", a.queue, 4, 1 << 20, "a number of queued batches")?;
     wtdaq::acquire::daemon::refuse_recorded(&a.out)?;
-    let rig = start_sim(&a, &meta)?;
+    let schedule = a
+        .schedule
+        .as_ref()
+        .map(|p| wtdaq::plan::load_schedule(p).map_err(|e| anyhow::anyhow!("--schedule: {e}")))
+        .transpose()?;
+    let live = match a.live.as_str() {
+        "off" => None,
+        addr => Some((addr.to_owned(), a.live_token.clone())),
+    };
+    let sim = sim_config(&a, &meta, schedule.as_ref().filter(|_| !a.loadcell.contains("schedule=")))?;
+    // Addresses are parsed (and their numbers checked) before the pre-flight too.
+    for (role, text) in [("loadcell", &a.loadcell), ("tunnel", &a.tunnel)] {
+        if !text.starts_with("sim:") {
+            wtdaq::acquire::uri::Uri::parse(text).map_err(|e| anyhow::anyhow!("--{role}: {e}"))?;
+        }
+    }
+    let (setup, notes) = wtdaq::acquire::live::ConsoleSetup::for_run(&meta, &a.out, schedule.clone())?;
+    errln!(
+        "{}",
+        wtdaq::acquire::live::preflight(
+            &meta,
+            &a.loadcell,
+            &a.tunnel,
+            schedule.as_ref(),
+            live.is_some(),
+            &notes
+        )
+        .trim_end()
+    );
+    let rig = sim.map(start_sim).transpose()?;
     let (lc, tn) = match &rig {
         Some((r, _)) => (r.loadcell_uri.clone(), r.tunnel_uri.clone()),
         None => (a.loadcell.clone(), a.tunnel.clone()),
@@ -283,6 +335,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     cfg.window = window;
     cfg.queue = queue;
     cfg.status_line = !a.quiet;
+    if live.is_some() || schedule.is_some() {
+        cfg.console = Some(setup);
+    }
+    cfg.live = live;
+    cfg.schedule_file = a.schedule.clone();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -324,14 +381,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if let Some((out, sum)) = exported {
         for w in &sum.warnings {
-            eprintln!("warning: {w}");
+            errln!("warning: {w}");
         }
-        eprintln!(
+        errln!(
             "exported to {}: {:.1} MB of CSV as {:.1} MB of Parquet",
             out.display(),
             sum.csv_bytes as f64 / 1e6,
             sum.parquet_bytes as f64 / 1e6
         );
+    }
+    if let (Some(l), Some(sched)) = (&s.live, &schedule) {
+        errln!("{}", wtdaq::acquire::live::planned_vs_taken(sched, l));
     }
     Ok(())
 }

@@ -298,7 +298,7 @@ fn rejected_warning<B>(file: &str, b: &Binned<B>) -> Option<String> {
 }
 
 /// Campaign-level configuration: tunnel and model catalogue.
-fn campaign_config(
+pub fn campaign_config(
     dir: &Path,
     opts: &ReduceOptions,
 ) -> anyhow::Result<(TunnelConfig, String, ModelCatalogue)> {
@@ -348,15 +348,37 @@ pub fn reduce_run(
         },
         progress,
     )?;
-    let mut warnings = Vec::new();
-    warnings.extend(rejected_warning(record::LOADCELL_CSV, &lc));
-    warnings.extend(rejected_warning(record::TUNNEL_CSV, &tn));
+    let mut read_notes = Vec::new();
+    read_notes.extend(rejected_warning(record::LOADCELL_CSV, &lc));
+    read_notes.extend(rejected_warning(record::TUNNEL_CSV, &tn));
     if lc.rejected > 0 && range_from.is_none() {
-        warnings.push(
+        read_notes.push(
             "load-cell limits are twice the tunnel file's `loadcell_range_n`/`loadcell_range_nm` (run.toml names no readable calibration file)"
                 .into(),
         );
     }
+    let mut run = reduce_binned(meta, run_dir, lc, tn, events, tunnel, models, bin_s, range)?;
+    run.warnings.splice(0..0, read_notes);
+    Ok(run)
+}
+
+/// A run already binned, reduced: plateaus, zeros, tare curve, inventory and
+/// warnings. [`reduce_run`] calls it after reading the files; the live
+/// console (docs/contracts.md §7) calls it on the bins recorded so far.
+/// `range` is the load cell's rated range (N, N·m) that saturation is judged against.
+#[allow(clippy::too_many_arguments)]
+pub fn reduce_binned(
+    meta: RunMeta,
+    run_dir: &Path,
+    lc: Binned<LoadcellBin>,
+    tn: Binned<TunnelBin>,
+    events: Vec<EventRow>,
+    tunnel: &TunnelConfig,
+    models: &ModelCatalogue,
+    bin_s: f64,
+    range: [f64; 6],
+) -> anyhow::Result<RunReduction> {
+    let mut warnings = Vec::new();
     let (plateaus, notes) = plateau::find_plateaus_explained(&tn.bins, bin_s, tunnel, &events);
     warnings.extend(notes);
     let (z0, z1) = plateau::zero_windows(&plateaus, tn.bins.len());
@@ -494,6 +516,77 @@ pub fn sha256_bytes(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// The model's reference geometry for its points.
+#[derive(Debug, Clone, Copy)]
+pub struct PointGeometry {
+    /// Reference diameter d, m.
+    pub d_m: f64,
+    /// Standard uncertainty of d, m.
+    pub u_d_m: f64,
+    /// Reference area S, m².
+    pub area_m2: f64,
+    /// Moment centre along the load cell's z axis, m (run.toml `moment_centre_m`).
+    pub moment_centre_m: f64,
+}
+
+/// The points of one model run: every `Point` plateau reduced (zero, tare,
+/// coefficients), numbered from 1, and a note (prefixed with the run id) for
+/// every steady stretch that makes no point and why. `wtdaq reduce` and the
+/// live console (docs/contracts.md §7) both call this.
+pub fn model_points(
+    run: &RunReduction,
+    tare: Option<&TareCurve>,
+    g: &PointGeometry,
+    tunnel: &TunnelConfig,
+    bin_s: f64,
+) -> (Vec<PointResult>, Vec<String>) {
+    let m = &run.meta;
+    let mut points = Vec::new();
+    let mut notes = Vec::new();
+    for p in run.plateaus.iter().filter(|p| p.kind == PlateauKind::Point) {
+        let inp = PointInputs {
+            loadcell: &run.loadcell.bins,
+            tunnel: &run.tunnel.bins,
+            bin_s,
+            plateau: p,
+            drift: &run.drift,
+            tare,
+            alpha_deg: m.alpha_deg,
+            beta_deg: m.beta_deg,
+            d_m: g.d_m,
+            u_d_m: g.u_d_m,
+            area_m2: g.area_m2,
+            moment_centre_m: g.moment_centre_m,
+            cfg: tunnel,
+        };
+        match coefficients::reduce_point(&inp) {
+            Some(mut r) => {
+                r.campaign = run.campaign.clone();
+                r.model = m.model.clone();
+                r.run_id = m.run_id.clone();
+                r.point = points.len() + 1;
+                points.push(r);
+            }
+            None => notes.push(format!(
+                "{}: the hold at q = {:.1} Pa from {:.1} s to {:.1} s makes no point: too few load-cell samples in it",
+                m.run_id, p.q_pa, p.t_start_s, p.t_end_s
+            )),
+        }
+    }
+    for p in run.plateaus.iter().filter(|p| p.kind == PlateauKind::BelowMinQ) {
+        notes.push(format!(
+            "{}: the hold at q = {:.1} Pa ({:.3} psf) from {:.1} s to {:.1} s makes no point: below the tunnel's minimum q of {} psf",
+            m.run_id,
+            p.q_pa,
+            crate::units::pa_to_psf(p.q_pa),
+            p.t_start_s,
+            p.t_end_s,
+            tunnel.min_q_psf
+        ));
+    }
+    (points, notes)
+}
+
 /// Reduce a whole campaign folder.
 pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<CampaignResult> {
     reduce_campaigns(&[dir.to_owned()], opts)
@@ -520,7 +613,7 @@ fn split_ref(s: &str) -> (Option<&str>, &str) {
 }
 
 /// The moment centre of a run (`moment_centre_m` in run.toml, default 0).
-fn moment_centre_of(run: &RunReduction) -> anyhow::Result<f64> {
+pub fn moment_centre_of(run: &RunReduction) -> anyhow::Result<f64> {
     match run.meta.extra.get("moment_centre_m") {
         None => Ok(0.0),
         Some(v) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
@@ -735,48 +828,22 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
             let spec = l.models.get(&m.model);
             let d_m = run.diameter_m.expect("checked in reduce_run");
             let moment_centre_m = moment_centre_of(run)?;
-            let mut index = 0;
-            for p in run.plateaus.iter().filter(|p| p.kind == PlateauKind::Point) {
-                let inp = PointInputs {
-                    loadcell: &run.loadcell.bins,
-                    tunnel: &run.tunnel.bins,
-                    bin_s,
-                    plateau: p,
-                    drift: &run.drift,
-                    tare: curve,
-                    alpha_deg: m.alpha_deg,
-                    beta_deg: m.beta_deg,
-                    d_m,
-                    u_d_m: spec.map_or(0.0, |s| s.diameter_u_m),
-                    area_m2: run.area_m2.expect("area follows from diameter"),
-                    moment_centre_m,
-                    cfg: tunnel,
-                };
-                if let Some(mut r) = coefficients::reduce_point(&inp) {
-                    index += 1;
-                    r.campaign = cname.clone();
-                    r.model = m.model.clone();
-                    r.run_id = m.run_id.clone();
-                    r.point = index;
-                    points.push(r);
-                } else {
-                    warnings.push(pre(&format!(
-                        "{}: the hold at q = {:.1} Pa from {:.1} s to {:.1} s makes no point: too few load-cell samples in it",
-                        m.run_id, p.q_pa, p.t_start_s, p.t_end_s
-                    )));
-                }
+            let geometry = PointGeometry {
+                d_m,
+                u_d_m: spec.map_or(0.0, |s| s.diameter_u_m),
+                area_m2: run.area_m2.expect("area follows from diameter"),
+                moment_centre_m,
+            };
+            let (mut run_points, notes) = model_points(run, curve, &geometry, tunnel, bin_s);
+            let index = run_points.len();
+            for r in &mut run_points {
+                r.campaign = cname.clone();
             }
-            for p in run.plateaus.iter().filter(|p| p.kind == PlateauKind::BelowMinQ) {
-                warnings.push(pre(&format!(
-                    "{}: the hold at q = {:.1} Pa ({:.3} psf) from {:.1} s to {:.1} s makes no point: below the tunnel's minimum q of {} psf",
-                    m.run_id,
-                    p.q_pa,
-                    crate::units::pa_to_psf(p.q_pa),
-                    p.t_start_s,
-                    p.t_end_s,
-                    tunnel.min_q_psf
-                )));
-            }
+            warnings.extend(notes.iter().map(|n| pre(n)));
+            warnings.extend(
+                crate::acquire::live::schedule_warnings(run, &run_points, tunnel).iter().map(|w| pre(w)),
+            );
+            points.extend(run_points);
             if index == 0 {
                 warnings.push(pre(&format!(
                     "{}: no steady point at or above {} psf",
