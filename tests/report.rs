@@ -312,3 +312,46 @@ fn a_campaign_without_points_still_reports() {
     assert!(html.contains("no steady point at or above"));
     assert!(!html.to_ascii_lowercase().contains("<script"));
 }
+
+/// Strings a user wrote into run files and reference files reach the page
+/// as text: the template escapes the run's model name, notes and events,
+/// the reference's label, model name, citation and file name, and the
+/// campaign's folder name, wherever they are printed.
+#[test]
+fn hostile_strings_from_run_and_reference_files_are_escaped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("camp<b>&x");
+    write_hostile_run(&dir);
+    let ref_path = tmp.path().join("ref<i>.csv");
+    std::fs::write(
+        &ref_path,
+        "# Cited <script>alert(4)</script> & \"Co\"\n\
+         re,cd,u_cd,model,label\n1e5,0.5,0.01,<b>kite</b>,<u>law</u> & more\n2e5,0.4,0.01,,\"<em>x</em>\"\n",
+    )
+    .unwrap();
+    let reference = wtdaq::report::reference::load(&ref_path).unwrap();
+    let res = wtdaq::reduce::reduce_campaign(&dir, &Default::default()).unwrap();
+    let opts = wtdaq::report::ReportOptions { references: vec![reference], ..Default::default() };
+    let rep = wtdaq::report::write_report(&res, &tmp.path().join("out"), &opts).unwrap();
+    let html = std::fs::read_to_string(&rep.html).unwrap();
+    for raw in
+        ["<script", "<b>kite", "camp<b>", "<u>", "<em>", "<i>", "<img", "error<b>", "ted<9>", "alert(3)<"]
+    {
+        assert!(!html.contains(raw), "raw {raw:?} on the page");
+    }
+    for escaped in [
+        "Cited &lt;script&gt;alert(4)&lt;/script&gt; &amp; &quot;Co&quot;",
+        "&lt;u&gt;law&lt;/u&gt; &amp; more",
+        "&lt;em&gt;x&lt;/em&gt;",
+        "&lt;b&gt;kite&lt;/b&gt;",
+        "ref&lt;i&gt;.csv",
+        "camp&lt;b&gt;&amp;x",
+        "ted&lt;9&gt;",
+        "&lt;script&gt;alert(1)&lt;/script&gt; &amp; &quot;quoted&quot;",
+        "&lt;img src=x onerror=alert(2)&gt;",
+        "error&lt;b&gt;",
+        "&lt;/table&gt;&lt;script&gt;alert(3)&lt;/script&gt;",
+    ] {
+        assert!(html.contains(escaped), "{escaped:?} not on the page");
+    }
+}
