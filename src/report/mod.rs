@@ -13,7 +13,7 @@
 //!   as PNG and SVG ([`svgtext`] puts the glyphs into the SVG as outlines).
 //! - [`style`]: the embedded font, the palette, print sizes.
 //! - [`analysis`]: the Mars-equivalent wind speed and the sphere deviations.
-//! - [`html`]: the page, every string from a run's files escaped.
+//! - [`html`]: the page, a maud template that escapes every string it prints.
 
 pub mod analysis;
 pub mod figures;

@@ -89,17 +89,12 @@ pub fn load(path: &Path) -> anyhow::Result<Reference> {
     parse(&bytes, path)
 }
 
-/// Parse a reference file's bytes; `path` names it in errors.
-pub fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
-    let shown = path.display();
-    let Ok(text) = std::str::from_utf8(bytes) else {
-        bail!("{shown}: not a text file (expected a UTF-8 CSV table with columns re and cd)");
-    };
-    let stem = path.file_stem().map_or_else(|| "reference".into(), |s| s.to_string_lossy().into_owned());
+/// The `#` comment lines of a reference file (its citation) and the table
+/// without them. Comment lines are kept as empty lines so that the CSV
+/// reader's line numbers stay the file's.
+fn split_comments(text: &str) -> (Vec<&str>, String) {
     let mut citation: Vec<&str> = Vec::new();
     let mut table = String::with_capacity(text.len());
-    // Comment lines are kept as empty lines so that the CSV reader's line
-    // numbers stay the file's.
     for line in text.split_inclusive('\n') {
         let t = line.trim_start();
         if let Some(c) = t.strip_prefix('#') {
@@ -112,6 +107,17 @@ pub fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
             table.push_str(line);
         }
     }
+    (citation, table)
+}
+
+/// Parse a reference file's bytes; `path` names it in errors.
+pub fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
+    let shown = path.display();
+    let Ok(text) = std::str::from_utf8(bytes) else {
+        bail!("{shown}: not a text file (expected a UTF-8 CSV table with columns re and cd)");
+    };
+    let stem = path.file_stem().map_or_else(|| "reference".into(), |s| s.to_string_lossy().into_owned());
+    let (citation, table) = split_comments(text);
     let mut rdr =
         csv::ReaderBuilder::new().flexible(false).trim(csv::Trim::All).from_reader(table.as_bytes());
     let headers = rdr.headers().with_context(|| format!("{shown}: cannot read the header row"))?.clone();
