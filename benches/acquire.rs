@@ -19,13 +19,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use wtdaq::acquire::clock::RunClock;
-use wtdaq::acquire::gauge::{self, FrameDecoder, GaugeReading};
 use wtdaq::acquire::source::Reading;
 use wtdaq::acquire::status::StreamStats;
 use wtdaq::acquire::stream::{BiasMode, Pipeline, StreamCfg, StreamKind};
-use wtdaq::acquire::tunnel_text::{TunnelLine, format_line};
 use wtdaq::acquire::{AcquireConfig, acquire};
 use wtdaq::calibration::Calibration;
+use wtdaq::protocol::gauge::{self, FrameDecoder, GaugeReading};
+use wtdaq::protocol::tunnel_text::{TunnelLine, format_line};
 use wtdaq::record::{RunKind, RunMeta};
 
 const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5.cal");

@@ -8,6 +8,7 @@
 //!
 //! - [`units`], [`air`], [`frames`]: physics as small pure functions, SI inside.
 //! - [`config`]: the tunnel file and the model catalogue.
+//! - [`protocol`]: the instruments' wire protocols, shared by [`acquire`] and [`sim`].
 //! - [`record`]: the `wtdaq-run/1` run format, streaming reader and writer.
 //! - [`reduce`]: runs to coefficient-vs-Reynolds tables with uncertainties.
 
@@ -20,6 +21,7 @@ pub mod demo;
 pub mod frames;
 pub mod lvm;
 pub mod plan;
+pub mod protocol;
 pub mod record;
 pub mod reduce;
 pub mod report;

@@ -15,9 +15,10 @@ use std::time::{Duration, Instant};
 
 use acquire_support::*;
 use sha2::Digest;
-use wtdaq::acquire::netft::{self, CalInfo, CountsPerUnit, RdtRecord};
-use wtdaq::acquire::{Live, acquire, gauge};
+use wtdaq::acquire::{Live, acquire};
 use wtdaq::calibration::Calibration;
+use wtdaq::protocol::gauge;
+use wtdaq::protocol::netft::{self, CalInfo, CountsPerUnit, RdtRecord};
 use wtdaq::record::RunMeta;
 use wtdaq::units::{ForceUnit, TorqueUnit};
 
@@ -350,11 +351,11 @@ fn ati_controller_and_gauge_bridge_on_pseudo_terminals() {
             text.push_str("0, 1, 2, x, 4, 5, 6\r\n");
             continue;
         }
-        let rec = wtdaq::acquire::ati_ascii::AsciiRecord {
+        let rec = wtdaq::protocol::ati_ascii::AsciiRecord {
             status: if k == 400 { 3 } else { 0 },
             counts: [k as i32 * 10, -(k as i32), 1000, 7, -7, (k % 9) as i32],
         };
-        text.push_str(&wtdaq::acquire::ati_ascii::format_line(&rec));
+        text.push_str(&wtdaq::protocol::ati_ascii::format_line(&rec));
         sent.push((k, rec));
     }
     let (tlines, good) = tunnel_lines(400, &[55]);
@@ -464,7 +465,7 @@ fn a_tunnel_that_goes_away_and_comes_back_is_reconnected() {
         // First connection: seqs 0..300, then the tunnel computer reboots.
         let (mut s, _) = l.accept().unwrap();
         for k in 0..300 {
-            s.write_all(wtdaq::acquire::tunnel_text::format_line(&tunnel_sample(k)).as_bytes()).unwrap();
+            s.write_all(wtdaq::protocol::tunnel_text::format_line(&tunnel_sample(k)).as_bytes()).unwrap();
         }
         std::thread::sleep(Duration::from_millis(50));
         drop(s);
@@ -472,7 +473,7 @@ fn a_tunnel_that_goes_away_and_comes_back_is_reconnected() {
         std::thread::sleep(Duration::from_millis(300));
         let (mut s, _) = l.accept().unwrap();
         for k in 0..300 {
-            s.write_all(wtdaq::acquire::tunnel_text::format_line(&tunnel_sample(k)).as_bytes()).unwrap();
+            s.write_all(wtdaq::protocol::tunnel_text::format_line(&tunnel_sample(k)).as_bytes()).unwrap();
         }
         std::thread::sleep(Duration::from_millis(1200));
     });
@@ -651,7 +652,7 @@ fn a_silent_net_ft_is_restarted_and_keeps_its_numbers() {
     let tunnel = std::thread::spawn(move || {
         let Some(mut s) = accept_within(&tl, Duration::from_secs(5)) else { return };
         for k in 0..1500 {
-            let l = wtdaq::acquire::tunnel_text::format_line(&tunnel_sample(k));
+            let l = wtdaq::protocol::tunnel_text::format_line(&tunnel_sample(k));
             if s.write_all(l.as_bytes()).is_err() {
                 return;
             }

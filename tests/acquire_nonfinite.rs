@@ -12,7 +12,8 @@ use std::net::TcpListener;
 use std::time::Duration;
 
 use acquire_support::*;
-use wtdaq::acquire::{acquire, gauge};
+use wtdaq::acquire::acquire;
+use wtdaq::protocol::gauge;
 use wtdaq::record::RunMeta;
 
 /// A diagonal calibration: 10 N per gauge volt on the forces, 1 N·m per volt on the torques.

@@ -12,8 +12,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use acquire_support::*;
-use wtdaq::acquire::gauge;
 use wtdaq::calibration::Calibration;
+use wtdaq::protocol::gauge;
 use wtdaq::record::RunMeta;
 
 /// Peers that stream until told to stop: a gauge bridge at `rate` Hz in
@@ -53,7 +53,7 @@ fn streaming_peers(stop: Arc<AtomicBool>) -> (String, String, Vec<std::thread::J
             let due = (t0.elapsed().as_secs_f64() * 1000.0) as u64;
             let mut text = String::new();
             while k < due {
-                text.push_str(&wtdaq::acquire::tunnel_text::format_line(&tunnel_sample(k)));
+                text.push_str(&wtdaq::protocol::tunnel_text::format_line(&tunnel_sample(k)));
                 k += 1;
             }
             if s.write_all(text.as_bytes()).is_err() {

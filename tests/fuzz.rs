@@ -23,15 +23,15 @@ use proptest::test_runner::Config as ProptestConfig;
 use wtdaq::acquire::bytes::{
     AtiAsciiDecoder, Decoder, GaugeFrameDecoder, GaugeTextDecoder, TunnelTextDecoder,
 };
-use wtdaq::acquire::lines::{Line, LineSplitter, MAX_LINE};
-use wtdaq::acquire::netft::{self, CalInfo, CountsPerUnit, RdtRecord};
 use wtdaq::acquire::source::{Note, Reading};
-use wtdaq::acquire::tunnel_text::{self, TunnelLine};
 use wtdaq::acquire::uri::Uri;
-use wtdaq::acquire::{ati_ascii, gauge};
 use wtdaq::calibration::Calibration;
 use wtdaq::lvm::LvmReader;
 use wtdaq::plan::Schedule;
+use wtdaq::protocol::lines::{Line, LineSplitter, MAX_LINE};
+use wtdaq::protocol::netft::{self, CalInfo, CountsPerUnit, RdtRecord};
+use wtdaq::protocol::tunnel_text::{self, TunnelLine};
+use wtdaq::protocol::{ati_ascii, gauge};
 use wtdaq::record::{
     LoadcellReader, LoadcellSample, LoadcellUnits, RunKind, RunMeta, RunWriter, TunnelReader, TunnelSample,
     WriterOptions, read_events,

@@ -15,14 +15,14 @@ use tokio::io::AsyncReadExt;
 use tokio::net::TcpStream;
 use tokio::sync::mpsc;
 
-use super::ati_ascii;
-use super::gauge::{self, FrameDecoder, GaugeReading};
-use super::lines::{Line, LineSplitter, shorten};
-use super::netft::CountsPerUnit;
 use super::seq::Unwrap32;
 use super::source::{Note, Reading, Source, SourceError};
-use super::tunnel_text;
 use super::uri::{Format, Scheme, Uri};
+use crate::protocol::ati_ascii;
+use crate::protocol::gauge::{self, FrameDecoder, GaugeReading};
+use crate::protocol::lines::{Line, LineSplitter, shorten};
+use crate::protocol::netft::CountsPerUnit;
+use crate::protocol::tunnel_text;
 
 /// Turns bytes into readings.
 pub trait Decoder: Send {

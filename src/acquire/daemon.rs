@@ -226,7 +226,7 @@ fn units_of(p: &Planned) -> (LoadcellUnits, bool, bool) {
         AnySource::Bytes(_) => match (&p.cal, p.uri.format) {
             (Some((c, _, _)), _) => (imperial(c.force_unit, c.torque_unit), false, true),
             (None, Some(Format::AtiAscii)) => {
-                let c = super::netft::CountsPerUnit::from_uri(&p.uri).ok().flatten();
+                let c = crate::protocol::netft::CountsPerUnit::from_uri(&p.uri).ok().flatten();
                 (c.map_or(LoadcellUnits::Si, |c| imperial(c.force_unit, c.torque_unit)), true, false)
             }
             _ => (LoadcellUnits::Si, false, false),

@@ -1,4 +1,4 @@
-//! Acquisition: the instrument protocols and the `wtdaq acquire` daemon.
+//! Acquisition: the instruments' transports and the `wtdaq acquire` daemon.
 //!
 //! A run is recorded from two streams at once, the six-axis load cell and
 //! the tunnel's q/T/ρ/v, over the transports and protocols of docs/contracts.md §2:
@@ -6,11 +6,7 @@
 //! | file | concern |
 //! |---|---|
 //! | [`uri`] | instrument addresses (`serial://`, `tcp://`, `netft://`, `replay:`) |
-//! | [`netft`] | ATI Net F/T / Axia RDT over UDP, READCALINFO over TCP |
-//! | [`ati_ascii`] | the ATI controller's serial `QS` lines |
-//! | [`gauge`] | raw gauge volts: `gauge-text` lines, `gauge-frames` with CRC |
-//! | [`tunnel_text`] | the tunnel's lines with `*HH` checksums |
-//! | [`lines`] | bounded line splitting for the text formats |
+//! | [`netft`] | ATI Net F/T / Axia over UDP, READCALINFO over TCP |
 //! | [`bytes`] | TCP and serial transports with their decoders |
 //! | [`replay`] | a recorded run played back through the same pipeline |
 //! | [`source`] | the [`Source`](source::Source) trait every stream implements |
@@ -22,16 +18,13 @@
 //! | [`shutdown`] | stopping cleanly on `--duration`, SIGINT, SIGTERM |
 //! | [`daemon`] | putting it together: [`acquire`](daemon::acquire) |
 //!
-//! The codecs are pure functions and state machines with no I/O, so their
-//! malformed-input behaviour is unit-tested; the transports are tested
-//! against loopback peers in `tests/acquire_*.rs`.
+//! The codecs (what the bytes mean) are in [`crate::protocol`], pure
+//! functions and state machines with no I/O shared with the simulator; the
+//! transports here are tested against loopback peers in `tests/acquire_*.rs`.
 
-pub mod ati_ascii;
 pub mod bytes;
 pub mod clock;
 pub mod daemon;
-pub mod gauge;
-pub mod lines;
 pub mod netft;
 pub mod recorder;
 pub mod replay;
@@ -40,7 +33,6 @@ pub mod shutdown;
 pub mod source;
 pub mod status;
 pub mod stream;
-pub mod tunnel_text;
 pub mod uri;
 
 pub use daemon::{AcquireConfig, AcquireSummary, acquire};

@@ -1,15 +1,10 @@
-//! ATI Net F/T and Ethernet Axia: RDT over UDP (docs/contracts.md §2.1).
+//! ATI Net F/T and Ethernet Axia over UDP: the [`NetftSource`] (docs/contracts.md §2.1).
 //!
-//! The sensor streams 36-byte records (`u32 rdt_sequence`, `u32
-//! ft_sequence`, `u32 status`, six `i32` counts, all big-endian) after an
-//! 8-byte request (`0x1234`, command, sample count). In real-time mode each
-//! datagram holds one record; in buffered mode several; any whole multiple
-//! of 36 bytes is accepted. Counts become units with counts-per-force and
-//! counts-per-torque, from the URI or from the sensor's READCALINFO reply
-//! on TCP port 49151. `ft_sequence` numbers the samples; it is unwrapped
-//! wrap-safely and put in order by the stream pipeline (see `seq.rs`).
-//!
-//! This file holds the wire codec (pure) and the [`NetftSource`].
+//! The bytes on the wire are encoded and decoded by [`crate::protocol::netft`];
+//! this file adds the transport: the READCALINFO exchange on TCP, the start,
+//! bias and stop requests on UDP, and the records turned into readings.
+//! `ft_sequence` numbers the samples; it is unwrapped wrap-safely and put in
+//! order by the stream pipeline (see `seq.rs`).
 
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -20,132 +15,12 @@ use tokio::net::{TcpStream, UdpSocket};
 use super::seq::Unwrap32;
 use super::source::{Note, Reading, Source, SourceError};
 use super::uri::Uri;
-use crate::units::{ForceUnit, TorqueUnit};
-
-/// Request header.
-pub const HEADER: u16 = 0x1234;
-/// One RDT record, bytes.
-pub const RECORD: usize = 36;
-/// Default RDT port.
-pub const RDT_PORT: u16 = 49152;
-/// Default port of the TCP calibration-info interface.
-pub const CALINFO_PORT: u16 = 49151;
-
-/// RDT commands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u16)]
-pub enum Command {
-    /// Stop streaming.
-    Stop = 0x0000,
-    /// Real-time streaming: one record per datagram.
-    RealTime = 0x0002,
-    /// Buffered streaming: several records per datagram.
-    Buffered = 0x0003,
-    /// Set the software bias.
-    SetBias = 0x0042,
-}
-
-impl Command {
-    /// The command of a code, if known.
-    pub fn from_code(c: u16) -> Option<Command> {
-        Some(match c {
-            0x0000 => Command::Stop,
-            0x0002 => Command::RealTime,
-            0x0003 => Command::Buffered,
-            0x0042 => Command::SetBias,
-            _ => return None,
-        })
-    }
-}
-
-/// The 8-byte RDT request.
-pub fn encode_request(cmd: Command, sample_count: u32) -> [u8; 8] {
-    let mut b = [0u8; 8];
-    b[0..2].copy_from_slice(&HEADER.to_be_bytes());
-    b[2..4].copy_from_slice(&(cmd as u16).to_be_bytes());
-    b[4..8].copy_from_slice(&sample_count.to_be_bytes());
-    b
-}
-
-/// Decode an RDT request (for peers): command code and sample count.
-pub fn decode_request(b: &[u8]) -> Result<(u16, u32), String> {
-    if b.len() != 8 {
-        return Err(format!("an RDT request is 8 bytes, got {}", b.len()));
-    }
-    let h = u16::from_be_bytes([b[0], b[1]]);
-    if h != HEADER {
-        return Err(format!("RDT request header is {h:#06x}, expected 0x1234"));
-    }
-    Ok((u16::from_be_bytes([b[2], b[3]]), u32::from_be_bytes([b[4], b[5], b[6], b[7]])))
-}
-
-/// One RDT record.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RdtRecord {
-    /// Datagram-level counter.
-    pub rdt_sequence: u32,
-    /// The sensor's sample number.
-    pub ft_sequence: u32,
-    /// Status word (0 healthy).
-    pub status: u32,
-    /// Fx, Fy, Fz, Tx, Ty, Tz in counts.
-    pub counts: [i32; 6],
-}
-
-impl RdtRecord {
-    /// The 36 wire bytes.
-    pub fn encode(&self) -> [u8; RECORD] {
-        let mut b = [0u8; RECORD];
-        b[0..4].copy_from_slice(&self.rdt_sequence.to_be_bytes());
-        b[4..8].copy_from_slice(&self.ft_sequence.to_be_bytes());
-        b[8..12].copy_from_slice(&self.status.to_be_bytes());
-        for (i, c) in self.counts.iter().enumerate() {
-            b[12 + 4 * i..16 + 4 * i].copy_from_slice(&c.to_be_bytes());
-        }
-        b
-    }
-
-    fn decode(b: &[u8]) -> RdtRecord {
-        let u = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
-        RdtRecord {
-            rdt_sequence: u(0),
-            ft_sequence: u(4),
-            status: u(8),
-            counts: std::array::from_fn(|k| u(12 + 4 * k) as i32),
-        }
-    }
-}
-
-/// The records of one datagram; refused unless it is a non-empty whole
-/// multiple of 36 bytes.
-pub fn decode_datagram(b: &[u8]) -> Result<impl Iterator<Item = RdtRecord> + '_, String> {
-    if b.is_empty() || !b.len().is_multiple_of(RECORD) {
-        return Err(format!("an RDT datagram is a whole number of 36-byte records, got {} bytes", b.len()));
-    }
-    Ok(b.chunks_exact(RECORD).map(RdtRecord::decode))
-}
-
-/// Counts per unit and the units they give.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CountsPerUnit {
-    /// Counts per force unit.
-    pub cpf: f64,
-    /// Counts per torque unit.
-    pub cpt: f64,
-    /// The force unit.
-    pub force_unit: ForceUnit,
-    /// The torque unit.
-    pub torque_unit: TorqueUnit,
-}
+use crate::protocol::netft::{
+    CALINFO_PORT, CalInfo, Command, CountsPerUnit, RDT_PORT, calinfo_request, decode_calinfo,
+    decode_datagram, encode_request,
+};
 
 impl CountsPerUnit {
-    /// Counts to N and N·m.
-    pub fn to_si(&self, counts: &[i32; 6]) -> [f64; 6] {
-        let kf = self.force_unit.to_si() / self.cpf;
-        let kt = self.torque_unit.to_si() / self.cpt;
-        std::array::from_fn(|i| counts[i] as f64 * if i < 3 { kf } else { kt })
-    }
-
     /// From URI parameters `cpf`, `cpt`, `force_unit`, `torque_unit`, if `cpf` is there.
     pub fn from_uri(uri: &Uri) -> Result<Option<CountsPerUnit>, String> {
         let (Some(cpf), Some(cpt)) = (uri.param("cpf"), uri.param("cpt")) else {
@@ -173,58 +48,6 @@ impl CountsPerUnit {
                 .map_err(|e| format!("`torque_unit`: {e}"))?,
         }))
     }
-}
-
-/// The 20-byte READCALINFO request (first byte 1).
-pub fn calinfo_request() -> [u8; 20] {
-    let mut b = [0u8; 20];
-    b[0] = 1;
-    b
-}
-
-/// The READCALINFO reply.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CalInfo {
-    /// Counts per unit and units.
-    pub counts: CountsPerUnit,
-    /// The scale factors of the six axes (informational).
-    pub scale: [u16; 6],
-}
-
-/// Encode a READCALINFO reply (for peers).
-pub fn encode_calinfo(c: &CalInfo) -> [u8; 24] {
-    let mut b = [0u8; 24];
-    b[0..2].copy_from_slice(&HEADER.to_be_bytes());
-    b[2] = c.counts.force_unit.netft_code();
-    b[3] = c.counts.torque_unit.netft_code();
-    b[4..8].copy_from_slice(&(c.counts.cpf as u32).to_be_bytes());
-    b[8..12].copy_from_slice(&(c.counts.cpt as u32).to_be_bytes());
-    for (i, s) in c.scale.iter().enumerate() {
-        b[12 + 2 * i..14 + 2 * i].copy_from_slice(&s.to_be_bytes());
-    }
-    b
-}
-
-/// Decode a READCALINFO reply.
-pub fn decode_calinfo(b: &[u8]) -> Result<CalInfo, String> {
-    if b.len() != 24 {
-        return Err(format!("a READCALINFO reply is 24 bytes, got {}", b.len()));
-    }
-    let h = u16::from_be_bytes([b[0], b[1]]);
-    if h != HEADER {
-        return Err(format!("READCALINFO reply header is {h:#06x}, expected 0x1234"));
-    }
-    let force_unit = ForceUnit::from_netft_code(b[2])
-        .ok_or_else(|| format!("READCALINFO force unit code {} is unknown (1-6)", b[2]))?;
-    let torque_unit = TorqueUnit::from_netft_code(b[3])
-        .ok_or_else(|| format!("READCALINFO torque unit code {} is unknown (1-6)", b[3]))?;
-    let cpf = u32::from_be_bytes([b[4], b[5], b[6], b[7]]);
-    let cpt = u32::from_be_bytes([b[8], b[9], b[10], b[11]]);
-    if cpf == 0 || cpt == 0 {
-        return Err(format!("READCALINFO gives cpf = {cpf}, cpt = {cpt}; counts per unit must be positive"));
-    }
-    let scale = std::array::from_fn(|i| u16::from_be_bytes([b[12 + 2 * i], b[13 + 2 * i]]));
-    Ok(CalInfo { counts: CountsPerUnit { cpf: cpf as f64, cpt: cpt as f64, force_unit, torque_unit }, scale })
 }
 
 /// Ask the sensor's TCP interface for its counts per unit.
@@ -409,80 +232,5 @@ impl Source for NetftSource {
         if let Some(s) = &self.sock {
             let _ = s.send(&encode_request(Command::Stop, 0)).await;
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn request_bytes_are_big_endian() {
-        assert_eq!(encode_request(Command::RealTime, 0), [0x12, 0x34, 0x00, 0x02, 0, 0, 0, 0]);
-        assert_eq!(encode_request(Command::Buffered, 10), [0x12, 0x34, 0x00, 0x03, 0, 0, 0, 10]);
-        assert_eq!(encode_request(Command::SetBias, 0)[2..4], [0x00, 0x42]);
-        assert_eq!(decode_request(&encode_request(Command::Stop, 7)).unwrap(), (0, 7));
-        assert!(decode_request(&[0x12, 0x35, 0, 2, 0, 0, 0, 0]).is_err());
-        assert!(decode_request(&[0x12]).is_err());
-    }
-
-    #[test]
-    fn records_decode_from_hand_built_bytes() {
-        let mut b = vec![0, 0, 0, 1, 0xFF, 0xFF, 0xFF, 0xFF, 0, 0, 0, 0];
-        for c in [1000i32, -1000, 5, -5, 0, i32::MIN] {
-            b.extend_from_slice(&c.to_be_bytes());
-        }
-        let r: Vec<_> = decode_datagram(&b).unwrap().collect();
-        assert_eq!(r[0].rdt_sequence, 1);
-        assert_eq!(r[0].ft_sequence, u32::MAX);
-        assert_eq!(r[0].counts, [1000, -1000, 5, -5, 0, i32::MIN]);
-        assert_eq!(r[0].encode().to_vec(), b);
-        let two: Vec<u8> = b.iter().chain(b.iter()).copied().collect();
-        assert_eq!(decode_datagram(&two).unwrap().count(), 2);
-        for bad in [0usize, 35, 37, 71] {
-            let e = decode_datagram(&vec![0; bad]).err().unwrap();
-            assert!(e.contains("36-byte"), "{e}");
-        }
-    }
-
-    #[test]
-    fn calinfo_round_trip_and_errors() {
-        let ci = CalInfo {
-            counts: CountsPerUnit {
-                cpf: 1_000_000.0,
-                cpt: 1_000_000.0,
-                force_unit: ForceUnit::N,
-                torque_unit: TorqueUnit::Nm,
-            },
-            scale: [1, 2, 3, 4, 5, 6],
-        };
-        let b = encode_calinfo(&ci);
-        assert_eq!(&b[..4], &[0x12, 0x34, 2, 3]);
-        assert_eq!(decode_calinfo(&b).unwrap(), ci);
-        let mut bad = b;
-        bad[2] = 9;
-        assert!(decode_calinfo(&bad).unwrap_err().contains("force unit code 9"));
-        let mut bad = b;
-        bad[0] = 0;
-        assert!(decode_calinfo(&bad).unwrap_err().contains("header"));
-        assert!(decode_calinfo(&b[..20]).unwrap_err().contains("24 bytes"));
-        let mut bad = b;
-        bad[4..8].copy_from_slice(&[0; 4]);
-        assert!(decode_calinfo(&bad).unwrap_err().contains("cpf = 0"));
-        assert_eq!(calinfo_request()[0], 1);
-    }
-
-    #[test]
-    fn counts_to_si() {
-        let c = CountsPerUnit {
-            cpf: 1000.0,
-            cpt: 2000.0,
-            force_unit: ForceUnit::Lbf,
-            torque_unit: TorqueUnit::LbfIn,
-        };
-        let ft = c.to_si(&[1000, 0, -500, 2000, 0, 0]);
-        assert!((ft[0] - crate::units::N_PER_LBF).abs() < 1e-12);
-        assert!((ft[2] + 0.5 * crate::units::N_PER_LBF).abs() < 1e-12);
-        assert!((ft[3] - crate::units::NM_PER_LBFIN).abs() < 1e-12);
     }
 }

@@ -14,8 +14,8 @@ use std::time::{Duration, Instant};
 
 use super::source::{Note, Reading, Source, SourceError};
 use super::stream::StreamKind;
-use super::tunnel_text::TunnelLine;
 use super::uri::{Scheme, Uri};
+use crate::protocol::tunnel_text::TunnelLine;
 use crate::record::{LOADCELL_CSV, LoadcellReader, LoadcellSample, RunMeta, TUNNEL_CSV, TunnelReader};
 
 enum Reader {

@@ -9,12 +9,13 @@
 //! putting samples back in order, gaps and duplicates, the clock, bias and
 //! calibration, saturation, events, queues — is the same for every source and
 //! lives in `stream.rs`. Sources: `netft.rs` (UDP), `bytes.rs` (TCP and serial
-//! byte streams with the ati-ascii, gauge and tunnel decoders), `replay.rs`.
+//! byte streams with the ati-ascii, gauge and tunnel decoders of
+//! [`crate::protocol`]), `replay.rs`.
 
 use std::future::Future;
 
-use super::gauge::GaugeReading;
-use super::tunnel_text::TunnelLine;
+use crate::protocol::gauge::GaugeReading;
+use crate::protocol::tunnel_text::TunnelLine;
 
 /// One sample as an instrument delivered it.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -27,12 +27,12 @@ use tokio::sync::mpsc;
 use tokio::sync::mpsc::error::TrySendError;
 
 use super::clock::{RunClock, StreamClock};
-use super::gauge::GaugeReading;
 use super::seq::{SeqNote, Sequencer};
 use super::shutdown::{Shutdown, Trigger};
 use super::source::{Note, Reading, Source, SourceError};
 use super::status::StreamStats;
 use crate::calibration::{AXES, Bias, Calibration};
+use crate::protocol::gauge::GaugeReading;
 use crate::record::{LoadcellSample, TunnelSample};
 
 /// At most this many events of one kind per second are logged one by one.
@@ -1032,7 +1032,7 @@ mod temperature_tests {
 #[cfg(test)]
 mod non_finite_tests {
     use super::*;
-    use crate::acquire::tunnel_text::TunnelLine;
+    use crate::protocol::tunnel_text::TunnelLine;
 
     fn cal() -> Arc<Calibration> {
         let text = r#"<FTSensor Serial="T" BodyStyle="B" NumGages="6" CalFileVersion="1.1">

@@ -83,7 +83,7 @@ const COMMON: [&str; 2] = ["rate", "window"];
 impl Uri {
     /// Parse and check an address.
     pub fn parse(s: &str) -> Result<Uri, String> {
-        let shown = super::lines::shorten(s);
+        let shown = crate::protocol::lines::shorten(s);
         let err = |m: String| format!("instrument address `{shown}`: {m}");
         let (head, query) = match s.split_once('?') {
             Some((h, q)) => (h, Some(q)),
@@ -94,10 +94,13 @@ impl Uri {
         if let Some(q) = query {
             for kv in q.split('&').filter(|kv| !kv.is_empty()) {
                 let (k, v) = kv.split_once('=').ok_or_else(|| {
-                    err(format!("parameter `{}` has no `=value`", super::lines::shorten(kv)))
+                    err(format!("parameter `{}` has no `=value`", crate::protocol::lines::shorten(kv)))
                 })?;
                 if !seen.insert(k) {
-                    return Err(err(format!("parameter `{}` is given twice", super::lines::shorten(k))));
+                    return Err(err(format!(
+                        "parameter `{}` is given twice",
+                        crate::protocol::lines::shorten(k)
+                    )));
                 }
                 params.push((k.to_owned(), v.to_owned()));
             }
@@ -161,7 +164,7 @@ impl Uri {
             if !allowed.contains(&k.as_str()) {
                 return Err(err(format!(
                     "parameter `{}` does not apply here (expected one of: {})",
-                    super::lines::shorten(k),
+                    crate::protocol::lines::shorten(k),
                     allowed.join(", ")
                 )));
             }

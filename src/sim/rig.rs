@@ -34,6 +34,8 @@ use super::loadcell::{LOADCELL_RATE_HZ, LoadcellGen, LoadcellModel};
 use super::rng::Rng;
 use super::tunnel::{self, AirModel, SimSchedule, TUNNEL_RATE_HZ, TunnelModel, TunnelNoise};
 use super::wire;
+use crate::protocol::netft::{CalInfo, Command, CountsPerUnit, RdtRecord, decode_request, encode_calinfo};
+use crate::protocol::{ati_ascii, gauge, tunnel_text};
 
 /// How the load cell talks (docs/contracts.md §2.1–2.3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -459,7 +461,7 @@ impl Source for TunnelSource {
         if fate == Fate::Drop {
             return;
         }
-        let line = wire::tunnel_text_line(from, &ch, self.checksum);
+        let line = tunnel_text::encode_line(from, &ch, tunnel_text::Digits::Fixed, self.checksum, "\n");
         let line = match fate {
             Fate::Corrupt if self.checksum => wire::corrupt_digit(&line),
             Fate::Corrupt => wire::garble_line(&line),
@@ -500,7 +502,7 @@ impl Source for GaugeSource {
                 if fate == Fate::Drop {
                     return;
                 }
-                let mut f = wire::gauge_frame(from as u32, 6, &self.buf);
+                let mut f = gauge::encode_frame(from as u32, 6, &self.buf);
                 if fate == Fate::Corrupt {
                     wire::corrupt_frame(&mut f);
                 }
@@ -512,10 +514,11 @@ impl Source for GaugeSource {
                     return;
                 }
                 let line = if self.format == LcFormat::Text {
-                    wire::gauge_text_line(from, &o.gauges_v, None)
+                    gauge::format_text_line(from, &o.gauges_v, None)
                 } else {
                     let ft = self.lcgen.reported_ft(&o.gauges_v);
-                    wire::ati_ascii_line(0, &wire::to_counts(&ft, ATI_ASCII_CPF as f64, ATI_ASCII_CPT as f64))
+                    let counts = wire::to_counts(&ft, ATI_ASCII_CPF as f64, ATI_ASCII_CPT as f64);
+                    ati_ascii::format_line(&ati_ascii::AsciiRecord { status: 0, counts })
                 };
                 let line = if fate == Fate::Corrupt { wire::garble_line(&line) } else { line };
                 out.extend_from_slice(line.as_bytes());
@@ -868,9 +871,15 @@ async fn serve_calinfo(listener: TcpListener, mut shutdown: watch::Receiver<bool
                 if req[0] != 1 {
                     break;
                 }
-                let force = crate::units::ForceUnit::N.netft_code();
-                let torque = crate::units::TorqueUnit::Nm.netft_code();
-                let reply = wire::calinfo_reply(force, torque, NETFT_CPF, NETFT_CPT);
+                let reply = encode_calinfo(&CalInfo {
+                    counts: CountsPerUnit {
+                        cpf: NETFT_CPF as f64,
+                        cpt: NETFT_CPT as f64,
+                        force_unit: crate::units::ForceUnit::N,
+                        torque_unit: crate::units::TorqueUnit::Nm,
+                    },
+                    scale: [1; 6],
+                });
                 if sock.write_all(&reply).await.is_err() {
                     break;
                 }
@@ -898,17 +907,18 @@ async fn serve_netft(
         tokio::select! {
             r = sock.recv_from(&mut buf) => {
                 let Ok((n, from)) = r else { continue };
-                match wire::parse_rdt_request(&buf[..n]) {
-                    Some((wire::RDT_STOP, _)) => client = None,
-                    Some((cmd @ (wire::RDT_REALTIME | wire::RDT_BUFFERED), count)) => {
+                let request = decode_request(&buf[..n]).ok();
+                match request.and_then(|(code, count)| Some((Command::from_code(code)?, count))) {
+                    Some((Command::Stop, _)) => client = None,
+                    Some((cmd @ (Command::RealTime | Command::Buffered), count)) => {
                         shared.clock.anchor_now();
                         FaultTally::add(&tally.connections, 1);
-                        let per = if cmd == wire::RDT_BUFFERED { NETFT_BUFFERED_RECORDS } else { 1 };
+                        let per = if cmd == Command::Buffered { NETFT_BUFFERED_RECORDS } else { 1 };
                         client = Some((from, per, (count > 0).then_some(count as u64)));
                         pacer.next = pacer.next.max(shared.clock.seq_due(pacer.rate).min(pacer.end));
                         rdt_seq = 0;
                     }
-                    Some((wire::RDT_BIAS, _)) => {
+                    Some((Command::SetBias, _)) => {
                         // The sensor biases on its filtered reading: the mean of
                         // the next 100 samples (10 ms).
                         let at = pacer.next.max(shared.clock.seq_due(pacer.rate));
@@ -966,7 +976,9 @@ async fn serve_netft(
                 let ft = lcgen.reported_ft(&o.gauges_v);
                 let counts = wire::to_counts(&ft, NETFT_CPF as f64, NETFT_CPT as f64);
                 rdt_seq = rdt_seq.wrapping_add(1);
-                out.extend_from_slice(&wire::rdt_record(rdt_seq, q as u32, 0, &counts));
+                out.extend_from_slice(
+                    &RdtRecord { rdt_sequence: rdt_seq, ft_sequence: q as u32, status: 0, counts }.encode(),
+                );
             }
             match fate {
                 Fate::Drop => {}

@@ -21,6 +21,8 @@ use crate::air;
 use crate::units;
 
 use super::rng::Rng;
+/// The tunnel's reported channels (docs/contracts.md §2.4, thesis §3.1.8).
+pub use crate::protocol::tunnel_text::TunnelChannels;
 
 /// Nominal rate of the tunnel stream, Hz (thesis §3.1.8).
 pub const TUNNEL_RATE_HZ: f64 = 1000.0;
@@ -218,17 +220,6 @@ impl TunnelModel {
 pub fn re_eff(s: &FlowState, d_m: f64, turbulence_factor: f64) -> f64 {
     let mu = air::sutherland_mu_air(s.t_k);
     air::effective_reynolds(air::reynolds(s.rho_kgm3, s.v_ms, d_m, mu), turbulence_factor)
-}
-
-/// The tunnel's reported channels (docs/contracts.md §2.4, thesis §3.1.8).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TunnelChannels {
-    pub q_psf: f64,
-    pub q_pa: f64,
-    pub t_f: f64,
-    pub t_c: f64,
-    pub rho_kgm3: f64,
-    pub v_ms: f64,
 }
 
 /// Instrument noise of the tunnel's transducers (standard deviations).

@@ -11,8 +11,8 @@ use std::time::Duration;
 
 use nalgebra::{Matrix6, Vector6};
 use wtdaq::acquire::AcquireConfig;
-use wtdaq::acquire::tunnel_text::{TunnelLine, format_line};
 use wtdaq::calibration::Calibration;
+use wtdaq::protocol::tunnel_text::{TunnelLine, format_line};
 use wtdaq::record::{
     EventRow, LoadcellReader, LoadcellSample, RunKind, RunMeta, TunnelReader, TunnelSample, read_events,
 };

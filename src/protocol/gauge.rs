@@ -14,6 +14,10 @@
 //! impossible header is counted, and the search for the next sync starts
 //! one byte after the bad one, so one corrupted frame costs that frame only.
 //! Calibration (gauge volts → F/T) happens later, in the stream pipeline.
+//!
+//! Why here: the acquisition daemon decodes these streams and the simulator
+//! (`sim::rig`) encodes them with [`encode_frame`] and [`format_text_line`];
+//! one CRC, one sync and one header layout serve both.
 
 use crc::{CRC_16_IBM_3740, Crc, Table};
 
@@ -66,8 +70,32 @@ pub fn parse_text(line: &str) -> Result<GaugeReading, String> {
     Ok(GaugeReading { seq, gauges_v: g, thermistor_v })
 }
 
-/// Encode samples (each `c` volts, c = 6 or 7) as one frame; for peers,
-/// simulators and tests.
+/// Append `v` with six decimals (integer arithmetic: the gauge-text stream
+/// formats 60 000 numbers per device second, and this is several times faster
+/// than `{:.6}`). Same digits as `{:.6}` for |v| < 9·10¹², away from ties.
+fn push_fixed6(s: &mut String, v: f64) {
+    use std::fmt::Write;
+    let micro = (v * 1e6).round() as i64;
+    let sign = if micro < 0 { "-" } else { "" };
+    let m = micro.unsigned_abs();
+    let _ = write!(s, "{sign}{}.{:06}", m / 1_000_000, m % 1_000_000);
+}
+
+/// One `gauge-text` line, `seq,g0,…,g5[,thermistor]\n`, volts with six
+/// decimals, as a DAQ bridge sends it.
+pub fn format_text_line(seq: u64, gauges_v: &[f64; 6], thermistor_v: Option<f64>) -> String {
+    let mut s = String::with_capacity(80);
+    s.push_str(&seq.to_string());
+    for &v in gauges_v.iter().chain(thermistor_v.as_ref()) {
+        s.push(',');
+        push_fixed6(&mut s, v);
+    }
+    s.push('\n');
+    s
+}
+
+/// Encode samples (each `c` volts, c = 6 or 7) as one frame, as a DAQ
+/// bridge sends it (the simulator, test peers).
 pub fn encode_frame(first_seq: u32, channels: u8, volts: &[f32]) -> Vec<u8> {
     let c = channels as usize;
     assert!(c == 6 || c == 7, "a frame carries 6 or 7 channels");
@@ -334,6 +362,20 @@ mod tests {
             assert_eq!(got, vec![7], "{bad:?}");
             assert_eq!(d.stats.bad_headers, 1);
         }
+    }
+
+    #[test]
+    fn text_lines_are_written_with_six_decimals() {
+        assert_eq!(
+            format_text_line(3, &[0.5, -0.25, 0.0, 1.0, -2.0000004, 1e-7], None),
+            "3,0.500000,-0.250000,0.000000,1.000000,-2.000000,0.000000\n"
+        );
+        assert_eq!(
+            format_text_line(0, &[0.0; 6], Some(1.2345678)),
+            "0,0.000000,0.000000,0.000000,0.000000,0.000000,0.000000,1.234568\n"
+        );
+        let r = parse_text(format_text_line(9, &[0.1; 6], Some(2.5)).trim_end()).unwrap();
+        assert_eq!((r.seq, r.gauges_v, r.thermistor_v), (9, [0.1; 6], Some(2.5)));
     }
 
     #[test]

@@ -6,6 +6,10 @@
 //! that does not parse or whose checksum does not match is counted and
 //! dropped (its sequence number then shows as a gap). q and T are given in
 //! both unit sets; the SI ones (`q_pa`, `t_c`) are used.
+//!
+//! Why here: the acquisition daemon parses these lines with [`parse_line`];
+//! the simulator and the test peers write them with [`encode_line`], one
+//! checksum rule for both.
 
 use super::lines::{fields, float, shorten};
 use crate::units;
@@ -70,20 +74,72 @@ pub fn parse_line(line: &str) -> Result<TunnelLine, String> {
     Ok(TunnelLine { seq, q_pa, t_k, rho_kgm3, v_ms })
 }
 
-/// Format a sample as the tunnel does, with its checksum (for peers and tests).
+/// The six channels of a line, in the units the line gives them
+/// (thesis §3.1.8: the tunnel reports q and T in both unit sets).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TunnelChannels {
+    /// Dynamic pressure, psf.
+    pub q_psf: f64,
+    /// Dynamic pressure, Pa.
+    pub q_pa: f64,
+    /// Static temperature, °F.
+    pub t_f: f64,
+    /// Static temperature, °C.
+    pub t_c: f64,
+    /// Density, kg/m³.
+    pub rho_kgm3: f64,
+    /// Free-stream speed, m/s.
+    pub v_ms: f64,
+}
+
+impl TunnelChannels {
+    /// The channels of a sample: psf and °F derived from its SI values.
+    pub fn from_sample(t: &TunnelLine) -> TunnelChannels {
+        let t_c = units::k_to_degc(t.t_k);
+        TunnelChannels {
+            q_psf: units::pa_to_psf(t.q_pa),
+            q_pa: t.q_pa,
+            t_f: units::degc_to_degf(t_c),
+            t_c,
+            rho_kgm3: t.rho_kgm3,
+            v_ms: t.v_ms,
+        }
+    }
+}
+
+/// How a sender writes its numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Digits {
+    /// As the tunnel's data system prints them: q_psf and ρ with 5
+    /// decimals, q_pa, T_F and T_C with 3, v with 4.
+    Fixed,
+    /// The shortest text that reads back as the same number (test peers
+    /// that compare what was recorded with what was sent).
+    Exact,
+}
+
+/// One line, `seq,q_psf,q_pa,t_f,t_c,rho_kgm3,v_ms`, with the `*HH` checksum
+/// if `checksum`, ended by `ending` (`"\n"` or `"\r\n"`, both accepted).
+pub fn encode_line(seq: u64, c: &TunnelChannels, digits: Digits, checksum: bool, ending: &str) -> String {
+    let body = match digits {
+        Digits::Fixed => format!(
+            "{seq},{:.5},{:.3},{:.3},{:.3},{:.5},{:.4}",
+            c.q_psf, c.q_pa, c.t_f, c.t_c, c.rho_kgm3, c.v_ms
+        ),
+        Digits::Exact => {
+            format!("{seq},{},{},{},{},{},{}", c.q_psf, c.q_pa, c.t_f, c.t_c, c.rho_kgm3, c.v_ms)
+        }
+    };
+    if checksum {
+        format!("{body}*{:02X}{ending}", xor_checksum(body.as_bytes()))
+    } else {
+        format!("{body}{ending}")
+    }
+}
+
+/// Format a sample exactly, with its checksum and CR LF (for peers and tests).
 pub fn format_line(t: &TunnelLine) -> String {
-    let t_c = units::k_to_degc(t.t_k);
-    let body = format!(
-        "{},{},{},{},{},{},{}",
-        t.seq,
-        units::pa_to_psf(t.q_pa),
-        t.q_pa,
-        units::degc_to_degf(t_c),
-        t_c,
-        t.rho_kgm3,
-        t.v_ms
-    );
-    format!("{body}*{:02X}\r\n", xor_checksum(body.as_bytes()))
+    encode_line(t.seq, &TunnelChannels::from_sample(t), Digits::Exact, true, "\r\n")
 }
 
 #[cfg(test)]
@@ -106,6 +162,21 @@ mod tests {
         assert!(parse_line(&format!("{body}*{x:02x}")).is_ok());
         let line = format_line(&r);
         assert_eq!(parse_line(line.trim_end()).unwrap().seq, 7);
+    }
+
+    #[test]
+    fn lines_are_written_as_the_tunnel_writes_them() {
+        let c = TunnelChannels { q_psf: 1.2, q_pa: 57.456, t_f: 71.6, t_c: 22.0, rho_kgm3: 1.19, v_ms: 9.8 };
+        let body = "7,1.20000,57.456,71.600,22.000,1.19000,9.8000";
+        assert_eq!(encode_line(7, &c, Digits::Fixed, false, "\n"), format!("{body}\n"));
+        // The checksum by hand: the XOR of the body's bytes.
+        let x = body.bytes().fold(0u8, |a, b| a ^ b);
+        assert_eq!(encode_line(7, &c, Digits::Fixed, true, "\n"), format!("{body}*{x:02X}\n"));
+        assert_eq!(encode_line(1, &c, Digits::Exact, false, "\r\n"), "1,1.2,57.456,71.6,22,1.19,9.8\r\n");
+        let t = TunnelLine { seq: 5, q_pa: 95.76, t_k: 293.15, rho_kgm3: 1.2, v_ms: 12.6 };
+        let back = parse_line(format_line(&t).trim_end()).unwrap();
+        assert_eq!((back.seq, back.q_pa, back.rho_kgm3, back.v_ms), (5, 95.76, 1.2, 12.6));
+        assert!((back.t_k - 293.15).abs() < 1e-9);
     }
 
     #[test]

@@ -7,6 +7,9 @@
 //! takes the next number, and a bad line therefore shows as a one-sample gap
 //! beside its `bad_line` event. Counts become forces and torques with the
 //! counts-per-unit of the URI (`cpf`, `cpt`, `force_unit`, `torque_unit`).
+//!
+//! Why here: the acquisition daemon parses these lines with [`parse_line`],
+//! the simulator writes them with [`format_line`].
 
 use super::lines::{fields, shorten};
 use super::netft::CountsPerUnit;
@@ -54,7 +57,7 @@ fn parse_status(s: &str) -> Option<u32> {
     }
 }
 
-/// Format a record as the controller does (for peers and tests).
+/// Format a record as the controller does (the simulator, test peers).
 pub fn format_line(r: &AsciiRecord) -> String {
     let c = r.counts;
     format!("{}, {}, {}, {}, {}, {}, {}\r\n", r.status, c[0], c[1], c[2], c[3], c[4], c[5])
@@ -69,6 +72,8 @@ mod tests {
         let r = parse_line("0, 1000,-2000, 3000 ,4,5,-6").unwrap();
         assert_eq!(r, AsciiRecord { status: 0, counts: [1000, -2000, 3000, 4, 5, -6] });
         assert_eq!(parse_line("0x8001,0,0,0,0,0,0").unwrap().status, 0x8001);
+        // Written by hand from docs/contracts.md §2.2: comma and one space, CR LF.
+        assert_eq!(format_line(&r), "0, 1000, -2000, 3000, 4, 5, -6\r\n");
         let back = parse_line(format_line(&r).trim_end()).unwrap();
         assert_eq!(back, r);
     }

@@ -5,6 +5,8 @@
 //! splitter keeps the unfinished tail between chunks, accepts LF or CR LF,
 //! and refuses to grow without bound: a "line" longer than [`MAX_LINE`]
 //! bytes (garbage, a wrong baud rate) is cut off and reported as bad.
+//! The field helpers ([`fields`], [`float`], [`shorten`]) are shared by the
+//! line parsers, so every text protocol names a bad field the same way.
 
 /// The longest line accepted, in bytes.
 pub const MAX_LINE: usize = 1024;
