@@ -26,15 +26,13 @@
 
 use std::path::{Path, PathBuf};
 
+use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
 use quick_xml::events::{BytesStart, Event};
 
 use crate::units::{ForceUnit, LengthUnit, TorqueUnit};
 
 /// The six axes in the order of every matrix row and F/T vector.
 pub const AXES: [&str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
-
-/// A 6×6 matrix, row-major: `m[axis][gauge]` or `m[out][in]`.
-pub type Matrix6 = [[f64; 6]; 6];
 
 /// A calibration file could not be read or is not a valid ATI calibration.
 #[derive(Debug, thiserror::Error)]
@@ -143,62 +141,37 @@ pub struct Calibration {
     pub basic_transform: [f64; 6],
     /// Rated load per axis, file units.
     max: [f64; 6],
-    /// Gauge volts to F/T, file units.
-    matrix: Matrix6,
+    /// Gauge volts to F/T, file units: `matrix[(axis, gauge)]`.
+    matrix: Matrix6<f64>,
     /// Gauge volts to N and N·m.
-    matrix_si: Matrix6,
+    matrix_si: Matrix6<f64>,
     /// Temperature compensation, when the file has it.
     pub temp_comp: Option<TempComp>,
     /// The user tool transform applied, if any.
     pub tool_transform: Option<ToolTransform>,
 }
 
-/// The product `a · b` of two 6×6 matrices.
-pub fn mat_mul(a: &Matrix6, b: &Matrix6) -> Matrix6 {
-    let mut c = [[0.0; 6]; 6];
-    for i in 0..6 {
-        for j in 0..6 {
-            c[i][j] = (0..6).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    c
+/// ATI's rotation of the axes by the angles (x, then y, then z, as ATI's
+/// `TTM`): the axes turn, so components transform by the transpose of the
+/// active rotation, R = (R_x(θx)·R_y(θy)·R_z(θz))ᵀ.
+pub fn tool_rotation(angles_rad: [f64; 3]) -> Rotation3<f64> {
+    let about = |axis, a| Rotation3::from_axis_angle(&axis, a);
+    let [x, y, z] = angles_rad;
+    (about(Vector3::x_axis(), x) * about(Vector3::y_axis(), y) * about(Vector3::z_axis(), z)).inverse()
 }
 
-/// `m · v`.
-pub fn mat_vec(m: &Matrix6, v: &[f64; 6]) -> [f64; 6] {
-    let mut out = [0.0; 6];
-    for i in 0..6 {
-        let r = &m[i];
-        out[i] = r[0] * v[0] + r[1] * v[1] + r[2] * v[2] + r[3] * v[3] + r[4] * v[4] + r[5] * v[5];
-    }
-    out
-}
-
-/// ATI's tool-transform matrix: with R the rotation of the angles
-/// (x, then y, then z, as ATI's `TTM`) and d the shift, `F' = R F` and
-/// `T' = R (T − d × F)`: torques are moved to the new point, then rotated.
+/// ATI's tool-transform matrix: with R the [`tool_rotation`] of the angles
+/// and d the shift, `F' = R F` and `T' = R (T − d × F)`: torques are moved
+/// to the new point, then rotated. In blocks,
+/// `[[R, 0], [−R·[d]×, R]]`, with `[d]×` the cross-product matrix of d.
 /// `d` is in torque-unit per force-unit (m for N and N·m).
-pub fn tool_transform_matrix(d: [f64; 3], angles_rad: [f64; 3]) -> Matrix6 {
-    let (sx, cx) = angles_rad[0].sin_cos();
-    let (sy, cy) = angles_rad[1].sin_cos();
-    let (sz, cz) = angles_rad[2].sin_cos();
-    let r = [
-        [cy * cz, sx * sy * cz + cx * sz, sx * sz - cx * sy * cz],
-        [-cy * sz, -sx * sy * sz + cx * cz, sx * cz + cx * sy * sz],
-        [sy, -sx * cy, cx * cy],
-    ];
-    let [dx, dy, dz] = d;
-    let mut m = [[0.0; 6]; 6];
-    for i in 0..3 {
-        for j in 0..3 {
-            m[i][j] = r[i][j];
-            m[3 + i][3 + j] = r[i][j];
-        }
-        // Row i of R times the cross-product matrix of F × d.
-        m[3 + i][0] = r[i][2] * dy - r[i][1] * dz;
-        m[3 + i][1] = r[i][0] * dz - r[i][2] * dx;
-        m[3 + i][2] = r[i][1] * dx - r[i][0] * dy;
-    }
+pub fn tool_transform_matrix(d: [f64; 3], angles_rad: [f64; 3]) -> Matrix6<f64> {
+    let r: Matrix3<f64> = tool_rotation(angles_rad).into_inner();
+    let shift = -r * Vector3::from(d).cross_matrix();
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&shift);
     m
 }
 
@@ -474,8 +447,8 @@ impl Calibration {
                 basic_transform[i] = b.num(k, Some(0.0))?;
             }
         }
-        let take = |axes: &[Option<RawAxis>; 6], elem: &str| -> Result<([[f64; 6]; 6], [f64; 6]), String> {
-            let mut m = [[0.0; 6]; 6];
+        let take = |axes: &[Option<RawAxis>; 6], elem: &str| -> Result<(Matrix6<f64>, [f64; 6]), String> {
+            let mut m = Matrix6::zeros();
             let mut max = [0.0; 6];
             for i in 0..6 {
                 let a = axes[i].as_ref().ok_or_else(|| {
@@ -485,7 +458,7 @@ impl Calibration {
                     )
                 })?;
                 for j in 0..6 {
-                    m[i][j] = a.values[j] / a.scale;
+                    m[(i, j)] = a.values[j] / a.scale;
                 }
                 max[i] = a.max;
             }
@@ -504,7 +477,7 @@ impl Calibration {
                         basic_transform[5] * angle_to_rad,
                     ],
                 );
-                (mat_mul(&t, &basic), max)
+                (t * basic, max)
             }
             "1.1" => take(&raw.user_axes, "UserAxis")?,
             other => {
@@ -540,7 +513,7 @@ impl Calibration {
             basic_transform,
             max,
             matrix,
-            matrix_si: [[0.0; 6]; 6],
+            matrix_si: Matrix6::zeros(),
             temp_comp,
             tool_transform: None,
         };
@@ -548,13 +521,11 @@ impl Calibration {
         Ok(c)
     }
 
-    fn to_si_matrix(&self, m: &Matrix6) -> Matrix6 {
+    fn to_si_matrix(&self, m: &Matrix6<f64>) -> Matrix6<f64> {
         let mut out = *m;
         for i in 0..6 {
             let k = if i < 3 { self.force_unit.to_si() } else { self.torque_unit.to_si() };
-            for v in out[i].iter_mut() {
-                *v *= k;
-            }
+            out.row_mut(i).scale_mut(k);
         }
         out
     }
@@ -571,19 +542,19 @@ impl Calibration {
             [t.rx_deg * r, t.ry_deg * r, t.rz_deg * r],
         );
         let mut c = self.clone();
-        c.matrix = mat_mul(&ttm, &self.matrix);
+        c.matrix = ttm * self.matrix;
         c.matrix_si = c.to_si_matrix(&c.matrix);
         c.tool_transform = Some(t);
         c
     }
 
-    /// Gauge volts to F/T in the file's units (`matrix()[axis][gauge]`).
-    pub fn matrix(&self) -> &Matrix6 {
+    /// Gauge volts to F/T in the file's units (`matrix()[(axis, gauge)]`).
+    pub fn matrix(&self) -> &Matrix6<f64> {
         &self.matrix
     }
 
-    /// Gauge volts to N and N·m.
-    pub fn matrix_si(&self) -> &Matrix6 {
+    /// Gauge volts to N and N·m (`matrix_si()[(axis, gauge)]`).
+    pub fn matrix_si(&self) -> &Matrix6<f64> {
         &self.matrix_si
     }
 
@@ -623,13 +594,13 @@ impl Calibration {
             }
             _ => std::array::from_fn(|i| gauges_v[i] - bias.gauges_v[i]),
         };
-        mat_vec(&self.matrix_si, &d)
+        (self.matrix_si * Vector6::from(d)).into()
     }
 
     /// Gauge volts minus a bias in volts, to N and N·m (no temperature compensation).
     pub fn apply(&self, gauges_v: &[f64; 6], bias_v: &[f64; 6]) -> [f64; 6] {
         let d: [f64; 6] = std::array::from_fn(|i| gauges_v[i] - bias_v[i]);
-        mat_vec(&self.matrix_si, &d)
+        (self.matrix_si * Vector6::from(d)).into()
     }
 
     /// Per axis, whether |F| has reached the rated load (`max`).
@@ -658,7 +629,7 @@ mod tests {
         // A 10 N force along x at the origin; moving the torque point up by
         // 0.1 m gives T = −d × F = −(0,0,0.1) × (10,0,0) = (0,−1,0).
         let m = tool_transform_matrix([0.0, 0.0, 0.1], [0.0; 3]);
-        let out = mat_vec(&m, &[10.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let out = m * Vector6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let want = [10.0, 0.0, 0.0, 0.0, -1.0, 0.0];
         for i in 0..6 {
             assert!((out[i] - want[i]).abs() < 1e-12, "{out:?}");
@@ -669,8 +640,38 @@ mod tests {
     fn rotation_about_z_is_a_rotation() {
         let m = tool_transform_matrix([0.0; 3], [0.0, 0.0, std::f64::consts::FRAC_PI_2]);
         // ATI's R for Rz: [[cz, sz, 0], [-sz, cz, 0], [0,0,1]] (axes rotated by +Rz).
-        let out = mat_vec(&m, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+        let out = m * Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
         assert!((out[0]).abs() < 1e-12 && (out[1] + 1.0).abs() < 1e-12 && (out[5] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rotation_is_atis_written_out_matrix() {
+        // ATI's TTM rotation written out by hand for angles x, y, z.
+        let (x, y, z) = (0.3f64, -0.7f64, 1.1f64);
+        let (sx, cx) = x.sin_cos();
+        let (sy, cy) = y.sin_cos();
+        let (sz, cz) = z.sin_cos();
+        let want = [
+            [cy * cz, sx * sy * cz + cx * sz, sx * sz - cx * sy * cz],
+            [-cy * sz, -sx * sy * sz + cx * cz, sx * cz + cx * sy * sz],
+            [sy, -sx * cy, cx * cy],
+        ];
+        let m = tool_transform_matrix([0.01, -0.02, 0.03], [x, y, z]);
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((m[(i, j)] - want[i][j]).abs() < 1e-15, "R({i},{j})");
+                assert!((m[(3 + i, 3 + j)] - want[i][j]).abs() < 1e-15, "R({i},{j}) of the torques");
+                assert_eq!(m[(i, 3 + j)], 0.0, "forces do not depend on torques");
+            }
+        }
+        // T' = R (T − d × F) for F = (1, 2, 3), T = 0, by hand.
+        let (d, f) = ([0.01, -0.02, 0.03], [1.0, 2.0, 3.0]);
+        let dxf = [d[1] * f[2] - d[2] * f[1], d[2] * f[0] - d[0] * f[2], d[0] * f[1] - d[1] * f[0]];
+        let out = m * Vector6::new(f[0], f[1], f[2], 0.0, 0.0, 0.0);
+        for i in 0..3 {
+            let t: f64 = (0..3).map(|k| -want[i][k] * dxf[k]).sum();
+            assert!((out[3 + i] - t).abs() < 1e-15, "T{i}: {} vs {t}", out[3 + i]);
+        }
     }
 
     #[test]

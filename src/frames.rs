@@ -5,31 +5,34 @@
 //! first pitches the cell by α about x, then yaws it by β about z, so
 //! ᴮC_O = R_Z(β)·R_X(α) (thesis eq. 3.9) and ᴼC_B = (ᴮC_O)ᵀ (eq. 3.8). A force
 //! measured in B is taken to O by {F}_O = ᴼC_B {F}_B (eq. 3.7).
+//!
+//! The matrices are nalgebra [`Rotation3`]s: orthonormal by construction,
+//! and their inverse is their transpose.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Rotation3, Vector3};
 
 /// Elementary rotation about x by θ (radians), as the thesis writes it:
-/// [[1,0,0],[0,cosθ,sinθ],[0,−sinθ,cosθ]].
-pub fn r_x(theta_rad: f64) -> Matrix3<f64> {
-    let (s, c) = theta_rad.sin_cos();
-    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
+/// [[1,0,0],[0,cosθ,sinθ],[0,−sinθ,cosθ]]. It gives the components in axes
+/// turned by +θ, so it is the active rotation by −θ.
+pub fn r_x(theta_rad: f64) -> Rotation3<f64> {
+    Rotation3::from_axis_angle(&Vector3::x_axis(), -theta_rad)
 }
 
-/// Elementary rotation about z by ψ (radians): [[cosψ,sinψ,0],[−sinψ,cosψ,0],[0,0,1]].
-pub fn r_z(psi_rad: f64) -> Matrix3<f64> {
-    let (s, c) = psi_rad.sin_cos();
-    Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
+/// Elementary rotation about z by ψ (radians): [[cosψ,sinψ,0],[−sinψ,cosψ,0],[0,0,1]]
+/// (axes turned by +ψ, the active rotation by −ψ).
+pub fn r_z(psi_rad: f64) -> Rotation3<f64> {
+    Rotation3::from_axis_angle(&Vector3::z_axis(), -psi_rad)
 }
 
 /// ᴮC_O = R_Z(β)·R_X(α) (thesis eq. 3.9): takes tunnel-frame components to
 /// load-cell-frame components.
-pub fn body_from_tunnel(alpha_deg: f64, beta_deg: f64) -> Matrix3<f64> {
+pub fn body_from_tunnel(alpha_deg: f64, beta_deg: f64) -> Rotation3<f64> {
     r_z(beta_deg.to_radians()) * r_x(alpha_deg.to_radians())
 }
 
 /// ᴼC_B = (ᴮC_O)ᵀ (thesis eq. 3.8): takes load-cell-frame components to the tunnel frame.
-pub fn tunnel_from_body(alpha_deg: f64, beta_deg: f64) -> Matrix3<f64> {
-    body_from_tunnel(alpha_deg, beta_deg).transpose()
+pub fn tunnel_from_body(alpha_deg: f64, beta_deg: f64) -> Rotation3<f64> {
+    body_from_tunnel(alpha_deg, beta_deg).inverse()
 }
 
 /// {F}_O = ᴼC_B {F}_B (thesis eq. 3.7).
@@ -47,6 +50,7 @@ pub fn to_body(f_tunnel: [f64; 3], alpha_deg: f64, beta_deg: f64) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Matrix3;
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() < 1e-12
@@ -54,7 +58,7 @@ mod tests {
 
     #[test]
     fn identity_at_zero_attitude() {
-        assert!((body_from_tunnel(0.0, 0.0) - Matrix3::identity()).norm() < 1e-15);
+        assert!((body_from_tunnel(0.0, 0.0).matrix() - Matrix3::identity()).norm() < 1e-15);
     }
 
     #[test]
@@ -79,6 +83,15 @@ mod tests {
     }
 
     #[test]
+    fn elementary_rotations_are_the_thesis_matrices() {
+        let (s, c) = 0.4f64.sin_cos();
+        let x = Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c);
+        let z = Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0);
+        assert!((r_x(0.4).into_inner() - x).norm() < 1e-15);
+        assert!((r_z(0.4).into_inner() - z).norm() < 1e-15);
+    }
+
+    #[test]
     fn rotation_is_orthonormal_and_round_trips() {
         let f = [1.5, -2.0, 0.25];
         let b = to_body(f, 12.0, -7.5);
@@ -86,8 +99,9 @@ mod tests {
         for k in 0..3 {
             assert!(close(back[k], f[k]));
         }
-        let m = body_from_tunnel(12.0, -7.5);
+        let m = body_from_tunnel(12.0, -7.5).into_inner();
         assert!((m * m.transpose() - Matrix3::identity()).norm() < 1e-14);
+        assert!((tunnel_from_body(12.0, -7.5).into_inner() - m.transpose()).norm() < 1e-15);
         assert!((m.determinant() - 1.0).abs() < 1e-14);
     }
 

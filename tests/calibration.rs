@@ -81,13 +81,13 @@ fn synthetic_matrix_is_basic_transform_times_axis_over_scale() {
     for j in 0..6 {
         // Forces are untouched by a pure shift.
         for i in 0..3 {
-            assert!(close(m[i][j], b[i][j], 1e-12), "F row {i} col {j}");
+            assert!(close(m[(i, j)], b[i][j], 1e-12), "F row {i} col {j}");
         }
         // Torques about the point Dz above the gauge centre: T' = T − d × F,
         // d = (0, 0, Dz): Tx' = Tx + Dz·Fy, Ty' = Ty − Dz·Fx, Tz' = Tz.
-        assert!(close(m[3][j], b[3][j] + DZ * b[1][j], 1e-12), "Tx col {j}");
-        assert!(close(m[4][j], b[4][j] - DZ * b[0][j], 1e-12), "Ty col {j}");
-        assert!(close(m[5][j], b[5][j], 1e-12), "Tz col {j}");
+        assert!(close(m[(3, j)], b[3][j] + DZ * b[1][j], 1e-12), "Tx col {j}");
+        assert!(close(m[(4, j)], b[4][j] - DZ * b[0][j], 1e-12), "Ty col {j}");
+        assert!(close(m[(5, j)], b[5][j], 1e-12), "Tz col {j}");
     }
     // Same matrix in SI (N, N·m) for this file.
     assert_eq!(c.matrix_si(), m);
@@ -134,7 +134,7 @@ fn version_1_0_reproduces_atis_user_axis_rows() {
     assert_eq!(v11.max(), [130.0, 130.0, 400.0, 10.0, 10.0, 10.0]);
     for i in 0..6 {
         for j in 0..6 {
-            let (a, b) = (v10.matrix()[i][j], v11.matrix()[i][j]);
+            let (a, b) = (v10.matrix()[(i, j)], v11.matrix()[(i, j)]);
             assert!(close(a, b, 6e-5), "row {i} col {j}: 1.0 gives {a}, ATI's UserAxis {b}");
         }
     }
@@ -144,8 +144,8 @@ fn version_1_0_reproduces_atis_user_axis_rows() {
     assert_eq!(v11b.matrix(), v11.matrix());
 }
 
-fn inverse(m: &[[f64; 6]; 6]) -> Matrix6<f64> {
-    Matrix6::from_fn(|i, j| m[i][j]).try_inverse().expect("calibration matrix is invertible")
+fn inverse(m: &Matrix6<f64>) -> Matrix6<f64> {
+    m.try_inverse().expect("calibration matrix is invertible")
 }
 
 fn gauges_for(cal: &Calibration, ft_si: [f64; 6], bias: [f64; 6]) -> [f64; 6] {
@@ -244,14 +244,14 @@ fn basic_transform_distance_units_follow_the_file() {
         )
     };
     let c = Calibration::parse(&file("lbf", "lbf-in", "in", "2"), "a.cal").unwrap();
-    assert!(close(c.matrix()[3][1], 2.0, 1e-12));
+    assert!(close(c.matrix()[(3, 1)], 2.0, 1e-12));
     // N with N-mm and a shift in mm: 10 mm adds 10 N-mm per N.
     let c = Calibration::parse(&file("N", "N-mm", "mm", "10"), "b.cal").unwrap();
-    assert!(close(c.matrix()[3][1], 10.0, 1e-12));
-    assert!(close(c.matrix_si()[3][1], 0.010, 1e-15));
+    assert!(close(c.matrix()[(3, 1)], 10.0, 1e-12));
+    assert!(close(c.matrix_si()[(3, 1)], 0.010, 1e-15));
     // N and N-m with a shift in mm: 10 mm is 0.01 N-m per N.
     let c = Calibration::parse(&file("N", "N-m", "mm", "10"), "c.cal").unwrap();
-    assert!(close(c.matrix()[4][0], -0.010, 1e-15));
+    assert!(close(c.matrix()[(4, 0)], -0.010, 1e-15));
 }
 
 #[test]
@@ -274,7 +274,7 @@ fn temperature_compensation_follows_atis_model() {
     let ft = c.to_file_units(&c.convert(&g, Some(1.60), &bias));
     let m = c.matrix();
     for i in 0..6 {
-        let want: f64 = (0..6).map(|j| m[i][j] * (load_true[j] - zero_true[j])).sum();
+        let want: f64 = (0..6).map(|j| m[(i, j)] * (load_true[j] - zero_true[j])).sum();
         assert!(close(ft[i], want, 1e-9), "{i}: {} vs {want}", ft[i]);
     }
     // Without the thermistor the drift is not removed.
@@ -326,9 +326,9 @@ fn synthetic_1_1_user_axis_is_the_1_0_product() {
     for i in 0..6 {
         for j in 0..6 {
             // UserAxis rows are printed to five decimals.
-            let (a, b) = (v11.matrix()[i][j], want[(i, j)]);
+            let (a, b) = (v11.matrix()[(i, j)], want[(i, j)]);
             assert!(close(a, b, 5e-6 + 1e-12), "1.1 row {i} col {j}: {a} vs {b}");
-            assert!(close(v10.matrix()[i][j], b, 1e-12), "1.0 row {i} col {j}");
+            assert!(close(v10.matrix()[(i, j)], b, 1e-12), "1.0 row {i} col {j}");
         }
     }
 }

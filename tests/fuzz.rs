@@ -501,7 +501,7 @@ proptest! {
     #[test]
     fn cal_files(b in mutated(CAL.as_bytes().to_vec())) {
         match Calibration::parse(&text(&b), "fuzz.cal") {
-            Ok(c) => prop_assert!(c.matrix_si().iter().flatten().all(|v| v.is_finite())),
+            Ok(c) => prop_assert!(c.matrix_si().iter().all(|v| v.is_finite())),
             Err(e) => {
                 let e = e.to_string();
                 prop_assert!(e.starts_with("fuzz.cal: ") && sentence(&e), "{}", e);

@@ -1017,7 +1017,7 @@ mod temperature_tests {
         }
         for s in &p.loadcell[50..] {
             for i in 0..6 {
-                let want: f64 = (0..6).map(|j| m[i][j] * (load[j] - zero[j])).sum();
+                let want: f64 = (0..6).map(|j| m[(i, j)] * (load[j] - zero[j])).sum();
                 assert!((s.ft[i] - want).abs() < 1e-12, "axis {i}: {} vs {want}", s.ft[i]);
             }
             assert_eq!(s.gauges_v, Some(raw(load, 1.60)));

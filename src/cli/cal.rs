@@ -87,7 +87,7 @@ pub fn run(c: Command) -> anyhow::Result<()> {
                     "force_unit": cal.force_unit.ati_name(),
                     "torque_unit": cal.torque_unit.ati_name(),
                     "max": cal.max(),
-                    "matrix": cal.matrix(),
+                    "matrix": cal.matrix().row_iter().map(|r| r.iter().copied().collect()).collect::<Vec<Vec<f64>>>(),
                     "temperature_compensation": cal.temp_comp.is_some(),
                 });
                 outln!("{}", serde_json::to_string_pretty(&v)?);
@@ -108,7 +108,7 @@ pub fn run(c: Command) -> anyhow::Result<()> {
             }
             outln!("matrix (gauge volts -> F/T in file units):");
             outln!("      {}", (0..6).map(|j| format!("{:>13}", format!("G{j}"))).collect::<String>());
-            for (i, row) in cal.matrix().iter().enumerate() {
+            for (i, row) in cal.matrix().row_iter().enumerate() {
                 outln!("  {}: {}", AXES[i], row.iter().map(|v| format!("{v:>13.5e}")).collect::<String>());
             }
             Ok(())

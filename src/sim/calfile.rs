@@ -158,8 +158,8 @@ mod tests {
         let m = SimCal::matrix();
         for i in 0..6 {
             for j in 0..6 {
-                let got = cal.matrix_si()[i][j];
-                assert!((got - m[i][j]).abs() <= 1e-12 * m[i][j].abs().max(1.0), "row {i} col {j}: {got}");
+                let (got, want) = (cal.matrix_si()[(i, j)], m[(i, j)]);
+                assert!((got - want).abs() <= 1e-12 * want.abs().max(1.0), "row {i} col {j}: {got}");
             }
         }
         assert_eq!(cal.max_si(), RANGE);

@@ -26,7 +26,7 @@
 //! Fz) does not dither, and biased hold means by up to 1.5 mN — 0.006 in C_z
 //! of the sphere at the lowest q. A test keeps the reported means unbiased.
 
-use nalgebra::Matrix6;
+use nalgebra::{Matrix6, Vector6};
 
 use super::rng::Rng;
 use super::truth;
@@ -80,22 +80,14 @@ impl SimCal {
 
     /// The gauge-to-F/T matrix C (N, N·m per V): values / scale (docs/contracts.md §4,
     /// identity tool transform).
-    pub fn matrix() -> [[f64; 6]; 6] {
-        std::array::from_fn(|i| std::array::from_fn(|j| Self::VALUES[i][j] / Self::SCALE[i]))
+    pub fn matrix() -> Matrix6<f64> {
+        Matrix6::from_fn(|i, j| Self::VALUES[i][j] / Self::SCALE[i])
     }
 
     /// C⁻¹: F/T to gauge volts.
-    pub fn inverse() -> [[f64; 6]; 6] {
-        let c = Self::matrix();
-        let m = Matrix6::from_fn(|i, j| c[i][j]);
-        let inv = m.try_inverse().expect("the synthetic calibration matrix is invertible");
-        std::array::from_fn(|i| std::array::from_fn(|j| inv[(i, j)]))
+    pub fn inverse() -> Matrix6<f64> {
+        Self::matrix().try_inverse().expect("the synthetic calibration matrix is invertible")
     }
-}
-
-/// y = A x for a 6×6 matrix.
-pub fn mat_vec(a: &[[f64; 6]; 6], x: &[f64; 6]) -> [f64; 6] {
-    std::array::from_fn(|i| (0..6).map(|j| a[i][j] * x[j]).sum())
 }
 
 /// Round to the nearest multiple of `step`.
@@ -132,8 +124,8 @@ pub struct LoadcellModel {
     pub offset_v: [f64; 6],
     /// Hum phase of each gauge, rad.
     hum_phase: [(f64, f64); 6],
-    c: [[f64; 6]; 6],
-    c_inv: [[f64; 6]; 6],
+    c: Matrix6<f64>,
+    c_inv: Matrix6<f64>,
 }
 
 impl LoadcellModel {
@@ -198,13 +190,13 @@ impl LoadcellModel {
 
     /// Gauge volts for {F, T}_B before noise: C⁻¹ {F, T} + offsets + drift(ΔT).
     pub fn gauges_clean(&self, ft_b: &[f64; 6], delta_t_k: f64) -> [f64; 6] {
-        let g = mat_vec(&self.c_inv, ft_b);
+        let g: [f64; 6] = (self.c_inv * Vector6::from(*ft_b)).into();
         std::array::from_fn(|i| g[i] + self.offset_v[i] + self.drift_v_per_k[i] * delta_t_k)
     }
 
     /// F/T from gauge volts through C (what a sensor with its own electronics reports).
     pub fn ft_from_gauges(&self, g: &[f64; 6]) -> [f64; 6] {
-        mat_vec(&self.c, g)
+        (self.c * Vector6::from(*g)).into()
     }
 }
 
@@ -321,7 +313,7 @@ mod tests {
         let c = SimCal::matrix();
         let ci = SimCal::inverse();
         let ft = [1.5, -2.0, 30.0, 0.4, -0.25, 0.05];
-        let back = mat_vec(&c, &mat_vec(&ci, &ft));
+        let back = c * (ci * Vector6::from(ft));
         for i in 0..6 {
             assert!((back[i] - ft[i]).abs() < 1e-12, "{back:?}");
         }
@@ -329,7 +321,7 @@ mod tests {
         for i in 0..6 {
             let mut x = [0.0; 6];
             x[i] = RANGE[i];
-            assert!(mat_vec(&ci, &x).iter().all(|g| g.abs() < ADC_RANGE_V), "axis {i}");
+            assert!((ci * Vector6::from(x)).iter().all(|g| g.abs() < ADC_RANGE_V), "axis {i}");
         }
     }
 

@@ -100,7 +100,7 @@ pub fn gauges_for(cal: &Calibration, ft_si: [f64; 6], bias: [f64; 6]) -> [f64; 6
 
 /// The inverse of a calibration's SI matrix (F/T to gauge volts).
 pub fn inverse_of(cal: &Calibration) -> Matrix6<f64> {
-    Matrix6::from_fn(|i, j| cal.matrix_si()[i][j]).try_inverse().unwrap()
+    cal.matrix_si().try_inverse().unwrap()
 }
 
 /// Gauge volts for `ft_si` with a precomputed inverse.
