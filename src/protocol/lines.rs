@@ -1,4 +1,5 @@
-//! Splitting a byte stream into text lines, bounded.
+//! Splitting a byte stream into text lines, bounded (the text protocols of
+//! docs/contracts.md §2.2–2.4).
 //!
 //! Serial ports and TCP sockets hand over arbitrary chunks; the text
 //! protocols (`ati-ascii`, `gauge-text`, `tunnel-text`) are line based. The

@@ -11,7 +11,8 @@
 //! - [`tunnel`]: q through a set-point schedule, temperature drift, density.
 //! - [`loadcell`]: forces to the sensor frame to gauge volts, with the ills of a real bridge.
 //! - [`calfile`]: the synthetic `.cal` file of the virtual Gamma.
-//! - [`wire`]: the encoders of each protocol.
+//! - [`wire`]: counts from forces and damage in transit; the encoders themselves
+//!   are the shared ones of [`crate::protocol`].
 //! - [`faults`]: lost samples, corrupted frames, disconnects, and their tally.
 //! - [`rig`]: the servers and the handle the demo and the tests drive.
 //!
