@@ -12,13 +12,13 @@
 use nalgebra::{Rotation3, Vector3};
 
 /// Elementary rotation about x by θ (radians), as the thesis writes it:
-/// [[1,0,0],[0,cosθ,sinθ],[0,−sinθ,cosθ]]. It gives the components in axes
+/// `[[1,0,0],[0,cosθ,sinθ],[0,−sinθ,cosθ]]`. It gives the components in axes
 /// turned by +θ, so it is the active rotation by −θ.
 pub fn r_x(theta_rad: f64) -> Rotation3<f64> {
     Rotation3::from_axis_angle(&Vector3::x_axis(), -theta_rad)
 }
 
-/// Elementary rotation about z by ψ (radians): [[cosψ,sinψ,0],[−sinψ,cosψ,0],[0,0,1]]
+/// Elementary rotation about z by ψ (radians): `[[cosψ,sinψ,0],[−sinψ,cosψ,0],[0,0,1]]`
 /// (axes turned by +ψ, the active rotation by −ψ).
 pub fn r_z(psi_rad: f64) -> Rotation3<f64> {
     Rotation3::from_axis_angle(&Vector3::z_axis(), -psi_rad)
