@@ -27,12 +27,12 @@ use tokio::sync::mpsc;
 use tokio::sync::mpsc::error::TrySendError;
 
 use super::clock::{RunClock, StreamClock};
-use super::gauge::GaugeReading;
 use super::seq::{SeqNote, Sequencer};
 use super::shutdown::{Shutdown, Trigger};
 use super::source::{Note, Reading, Source, SourceError};
 use super::status::StreamStats;
 use crate::calibration::{AXES, Bias, Calibration};
+use crate::protocol::gauge::GaugeReading;
 use crate::record::{LoadcellSample, TunnelSample};
 
 /// At most this many events of one kind per second are logged one by one.
@@ -1017,7 +1017,7 @@ mod temperature_tests {
         }
         for s in &p.loadcell[50..] {
             for i in 0..6 {
-                let want: f64 = (0..6).map(|j| m[i][j] * (load[j] - zero[j])).sum();
+                let want: f64 = (0..6).map(|j| m[(i, j)] * (load[j] - zero[j])).sum();
                 assert!((s.ft[i] - want).abs() < 1e-12, "axis {i}: {} vs {want}", s.ft[i]);
             }
             assert_eq!(s.gauges_v, Some(raw(load, 1.60)));
@@ -1032,7 +1032,7 @@ mod temperature_tests {
 #[cfg(test)]
 mod non_finite_tests {
     use super::*;
-    use crate::acquire::tunnel_text::TunnelLine;
+    use crate::protocol::tunnel_text::TunnelLine;
 
     fn cal() -> Arc<Calibration> {
         let text = r#"<FTSensor Serial="T" BodyStyle="B" NumGages="6" CalFileVersion="1.1">
