@@ -30,8 +30,11 @@ use wtdaq::sim::tunnel::{AirModel, TunnelModel};
 use wtdaq::sim::{ClockStart, Faults, LoadcellProtocol, Rig, RigConfig, RigReport, SimSchedule, Transport};
 use wtdaq::units;
 
-/// Device seconds per host second.
-const SPEED: f64 = 15.0;
+/// Device seconds per host second. The recording stops 2 device seconds
+/// before the rig's schedule ends, measured in host time, so the slack is
+/// 2 / SPEED host seconds: at 10 that is 0.2 s, which a 2-core machine busy
+/// with other builds still keeps (at 15 it recorded too little under load).
+const SPEED: f64 = 10.0;
 
 /// The short campaign schedule (74 device s).
 fn schedule() -> SimSchedule {
