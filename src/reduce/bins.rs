@@ -105,8 +105,8 @@ impl TunnelBin {
     pub fn t_mean(&self) -> f64 {
         self.sum_t / self.n as f64
     }
-    /// Add one sample, in the same order of operations as [`bin_tunnel`]
-    /// (the live console bins with it).
+    /// Add one sample: the one binning rule of the files, the archive and the
+    /// live console.
     pub fn add(&mut self, s: &crate::record::TunnelSample) {
         if self.n == 0 {
             self.min_q_pa = s.q_pa;
@@ -407,20 +407,7 @@ fn add_tunnel(out: &mut Binned<TunnelBin>, s: &TunnelSample) {
     if k >= out.bins.len() {
         out.bins.resize(k + 1, TunnelBin::default());
     }
-    let b = &mut out.bins[k];
-    if b.n == 0 {
-        b.min_q_pa = s.q_pa;
-        b.max_q_pa = s.q_pa;
-    } else {
-        b.min_q_pa = b.min_q_pa.min(s.q_pa);
-        b.max_q_pa = b.max_q_pa.max(s.q_pa);
-    }
-    b.n += 1;
-    b.sum_t += s.t_s;
-    b.sum_q_pa += s.q_pa;
-    b.sum_t_k += s.t_k;
-    b.sum_rho_kgm3 += s.rho_kgm3;
-    b.sum_v_ms += s.v_ms;
+    out.bins[k].add(s);
     out.t_last_s = s.t_s;
 }
 
