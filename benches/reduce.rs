@@ -402,6 +402,17 @@ fn main() {
         println!("  {name:<28} {w:>9.3} {c:>9.3} {:>7.0}  {:>9}", mb(bytes) / w, vs(w));
     }
     println!("  Parquet vs CSV, wtdaq: {:.2}x faster in wall time, {:.2}x less CPU", cw / pw, cc / pc);
+    let range =
+        |v: &[f64]| v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    for (name, wall) in [("wtdaq reduce, CSV", &csv_s.wall), ("wtdaq reduce, Parquet", &pq_s.wall)]
+        .into_iter()
+        .chain(scripts.iter().map(|s| (s.0, &s.4.wall)))
+    {
+        if !wall.is_empty() {
+            let (lo, hi) = range(wall);
+            println!("  {name:<28} wall s min {lo:.3}, max {hi:.3} over {} runs", wall.len());
+        }
+    }
     println!("  load average {} at the end", load_avg());
     for (name, _, _, _, series) in &scripts {
         if series.out.is_empty() {
