@@ -37,8 +37,8 @@ pub struct DemoOptions {
     pub setpoints: usize,
     /// Runs recorded at once.
     pub parallel: usize,
-    /// Show progress.
-    pub progress: bool,
+    /// Where to tell the progress of the recordings, the reduction and the report.
+    pub progress: crate::progress::Progress,
 }
 
 impl Default for DemoOptions {
@@ -50,7 +50,7 @@ impl Default for DemoOptions {
             hold_s: 12.0,
             setpoints: 6,
             parallel: 2,
-            progress: true,
+            progress: crate::progress::Progress::none(),
         }
     }
 }
@@ -124,7 +124,7 @@ async fn record_one(
     run: DemoRun,
     opts: DemoOptions,
     seed: u64,
-    bar: indicatif::ProgressBar,
+    bar: std::sync::Arc<crate::progress::Task>,
 ) -> anyhow::Result<AcquireSummary> {
     let sched = schedule(opts.setpoints, opts.hold_s);
     let cfg = RigConfig {
@@ -183,14 +183,6 @@ pub fn run_demo(opts: &DemoOptions) -> anyhow::Result<DemoSummary> {
     }
     std::fs::create_dir_all(&opts.runs_dir)
         .with_context(|| format!("{}: cannot create", opts.runs_dir.display()))?;
-    let mp = if opts.progress {
-        indicatif::MultiProgress::new()
-    } else {
-        indicatif::MultiProgress::with_draw_target(indicatif::ProgressDrawTarget::hidden())
-    };
-    let style = indicatif::ProgressStyle::with_template("{prefix:>16} [{bar:30}] {pos}/{len} s device time")
-        .expect("template")
-        .progress_chars("=> ");
     let runs = campaign();
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let total = schedule(opts.setpoints, opts.hold_s).duration_s();
@@ -200,9 +192,11 @@ pub fn run_demo(opts: &DemoOptions) -> anyhow::Result<DemoSummary> {
             .iter()
             .enumerate()
             .map(|(i, r)| {
-                let bar = mp.add(indicatif::ProgressBar::new(total as u64));
-                bar.set_style(style.clone());
-                bar.set_prefix(r.run_id);
+                let bar = std::sync::Arc::new(opts.progress.task(
+                    r.run_id,
+                    total as u64,
+                    crate::progress::Unit::Seconds,
+                ));
                 let seed = 1000 + results.len() as u64 + i as u64;
                 rt.spawn(record_one(r.clone(), opts.clone(), seed, bar))
             })
@@ -215,13 +209,13 @@ pub fn run_demo(opts: &DemoOptions) -> anyhow::Result<DemoSummary> {
     drop(rt);
     let result = reduce::reduce_campaign(
         &opts.runs_dir,
-        &ReduceOptions { progress: opts.progress, hash_inputs: true, ..Default::default() },
+        &ReduceOptions { progress: opts.progress.clone(), hash_inputs: true, ..Default::default() },
     )?;
     let report = report::write_report(
         &result,
         &opts.report_dir,
         &ReportOptions {
-            progress: opts.progress,
+            progress: opts.progress.clone(),
             references: report::reference::builtin()?,
             ..Default::default()
         },

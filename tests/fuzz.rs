@@ -17,6 +17,7 @@
 use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
+use wtdaq::record::EventKind;
 
 use proptest::prelude::*;
 use proptest::test_runner::Config as ProptestConfig;
@@ -285,8 +286,8 @@ fn run_files() -> [Vec<u8>; 4] {
         w.tunnel(&TunnelSample { t_s, seq: Some(k), q_pa: 95.8, t_k: 295.0, rho_kgm3: 1.19, v_ms: 12.7 })
             .unwrap();
     }
-    w.event(0.0, "start", "fuzz").unwrap();
-    w.event(0.002, "mark", "start hold, with \"quotes\"").unwrap();
+    w.event(0.0, &EventKind::Start, "fuzz").unwrap();
+    w.event(0.002, &EventKind::Mark, "start hold, with \"quotes\"").unwrap();
     w.finish().unwrap();
     ["run.toml", "loadcell.csv", "tunnel.csv", "events.csv"].map(|f| std::fs::read(run.join(f)).unwrap())
 }

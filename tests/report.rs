@@ -11,6 +11,7 @@
 mod common;
 
 use std::path::{Path, PathBuf};
+use wtdaq::record::EventKind;
 
 use common::{BOX_KITE, RunSpec, SPHERE, Truth};
 use wtdaq::record::{RunKind, RunMeta, RunWriter, TunnelSample, WriterOptions};
@@ -74,8 +75,8 @@ fn write_hostile_run(campaign: &Path) {
         w.loadcell(&wtdaq::record::LoadcellSample { t_s: t, seq: k, ft, status: None, gauges_v: None })
             .unwrap();
     }
-    w.event(5.0, "mark", HOSTILE_EVENT).unwrap();
-    w.event(6.0, "error<b>", "</table><script>alert(3)</script>").unwrap();
+    w.event(5.0, &EventKind::Mark, HOSTILE_EVENT).unwrap();
+    w.event(6.0, &EventKind::from("error<b>"), "</table><script>alert(3)</script>").unwrap();
     w.finish().unwrap();
 }
 

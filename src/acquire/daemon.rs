@@ -20,7 +20,6 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Context;
-use sha2::{Digest, Sha256};
 use tokio::sync::{broadcast, mpsc};
 
 use super::bytes::{ByteSource, Decoder, decoder_for};
@@ -34,6 +33,7 @@ use super::status::StreamStats;
 use super::stream::{BiasMode, Msg, Pipeline, Sink, StreamCfg, StreamKind, connect_with_retry, run_stream};
 use super::uri::{Format, Scheme, Uri};
 use crate::calibration::{Calibration, ToolTransform};
+use crate::record::EventKind;
 use crate::record::{LoadcellUnits, RunMeta, RunWriter, WriterOptions};
 use crate::units::{ForceUnit, TorqueUnit};
 
@@ -148,11 +148,6 @@ struct Planned {
     bias: BiasMode,
 }
 
-fn sha256_hex(path: &Path) -> anyhow::Result<String> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    Ok(Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
-}
-
 async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig) -> anyhow::Result<Planned> {
     let role = kind.name();
     let uri = Uri::parse(text).map_err(|e| anyhow::anyhow!("--{role}: {e}"))?;
@@ -202,7 +197,7 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
                     let t = ToolTransform::parse(t).map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?;
                     c = c.with_tool_transform(t);
                 }
-                let sha = sha256_hex(Path::new(path))?;
+                let (sha, _) = crate::digest::sha256_file(Path::new(path))?;
                 cal = Some((Arc::new(c), path.to_owned(), sha));
                 bias = match uri.param("bias").unwrap_or("start") {
                     "start" => BiasMode::Start,
@@ -322,7 +317,7 @@ pub async fn acquire(
     )?;
     writer.event(
         0.0,
-        "start",
+        &EventKind::Start,
         &format!("loadcell {} ({} Hz), tunnel {} ({} Hz)", lc.uri, lc.rate_hz, tun.uri, tun.rate_hz),
     )?;
     writer.flush()?;

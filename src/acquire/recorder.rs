@@ -20,6 +20,7 @@ use tokio::sync::{broadcast, mpsc};
 use super::clock::RunClock;
 use super::status::{Latest, StatsSnapshot, StreamStats, status_line};
 use super::stream::Msg;
+use crate::record::EventKind;
 use crate::record::{RecordError, RunMeta, RunWriter};
 
 /// The recorder hands rows to the OS once this has passed (checked at each message).
@@ -200,10 +201,10 @@ pub fn run_recorder(
                 }
             }
             Msg::Event(e) => {
-                w.event(e.t_s, e.kind, &e.detail)?;
+                w.event(e.t_s, &e.kind, &e.detail)?;
                 sum.events += 1;
                 if let Some(c) = &ctx.console {
-                    c.event(e.t_s, e.kind, &e.detail);
+                    c.event(e.t_s, &e.kind, &e.detail);
                 }
             }
             Msg::Bias { gauges_v, thermistor_v, samples } => {
@@ -220,10 +221,10 @@ pub fn run_recorder(
         }
         // Marks and set-point notes from the console, written like any event.
         for (t, kind, detail) in ctx.console.as_ref().map(|c| c.take_pending()).unwrap_or_default() {
-            w.event(t, kind, &detail)?;
+            w.event(t, &kind, &detail)?;
             sum.events += 1;
             if let Some(c) = &ctx.console {
-                c.event(t, kind, &detail);
+                c.event(t, &kind, &detail);
             }
         }
         if !started && let Some(at) = ctx.run.started_at() {
@@ -272,7 +273,7 @@ pub fn run_recorder(
     let (a, b) = (sum.loadcell, sum.tunnel);
     w.event(
         sum.last_t_s,
-        "stop",
+        &EventKind::Stop,
         &format!(
             "{stop_reason}; loadcell {} rows (lost {}, duplicates {}, overrun {}), tunnel {} rows (lost {}, bad lines {})",
             sum.loadcell_rows, a.lost, a.duplicates, a.overrun, sum.tunnel_rows, b.lost, b.bad_lines

@@ -33,6 +33,7 @@ use super::source::{Note, Reading, Source, SourceError};
 use super::status::StreamStats;
 use crate::calibration::{AXES, Bias, Calibration};
 use crate::protocol::gauge::GaugeReading;
+use crate::record::EventKind;
 use crate::record::{LoadcellSample, TunnelSample};
 
 /// At most this many events of one kind per second are logged one by one.
@@ -63,7 +64,7 @@ pub struct Event {
     /// Run time, s.
     pub t_s: f64,
     /// Kind (`gap`, `bias`, …).
-    pub kind: &'static str,
+    pub kind: EventKind,
     /// Free text.
     pub detail: String,
 }
@@ -130,27 +131,27 @@ enum BiasState {
 
 struct Limiter {
     window_start: Option<Instant>,
-    counts: Vec<(&'static str, u32, u64)>,
+    counts: Vec<(EventKind, u32, u64)>,
 }
 
 impl Limiter {
     /// Whether an event of `kind` may be logged now; counts those that may not.
-    fn allow(&mut self, kind: &'static str, now: Instant, summary: &mut Vec<(&'static str, u64)>) -> bool {
+    fn allow(&mut self, kind: &EventKind, now: Instant, summary: &mut Vec<(EventKind, u64)>) -> bool {
         let start = *self.window_start.get_or_insert(now);
         if now.duration_since(start) >= Duration::from_secs(1) {
             self.window_start = Some(now);
             for (k, n, sup) in self.counts.iter_mut() {
                 if *sup > 0 {
-                    summary.push((k, *sup));
+                    summary.push((k.clone(), *sup));
                 }
                 *n = 0;
                 *sup = 0;
             }
         }
-        let entry = match self.counts.iter_mut().position(|(k, _, _)| *k == kind) {
+        let entry = match self.counts.iter_mut().position(|(k, _, _)| k == kind) {
             Some(i) => &mut self.counts[i],
             None => {
-                self.counts.push((kind, 0, 0));
+                self.counts.push((kind.clone(), 0, 0));
                 self.counts.last_mut().unwrap()
             }
         };
@@ -163,10 +164,10 @@ impl Limiter {
         }
     }
 
-    fn drain(&mut self, summary: &mut Vec<(&'static str, u64)>) {
+    fn drain(&mut self, summary: &mut Vec<(EventKind, u64)>) {
         for (k, n, sup) in self.counts.iter_mut() {
             if *sup > 0 {
-                summary.push((k, *sup));
+                summary.push((k.clone(), *sup));
             }
             *n = 0;
             *sup = 0;
@@ -255,26 +256,24 @@ impl Pipeline {
     }
 
     /// Log an event (rate-limited per kind, except the important ones).
-    pub fn event(&mut self, t_s: f64, kind: &'static str, detail: String) {
-        let limited = matches!(kind, "gap" | "duplicate" | "bad_line" | "crc" | "bad_record" | "status");
+    pub fn event(&mut self, t_s: f64, kind: EventKind, detail: String) {
+        use EventKind as K;
+        let limited = matches!(kind, K::Gap | K::Duplicate | K::BadLine | K::Crc | K::BadRecord | K::Status);
         let mut summary = Vec::new();
-        let ok = !limited || self.limiter.allow(kind, Instant::now(), &mut summary);
+        let ok = !limited || self.limiter.allow(&kind, Instant::now(), &mut summary);
         self.summarise(t_s, summary);
         if ok {
             self.events.push(Event { t_s, kind, detail });
         }
     }
 
-    fn summarise(&mut self, t_s: f64, summary: Vec<(&'static str, u64)>) {
+    fn summarise(&mut self, t_s: f64, summary: Vec<(EventKind, u64)>) {
         for (k, n) in summary {
-            self.events.push(Event {
-                t_s,
-                kind: k,
-                detail: format!(
-                    "{}: {n} more `{k}` events in the last second not listed one by one (see the counters)",
-                    self.name()
-                ),
-            });
+            let detail = format!(
+                "{}: {n} more `{k}` events in the last second not listed one by one (see the counters)",
+                self.name()
+            );
+            self.events.push(Event { t_s, kind: k, detail });
         }
     }
 
@@ -301,7 +300,7 @@ impl Pipeline {
             let name = self.name();
             self.event(
                 t,
-                "bad_record",
+                EventKind::BadRecord,
                 format!("{name}: device seq {dev} dropped: `{field}` is not a finite number"),
             );
         }
@@ -321,7 +320,7 @@ impl Pipeline {
                 let t = self.time_of(prev + 1);
                 self.event(
                     t,
-                    "gap",
+                    EventKind::Gap,
                     format!(
                         "{}: {lost} samples lost (seq {}..={}) while disconnected",
                         self.name(),
@@ -362,7 +361,7 @@ impl Pipeline {
                     let t = self.time_of(o);
                     self.event(
                         t,
-                        "gap",
+                        EventKind::Gap,
                         format!("{}: {lost} samples lost (seq {o}..={})", self.name(), o + lost - 1),
                     );
                 }
@@ -371,7 +370,7 @@ impl Pipeline {
                     let t = self.last_t;
                     self.event(
                         t,
-                        "duplicate",
+                        EventKind::Duplicate,
                         format!(
                             "{}: device seq {d} dropped (a duplicate, or too late to put back in order)",
                             self.name()
@@ -440,7 +439,7 @@ impl Pipeline {
         };
         self.event(
             t0,
-            "bias",
+            EventKind::Bias,
             format!(
                 "gauge bias, mean of {} samples at wind-off{short}: [{}] V{}",
                 held.len(),
@@ -464,7 +463,7 @@ impl Pipeline {
             let name = self.name();
             self.event(
                 t_s,
-                "bad_record",
+                EventKind::BadRecord,
                 format!("{name}: seq {out} dropped: calibrated {} is not a finite number", AXES[i]),
             );
             return;
@@ -487,7 +486,7 @@ impl Pipeline {
             let unit = if i < 3 { "N" } else { "N·m" };
             self.events.push(Event {
                 t_s: t0,
-                kind: "saturation",
+                kind: EventKind::Saturation,
                 detail: format!(
                     "{}: {} at or beyond its rated load ({} {unit}) for {n} samples",
                     self.name(),
@@ -510,21 +509,21 @@ impl Pipeline {
         match n {
             Note::BadLine(s) => {
                 StreamStats::add(&self.stats.bad_lines, 1);
-                self.event(t, "bad_line", format!("{name}: line dropped: {s}"));
+                self.event(t, EventKind::BadLine, format!("{name}: line dropped: {s}"));
             }
             Note::Crc(s) => {
                 StreamStats::add(&self.stats.crc_errors, 1);
-                self.event(t, "crc", format!("{name}: {s}"));
+                self.event(t, EventKind::Crc, format!("{name}: {s}"));
             }
             Note::BadRecord(s) => {
                 StreamStats::add(&self.stats.bad_records, 1);
-                self.event(t, "bad_record", format!("{name}: dropped: {s}"));
+                self.event(t, EventKind::BadRecord, format!("{name}: dropped: {s}"));
             }
             Note::Status(w) => {
                 let what = if w == 0 { "healthy again" } else { "not healthy" };
-                self.event(t, "status", format!("{name}: status word {w:#010x} ({what})"));
+                self.event(t, EventKind::Status, format!("{name}: status word {w:#010x} ({what})"));
             }
-            Note::Info(s) => self.event(t, "info", format!("{name}: {s}")),
+            Note::Info(s) => self.event(t, EventKind::Info, format!("{name}: {s}")),
         }
     }
 
@@ -553,7 +552,7 @@ impl Pipeline {
                 let t = self.last_t;
                 self.events.push(Event {
                     t_s: t,
-                    kind: "bias",
+                    kind: EventKind::Bias,
                     detail: format!("{}: no gauge samples arrived, so no bias was taken", self.name()),
                 });
             }
@@ -619,7 +618,7 @@ impl Sink {
         if self.dropped > 0 {
             let e = Event {
                 t_s: self.dropped_from_t,
-                kind: "overrun",
+                kind: EventKind::Overrun,
                 detail: format!(
                     "{}: {} samples dropped from t = {:.3} s: the recorder queue was full{}",
                     self.kind.name(),
@@ -708,7 +707,7 @@ impl Sink {
             if self.dropped > 0 {
                 let e = Event {
                     t_s: self.dropped_from_t,
-                    kind: "overrun",
+                    kind: EventKind::Overrun,
                     detail: format!(
                         "{}: {} samples dropped from t = {:.3} s: the recorder queue was full",
                         self.kind.name(),
@@ -785,7 +784,7 @@ pub async fn run_stream<S: Source>(
             connected_at.elapsed().as_secs_f64()
         );
         let t = pipe.now_t();
-        pipe.event(t, "error", format!("{name}: {msg}"));
+        pipe.event(t, EventKind::Error, format!("{name}: {msg}"));
         msg
     };
     'run: loop {
@@ -812,12 +811,12 @@ pub async fn run_stream<S: Source>(
                 // both are (or on the other stop conditions).
                 // Stamped at its last sample: the end of its data, not the host's clock.
                 let t = if pipe.has_data() { pipe.last_t } else { pipe.now_t() };
-                pipe.event(t, "info", format!("{name}: {} ended", src.describe()));
+                pipe.event(t, EventKind::Info, format!("{name}: {} ended", src.describe()));
                 break 'run;
             }
             Ok(Err(SourceError::Fatal(e))) => {
                 let t = pipe.now_t();
-                pipe.event(t, "error", format!("{name}: {e}"));
+                pipe.event(t, EventKind::Error, format!("{name}: {e}"));
                 result = Err(anyhow::anyhow!("{name} {}: {e}", src.describe()));
                 trigger.stop(&format!("{name} failed: {e}"));
                 break 'run;
@@ -828,7 +827,7 @@ pub async fn run_stream<S: Source>(
         // The instrument went away: keep what we have, then reconnect with backoff.
         pipe.flush_window(Instant::now());
         let t = pipe.now_t();
-        pipe.event(t, "disconnect", format!("{name}: {why}; reconnecting"));
+        pipe.event(t, EventKind::Disconnect, format!("{name}: {why}; reconnecting"));
         sink.send(&mut pipe).await;
         let lost_at = Instant::now();
         let mut backoff = Duration::from_millis(50);
@@ -854,7 +853,7 @@ pub async fn run_stream<S: Source>(
                     let t = pipe.now_t();
                     pipe.event(
                         t,
-                        "reconnect",
+                        EventKind::Reconnect,
                         format!(
                             "{name}: {} back after {:.2} s",
                             src.describe(),
@@ -927,7 +926,7 @@ mod tests {
         sink.send(&mut p).await;
         match rx.recv().await {
             Some(Msg::Event(e)) => {
-                assert_eq!(e.kind, "overrun");
+                assert_eq!(e.kind, EventKind::Overrun);
                 assert!(e.detail.contains("20 samples dropped"), "{}", e.detail);
             }
             other => panic!("{other:?}"),
@@ -944,9 +943,9 @@ mod tests {
         assert_eq!(p.loadcell.iter().map(|s| s.seq).collect::<Vec<_>>(), vec![0, 1, 2, 5, 6]);
         let s = stats.snapshot();
         assert_eq!((s.lost, s.duplicates), (2, 2));
-        let kinds: Vec<_> = p.events.iter().map(|e| e.kind).collect();
-        assert_eq!(kinds.iter().filter(|k| **k == "duplicate").count(), 2);
-        let gap = p.events.iter().find(|e| e.kind == "gap").unwrap();
+        let kinds: Vec<_> = p.events.iter().map(|e| e.kind.clone()).collect();
+        assert_eq!(kinds.iter().filter(|k| **k == EventKind::Duplicate).count(), 2);
+        let gap = p.events.iter().find(|e| e.kind == EventKind::Gap).unwrap();
         assert!(gap.detail.contains("2 samples lost (seq 3..=4)"), "{}", gap.detail);
         assert!((gap.t_s - 0.003).abs() < 1e-12, "the gap is placed at the first missing sample's time");
     }
@@ -959,7 +958,7 @@ mod tests {
         }
         p.finish();
         assert_eq!(stats.snapshot().bad_lines, 100);
-        let bad: Vec<_> = p.events.iter().filter(|e| e.kind == "bad_line").collect();
+        let bad: Vec<_> = p.events.iter().filter(|e| e.kind == EventKind::BadLine).collect();
         assert_eq!(bad.len(), EVENTS_PER_SECOND as usize + 1);
         assert!(bad.last().unwrap().detail.contains("80 more"), "{}", bad.last().unwrap().detail);
     }
@@ -1089,7 +1088,7 @@ mod non_finite_tests {
         let snap = stats.snapshot();
         assert_eq!(snap.bad_records, 3);
         assert_eq!(snap.lost, 3, "each dropped sample shows as a one-sample gap");
-        let ev: Vec<_> = p.events.iter().filter(|e| e.kind == "bad_record").collect();
+        let ev: Vec<_> = p.events.iter().filter(|e| e.kind == EventKind::BadRecord).collect();
         assert_eq!(ev.len(), 3, "{:#?}", p.events);
         assert!(ev[0].detail.contains("device seq 3") && ev[0].detail.contains("`g3`"), "{}", ev[0].detail);
         assert!(ev.iter().all(|e| e.t_s.is_finite()));
@@ -1116,7 +1115,7 @@ mod non_finite_tests {
         p.finish();
         assert_eq!(p.tunnel.iter().map(|s| s.seq.unwrap()).collect::<Vec<_>>(), vec![0, 2, 4]);
         assert_eq!(stats.snapshot().bad_records, 2);
-        assert!(p.events.iter().any(|e| e.kind == "bad_record" && e.detail.contains("`q_pa`")));
+        assert!(p.events.iter().any(|e| e.kind == EventKind::BadRecord && e.detail.contains("`q_pa`")));
         let ft =
             Reading::Ft { seq: 0, ft_si: [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0], status: None, gauges_v: None };
         assert_eq!(non_finite_field(&ft), Some("fy"));

@@ -37,15 +37,15 @@ const ROW_GROUP_ROWS: usize = 262_144;
 /// How to export.
 #[derive(Debug, Clone)]
 pub struct ExportOptions {
-    /// Show a progress bar on stderr.
-    pub progress: bool,
+    /// Where to tell the export's progress (bytes read).
+    pub progress: crate::progress::Progress,
     /// zstd level (1 fastest … 22 smallest); 3 is zstd's own default.
     pub zstd_level: i32,
 }
 
 impl Default for ExportOptions {
     fn default() -> Self {
-        ExportOptions { progress: false, zstd_level: 3 }
+        ExportOptions { progress: crate::progress::Progress::none(), zstd_level: 3 }
     }
 }
 
@@ -495,22 +495,6 @@ fn check_out(out: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the folder", out.display()))
 }
 
-fn progress_bar(total: u64, show: bool) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let b = indicatif::ProgressBar::new(total);
-    b.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    b.set_message("exporting");
-    b
-}
-
 /// Export run folders (`run_dirs`) into archive `out`.
 fn export_runs(run_dirs: &[PathBuf], out: &Path, opts: &ExportOptions) -> anyhow::Result<ExportSummary> {
     let metas: Vec<RunMeta> = run_dirs.iter().map(|r| RunMeta::load(r)).collect::<Result<_, _>>()?;
@@ -525,7 +509,7 @@ fn export_runs(run_dirs: &[PathBuf], out: &Path, opts: &ExportOptions) -> anyhow
         .filter(|(csv, s, _)| *s != Stream::Events || csv.is_file())
         .collect();
     let total: u64 = jobs.iter().filter_map(|(p, _, _)| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
-    let bar = progress_bar(total, opts.progress);
+    let bar = opts.progress.task("exporting", total, crate::progress::Unit::Bytes);
     let done = AtomicU64::new(0);
     let progress = |n: u64| {
         let d = done.fetch_add(n, Ordering::Relaxed) + n;
@@ -541,7 +525,7 @@ fn export_runs(run_dirs: &[PathBuf], out: &Path, opts: &ExportOptions) -> anyhow
             export_stream(csv, *s, dest, opts, &progress)
         })
         .collect::<anyhow::Result<_>>()?;
-    bar.finish_and_clear();
+    bar.finish();
     let mut sum = ExportSummary { runs: metas.len(), ..Default::default() };
     for o in outs {
         sum.rows += o.rows;

@@ -340,7 +340,7 @@ pub fn read_events(path: &Path) -> Result<Vec<EventRow>, RecordError> {
             }
             out.push(EventRow {
                 t_s: t[i],
-                kind: kind[i].clone(),
+                kind: crate::record::EventKind::from(kind[i].as_str()),
                 detail: detail.as_ref().map_or_else(String::new, |d| d[i].clone()),
             });
         }

@@ -1,6 +1,7 @@
 //! `wtdaq demo`: a whole campaign recorded, reduced and reported on one machine.
 
 use super::out::{errln, outln};
+use super::progress;
 use std::path::PathBuf;
 
 use wtdaq::demo::{self, DemoOptions};
@@ -63,7 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         hold_s: args.hold,
         setpoints: args.setpoints,
         parallel: args.parallel,
-        progress: !args.quiet,
+        progress: progress::bars(!args.quiet),
     };
     let started = std::time::Instant::now();
     let s = demo::run_demo(&opts)?;

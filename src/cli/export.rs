@@ -1,5 +1,6 @@
 //! `wtdaq export parquet`: a campaign's CSV runs to a Parquet archive.
 
+use super::progress;
 use anyhow::Context;
 use wtdaq::archive::{self, ExportOptions};
 
@@ -54,7 +55,7 @@ pub fn run(c: Command) -> anyhow::Result<()> {
 
 fn parquet(a: ParquetArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
-    let opts = ExportOptions { progress: !a.quiet, zstd_level: a.zstd_level };
+    let opts = ExportOptions { progress: progress::bars(!a.quiet), zstd_level: a.zstd_level };
     let sum = archive::export_campaign(&a.campaign, &a.out, &opts)
         .with_context(|| format!("exporting {} to {}", a.campaign.display(), a.out.display()))?;
     if !a.quiet {

@@ -13,6 +13,7 @@ mod import;
 mod num;
 mod out;
 mod plan;
+mod progress;
 mod reduce;
 mod report;
 mod sim;
@@ -88,7 +89,7 @@ impl CampaignArgs {
             tunnel: self.tunnel.clone(),
             models: self.models.clone(),
             bin_s: None,
-            progress: !self.quiet,
+            progress: progress::bars(!self.quiet),
             hash_inputs,
             tares: self.tares.clone(),
         };

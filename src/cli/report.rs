@@ -1,6 +1,7 @@
 //! `wtdaq report`: reduce a campaign and write its figures and HTML report.
 
 use super::out::{errln, outln};
+use super::progress;
 use anyhow::Context;
 use wtdaq::report::{self, ReportOptions};
 
@@ -58,7 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &res,
         &out,
         &ReportOptions {
-            progress: !args.c.quiet,
+            progress: progress::bars(!args.c.quiet),
             models_override: args.c.models.clone(),
             references,
             full_scale: args.full_scale,

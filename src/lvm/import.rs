@@ -26,8 +26,8 @@ use std::time::{Duration, SystemTime};
 
 use super::{LvmError, LvmReader, SegmentHeader};
 use crate::record::{
-    EVENTS_CSV, FORMAT, LOADCELL_CSV, LoadcellSample, LoadcellUnits, RUN_TOML, RecordError, RunKind, RunMeta,
-    RunWriter, TUNNEL_CSV, TunnelSample, WriterOptions, read_events,
+    EVENTS_CSV, EventKind, FORMAT, LOADCELL_CSV, LoadcellSample, LoadcellUnits, RUN_TOML, RecordError,
+    RunKind, RunMeta, RunWriter, TUNNEL_CSV, TunnelSample, WriterOptions, read_events,
 };
 use crate::units;
 
@@ -812,14 +812,14 @@ fn import_into(
     if events.is_empty() {
         events.push(crate::record::EventRow {
             t_s: t_first,
-            kind: "start".into(),
+            kind: EventKind::Start,
             detail: format!("imported from LabVIEW file {source}"),
         });
-        events.push(crate::record::EventRow { t_s: t_last, kind: "stop".into(), detail: String::new() });
+        events.push(crate::record::EventRow { t_s: t_last, kind: EventKind::Stop, detail: String::new() });
     }
     let nmarks = marks.len();
     for (t, c) in marks {
-        events.push(crate::record::EventRow { t_s: t, kind: "mark".into(), detail: c });
+        events.push(crate::record::EventRow { t_s: t, kind: EventKind::Mark, detail: c });
     }
     events.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     events.dedup();

@@ -13,10 +13,12 @@
 //! writer was killed up to its last whole line, and report gaps in `seq`
 //! without ever shifting samples in time.
 
+mod event;
 mod meta;
 pub mod read;
 mod write;
 
+pub use event::EventKind;
 pub use meta::{FORMAT, RunKind, RunMeta, read_table};
 pub use read::{
     EventRow, LoadcellReader, LoadcellSample, ReadWarning, TunnelReader, TunnelSample, read_events,

@@ -979,8 +979,8 @@ impl Iterator for TunnelReader {
 pub struct EventRow {
     /// Seconds since the run's first sample.
     pub t_s: f64,
-    /// `start`, `stop`, `bias`, `mark`, `gap`, `reconnect`, `saturation`, `error`, …
-    pub kind: String,
+    /// What happened.
+    pub kind: super::EventKind,
     /// Free text.
     pub detail: String,
 }
@@ -1002,7 +1002,7 @@ pub fn read_events(path: &Path) -> Result<(Vec<EventRow>, Vec<ReadWarning>), Rec
             return Err(s.bad(kind, "an event kind"));
         }
         let d = detail.map(|c| String::from_utf8_lossy(s.field(c)).into_owned()).unwrap_or_default();
-        out.push(EventRow { t_s, kind: k, detail: d });
+        out.push(EventRow { t_s, kind: super::EventKind::from(k.as_str()), detail: d });
     }
     Ok((out, s.warnings))
 }

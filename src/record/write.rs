@@ -201,9 +201,9 @@ impl RunWriter {
     }
 
     /// Append an event.
-    pub fn event(&mut self, t_s: f64, kind: &str, detail: &str) -> Result<(), RecordError> {
+    pub fn event(&mut self, t_s: f64, kind: &super::EventKind, detail: &str) -> Result<(), RecordError> {
         self.events
-            .write_record([format!("{t_s:.6}").as_str(), kind, detail])
+            .write_record([format!("{t_s:.6}").as_str(), kind.as_str(), detail])
             .map_err(|e| RecordError::io(self.dir.join(EVENTS_CSV), e.into()))
     }
 
@@ -263,7 +263,7 @@ mod tests {
         let t =
             TunnelSample { t_s: 0.001, seq: Some(3), q_pa: 100.0, t_k: 295.0, rho_kgm3: 1.18, v_ms: 13.0 };
         w.tunnel(&t).unwrap();
-        w.event(1.5, "mark", "hold, q = 2 psf").unwrap();
+        w.event(1.5, &crate::record::EventKind::Mark, "hold, q = 2 psf").unwrap();
         w.finish().unwrap();
 
         assert_eq!(RunMeta::load(&run).unwrap(), meta);

@@ -15,7 +15,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, bail};
 use rayon::prelude::*;
-use sha2::{Digest, Sha256};
 
 use crate::air;
 use crate::config::{ModelCatalogue, TunnelConfig};
@@ -36,8 +35,8 @@ pub struct ReduceOptions {
     pub models: Option<PathBuf>,
     /// Bin width, s (default 0.1).
     pub bin_s: Option<f64>,
-    /// Show a progress bar on stderr.
-    pub progress: bool,
+    /// Where to tell the reduction's progress (bytes read).
+    pub progress: crate::progress::Progress,
     /// Hash every input file (SHA-256) for the report's provenance. Off for a
     /// bare `wtdaq reduce`, where it would cost a sixth of the time.
     pub hash_inputs: bool,
@@ -191,20 +190,7 @@ pub struct CampaignResult {
 
 /// Hash a file.
 pub fn sha256_file(path: &Path) -> anyhow::Result<InputFile> {
-    let mut f = std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let mut h = Sha256::new();
-    let mut buf = vec![0u8; 1 << 16];
-    let mut bytes = 0u64;
-    loop {
-        let n = std::io::Read::read(&mut f, &mut buf)
-            .with_context(|| format!("{}: cannot read", path.display()))?;
-        if n == 0 {
-            break;
-        }
-        h.update(&buf[..n]);
-        bytes += n as u64;
-    }
-    let sha256 = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    let (sha256, bytes) = crate::digest::sha256_file(path)?;
     Ok(InputFile { path: path.to_owned(), bytes, sha256 })
 }
 
@@ -452,7 +438,7 @@ pub fn reduce_binned(
     }
     let mut event_counts = BTreeMap::new();
     for e in &events {
-        *event_counts.entry(e.kind.clone()).or_insert(0) += 1;
+        *event_counts.entry(e.kind.to_string()).or_insert(0) += 1;
     }
     let mut inventory = RunInventory {
         loadcell_samples: lc.samples,
@@ -463,7 +449,7 @@ pub fn reduce_binned(
         tunnel_gaps: tn.gaps.len(),
         partial_last_line: lc.partial_last_line || tn.partial_last_line,
         duration_s: lc.t_last_s.max(tn.t_last_s),
-        status_events: events.iter().filter(|e| e.kind == "status").count(),
+        status_events: events.iter().filter(|e| e.kind == crate::record::EventKind::Status).count(),
         event_counts,
         saturated_bins,
         bytes: lc.bytes + tn.bytes,
@@ -509,11 +495,6 @@ pub fn reduce_binned(
         inventory,
         warnings,
     })
-}
-
-/// Hex SHA-256 of bytes.
-pub fn sha256_bytes(bytes: &[u8]) -> String {
-    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// The model's reference geometry for its points.
@@ -650,20 +631,7 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
         .flat_map(|r| bins::stream_files(r))
         .filter_map(|p| std::fs::metadata(p).ok().map(|m| m.len()))
         .sum();
-    let bar = if opts.progress {
-        let b = indicatif::ProgressBar::new(total);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec} eta {eta}",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
-        b.set_message("reducing");
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
+    let bar = opts.progress.task("reducing", total, crate::progress::Unit::Bytes);
     let done = AtomicU64::new(0);
     let progress = |n: u64| {
         let d = done.fetch_add(n, Ordering::Relaxed) + n;
@@ -696,7 +664,7 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
         };
         loaded.push(Loaded { source, tunnel, models, runs });
     }
-    bar.finish_and_clear();
+    bar.finish();
     let multi = loaded.len() > 1;
 
     // Re-taring from the command line: every MODEL_RUN must be a model run.

@@ -14,7 +14,7 @@
 //! with `start` and `end`), the marked windows are the points instead.
 
 use crate::config::TunnelConfig;
-use crate::record::EventRow;
+use crate::record::{EventKind, EventRow};
 
 use super::bins::{TunnelBin, bin_index};
 
@@ -341,7 +341,7 @@ pub fn marked_windows_explained(events: &[EventRow]) -> (Vec<(f64, f64)>, Vec<St
     let mut out = Vec::new();
     let mut notes = Vec::new();
     let mut open: Option<f64> = None;
-    for e in events.iter().filter(|e| e.kind.eq_ignore_ascii_case("mark")) {
+    for e in events.iter().filter(|e| e.kind == EventKind::Mark) {
         let d = e.detail.trim().to_ascii_lowercase();
         if d.starts_with("start") || d.starts_with("begin") {
             if let Some(t0) = open {
@@ -452,7 +452,7 @@ mod tests {
     fn marks_replace_detected_points() {
         let cfg = TunnelConfig::ncsu();
         let bins = stepped(&[(0.0, 15.0), (100.0, 30.0), (300.0, 30.0), (0.0, 15.0)]);
-        let ev = |t: f64, d: &str| EventRow { t_s: t, kind: "mark".into(), detail: d.into() };
+        let ev = |t: f64, d: &str| EventRow { t_s: t, kind: EventKind::Mark, detail: d.into() };
         let events = vec![ev(25.0, "start hold 1"), ev(40.0, "end"), ev(41.0, "note: door open")];
         let p = find_plateaus(&bins, 0.1, &cfg, &events);
         let pts: Vec<_> = p.iter().filter(|p| p.kind != PlateauKind::WindOff).collect();
@@ -510,7 +510,7 @@ mod tests {
     fn bad_marks_are_said() {
         let cfg = TunnelConfig::ncsu();
         let bins = stepped(&[(0.0, 15.0), (100.0, 30.0), (300.0, 30.0), (0.0, 15.0)]);
-        let ev = |t: f64, d: &str| EventRow { t_s: t, kind: "mark".into(), detail: d.into() };
+        let ev = |t: f64, d: &str| EventRow { t_s: t, kind: EventKind::Mark, detail: d.into() };
         let events = vec![
             ev(2.0, "end"),      // no start
             ev(20.0, "start a"), // followed by another start

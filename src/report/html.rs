@@ -14,7 +14,6 @@ mod caption;
 mod tables;
 
 use maud::{DOCTYPE, Markup, PreEscaped, html};
-use sha2::{Digest, Sha256};
 
 use super::analysis::FullScale;
 use super::analysis::{self, Deviation};
@@ -48,10 +47,6 @@ use crate::reduce::output::sig;
 
 fn fixed(x: f64, dec: usize) -> String {
     if x.is_finite() { format!("{x:.dec$}") } else { "–".into() }
-}
-
-fn sha_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Inline SVG body of a figure (the document without any XML prolog).
@@ -197,16 +192,21 @@ pub fn render_full(
 /// The tunnel and model configuration with their hashes.
 fn configuration(res: &CampaignResult, models_override: Option<&str>) -> Vec<(&'static str, String, String)> {
     let mut out = Vec::new();
-    let hash_file =
-        |p: &std::path::Path| std::fs::read(p).map(|b| sha_hex(&b)).unwrap_or_else(|_| "unreadable".into());
+    let hash_file = |p: &std::path::Path| {
+        std::fs::read(p).map(|b| crate::digest::sha256_hex(&b)).unwrap_or_else(|_| "unreadable".into())
+    };
     if res.tunnel_source.starts_with("built-in") {
-        out.push(("tunnel", res.tunnel_source.clone(), sha_hex(crate::config::NCSU_TUNNEL_TOML.as_bytes())));
+        out.push((
+            "tunnel",
+            res.tunnel_source.clone(),
+            crate::digest::sha256_hex(crate::config::NCSU_TUNNEL_TOML.as_bytes()),
+        ));
     } else {
         out.push(("tunnel", res.tunnel_source.clone(), hash_file(std::path::Path::new(&res.tunnel_source))));
     }
     for c in res.campaigns.iter().skip(1) {
         let sha = if c.tunnel_source.starts_with("built-in") {
-            sha_hex(crate::config::NCSU_TUNNEL_TOML.as_bytes())
+            crate::digest::sha256_hex(crate::config::NCSU_TUNNEL_TOML.as_bytes())
         } else {
             hash_file(std::path::Path::new(&c.tunnel_source))
         };
@@ -221,7 +221,7 @@ fn configuration(res: &CampaignResult, models_override: Option<&str>) -> Vec<(&'
         None => out.push((
             "models",
             "built-in calibration/models.toml".into(),
-            sha_hex(crate::config::MODELS_TOML.as_bytes()),
+            crate::digest::sha256_hex(crate::config::MODELS_TOML.as_bytes()),
         )),
     }
     out

@@ -36,8 +36,8 @@ pub use figures::{Figure, FigureFile};
 /// How to write a report.
 #[derive(Debug, Clone, Default)]
 pub struct ReportOptions {
-    /// Show a progress bar on stderr while figures are written.
-    pub progress: bool,
+    /// Where to tell the progress of drawing the figures.
+    pub progress: crate::progress::Progress,
     /// The model catalogue given on the command line, if any (for provenance).
     pub models_override: Option<PathBuf>,
     /// Published data to overlay (`--reference`).
@@ -171,18 +171,7 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
     let fig_dir = out.join("figures");
     std::fs::create_dir_all(&fig_dir).with_context(|| format!("{}: cannot create", fig_dir.display()))?;
     let figs = figure_list_with(res, &opts.references, opts.full_scale);
-    let bar = if opts.progress {
-        let b = indicatif::ProgressBar::new(figs.len() as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} figures")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        b.set_message("drawing");
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
+    let bar = opts.progress.task("drawing", figs.len() as u64, crate::progress::Unit::Figures);
     style::register_fonts();
     let mut seen = std::collections::BTreeMap::<String, usize>::new();
     let stems: Vec<String> = figs
@@ -203,7 +192,7 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
             r
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    bar.finish_and_clear();
+    bar.finish();
     let models = opts.models_override.as_ref().map(|p| p.display().to_string());
     let page = html::render_full(res, &files, models.as_deref(), &opts.references, opts.full_scale);
     let html_path = out.join("report.html");

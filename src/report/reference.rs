@@ -188,7 +188,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
     if points.is_empty() {
         bail!("{shown}: the table has no rows (expected at least one re, cd pair)");
     }
-    let sha256 = crate::reduce::campaign::sha256_bytes(bytes);
+    let sha256 = crate::digest::sha256_hex(bytes);
     Ok(Reference {
         path: path.to_owned(),
         citation: citation.join(" "),

@@ -12,6 +12,7 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use wtdaq::record::EventKind;
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -239,8 +240,8 @@ pub fn write_run(campaign: &Path, spec: &RunSpec) -> Vec<PointTruth> {
             .expect("write");
         }
     }
-    w.event(0.0, "start", "synthetic run").unwrap();
-    w.event(spec.duration_s(), "stop", "").unwrap();
+    w.event(0.0, &EventKind::Start, "synthetic run").unwrap();
+    w.event(spec.duration_s(), &EventKind::Stop, "").unwrap();
     w.finish().unwrap();
 
     // Truth at each set-point: steady q, conditions in the middle of the hold.

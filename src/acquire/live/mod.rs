@@ -41,7 +41,7 @@ use super::clock::RunClock;
 use super::status::StreamStats;
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::plan::Schedule;
-use crate::record::{EventRow, LoadcellSample, RunKind, RunMeta, TunnelSample};
+use crate::record::{EventKind, EventRow, LoadcellSample, RunKind, RunMeta, TunnelSample};
 use crate::reduce::bins::{Binned, DEFAULT_BIN_S, LoadcellBin, TunnelBin, bin_index};
 use crate::reduce::campaign::{PointGeometry, model_points, moment_centre_of, reduce_binned};
 use crate::reduce::plateau::steady_tolerance;
@@ -194,7 +194,7 @@ struct Inner {
     tare_flag: &'static str,
     setpoints: Vec<SetpointState>,
     current: usize,
-    pending: Vec<(f64, &'static str, String)>,
+    pending: Vec<(f64, EventKind, String)>,
     mark_open: bool,
 }
 
@@ -449,9 +449,9 @@ impl Console {
     }
 
     /// An event as recorded.
-    pub fn event(&self, t_s: f64, kind: &str, detail: &str) {
+    pub fn event(&self, t_s: f64, kind: &EventKind, detail: &str) {
         let t_s = as_written(t_s, 6);
-        let row = EventRow { t_s, kind: kind.to_owned(), detail: detail.to_owned() };
+        let row = EventRow { t_s, kind: kind.clone(), detail: detail.to_owned() };
         let frame: Arc<str> = format!("event: event\ndata: {}\n\n", json!(row)).into();
         let mut g = self.lock();
         g.tail.push_back(row.clone());
@@ -464,7 +464,7 @@ impl Console {
     }
 
     /// Events the console wants written (marks, set-points), for the recorder.
-    pub fn take_pending(&self) -> Vec<(f64, &'static str, String)> {
+    pub fn take_pending(&self) -> Vec<(f64, EventKind, String)> {
         std::mem::take(&mut self.lock().pending)
     }
 
@@ -487,8 +487,8 @@ impl Console {
         };
         g.mark_open = detail == "start";
         let detail = format!("{detail} (console)");
-        g.pending.push((t_s, "mark", detail.clone()));
-        Ok(EventRow { t_s, kind: "mark".into(), detail })
+        g.pending.push((t_s, EventKind::Mark, detail.clone()));
+        Ok(EventRow { t_s, kind: EventKind::Mark, detail })
     }
 
     /// The frames the SSE clients get (status objects and events, already framed).
@@ -671,7 +671,7 @@ impl Console {
                     if !g.setpoints[k].held {
                         g.pending.push((
                             t,
-                            "setpoint",
+                            EventKind::Setpoint,
                             format!("set-point {} left before its hold was complete", k + 1),
                         ));
                     }
@@ -695,7 +695,7 @@ impl Console {
             let t = self.now_s(g);
             g.pending.push((
                 t,
-                "setpoint",
+                EventKind::Setpoint,
                 format!("set-point {} (q {:.1} Pa) held {:.0} s", k + 1, sp.q_pa, sp.hold_s),
             ));
             g.current += 1;

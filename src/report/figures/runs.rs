@@ -2,6 +2,7 @@
 //! zero line, gaps, events, saturation) and the sting's tare against q.
 
 use super::*;
+use crate::record::EventKind;
 
 /// Bins merged `m` at a time, so a long run plots at most a few thousand points.
 pub(super) fn merged_means(bins: &[LoadcellBin], max_points: usize) -> Vec<Option<(f64, [f64; 6])>> {
@@ -71,7 +72,7 @@ pub(super) fn marks<'a, DB: DrawingBackend + 'a>(
 ) -> DResult<DB> {
     // Start and stop are the frame's edges: not drawn. Every other event is
     // a line, labelled with its kind (in the top panel).
-    let shown = |k: &str| !matches!(k, "gap" | "start" | "stop");
+    let shown = |k: &EventKind| !matches!(k, EventKind::Gap | EventKind::Start | EventKind::Stop);
     let evs: Vec<(f64, &str)> =
         run.events.iter().filter(|e| shown(&e.kind)).map(|e| (e.t_s, e.kind.as_str())).collect();
     let ev: Vec<f64> = evs.iter().map(|e| e.0).collect();
@@ -83,7 +84,7 @@ pub(super) fn marks<'a, DB: DrawingBackend + 'a>(
             .inventory
             .event_counts
             .iter()
-            .filter(|(k, _)| shown(k))
+            .filter(|(k, _)| shown(&EventKind::from(k.as_str())))
             .map(|(k, n)| format!("{k} {n}"))
             .collect();
         a.label(format!("events: {}", kinds.join(", "))).legend(|(x, y)| {
@@ -107,7 +108,7 @@ pub(super) fn marks<'a, DB: DrawingBackend + 'a>(
         chart.draw_series(labels)?;
     }
     let mut gaps: Vec<f64> = run.loadcell.gaps.iter().chain(run.tunnel.gaps.iter()).map(|g| g.t_s).collect();
-    gaps.extend(run.events.iter().filter(|e| e.kind == "gap").map(|e| e.t_s));
+    gaps.extend(run.events.iter().filter(|e| e.kind == EventKind::Gap).map(|e| e.t_s));
     let a = chart.draw_series(
         gaps.iter().map(|&t| PathElement::new(vec![(t, y0), (t, y1)], style::GAP.stroke_width(3))),
     )?;
