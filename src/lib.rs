@@ -4,14 +4,45 @@
 //! over it (one file per subcommand in `cli/`). The reference experiment is
 //! Shah (2019), NCSU: scaled Mars Tumbleweed models on a sting behind an ATI
 //! Gamma six-axis load cell in the NCSU subsonic tunnel. The fixed formats
-//! are in `docs/` (run format, protocols, axes, results table).
+//! are in `docs/contracts.md` (run format, protocols, axes, results table).
 //!
-//! - [`units`], [`air`], [`frames`]: physics as small pure functions, SI inside.
-//! - [`config`]: the tunnel file and the model catalogue.
-//! - [`protocol`]: the instruments' wire protocols, shared by [`acquire`] and [`sim`].
-//! - [`record`]: the `wtdaq-run/1` run format, streaming reader and writer.
-//! - [`reduce`]: runs to coefficient-vs-Reynolds tables with uncertainties.
-//! - [`archive`]: campaigns exported to Parquet (docs/archive.md), read back by `reduce`.
+//! # The data flow
+//!
+//! ```text
+//!  instrument ──bytes──▶ decoder ──readings──▶ pipeline ──samples, events──▶ recorder ──▶ run folder
+//!  (load cell, tunnel)   protocol::*           acquire::stream             acquire::recorder  record::*
+//!                                                                                            │
+//!          report::write_report ◀──results── reduce::reduce_campaigns ◀──bins── reduce::bins ┘
+//!          figures + report.html             results.csv, diagnostics.csv     (CSV, or archive::*)
+//! ```
+//!
+//! 1. **Instrument → decoder.** A transport (`acquire::bytes`: TCP or
+//!    serial; `acquire::netft`: UDP) hands bytes to a pure decoder of
+//!    [`protocol`] (Net F/T RDT, gauge frames, ATI ASCII, tunnel text), which
+//!    yields readings and notes (bad line, CRC failure) and never panics.
+//! 2. **Decoder → pipeline.** `acquire::stream` turns readings into
+//!    samples: sequence numbers and gaps (`acquire::seq`), the run's clock
+//!    (`acquire::clock`), gauge calibration and bias ([`calibration`]),
+//!    saturation, rate-limited events ([`record::EventKind`]).
+//! 3. **Pipeline → recorder → run folder.** One task writes the run
+//!    ([`record::RunWriter`]): `run.toml`, `loadcell.csv`, `tunnel.csv`,
+//!    `events.csv`, flushed every second, so a killed recorder leaves a
+//!    readable run. The live console (`acquire::live`) watches the same
+//!    samples. [`sim`] plays the instruments on loopback; [`lvm`] imports
+//!    LabVIEW files into the same format.
+//! 4. **Run folder → reduction.** [`reduce`] bins each run in one streaming
+//!    pass (from CSV, or from a Parquet export of [`archive`]), finds the
+//!    steady holds, removes drift and the sting tare, rotates by the DCMs of
+//!    [`frames`], forms C = F/(qS) and Re with [`air`] and [`units`], and
+//!    gives every coefficient its GUM uncertainty.
+//! 5. **Results → report.** [`report`] draws the figures and writes a
+//!    self-contained HTML page with the provenance (every input's SHA-256,
+//!    [`digest`]); [`plan`] works backwards from full-scale conditions to
+//!    the test matrix the tunnel must run.
+//!
+//! Long offline work tells its progress through [`progress`]; the CLI
+//! draws it. Configuration (the tunnel file, the model catalogue) is
+//! [`config`]; published sphere curves are [`correlations`].
 
 pub mod acquire;
 pub mod air;
