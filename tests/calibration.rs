@@ -1,12 +1,14 @@
 //! ATI calibration files: the synthetic Gamma SI-65-5 file of tests/data/ati
 //! (1.0 and 1.1, CRLF; the structure of a real ATI file, numbers from a
-//! documented recipe), ATI's own 1.0/1.1 pair for one sensor (the 1.0
-//! transform must reproduce ATI's UserAxis rows), hand-written 1.1 files (LF,
+//! documented recipe), a second synthetic sensor's 1.0/1.1 pair (the 1.0
+//! transform must reproduce the UserAxis rows computed outside wtdaq), hand-written 1.1 files (LF,
 //! other units, temperature compensation), broken files, and the `wtdaq cal`
 //! command line.
 
+mod common;
+
+use approx::{abs_diff_eq, assert_abs_diff_eq};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use nalgebra::{Matrix6, Vector6};
 use wtdaq::calibration::{Calibration, ToolTransform};
@@ -16,10 +18,6 @@ use wtdaq::units::{ForceUnit, N_PER_LBF, NM_PER_LBFIN, TorqueUnit};
 const SYN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5.cal");
 /// The same sensor as a 1.1 file with its `UserAxis` rows.
 const SYN_11: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5-v1.1.cal");
-
-fn close(a: f64, b: f64, tol: f64) -> bool {
-    (a - b).abs() <= tol
-}
 
 /// The `values` of the synthetic file, rebuilt from its recipe
 /// (tests/data/ati/SOURCE.md): an idealised three-beam load cell plus a
@@ -81,44 +79,47 @@ fn synthetic_matrix_is_basic_transform_times_axis_over_scale() {
     for j in 0..6 {
         // Forces are untouched by a pure shift.
         for i in 0..3 {
-            assert!(close(m[(i, j)], b[i][j], 1e-12), "F row {i} col {j}");
+            assert!(abs_diff_eq!(m[(i, j)], b[i][j], epsilon = 1e-12), "F row {i} col {j}");
         }
         // Torques about the point Dz above the gauge centre: T' = T − d × F,
         // d = (0, 0, Dz): Tx' = Tx + Dz·Fy, Ty' = Ty − Dz·Fx, Tz' = Tz.
-        assert!(close(m[(3, j)], b[3][j] + DZ * b[1][j], 1e-12), "Tx col {j}");
-        assert!(close(m[(4, j)], b[4][j] - DZ * b[0][j], 1e-12), "Ty col {j}");
-        assert!(close(m[(5, j)], b[5][j], 1e-12), "Tz col {j}");
+        assert!(abs_diff_eq!(m[(3, j)], b[3][j] + DZ * b[1][j], epsilon = 1e-12), "Tx col {j}");
+        assert!(abs_diff_eq!(m[(4, j)], b[4][j] - DZ * b[0][j], epsilon = 1e-12), "Ty col {j}");
+        assert!(abs_diff_eq!(m[(5, j)], b[5][j], epsilon = 1e-12), "Tz col {j}");
     }
     // Same matrix in SI (N, N·m) for this file.
     assert_eq!(c.matrix_si(), m);
 }
 
-/// ATI's own FT8578 (Gamma SI-130-10) file carries both the 1.0 data
-/// (Axis, scale, BasicTransform) and the 1.1 UserAxis rows ATI computed from
-/// them. Our 1.0 interpretation must reproduce ATI's UserAxis to their five
-/// printed decimals.
-fn ft8578(version: &str, with_user: bool) -> String {
+/// A second synthetic sensor, SI-130-10-like (serial SYN13010), as a 1.0 file
+/// (Axis, scale, BasicTransform) and as a 1.1 file that adds the UserAxis
+/// rows. Both sets of rows are printed by
+/// `python3 tests/data/ati/make_synthetic_cal.py --si-130-10`, which computes
+/// the UserAxis rows as ATI does (the tool transform times values / scale) on
+/// its own, outside wtdaq. Our 1.0 interpretation must reproduce them to
+/// their five printed decimals.
+fn syn13010(version: &str, with_user: bool) -> String {
     let mut s = format!(
         r#"<?xml version="1.0" encoding="utf-8"?>
-<FTSensor Serial="FT8578" BodyStyle="Gamma" Family="DAQ" NumGages="6" CalFileVersion="{version}">
-  <Calibration PartNumber="SI-130-10" CalDate="3/5/2014" ForceUnits="N" TorqueUnits="N-m" DistUnits="m">
-    <Axis Name="Fx" values=" -0.27053  -0.14278   0.35224 -32.30108  -0.22111  32.83006 " max="130" scale="2.33993181642138"/>
-    <Axis Name="Fy" values="  0.21616  37.46357   0.05722 -18.83819   0.35126 -18.85998 " max="130" scale="2.33993181642138"/>
-    <Axis Name="Fz" values=" 18.48980  -0.25078  18.75502  -0.41293  18.60017  -0.58878 " max="400" scale="0.747981765296576"/>
-    <Axis Name="Tx" values="  0.05325   0.15667 -32.28492   0.82744  32.26505  -1.25235 " max="10" scale="44.8196831994584"/>
-    <Axis Name="Ty" values=" 37.31421  -0.62445 -18.43472   0.63319 -18.48677   0.60638 " max="10" scale="44.8196831994584"/>
-    <Axis Name="Tz" values=" -0.13536 -18.46474   0.04406 -18.57097   0.27123 -18.80438 " max="10" scale="43.1398206760749"/>
-    <BasicTransform Dx="0" Dy="0" Dz="0.0120142" Rx="0" Ry="0" Rz="0"/>
+<FTSensor Serial="SYN13010" BodyStyle="Gamma" Family="DAQ" NumGages="6" CalFileVersion="{version}">
+  <Calibration PartNumber="SI-130-10" CalDate="12/16/2026" ForceUnits="N" TorqueUnits="N-m" DistUnits="m">
+    <Axis Name="Fx" values="   0.68197   0.49274  -0.40243 -33.19700  -0.00664  33.19323 " max="130" scale="2.34"/>
+    <Axis Name="Fy" values="  -0.71919  37.09198   0.48772 -18.06529  -0.09926 -19.49102 " max="130" scale="2.34"/>
+    <Axis Name="Fz" values="  18.96804   0.15630  18.32063  -0.31479  18.70078   0.37197 " max="400" scale="0.75"/>
+    <Axis Name="Tx" values="  -0.74599  -0.21478 -31.67860   0.56887  32.00134  -0.73987 " max="10" scale="44.8"/>
+    <Axis Name="Ty" values="  38.03899   0.11181 -19.32556  -0.49507 -18.25530   0.71899 " max="10" scale="44.8"/>
+    <Axis Name="Tz" values="  -0.35764 -18.60329   0.35577 -18.39487  -0.23940 -18.94095 " max="10" scale="43.1"/>
+    <BasicTransform Dx="0" Dy="0" Dz="0.012" Rx="0" Ry="0" Rz="0"/>
 "#
     );
     if with_user {
         s.push_str(
-            r#"    <UserAxis Name="Fx" values=" -0.11562  -0.06102   0.15054 -13.80428  -0.09449  14.03035 " max="130"/>
-    <UserAxis Name="Fy" values="  0.09238  16.01054   0.02446  -8.05074   0.15012  -8.06005 " max="130"/>
-    <UserAxis Name="Fz" values=" 24.71959  -0.33527  25.07417  -0.55206  24.86714  -0.78715 " max="400"/>
-    <UserAxis Name="Tx" values="  0.00230   0.19585  -0.72004  -0.07826   0.72169  -0.12478 " max="10"/>
-    <UserAxis Name="Ty" values="  0.83393  -0.01320  -0.41312   0.17997  -0.41133  -0.15503 " max="10"/>
-    <UserAxis Name="Tz" values=" -0.00314  -0.42802   0.00102  -0.43048   0.00629  -0.43589 " max="10"/>
+            r#"    <UserAxis Name="Fx" values="   0.29144   0.21057  -0.17198 -14.18675  -0.00284  14.18514 " max="130"/>
+    <UserAxis Name="Fy" values="  -0.30735  15.85127   0.20843  -7.72021  -0.04242  -8.32950 " max="130"/>
+    <UserAxis Name="Fz" values="  25.29072   0.20840  24.42751  -0.41972  24.93437   0.49596 " max="400"/>
+    <UserAxis Name="Tx" values="  -0.02034   0.18542  -0.70461  -0.07994   0.71381  -0.11647 " max="10"/>
+    <UserAxis Name="Ty" values="   0.84559  -0.00003  -0.42931   0.15919  -0.40745  -0.15417 " max="10"/>
+    <UserAxis Name="Tz" values="  -0.00830  -0.43163   0.00825  -0.42680  -0.00555  -0.43947 " max="10"/>
 "#,
         );
     }
@@ -127,19 +128,21 @@ fn ft8578(version: &str, with_user: bool) -> String {
 }
 
 #[test]
-fn version_1_0_reproduces_atis_user_axis_rows() {
-    let v10 = Calibration::parse(&ft8578("1.0", false), "ft8578-1.0.cal").unwrap();
-    let v11 = Calibration::parse(&ft8578("1.1", true), "ft8578-1.1.cal").unwrap();
+fn version_1_0_reproduces_the_user_axis_rows() {
+    let v10 = Calibration::parse(&syn13010("1.0", false), "syn13010-1.0.cal").unwrap();
+    let v11 = Calibration::parse(&syn13010("1.1", true), "syn13010-1.1.cal").unwrap();
     assert_eq!(v11.version, "1.1");
     assert_eq!(v11.max(), [130.0, 130.0, 400.0, 10.0, 10.0, 10.0]);
     for i in 0..6 {
         for j in 0..6 {
             let (a, b) = (v10.matrix()[(i, j)], v11.matrix()[(i, j)]);
-            assert!(close(a, b, 6e-5), "row {i} col {j}: 1.0 gives {a}, ATI's UserAxis {b}");
+            assert!(abs_diff_eq!(a, b, epsilon = 6e-5), "row {i} col {j}: 1.0 gives {a}, the UserAxis {b}");
         }
     }
     // A 1.1 file ignores the Axis rows: spoil them and nothing changes.
-    let spoilt = ft8578("1.1", true).replace("-32.30108", "-99.0");
+    let text = syn13010("1.1", true);
+    assert_eq!(text.matches("-33.19700").count(), 1);
+    let spoilt = text.replace("-33.19700", "-99.0");
     let v11b = Calibration::parse(&spoilt, "x.cal").unwrap();
     assert_eq!(v11b.matrix(), v11.matrix());
 }
@@ -163,8 +166,8 @@ fn bias_is_subtracted_in_gauge_space() {
     let b = c.bias_from(bias, None);
     let ft2 = c.convert(&g, None, &b);
     for i in 0..6 {
-        assert!(close(ft[i], truth[i], 1e-9), "{i}: {ft:?}");
-        assert!(close(ft2[i], truth[i], 1e-9), "{i}");
+        assert!(abs_diff_eq!(ft[i], truth[i], epsilon = 1e-9), "{i}: {ft:?}");
+        assert!(abs_diff_eq!(ft2[i], truth[i], epsilon = 1e-9), "{i}");
     }
     // Without the bias the offset shows up as a load.
     let unbiased = c.apply(&g, &[0.0; 6]);
@@ -185,8 +188,8 @@ fn user_tool_transform_moves_the_torque_point() {
         c.with_tool_transform(ToolTransform { dx_m: p[0], dy_m: p[1], dz_m: p[2], ..Default::default() });
     let ft = moved.apply(&g, &[0.0; 6]);
     for i in 0..3 {
-        assert!(close(ft[i], f[i], 1e-9), "F{i}: {ft:?}");
-        assert!(close(ft[3 + i], 0.0, 1e-9), "T{i}: {ft:?}");
+        assert!(abs_diff_eq!(ft[i], f[i], epsilon = 1e-9), "F{i}: {ft:?}");
+        assert!(abs_diff_eq!(ft[3 + i], 0.0, epsilon = 1e-9), "T{i}: {ft:?}");
     }
     // A 90° rotation about z: the new x axis is the old y, as ATI's TTM
     // (F' = R F with R = [[cz, sz, 0], [−sz, cz, 0], [0, 0, 1]]).
@@ -195,7 +198,7 @@ fn user_tool_transform_moves_the_torque_point() {
     let ft = rot.apply(&g, &[0.0; 6]);
     let want = [2.0, -1.0, 3.0, 0.0, 0.0, 0.5];
     for i in 0..6 {
-        assert!(close(ft[i], want[i], 1e-9), "{i}: {ft:?}");
+        assert!(abs_diff_eq!(ft[i], want[i], epsilon = 1e-9), "{i}: {ft:?}");
     }
 }
 
@@ -223,12 +226,12 @@ fn imperial_units_convert_to_si() {
     assert_eq!(c.force_unit, ForceUnit::Lbf);
     assert_eq!(c.torque_unit, TorqueUnit::LbfIn);
     let ft = c.apply(&[0.1, 0.0, 0.5, 1.0, 0.0, 0.0], &[0.0; 6]);
-    assert!(close(ft[0], 1.0 * N_PER_LBF, 1e-12));
-    assert!(close(ft[2], 10.0 * N_PER_LBF, 1e-12));
-    assert!(close(ft[3], 5.0 * NM_PER_LBFIN, 1e-12));
+    assert_abs_diff_eq!(ft[0], 1.0 * N_PER_LBF, epsilon = 1e-12);
+    assert_abs_diff_eq!(ft[2], 10.0 * N_PER_LBF, epsilon = 1e-12);
+    assert_abs_diff_eq!(ft[3], 5.0 * NM_PER_LBFIN, epsilon = 1e-12);
     let back = c.to_file_units(&ft);
-    assert!(close(back[0], 1.0, 1e-12) && close(back[3], 5.0, 1e-12));
-    assert!(close(c.max_si()[2], 30.0 * N_PER_LBF, 1e-9));
+    assert!(abs_diff_eq!(back[0], 1.0, epsilon = 1e-12) && abs_diff_eq!(back[3], 5.0, epsilon = 1e-12));
+    assert_abs_diff_eq!(c.max_si()[2], 30.0 * N_PER_LBF, epsilon = 1e-9);
 }
 
 #[test]
@@ -244,14 +247,14 @@ fn basic_transform_distance_units_follow_the_file() {
         )
     };
     let c = Calibration::parse(&file("lbf", "lbf-in", "in", "2"), "a.cal").unwrap();
-    assert!(close(c.matrix()[(3, 1)], 2.0, 1e-12));
+    assert_abs_diff_eq!(c.matrix()[(3, 1)], 2.0, epsilon = 1e-12);
     // N with N-mm and a shift in mm: 10 mm adds 10 N-mm per N.
     let c = Calibration::parse(&file("N", "N-mm", "mm", "10"), "b.cal").unwrap();
-    assert!(close(c.matrix()[(3, 1)], 10.0, 1e-12));
-    assert!(close(c.matrix_si()[(3, 1)], 0.010, 1e-15));
+    assert_abs_diff_eq!(c.matrix()[(3, 1)], 10.0, epsilon = 1e-12);
+    assert_abs_diff_eq!(c.matrix_si()[(3, 1)], 0.010, epsilon = 1e-15);
     // N and N-m with a shift in mm: 10 mm is 0.01 N-m per N.
     let c = Calibration::parse(&file("N", "N-m", "mm", "10"), "c.cal").unwrap();
-    assert!(close(c.matrix()[(4, 0)], -0.010, 1e-15));
+    assert_abs_diff_eq!(c.matrix()[(4, 0)], -0.010, epsilon = 1e-15);
 }
 
 #[test]
@@ -275,7 +278,7 @@ fn temperature_compensation_follows_atis_model() {
     let m = c.matrix();
     for i in 0..6 {
         let want: f64 = (0..6).map(|j| m[(i, j)] * (load_true[j] - zero_true[j])).sum();
-        assert!(close(ft[i], want, 1e-9), "{i}: {} vs {want}", ft[i]);
+        assert!(abs_diff_eq!(ft[i], want, epsilon = 1e-9), "{i}: {} vs {want}", ft[i]);
     }
     // Without the thermistor the drift is not removed.
     let plain = c.to_file_units(&c.convert(&g, None, &bias));
@@ -327,8 +330,8 @@ fn synthetic_1_1_user_axis_is_the_1_0_product() {
         for j in 0..6 {
             // UserAxis rows are printed to five decimals.
             let (a, b) = (v11.matrix()[(i, j)], want[(i, j)]);
-            assert!(close(a, b, 5e-6 + 1e-12), "1.1 row {i} col {j}: {a} vs {b}");
-            assert!(close(v10.matrix()[(i, j)], b, 1e-12), "1.0 row {i} col {j}");
+            assert!(abs_diff_eq!(a, b, epsilon = 5e-6 + 1e-12), "1.1 row {i} col {j}: {a} vs {b}");
+            assert!(abs_diff_eq!(v10.matrix()[(i, j)], b, epsilon = 1e-12), "1.0 row {i} col {j}");
         }
     }
 }
@@ -384,7 +387,7 @@ fn broken_files_are_refused_with_the_reason() {
 }
 
 fn wtdaq(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap();
+    let out = common::cli::run(args);
     (
         out.status.success(),
         String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -405,7 +408,7 @@ fn cli_show_and_apply_json() {
     assert_eq!(v["force_unit"], "N");
     assert_eq!(v["torque_unit"], "N-m");
     assert_eq!(v["max"][2], 200.0);
-    assert!(close(v["matrix"][0][3].as_f64().unwrap(), vals[0][3] / S[0], 1e-12));
+    assert_abs_diff_eq!(v["matrix"][0][3].as_f64().unwrap(), vals[0][3] / S[0], epsilon = 1e-12);
     assert_eq!(v["matrix"].as_array().unwrap().len(), 6);
 
     // One volt on gauge 2 with a 0.25 V bias: column 2 of the matrix × 0.75.
@@ -413,8 +416,12 @@ fn cli_show_and_apply_json() {
         wtdaq(&["cal", "apply", SYN, "--gauges", "0,0,1,0,0,0", "--bias", "0,0,0.25,0,0,0", "--json"]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    assert!(close(v["ft"][2].as_f64().unwrap(), 0.75 * vals[2][2] / S[2], 1e-9));
-    assert!(close(v["ft"][3].as_f64().unwrap(), 0.75 * (vals[3][2] / S[3] + DZ * vals[1][2] / S[1]), 1e-9));
+    assert_abs_diff_eq!(v["ft"][2].as_f64().unwrap(), 0.75 * vals[2][2] / S[2], epsilon = 1e-9);
+    assert_abs_diff_eq!(
+        v["ft"][3].as_f64().unwrap(),
+        0.75 * (vals[3][2] / S[3] + DZ * vals[1][2] / S[1]),
+        epsilon = 1e-9
+    );
     assert_eq!(v["saturated"], serde_json::json!([false, false, false, false, false, false]));
     // Twenty volts on gauge 2 is far beyond the 200 N rating in Fz.
     let (ok, out, _) = wtdaq(&["cal", "apply", SYN, "--gauges", "0,0,20,0,0,0", "--json"]);

@@ -20,7 +20,7 @@
 //! The Gamma's resolution (thesis Table 3.2: 1/40 N, 1/20 N, 1/800 N·m) is
 //! what its 16-bit converter and its noise allow, and that is how it is
 //! modelled: the noise is set so that the F/T noise is about one resolution
-//! step (σ ≈ 21 mN in Fx, 49 mN in Fz, 0.8–1.1 mN·m in the torques). The reported F/T is
+//! step (σ ≈ 21 mN in Fx, 46 mN in Fz, 0.8–1.1 mN·m in the torques). The reported F/T is
 //! *not* rounded again to the resolution: a second, coarse quantiser after
 //! the converter's lattice (C·g takes values on a lattice about 8 mN apart in
 //! Fz) does not dither, and biased hold means by up to 1.5 mN — 0.006 in C_z
@@ -48,10 +48,22 @@ pub const MAINS_HZ: f64 = 60.0;
 
 /// The synthetic calibration of an SI-130-10-like Gamma: ATI's `Axis values`
 /// (5 decimals, as ATI prints them) and `scale` per axis. The gauge-to-F/T
-/// matrix is values / scale row by row, in N and N·m per volt. The pattern
-/// is that of a real Gamma (ATI's calibration of an SI-65-5, serial FT11712)
-/// with the sensitivities doubled for the 130 N / 10 N·m ranges and the
-/// digits perturbed.
+/// matrix is values / scale row by row, in N and N·m per volt.
+///
+/// The numbers are those of no real sensor. They come from the idealised
+/// three-beam load cell of `tests/data/ati/SOURCE.md` (beams at
+/// φ_b = 90° + 120° b; gauge 2b sees Fz, Tx, Ty, gauge 2b + 1 sees Fx, Fy, Tz),
+/// with the amplitudes doubled for the 130 N / 10 N·m ranges and a cross-talk
+/// of its own:
+/// - `Fx[2b+1]` = A_F cos φ_b, `Fy[2b+1]` = A_F sin φ_b, `Fz[2b]` = A_Z,
+///   `Tx[2b]` = A_T cos φ_b, `Ty[2b]` = A_T sin φ_b, `Tz[2b+1]` = −A_TZ, other
+///   entries 0, with A_F = 76, A_Z = 38, A_T = 77, A_TZ = 37;
+/// - plus 0.012 · A_row · sin(5 i + 11 j + 2) on row i, column j;
+/// - rounded to five decimals; `scale` 4.4, 4.4, 1.4, 85, 85, 82.
+///
+/// With 1 mV of gauge noise this gives about one resolution step of F/T noise
+/// (21 mN in Fx, 46 mN in Fz, 1.1 mN·m in Tx), and full-scale loads stay
+/// inside the ±10 V converter (both tested).
 pub struct SimCal;
 
 impl SimCal {
@@ -59,24 +71,17 @@ impl SimCal {
     pub const SERIAL: &'static str = "SIM13010";
     /// Axis names.
     pub const AXES: [&'static str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
-    /// ATI `values` of each axis row.
+    /// ATI `values` of each axis row (the recipe above; a test rebuilds them).
     pub const VALUES: [[f64; 6]; 6] = [
-        [-0.24512, 0.27103, -1.57421, -67.30517, -0.06698, 63.98211],
-        [2.39102, 75.34117, -1.70366, -38.88590, 0.80391, -37.28504],
-        [37.91873, -0.16743, 38.50912, 0.46611, 37.20137, 0.24874],
-        [0.09031, 0.11852, -67.06215, -1.16019, 63.74581, 0.63197],
-        [75.93412, -0.32297, -38.05133, -0.36741, -36.83702, -0.36288],
-        [-1.35201, -37.31392, -1.08014, -38.82688, 0.35558, -36.74533],
+        [0.82928, 0.38319, -0.82589, -66.20843, 0.82243, 66.21571],
+        [0.59917, 75.31510, -0.60523, -37.32046, 0.61125, -38.67413],
+        [37.75532, -0.38588, 38.24126, 0.38801, 37.76217, -0.39012],
+        [-0.88833, 0.25032, -65.79341, -0.24243, 65.79126, 0.23453],
+        [76.99182, 0.92392, -38.48364, -0.92377, -38.52453, 0.92356],
+        [0.42463, -36.86841, -0.42347, -37.13534, 0.42227, -36.86093],
     ];
     /// ATI `scale` of each axis.
-    pub const SCALE: [f64; 6] = [
-        4.44326834940099,
-        4.44326834940099,
-        1.42033356713538,
-        85.1075567214177,
-        85.1075567214177,
-        81.9176860041974,
-    ];
+    pub const SCALE: [f64; 6] = [4.4, 4.4, 1.4, 85.0, 85.0, 82.0];
 
     /// The gauge-to-F/T matrix C (N, N·m per V): values / scale (docs/contracts.md §4,
     /// identity tool transform).
@@ -322,6 +327,36 @@ mod tests {
             let mut x = [0.0; 6];
             x[i] = RANGE[i];
             assert!((ci * Vector6::from(x)).iter().all(|g| g.abs() < ADC_RANGE_V), "axis {i}");
+        }
+    }
+
+    /// The constants are the recipe of [`SimCal`]'s doc, rebuilt here from it.
+    #[test]
+    fn calibration_values_follow_their_recipe() {
+        let (a_f, a_z, a_t, a_tz) = (76.0, 38.0, 77.0, 37.0);
+        let amp = [a_f, a_f, a_z, a_t, a_t, a_tz];
+        let mut v = [[0.0f64; 6]; 6];
+        for b in 0..3 {
+            let phi = (90.0 + 120.0 * b as f64).to_radians();
+            v[0][2 * b + 1] = a_f * phi.cos();
+            v[1][2 * b + 1] = a_f * phi.sin();
+            v[2][2 * b] = a_z;
+            v[3][2 * b] = a_t * phi.cos();
+            v[4][2 * b] = a_t * phi.sin();
+            v[5][2 * b + 1] = -a_tz;
+        }
+        for i in 0..6 {
+            for j in 0..6 {
+                let x = v[i][j] + 0.012 * amp[i] * ((5 * i + 11 * j + 2) as f64).sin();
+                let printed = format!("{x:.5}");
+                assert_eq!(format!("{:.5}", SimCal::VALUES[i][j]), printed, "row {i} col {j}");
+            }
+        }
+        // The F/T noise of 1 mV on every gauge: one resolution step, give or take.
+        let c = SimCal::matrix();
+        for i in 0..6 {
+            let sd = 1.0e-3 * c.row(i).norm();
+            assert!(sd > 0.6 * RESOLUTION[i] && sd < 1.2 * RESOLUTION[i], "axis {i}: {sd}");
         }
     }
 
