@@ -17,7 +17,7 @@
 //! | [`recorder`] | the single writer of the run, flushes, live 20 Hz means |
 //! | [`status`] | counters and the status line |
 //! | [`shutdown`] | stopping cleanly on `--duration`, SIGINT, SIGTERM |
-//! | [`daemon`] | putting it together: [`acquire`](daemon::acquire) |
+//! | [`daemon`] | putting it together: [`acquire`] |
 //!
 //! The codecs (what the bytes mean) are in [`crate::protocol`], pure
 //! functions and state machines with no I/O shared with the simulator; the

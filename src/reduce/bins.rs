@@ -284,7 +284,7 @@ fn collect_warnings<B>(out: &mut Binned<B>, warnings: &[ReadWarning]) {
 
 /// Read a `loadcell.csv` into bins; `progress` is called with bytes read now and then.
 ///
-/// A large file is parsed in parallel chunks ([`read::read_loadcell_parallel`])
+/// A large file is parsed in parallel chunks (`read::read_loadcell_parallel`)
 /// and binned here in file order, so every bin sums its samples in the same
 /// order as a sequential read and the bins are bit-for-bit the same; a file
 /// the parallel reader declines (small, quoted, or with anything wrong in it)
