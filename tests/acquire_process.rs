@@ -3,6 +3,7 @@
 //! with SIGTERM, it shuts down cleanly; bad addresses are refused clearly.
 
 mod acquire_support;
+mod common;
 
 use std::io::Write;
 use std::net::TcpListener;
@@ -66,7 +67,7 @@ fn streaming_peers(stop: Arc<AtomicBool>) -> (String, String, Vec<std::thread::J
 }
 
 fn spawn_acquire(ba: &str, ta: &str, out: &std::path::Path, extra: &[&str]) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    Command::new(common::cli::bin())
         .args([
             "acquire",
             "--loadcell",
@@ -175,7 +176,7 @@ fn sigterm_stops_cleanly_with_a_status_line() {
 #[test]
 fn the_cli_refuses_bad_addresses_and_explains_itself() {
     let run = |args: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap();
+        let o = common::cli::cmd().args(args).output().unwrap();
         (
             o.status.success(),
             String::from_utf8_lossy(&o.stdout).into_owned(),
@@ -227,7 +228,7 @@ fn run_toml_describes_the_run_and_duration_stops_it() {
     )
     .unwrap();
     let run = dir.path().join("kite-a15");
-    let out = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    let out = common::cli::cmd()
         .args([
             "acquire",
             "--loadcell",
@@ -273,7 +274,7 @@ fn acquire_from_the_built_in_rig() {
     )
     .unwrap();
     let run = dir.path().join("c").join("sphere-a0");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    let o = common::cli::cmd()
         .args(["acquire", "--loadcell", &format!("sim:?speed=30&seed=3&schedule={}", sched.display())])
         .args(["--tunnel", "sim:", "--out", run.to_str().unwrap(), "--quiet"])
         .args(["--kind", "model", "--model", "sphere", "--diameter", "0.08", "--alpha", "0", "--beta", "0"])
@@ -284,7 +285,7 @@ fn acquire_from_the_built_in_rig() {
     // Two holds above 1.2 psf, no tare (the sting's drag is in the coefficient).
     assert_eq!(res.points.len(), 2, "{:?}", res.warnings);
     assert!(res.points.iter().all(|p| p.drift_corrected && p.cd > 0.4), "{:?}", res.points);
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    let o = common::cli::cmd()
         .args(["acquire", "--loadcell", "sim:", "--tunnel", "tcp://127.0.0.1:9?format=tunnel-text"])
         .args(["--out", dir.path().join("x").to_str().unwrap(), "--kind", "tare", "--model", "sting"])
         .output()

@@ -6,8 +6,8 @@
 
 mod common;
 
+use common::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use common::*;
 use parquet::basic::{Compression, Encoding, Type as PhysicalType};
@@ -16,10 +16,6 @@ use parquet::record::RowAccessor;
 use wtdaq::archive::{self, ExportOptions};
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{self, PointResult, ReduceOptions};
-
-fn wtdaq(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap()
-}
 
 /// A small campaign: a tare and a sphere with a gap (1 kHz load cell, to stay fast).
 fn small_campaign(dir: &Path) {

@@ -7,18 +7,15 @@
 
 mod common;
 
+use common::cli::run as wtdaq;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use common::{RunSpec, SPHERE, write_run};
 use wtdaq::record::{RunKind, RunMeta};
 
 const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calibration/sim-gamma-si-130-10.cal");
 const LVM: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/lvm/segments.lvm");
-
-fn wtdaq(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap()
-}
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

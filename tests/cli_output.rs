@@ -28,7 +28,7 @@ enum Gone {
 /// Run `wtdaq args` with one of its outputs gone; returns its status and
 /// whatever the other output said.
 fn run_with(args: &[String], gone: Gone) -> (ExitStatus, String) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_wtdaq"));
+    let mut cmd = Command::new(common::cli::bin());
     cmd.args(args).stdin(Stdio::null()).current_dir(env!("CARGO_MANIFEST_DIR"));
     let broken = || {
         let (reader, writer) = std::io::pipe().unwrap();

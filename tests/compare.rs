@@ -9,6 +9,7 @@
 
 mod common;
 
+use common::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -53,10 +54,6 @@ fn write_campaign(dir: &Path, kite: Truth, seed: u64, kite_tare: &str) {
             s.spawn(move || common::write_run(dir, sp));
         }
     });
-}
-
-fn wtdaq(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap()
 }
 
 fn sha256_hex(b: &[u8]) -> String {

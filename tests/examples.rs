@@ -4,11 +4,13 @@
 //! `cal apply`, `plan`, `import lvm`) run, from the repository root, with
 //! their output folders moved into a temporary folder.
 
+mod common;
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_wtdaq");
+use common::cli;
+
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 /// Extensions of the data files examples read and write.
@@ -18,7 +20,7 @@ const OUTPUT_FLAGS: [&str; 3] = ["--out", "--write-cal", "-o"];
 
 /// The `--help` text of `wtdaq ARGS…`.
 fn help(args: &[String]) -> String {
-    let out = Command::new(BIN).args(args).arg("--help").output().unwrap();
+    let out = cli::cmd().args(args).arg("--help").output().unwrap();
     assert!(
         out.status.success(),
         "wtdaq {} --help failed: {}",
@@ -342,7 +344,7 @@ fn cheap_examples_run_from_the_repository_root() {
                 }
             }
             std::fs::create_dir_all(&base).unwrap();
-            let out = Command::new(BIN).args(&args).current_dir(ROOT).output().unwrap();
+            let out = cli::cmd().args(&args).current_dir(ROOT).output().unwrap();
             let err = String::from_utf8_lossy(&out.stderr);
             if out.status.success() == ex.expect_error || err.contains("panicked") {
                 failures.push(format!(

@@ -6,77 +6,25 @@
 //! `wtdaq reduce`'s warnings; and the final live points against `wtdaq
 //! reduce`'s for the same run.
 
-use std::io::{BufRead, BufReader, Read, Write};
+mod common;
+
+use approx::{abs_diff_eq, assert_abs_diff_eq};
+use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use common::live::{http, json_of, start_acquire};
 use serde_json::Value;
 use wtdaq::record::{RunKind, RunMeta, read_events};
 
-/// One HTTP/1.1 request over a fresh connection: (status, headers, body).
-fn http(url: &str, method: &str, path: &str, headers: &[(&str, &str)], body: &str) -> (u16, String, String) {
-    let host = url.trim_start_matches("http://").trim_end_matches('/');
-    let mut s = TcpStream::connect(host).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-    let mut req = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\nContent-Length: {}\r\n",
-        body.len()
-    );
-    for (k, v) in headers {
-        req.push_str(&format!("{k}: {v}\r\n"));
-    }
-    req.push_str("\r\n");
-    req.push_str(body);
-    s.write_all(req.as_bytes()).unwrap();
-    let mut raw = Vec::new();
-    s.read_to_end(&mut raw).unwrap();
-    let text = String::from_utf8_lossy(&raw).into_owned();
-    let (head, rest) = text.split_once("\r\n\r\n").unwrap();
-    let code = head.split_whitespace().nth(1).unwrap().parse().unwrap();
-    (code, head.to_ascii_lowercase(), rest.to_owned())
-}
-
-fn json_of(url: &str, path: &str) -> Value {
-    let (code, head, body) = http(url, "GET", path, &[], "");
-    assert_eq!(code, 200, "{path}: {body}");
-    assert!(head.contains("application/json"), "{head}");
-    serde_json::from_str(&body).unwrap_or_else(|e| panic!("{path}: {e}: {body}"))
-}
-
 /// Start `wtdaq acquire` and wait for its `live:` line; returns the child,
-/// the URL (with any token) and the rest of stderr as it comes.
+/// the URL (with any token), the rest of stderr as it comes, and the lines before.
 fn start(args: &[&str]) -> (Child, String, mpsc::Receiver<String>, Vec<String>) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
-        .arg("acquire")
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let err = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(err).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let t0 = Instant::now();
-    let mut seen = Vec::new();
-    while t0.elapsed() < Duration::from_secs(20) {
-        if let Ok(l) = rx.recv_timeout(Duration::from_millis(100)) {
-            if let Some(u) = l.strip_prefix("live: ") {
-                let url = u.split_whitespace().next().unwrap().to_owned();
-                return (child, url, rx, seen);
-            }
-            seen.push(l);
-        }
-    }
-    let _ = child.kill();
-    let _ = child.wait();
-    panic!("no `live:` line on stderr: {seen:?}");
+    let a = start_acquire(args, Stdio::piped());
+    (a.child, a.url, a.stderr, a.before)
 }
 
 fn finish(mut child: Child, rx: mpsc::Receiver<String>) -> (String, String) {
@@ -130,10 +78,6 @@ fn read_stream(url: &str, secs: f64) -> (String, Vec<(String, String)>) {
     (head.to_ascii_lowercase(), frames)
 }
 
-fn close(a: f64, b: f64, tol: f64) -> bool {
-    (a - b).abs() <= tol
-}
-
 /// Every endpoint during a schedule-driven run on the virtual rig, then the
 /// run's own copies, the planned-against-taken summary and the reduction's
 /// warning for the set-point that was planned but never run.
@@ -184,14 +128,17 @@ fn the_console_serves_a_schedule_driven_run() {
     }
     assert_eq!(st["run_id"], "sphere-a0");
     let q_pa = st["q_pa"].as_f64().expect("q_pa");
-    assert!(close(q_pa, 400.0, 40.0), "{st}");
-    assert!(close(st["q_psf"].as_f64().unwrap(), q_pa / 47.880259, 1e-6), "q_psf is q_pa in psf: {st}");
+    assert!(abs_diff_eq!(q_pa, 400.0, epsilon = 40.0), "{st}");
+    assert!(
+        abs_diff_eq!(st["q_psf"].as_f64().unwrap(), q_pa / 47.880259, epsilon = 1e-6),
+        "q_psf is q_pa in psf: {st}"
+    );
     let t_c = st["t_c"].as_f64().unwrap();
     assert!((0.0..50.0).contains(&t_c), "t_c in °C: {st}");
     let rho = st["rho_kgm3"].as_f64().unwrap();
     assert!((0.9..1.4).contains(&rho), "rho in kg/m³: {st}");
     let v = st["v_ms"].as_f64().unwrap();
-    assert!(close(v, (2.0 * q_pa / rho).sqrt(), 1.0), "v = sqrt(2q/rho) in m/s: {st}");
+    assert!(abs_diff_eq!(v, (2.0 * q_pa / rho).sqrt(), epsilon = 1.0), "v = sqrt(2q/rho) in m/s: {st}");
     for s in ["loadcell", "tunnel"] {
         assert_eq!(st[s]["connected"], true, "{st}");
         for k in ["rate_hz", "samples", "lost"] {
@@ -199,9 +146,9 @@ fn the_console_serves_a_schedule_driven_run() {
         }
     }
     let lc_rate = st["loadcell"]["rate_hz"].as_f64().unwrap();
-    assert!(close(lc_rate, 10_000.0, 1500.0), "load-cell rate in run-time Hz: {st}");
+    assert!(abs_diff_eq!(lc_rate, 10_000.0, epsilon = 1500.0), "load-cell rate in run-time Hz: {st}");
     let tn_rate = st["tunnel"]["rate_hz"].as_f64().unwrap();
-    assert!(close(tn_rate, 1000.0, 150.0), "{st}");
+    assert!(abs_diff_eq!(tn_rate, 1000.0, epsilon = 150.0), "{st}");
     assert_eq!(st["forces_n"].as_array().unwrap().len(), 3);
     assert_eq!(st["torques_nm"].as_array().unwrap().len(), 3);
     // Drag of sphere and sting at 400 Pa, along the free stream (body y at α = β = 0):
@@ -217,10 +164,13 @@ fn the_console_serves_a_schedule_driven_run() {
     let sp = &st["setpoint"];
     assert_eq!(sp["index"], 2, "{st}");
     assert_eq!(sp["q_pa"], 400.0);
-    assert!(close(sp["q_psf"].as_f64().unwrap(), 400.0 / 47.880259, 1e-6));
+    assert_abs_diff_eq!(sp["q_psf"].as_f64().unwrap(), 400.0 / 47.880259, epsilon = 1e-6);
     assert_eq!(sp["hold_s"], 12.0);
     let (held, rem) = (sp["held_s"].as_f64().unwrap(), sp["remaining"].as_f64().unwrap());
-    assert!(held > 0.0 && close(held + rem, 12.0, 1e-9), "remaining counts the hold down: {sp}");
+    assert!(
+        held > 0.0 && abs_diff_eq!(held + rem, 12.0, epsilon = 1e-9),
+        "remaining counts the hold down: {sp}"
+    );
     assert!(st["points"].is_array());
 
     // SSE: the status at least 5 times a second, well framed, and each
@@ -271,7 +221,7 @@ fn the_console_serves_a_schedule_driven_run() {
     let marks: Vec<_> = events.iter().filter(|e| e.kind == "mark").collect();
     assert_eq!(marks.len(), 2, "{events:?}");
     assert!(marks[0].detail.starts_with("start") && marks[1].detail.starts_with("end"));
-    assert!(close(marks[0].t_s, t_start, 1e-5));
+    assert_abs_diff_eq!(marks[0].t_s, t_start, epsilon = 1e-5);
 
     // The run keeps its schedule and its calibration.
     let meta = RunMeta::load(&run).unwrap();
@@ -400,9 +350,14 @@ fn final_live_points_equal_the_offline_reduction() {
         assert_eq!(l.drift_corrected, o.drift_corrected);
         assert_eq!(l.samples_loadcell, o.samples_loadcell);
         // Equal up to the rounding of the numbers in the CSV files (1e-6 N).
-        assert!(close(l.cd, o.cd, 1e-6), "cd {} vs {}", l.cd, o.cd);
-        assert!(close(l.u_cd, o.u_cd, 1e-6), "u_cd {} vs {}", l.u_cd, o.u_cd);
-        assert!(close(l.re_eff, o.re_eff, 1e-6 * o.re_eff), "re_eff {} vs {}", l.re_eff, o.re_eff);
-        assert!(close(l.q_pa, o.q_pa, 1e-9), "q {} vs {}", l.q_pa, o.q_pa);
+        assert!(abs_diff_eq!(l.cd, o.cd, epsilon = 1e-6), "cd {} vs {}", l.cd, o.cd);
+        assert!(abs_diff_eq!(l.u_cd, o.u_cd, epsilon = 1e-6), "u_cd {} vs {}", l.u_cd, o.u_cd);
+        assert!(
+            abs_diff_eq!(l.re_eff, o.re_eff, epsilon = 1e-6 * o.re_eff),
+            "re_eff {} vs {}",
+            l.re_eff,
+            o.re_eff
+        );
+        assert!(abs_diff_eq!(l.q_pa, o.q_pa, epsilon = 1e-9), "q {} vs {}", l.q_pa, o.q_pa);
     }
 }

@@ -5,13 +5,15 @@
 //! Chromium); `.ci/run` installs Chromium with `scripts/install-chromium.sh`
 //! and runs this with `cargo test --test live_browser -- --ignored`.
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::TcpStream;
+mod common;
+
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use common::live::{json_of, start_acquire};
 use serde_json::Value;
 
 /// Chromium on PATH, as Debian (`chromium`) or others (`chromium-browser`) name it.
@@ -75,14 +77,7 @@ fn chromium(exe: &Path, profile: &Path, url: &str, what: &[&str]) -> Output {
 }
 
 fn status(url: &str) -> Value {
-    let host = url.trim_start_matches("http://").trim_end_matches('/');
-    let mut s = TcpStream::connect(host).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-    write!(s, "GET /api/status HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n").unwrap();
-    let mut raw = String::new();
-    s.read_to_string(&mut raw).unwrap();
-    let (_, body) = raw.split_once("\r\n\r\n").unwrap();
-    serde_json::from_str(body).unwrap_or_else(|e| panic!("/api/status: {e}: {body}"))
+    json_of(url, "/api/status")
 }
 
 /// The text of the element with this id in a dumped DOM (`<b id="q_pa" …>TEXT<`).
@@ -106,33 +101,11 @@ fn updates_of(dom: &str) -> u64 {
     dom[at..at + end].parse().unwrap()
 }
 
+/// Start `wtdaq acquire` and wait for its `live:` line: the child, the
+/// console's URL without a trailing `/`, and the rest of stderr.
 fn start(args: &[&str]) -> (Child, String, mpsc::Receiver<String>) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
-        .arg("acquire")
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let err = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(err).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(20) {
-        if let Ok(l) = rx.recv_timeout(Duration::from_millis(100))
-            && let Some(u) = l.strip_prefix("live: ")
-        {
-            let url = u.split_whitespace().next().unwrap().trim_end_matches('/').to_owned();
-            return (child, url, rx);
-        }
-    }
-    let _ = child.kill();
-    let _ = child.wait();
-    panic!("no `live:` line from wtdaq acquire");
+    let a = start_acquire(args, Stdio::null());
+    (a.child, a.url.trim_end_matches('/').to_owned(), a.stderr)
 }
 
 #[test]

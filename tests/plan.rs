@@ -2,24 +2,18 @@
 //! the physics recomputed from first principles, flags, bad arguments, and the
 //! `wtdaq-schedule/1` file (writing, reading, malformed input).
 
+mod common;
+
+use approx::{assert_relative_eq, relative_eq};
+use common::cli::run as wtdaq;
 use std::f64::consts::PI;
 use std::path::Path;
-use std::process::Command;
 
 use wtdaq::air::Atmosphere;
 use wtdaq::config::{NCSU_TUNNEL_TOML, TunnelConfig};
 use wtdaq::plan::{self, LoadCell, PlanInput, Schedule};
 
-const BIN: &str = env!("CARGO_BIN_EXE_wtdaq");
 const PA_PER_PSF: f64 = 47.880_258_980_335_85;
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs()
-}
-
-fn wtdaq(args: &[&str]) -> std::process::Output {
-    Command::new(BIN).args(args).output().expect("run wtdaq")
-}
 
 fn thesis_args() -> Vec<&'static str> {
     vec!["plan", "--atmosphere", "mars", "--body-diameter", "6", "--wind", "2:30"]
@@ -31,14 +25,14 @@ fn thesis_args() -> Vec<&'static str> {
 fn thesis_case_matches_section_3_1() {
     let p = plan::plan(&PlanInput::thesis()).unwrap();
     // §3.1.1: Re 15,000 to 225,000.
-    assert!(rel(p.re_full_min, 15_000.0) < 1e-3, "{}", p.re_full_min);
-    assert!(rel(p.re_full_max, 225_000.0) < 1e-3, "{}", p.re_full_max);
+    assert!(relative_eq!(p.re_full_min, 15_000.0, max_relative = 1e-3), "{}", p.re_full_min);
+    assert!(relative_eq!(p.re_full_max, 225_000.0, max_relative = 1e-3), "{}", p.re_full_max);
     // §3.1.4: 2.15 to 32.30 m/s, 0.06 to 13.42 psf. Table 3.1 air gives 2.19 / 32.8 m/s
     // (docs/plan.md): within 2.5 % in v, so within 5 % in q ∝ v².
-    assert!(rel(p.v_min_ms, 2.15) < 0.025, "{}", p.v_min_ms);
-    assert!(rel(p.v_max_ms, 32.30) < 0.025, "{}", p.v_max_ms);
-    assert!(rel(p.q_min_psf, 0.06) < 0.05, "{}", p.q_min_psf);
-    assert!(rel(p.q_max_psf, 13.42) < 0.05, "{}", p.q_max_psf);
+    assert!(relative_eq!(p.v_min_ms, 2.15, max_relative = 0.025), "{}", p.v_min_ms);
+    assert!(relative_eq!(p.v_max_ms, 32.30, max_relative = 0.025), "{}", p.v_max_ms);
+    assert!(relative_eq!(p.q_min_psf, 0.06, max_relative = 0.05), "{}", p.q_min_psf);
+    assert!(relative_eq!(p.q_max_psf, 13.42, max_relative = 0.05), "{}", p.q_max_psf);
     // §3.1.5: 0.55 %, below 1 %: no warning.
     assert_eq!(format!("{:.2}", p.blockage_pct), "0.55");
     assert!(!p.blockage_warning);
@@ -52,9 +46,9 @@ fn thesis_speeds_match_air_at_12_c() {
     let mut input = PlanInput::thesis();
     input.tunnel_air = Atmosphere::earth_at(285.5, 101_325.0);
     let p = plan::plan(&input).unwrap();
-    assert!(rel(p.v_min_ms, 2.15) < 0.003, "{}", p.v_min_ms);
-    assert!(rel(p.v_max_ms, 32.30) < 0.003, "{}", p.v_max_ms);
-    assert!(rel(p.q_max_psf, 13.42) < 0.005, "{}", p.q_max_psf);
+    assert!(relative_eq!(p.v_min_ms, 2.15, max_relative = 0.003), "{}", p.v_min_ms);
+    assert!(relative_eq!(p.v_max_ms, 32.30, max_relative = 0.003), "{}", p.v_max_ms);
+    assert!(relative_eq!(p.q_max_psf, 13.42, max_relative = 0.005), "{}", p.q_max_psf);
     assert!((p.q_min_psf - 0.06).abs() < 0.0005, "{}", p.q_min_psf);
 }
 
@@ -66,14 +60,14 @@ fn speeds_follow_from_first_principles() {
     for (w, v) in [(2.0, p.v_min_ms), (30.0, p.v_max_ms)] {
         let re_full = 0.0155 * w * 6.0 / 1.24e-5;
         let v_expect = re_full / tf * mu / (rho * d);
-        assert!(rel(v, v_expect) < 1e-12, "{v} vs {v_expect}");
+        assert!(relative_eq!(v, v_expect, max_relative = 1e-12), "{v} vs {v_expect}");
     }
-    assert!(rel(p.q_max_pa, 0.5 * rho * p.v_max_ms.powi(2)) < 1e-12);
-    assert!(rel(p.q_max_psf * PA_PER_PSF, p.q_max_pa) < 1e-9);
-    assert!(rel(p.re_test_max * tf, p.re_full_max) < 1e-12);
+    assert_relative_eq!(p.q_max_pa, 0.5 * rho * p.v_max_ms.powi(2), max_relative = 1e-12);
+    assert_relative_eq!(p.q_max_psf * PA_PER_PSF, p.q_max_pa, max_relative = 1e-9);
+    assert_relative_eq!(p.re_test_max * tf, p.re_full_max, max_relative = 1e-12);
     // Blockage: π 0.04² / (33 × 43 in²).
     let c = (33.0 * 0.0254) * (43.0 * 0.0254);
-    assert!(rel(p.blockage_pct, 100.0 * PI * 0.04 * 0.04 / c) < 1e-12);
+    assert_relative_eq!(p.blockage_pct, 100.0 * PI * 0.04 * 0.04 / c, max_relative = 1e-12);
 }
 
 #[test]
@@ -83,18 +77,24 @@ fn setpoints_are_log_spaced_and_span_the_range() {
     let p = plan::plan(&input).unwrap();
     let sp = &p.setpoints;
     assert_eq!(sp.len(), 6);
-    assert!(rel(sp[0].re_eff, 15_000.0) < 1e-9 && rel(sp[5].re_eff, 225_000.0) < 1e-9);
-    assert!(rel(sp[0].wind_full_ms, 2.0) < 1e-9 && rel(sp[5].wind_full_ms, 30.0) < 1e-9);
+    assert!(
+        relative_eq!(sp[0].re_eff, 15_000.0, max_relative = 1e-9)
+            && relative_eq!(sp[5].re_eff, 225_000.0, max_relative = 1e-9)
+    );
+    assert!(
+        relative_eq!(sp[0].wind_full_ms, 2.0, max_relative = 1e-9)
+            && relative_eq!(sp[5].wind_full_ms, 30.0, max_relative = 1e-9)
+    );
     let ratio = sp[1].q_pa / sp[0].q_pa;
     for w in sp.windows(2) {
-        assert!(rel(w[1].q_pa / w[0].q_pa, ratio) < 1e-9);
-        assert!(rel(w[1].v_ms / w[0].v_ms, ratio.sqrt()) < 1e-9);
-        assert!(rel(w[1].re_test / w[0].re_test, ratio.sqrt()) < 1e-9);
+        assert_relative_eq!(w[1].q_pa / w[0].q_pa, ratio, max_relative = 1e-9);
+        assert_relative_eq!(w[1].v_ms / w[0].v_ms, ratio.sqrt(), max_relative = 1e-9);
+        assert_relative_eq!(w[1].re_test / w[0].re_test, ratio.sqrt(), max_relative = 1e-9);
     }
     // q/v/Re of each set-point are consistent with one another.
     for s in sp {
-        assert!(rel(s.q_pa, 0.5 * 1.225 * s.v_ms * s.v_ms) < 1e-12);
-        assert!(rel(s.re_test, 1.225 * s.v_ms * 0.080 / 1.7885e-5) < 1e-12);
+        assert_relative_eq!(s.q_pa, 0.5 * 1.225 * s.v_ms * s.v_ms, max_relative = 1e-12);
+        assert_relative_eq!(s.re_test, 1.225 * s.v_ms * 0.080 / 1.7885e-5, max_relative = 1e-12);
         assert_eq!(s.index, sp.iter().position(|x| x == s).unwrap() + 1);
     }
 }
@@ -107,11 +107,11 @@ fn forces_uncertainty_and_flags() {
     let min_q = 1.2 * PA_PER_PSF;
     for sp in &p.setpoints {
         let f = 0.5 * sp.q_pa * s_ref;
-        assert!(rel(sp.drag_n, f) < 1e-12);
-        assert!(rel(sp.drag_pct_of_range, 100.0 * f / 130.0) < 1e-12);
+        assert_relative_eq!(sp.drag_n, f, max_relative = 1e-12);
+        assert_relative_eq!(sp.drag_pct_of_range, 100.0 * f / 130.0, max_relative = 1e-12);
         let u = u_f / (sp.q_pa * s_ref);
-        assert!(rel(sp.u_cd, u) < 1e-12);
-        assert!(rel(sp.u_cd_pct, 100.0 * u / 0.5) < 1e-12);
+        assert_relative_eq!(sp.u_cd, u, max_relative = 1e-12);
+        assert_relative_eq!(sp.u_cd_pct, 100.0 * u / 0.5, max_relative = 1e-12);
         assert_eq!(sp.below_min_q, sp.q_pa < min_q, "point {}", sp.index);
         assert_eq!(sp.resolution_limited, u / 0.5 > 0.05, "point {}", sp.index);
         assert!(!sp.over_range);
@@ -121,26 +121,34 @@ fn forces_uncertainty_and_flags() {
     assert!(!p.setpoints.last().unwrap().below_min_q);
     assert!(p.warnings.iter().any(|w| w.contains("minimum q")));
     // The q at which u(C_D) reaches 5 % exactly.
-    assert!(rel(u_f / (p.q_for_u_limit_pa * s_ref) / 0.5, 0.05) < 1e-12);
+    assert_relative_eq!(u_f / (p.q_for_u_limit_pa * s_ref) / 0.5, 0.05, max_relative = 1e-12);
     // The tunnel's minimum q: v = √(2q/ρ), Re_eff = TF ρ v d / μ.
     let v = (2.0 * min_q / 1.225).sqrt();
-    assert!(rel(p.v_at_min_q_ms, v) < 1e-12);
-    assert!(rel(p.re_eff_at_min_q, 1.2515 * 1.225 * v * 0.08 / 1.7885e-5) < 1e-12);
+    assert_relative_eq!(p.v_at_min_q_ms, v, max_relative = 1e-12);
+    assert_relative_eq!(p.re_eff_at_min_q, 1.2515 * 1.225 * v * 0.08 / 1.7885e-5, max_relative = 1e-12);
 }
 
 #[test]
 fn maskell_and_blockage_warning() {
     let p = plan::plan(&PlanInput::thesis()).unwrap();
     let b = p.blockage_pct / 100.0;
-    assert!(rel(p.maskell_q_factor, 1.0 + 2.5 * 0.5 * b) < 1e-12);
-    assert!(rel(p.maskell_cd_effect_pct, 100.0 * (1.0 / (1.0 + 2.5 * 0.5 * b) - 1.0)) < 1e-12);
+    assert_relative_eq!(p.maskell_q_factor, 1.0 + 2.5 * 0.5 * b, max_relative = 1e-12);
+    assert_relative_eq!(
+        p.maskell_cd_effect_pct,
+        100.0 * (1.0 / (1.0 + 2.5 * 0.5 * b) - 1.0),
+        max_relative = 1e-12
+    );
     assert!(p.maskell_cd_effect_pct < 0.0 && p.maskell_cd_effect_pct > -1.0);
 
     // A 0.3 m model blocks 7.7 % of the section: warned, with a larger Maskell effect.
     let mut big = PlanInput::thesis();
     big.model_diameter_m = 0.3;
     let p = plan::plan(&big).unwrap();
-    assert!(rel(p.blockage_pct, 100.0 * PI * 0.15 * 0.15 / TunnelConfig::ncsu().section_area_m2()) < 1e-12);
+    assert_relative_eq!(
+        p.blockage_pct,
+        100.0 * PI * 0.15 * 0.15 / TunnelConfig::ncsu().section_area_m2(),
+        max_relative = 1e-12
+    );
     assert!(p.blockage_warning);
     assert!(p.warnings.iter().any(|w| w.contains("blockage")), "{:?}", p.warnings);
     assert!(p.maskell_cd_effect_pct < -5.0);
@@ -158,7 +166,7 @@ fn over_range_is_flagged() {
     assert!(!p.setpoints[0].over_range);
     assert!(p.warnings.iter().any(|w| w.contains("exceed")));
     // Resolution scales with range: 2/130 of 1/40 N.
-    assert!(rel(p.drag_resolution_n, 0.025 * 2.0 / 130.0) < 1e-12);
+    assert_relative_eq!(p.drag_resolution_n, 0.025 * 2.0 / 130.0, max_relative = 1e-12);
 }
 
 #[test]
@@ -170,7 +178,7 @@ fn earth_and_state_atmospheres() {
     input.wind_min_ms = 10.0;
     input.wind_max_ms = 20.0;
     let p = plan::plan(&input).unwrap();
-    assert!(rel(p.re_full_min, 1.225 * 10.0 / 1.7885e-5) < 1e-12);
+    assert_relative_eq!(p.re_full_min, 1.225 * 10.0 / 1.7885e-5, max_relative = 1e-12);
     // Mars at 210 K, 610 Pa by the CLI: ρ = p/(R T) with R_CO2 = 188.92 J/(kg K).
     let out = wtdaq(&[
         "plan",
@@ -189,9 +197,9 @@ fn earth_and_state_atmospheres() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rho = 610.0 / (188.92 * 210.0);
-    assert!(rel(j["full_scale_rho_kgm3"].as_f64().unwrap(), rho) < 1e-9);
+    assert_relative_eq!(j["full_scale_rho_kgm3"].as_f64().unwrap(), rho, max_relative = 1e-9);
     let mu = 1.370e-5 * (210.0f64 / 273.0).powf(1.5) * (273.0 + 222.0) / (210.0 + 222.0);
-    assert!(rel(j["re_full_min"].as_f64().unwrap(), rho * 2.0 * 6.0 / mu) < 1e-9);
+    assert_relative_eq!(j["re_full_min"].as_f64().unwrap(), rho * 2.0 * 6.0 / mu, max_relative = 1e-9);
 }
 
 #[test]
@@ -259,8 +267,8 @@ fn cli_json_has_the_issue_keys() {
     ] {
         assert!(j[key].is_number(), "{key} missing: {j}");
     }
-    assert!(rel(j["re_full_max"].as_f64().unwrap(), 225_000.0) < 1e-3);
-    assert!(rel(j["v_max_ms"].as_f64().unwrap(), 32.3) < 0.025);
+    assert_relative_eq!(j["re_full_max"].as_f64().unwrap(), 225_000.0, max_relative = 1e-3);
+    assert_relative_eq!(j["v_max_ms"].as_f64().unwrap(), 32.3, max_relative = 0.025);
     assert!((j["blockage_pct"].as_f64().unwrap() - 0.55).abs() < 0.005);
     let sp = j["setpoints"].as_array().unwrap();
     assert_eq!(sp.len(), plan::DEFAULT_POINTS);
@@ -338,7 +346,7 @@ fn cli_tunnel_file_is_used() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     // TF = 1: the tunnel must reach the full-scale Re itself.
-    assert!(rel(j["re_test_max"].as_f64().unwrap(), 225_000.0) < 1e-9);
+    assert_relative_eq!(j["re_test_max"].as_f64().unwrap(), 225_000.0, max_relative = 1e-9);
     assert!(j["setpoints"].as_array().unwrap().iter().all(|s| s["below_min_q"] == false));
 }
 
@@ -386,7 +394,7 @@ fn calibration_ranges_come_from_max() {
     assert_eq!(lc.range_si, [65.0, 65.0, 200.0, 5.0, 5.0, 5.0]);
     // ATI rates the SI-65-5 at 1/80 N (Fx, Fy), 1/40 N (Fz), 1/1600 N m: Table 3.2 halved.
     for (got, want) in lc.resolution_si.iter().zip([80.0, 80.0, 40.0, 1600.0, 1600.0, 1600.0]) {
-        assert!(rel(*got, 1.0 / want) < 1e-12, "{got} vs 1/{want}");
+        assert!(relative_eq!(*got, 1.0 / want, max_relative = 1e-12), "{got} vs 1/{want}");
     }
     assert!(lc.name.contains("SYN6505"), "{}", lc.name);
 
@@ -396,11 +404,11 @@ fn calibration_ranges_come_from_max() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(j["drag_range_n"].as_f64().unwrap(), 65.0);
-    assert!(rel(j["drag_resolution_n"].as_f64().unwrap(), 1.0 / 80.0) < 1e-12);
+    assert_relative_eq!(j["drag_resolution_n"].as_f64().unwrap(), 1.0 / 80.0, max_relative = 1e-12);
     // Half the resolution: half the resolution-limited u(C_D) of the Table 3.2 cell.
     let table = plan::plan(&PlanInput::thesis()).unwrap();
     let u0 = j["setpoints"][0]["u_cd"].as_f64().unwrap();
-    assert!(rel(u0, table.setpoints[0].u_cd / 2.0) < 1e-9);
+    assert_relative_eq!(u0, table.setpoints[0].u_cd / 2.0, max_relative = 1e-9);
 }
 
 #[test]
@@ -412,8 +420,8 @@ fn calibration_in_lbf_is_converted() {
         .replace("TorqueUnits=\"N-m\"", "TorqueUnits=\"lbf-in\"");
     let cal = wtdaq::calibration::Calibration::parse(&text, "lbf.cal").unwrap();
     let lc = LoadCell::from_calibration(&cal).unwrap();
-    assert!(rel(lc.range_si[1], 65.0 * 4.448_221_615_260_5) < 1e-12);
-    assert!(rel(lc.range_si[5], 5.0 * 4.448_221_615_260_5 * 0.0254) < 1e-12);
+    assert_relative_eq!(lc.range_si[1], 65.0 * 4.448_221_615_260_5, max_relative = 1e-12);
+    assert_relative_eq!(lc.range_si[5], 5.0 * 4.448_221_615_260_5 * 0.0254, max_relative = 1e-12);
 }
 
 #[test]

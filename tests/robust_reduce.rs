@@ -5,8 +5,9 @@
 
 mod common;
 
+use common::cli::run as wtdaq;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::*;
@@ -24,10 +25,6 @@ fn small_campaign(dir: &Path) -> Vec<PointTruth> {
     m.tare_run = Some("sting".into());
     m.seed = 22;
     write_run(dir, &m)
-}
-
-fn wtdaq(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap()
 }
 
 /// Replace line `line` (1-based, the header is line 1) of a file.
@@ -114,7 +111,7 @@ fn a_fifo_run_file_is_refused_not_waited_on() {
         let keep = std::fs::read(&p).unwrap();
         std::fs::remove_file(&p).unwrap();
         assert!(Command::new("mkfifo").arg(&p).status().unwrap().success());
-        let mut child = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+        let mut child = Command::new(common::cli::bin())
             .args(["reduce", "-q", dir.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()])
             .stdout(Stdio::null())
             .stderr(Stdio::piped())

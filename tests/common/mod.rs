@@ -11,6 +11,9 @@
 
 #![allow(dead_code)]
 
+pub mod cli;
+pub mod live;
+
 use std::path::{Path, PathBuf};
 use wtdaq::record::EventKind;
 
