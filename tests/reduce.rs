@@ -3,7 +3,7 @@
 
 mod common;
 
-use std::process::Command;
+use common::cli::run as wtdaq;
 
 use common::*;
 use wtdaq::record::RunKind;
@@ -107,14 +107,16 @@ fn missing_closing_zero_and_tare_range_are_flagged() {
         res.warnings
     );
     assert!(res.warnings.iter().any(|w| w.contains("outside the tare's q range")), "{:?}", res.warnings);
-    // Without the closing zero the drift is not removed: the error grows but the
-    // point is still within a few per cent here, and u_cd says the tare was extrapolated.
+    // Without the closing zero the drift is not removed: the error grows, but by
+    // no more than the whole run's zero drift of Fy (the drag axis) over q·S, on
+    // top of the 1 % the drift-corrected reduction meets; and u_cd says the tare
+    // was extrapolated.
+    let area_m2 = std::f64::consts::PI * m.d_m * m.d_m / 4.0;
+    for (p, t) in pts.iter().zip(&truth) {
+        let bound = m.drift_fy_n.abs() / (t.q_pa * area_m2) + 0.01 * t.cd;
+        assert!((p.cd - t.cd).abs() < bound, "q {}: cd {} vs true {} (bound {bound})", t.q_pa, p.cd, t.cd);
+    }
     assert!(pts[1].u_cd_tare > pts[0].u_cd_tare);
-    let _ = truth;
-}
-
-fn wtdaq(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap()
 }
 
 #[test]
