@@ -5,8 +5,10 @@
 //! imports of a synthetic tunnel run (known forces at known q holds) that
 //! read back exactly through the run-format readers.
 
+mod common;
+
+use approx::abs_diff_eq;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use wtdaq::lvm::{self, ImportOptions, LvmError, LvmReader, LvmWarning, Stream, XColumns, import::parse_map};
 use wtdaq::record::{LoadcellReader, RunKind, RunMeta, TunnelReader, read_events};
@@ -271,7 +273,7 @@ fn comma_separator() {
 
 #[test]
 fn channels_json_prints_null_for_empty_fields() {
-    let out = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    let out = common::cli::cmd()
         .args(["import", "lvm"])
         .arg(data("empty_fields.lvm"))
         .arg("--channels-json")
@@ -288,7 +290,7 @@ fn channels_json_prints_null_for_empty_fields() {
     assert_eq!(ch[1]["values"], serde_json::json!([10.0, null, 30.0, 40.0]));
     assert_eq!(ch[2]["dx"], serde_json::Value::Null);
 
-    let out = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    let out = common::cli::cmd()
         .args(["import", "lvm"])
         .arg(data("not_lvm.csv"))
         .arg("--channels-json")
@@ -428,11 +430,6 @@ fn lvm_column(text: &str, col: usize) -> Vec<f64> {
 const LC_MAP: &str = "fx_lbf=Fx,fy_lbf=Fy,fz_lbf=Fz,tx_lbfin=Tx,ty_lbfin=Ty,tz_lbfin=Tz";
 const TUN_MAP: &str = "q_psf=q,t_f=T,rho_kgm3=rho";
 
-/// Equal to within `tol`, the decimals the run writer keeps (record::PRECISION).
-fn close(a: f64, b: f64, tol: f64) -> bool {
-    (a - b).abs() <= tol
-}
-
 #[test]
 fn imported_run_reads_back_exactly() {
     let syn = synthetic();
@@ -487,7 +484,11 @@ fn imported_run_reads_back_exactly() {
             let want = if k < 3 { units::lbf_to_n(cols[k][i]) } else { units::lbfin_to_nm(cols[k][i]) };
             // Written to 1e-7 lbf and 1e-6 lbf·in.
             let tol = if k < 3 { units::lbf_to_n(0.51e-7) } else { units::lbfin_to_nm(0.51e-6) };
-            assert!(close(smp.ft[k], want, tol), "sample {i} axis {k}: {} vs {want}", smp.ft[k]);
+            assert!(
+                abs_diff_eq!(smp.ft[k], want, epsilon = tol),
+                "sample {i} axis {k}: {} vs {want}",
+                smp.ft[k]
+            );
         }
         i += 1;
     }
@@ -506,14 +507,14 @@ fn imported_run_reads_back_exactly() {
         assert_eq!(smp.seq, Some(i as u64));
         assert!((smp.t_s - i as f64 / TUN_HZ).abs() < 1e-6);
         // Written to 0.1 mPa, 0.1 mK, 1 µg/m³, 10 µm/s.
-        assert!(close(smp.q_pa, units::psf_to_pa(q[i]), 0.51e-4), "{i}");
-        assert!(close(smp.t_k, units::degf_to_k(tf[i]), 0.51e-4), "{i}");
-        assert!(close(smp.rho_kgm3, rho[i], 0.51e-6), "{i}");
+        assert!(abs_diff_eq!(smp.q_pa, units::psf_to_pa(q[i]), epsilon = 0.51e-4), "{i}");
+        assert!(abs_diff_eq!(smp.t_k, units::degf_to_k(tf[i]), epsilon = 0.51e-4), "{i}");
+        assert!(abs_diff_eq!(smp.rho_kgm3, rho[i], epsilon = 0.51e-6), "{i}");
         // v was written from the unrounded q and ρ: allow their rounding too.
         let v = wtdaq::air::speed_from_q(smp.q_pa, smp.rho_kgm3);
         // |√(2(q+δ)/ρ) − √(2q/ρ)| ≤ √(2δ/ρ) for the 0.051 mPa rounding δ of q.
         let dv = 0.51e-5 + (2.0 * 0.51e-4 / smp.rho_kgm3).sqrt() + 1e-6 * v;
-        assert!(close(smp.v_ms, v, dv), "{i}: {} vs {v}", smp.v_ms);
+        assert!(abs_diff_eq!(smp.v_ms, v, epsilon = dv), "{i}: {} vs {v}", smp.v_ms);
         i += 1;
     }
     assert_eq!(i, q.len());
@@ -558,7 +559,7 @@ fn import_through_the_command_line_with_a_run_toml() {
     )
     .unwrap();
     let run = dir.path().join("sting-a10");
-    let out = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    let out = common::cli::cmd()
         .args(["import", "lvm"])
         .arg(&tu)
         .arg("--out")
@@ -578,7 +579,7 @@ fn import_through_the_command_line_with_a_run_toml() {
     // The load cell into the same run, with the same --run-toml: the tunnel's rate is kept.
     let lc = dir.path().join("forces.lvm");
     std::fs::write(&lc, &syn.loadcell).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    let out = common::cli::cmd()
         .args(["import", "lvm"])
         .arg(&lc)
         .arg("--out")
@@ -600,7 +601,7 @@ fn import_through_the_command_line_with_a_run_toml() {
         (vec!["--stream", "loadcell", "--map", "fx_kg=q"], "`fx_kg` is not a load-cell column"),
         (vec!["--stream", "tunnel"], "--map"),
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+        let out = common::cli::cmd()
             .args(["import", "lvm"])
             .arg(&tu)
             .arg("--out")
@@ -685,65 +686,6 @@ fn parse_map_keeps_commas_inside_names() {
     );
     assert!(parse_map("Fx").is_err());
     assert!(parse_map("fx_n=").is_err());
-}
-
-/// Throughput of the reader and the import on a thesis-sized load-cell file
-/// (10 kHz, six channels, 60 s). Run with
-/// `cargo test --release --test lvm -- --ignored --nocapture bench`.
-#[test]
-#[ignore]
-fn bench_read_and_import_10khz_minute() {
-    use std::io::Write;
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("big.lvm");
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
-    let chans =
-        [("Fx", "lbf"), ("Fy", "lbf"), ("Fz", "lbf"), ("Tx", "lbf-in"), ("Ty", "lbf-in"), ("Tz", "lbf-in")];
-    f.write_all(header(("2019/03/14", "10:02:00.25"), &chans, 1e-4).as_bytes()).unwrap();
-    let n = 600_000usize;
-    for i in 0..n {
-        let x = i as f64 * 1e-4;
-        writeln!(
-            f,
-            "\t{:.6}\t{:.6}\t{:.6}\t{:.6}\t{:.6}\t{:.6}",
-            (x * 3.1).sin(),
-            0.2 + 0.01 * (x * 7.0).cos(),
-            -0.5,
-            0.01 * x,
-            -0.02,
-            (x * 0.3).sin()
-        )
-        .unwrap();
-    }
-    drop(f);
-    let bytes = std::fs::metadata(&path).unwrap().len() as f64;
-    let t = std::time::Instant::now();
-    let mut r = LvmReader::open(&path).unwrap();
-    r.next_segment().unwrap();
-    let mut rows = 0u64;
-    while r.next_row().unwrap().is_some() {
-        rows += 1;
-    }
-    let read_s = t.elapsed().as_secs_f64();
-    assert_eq!(rows, n as u64);
-    let t = std::time::Instant::now();
-    let s = lvm::import_lvm(
-        &path,
-        &dir.path().join("c").join("r"),
-        &ImportOptions::new(Stream::Loadcell, parse_map(LC_MAP).unwrap()),
-    )
-    .unwrap();
-    let import_s = t.elapsed().as_secs_f64();
-    assert_eq!(s.samples, n as u64);
-    eprintln!(
-        "{:.1} MB, {n} rows: read {:.3} s ({:.2} M rows/s, {:.0} MB/s); import {:.3} s ({:.2} M rows/s)",
-        bytes / 1e6,
-        read_s,
-        n as f64 / read_s / 1e6,
-        bytes / read_s / 1e6,
-        import_s,
-        n as f64 / import_s / 1e6
-    );
 }
 
 /// Read everything from memory: rows read, or the error.

@@ -160,7 +160,7 @@ fn report_of_a_synthetic_campaign() {
     let root = std::env::var_os("WTDAQ_TEST_REPORT_DIR").map_or_else(|| tmp.path().to_owned(), PathBuf::from);
     let campaign = synth_campaign(&root);
     let out = root.join("out");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    let status = std::process::Command::new(common::cli::bin())
         .args(["report", "--quiet", "--out"])
         .arg(&out)
         .arg(&campaign)
@@ -267,31 +267,6 @@ fn sphere_deviation_and_mars_speeds_follow_the_physics() {
     assert_eq!(
         std::fs::read(out.join("report.html")).unwrap(),
         std::fs::read(again.join("report.html")).unwrap()
-    );
-}
-
-/// Speed of the report on a thesis-rate campaign (10 kHz load cell, 1 kHz
-/// tunnel, four runs): `cargo test --release --test report -- --ignored --nocapture`.
-#[test]
-#[ignore = "benchmark"]
-fn report_speed_on_a_thesis_rate_campaign() {
-    let (_tmp, dir) = common::campaign_dir("speed");
-    common::standard_campaign(&dir);
-    let t0 = std::time::Instant::now();
-    let res = wtdaq::reduce::reduce_campaign(&dir, &Default::default()).unwrap();
-    let t1 = std::time::Instant::now();
-    let out = std::env::var_os("WTDAQ_TEST_REPORT_DIR").map_or_else(|| dir.join("report"), PathBuf::from);
-    let rep = wtdaq::report::write_report(&res, &out, &Default::default()).unwrap();
-    let t2 = std::time::Instant::now();
-    let samples: u64 = res.runs.iter().map(|r| r.inventory.loadcell_samples).sum();
-    let html = std::fs::metadata(&rep.html).unwrap().len();
-    println!(
-        "{} runs, {samples} load-cell samples: reduce {:.2} s, report ({} figures, html {:.1} MB) {:.2} s",
-        res.runs.len(),
-        (t1 - t0).as_secs_f64(),
-        rep.figures.len(),
-        html as f64 / 1e6,
-        (t2 - t1).as_secs_f64()
     );
 }
 

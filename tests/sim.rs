@@ -4,6 +4,8 @@
 //! that the physics arrive intact (the calibration path gives back the forces
 //! of the ground truth).
 
+mod common;
+
 use std::time::Duration;
 
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -394,66 +396,6 @@ fn ati_ascii_and_tunnel_text_on_pseudo_terminals() {
     }
 }
 
-/// CPU seconds (user + system) used by this process so far.
-fn cpu_s() -> f64 {
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: getrusage fills the struct we pass; RUSAGE_SELF is always valid.
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    tv(u.ru_utime) + tv(u.ru_stime)
-}
-
-/// How fast the rig can go: run each protocol for 10 s of device time at
-/// several speeds with a client that only counts, and print the achieved
-/// speed-up. Run with `cargo test --release --test sim -- --ignored --nocapture`.
-#[test]
-#[ignore = "benchmark: prints figures for docs/sim.md"]
-fn sustainable_speed() {
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
-    for proto in [LoadcellProtocol::GaugeFrames, LoadcellProtocol::GaugeText, LoadcellProtocol::NetFt] {
-        for speed in [10.0, 20.0, 40.0, 80.0] {
-            let mut c = cfg(proto, speed);
-            c.schedule = SimSchedule { wind_off_s: 2.0, transition_s: 1.0, setpoints: vec![(300.0, 4.0)] };
-            let rig = Rig::start(c).unwrap();
-            let t0 = std::time::Instant::now();
-            let cpu0 = cpu_s();
-            let (lc_bytes, tun_bytes) = rt.block_on(async {
-                let tun = tokio::spawn(read_all(rig.tunnel_addr.unwrap()));
-                let lc = if proto == LoadcellProtocol::NetFt {
-                    let u = UdpSocket::bind("127.0.0.1:0").await.unwrap();
-                    u.connect(rig.loadcell_addr.unwrap()).await.unwrap();
-                    let mut req = [0u8; 8];
-                    req[0..2].copy_from_slice(&0x1234u16.to_be_bytes());
-                    req[2..4].copy_from_slice(&3u16.to_be_bytes());
-                    u.send(&req).await.unwrap();
-                    let mut buf = vec![0u8; 65536];
-                    let mut n = 0;
-                    while let Ok(Ok(k)) =
-                        tokio::time::timeout(Duration::from_millis(300), u.recv(&mut buf)).await
-                    {
-                        n += k;
-                    }
-                    n
-                } else {
-                    read_all(rig.loadcell_addr.unwrap()).await.len()
-                };
-                (lc, tun.await.unwrap().len())
-            });
-            let wall = t0.elapsed().as_secs_f64() - if proto == LoadcellProtocol::NetFt { 0.3 } else { 0.0 };
-            let cpu = cpu_s() - cpu0;
-            let r = rig.shutdown();
-            println!(
-                "{proto:?} speed {speed}: 10 s device in {wall:.3} s wall = x{:.1}, {cpu:.3} CPU s (rig + counting client); load cell {} samples ({:.2} MB), tunnel {} lines ({:.2} MB)",
-                10.0 / wall,
-                r.loadcell.samples_sent,
-                lc_bytes as f64 / 1e6,
-                r.tunnel.samples_sent,
-                tun_bytes as f64 / 1e6
-            );
-        }
-    }
-}
-
 #[test]
 fn cli_reads_a_plan_schedule_prints_uris_and_runs_to_the_end() {
     use std::io::{BufRead, Read};
@@ -465,7 +407,7 @@ fn cli_reads_a_plan_schedule_prints_uris_and_runs_to_the_end() {
          [[setpoint]]\nq_pa = 57.456\nhold_s = 1.0\n\n[[setpoint]]\nq_pa = 200.0\nhold_s = 1.0\n",
     )
     .unwrap();
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+    let mut child = std::process::Command::new(common::cli::bin())
         .args(["sim", "--model", "box-kite", "--speed", "10", "--wait-for-client", "--schedule"])
         .arg(&sched)
         .stdout(std::process::Stdio::piped())
@@ -500,27 +442,17 @@ fn cli_names_the_bad_schedule_file() {
     let dir = tempfile::tempdir().unwrap();
     let sched = dir.path().join("bad.toml");
     std::fs::write(&sched, "format = \"wtdaq-schedule/1\"\nwind_off_s = 1.0\n").unwrap();
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
-        .args(["sim", "--schedule"])
-        .arg(&sched)
-        .output()
-        .unwrap();
+    let o = common::cli::cmd().args(["sim", "--schedule"]).arg(&sched).output().unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.toml"), "{err}");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
-        .args(["sim", "--model", "teapot"])
-        .output()
-        .unwrap();
+    let o = common::cli::cmd().args(["sim", "--model", "teapot"]).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("teapot"));
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(["sim", "--help"]).output().unwrap();
+    let o = common::cli::cmd().args(["sim", "--help"]).output().unwrap();
     let help = String::from_utf8_lossy(&o.stdout);
     assert!(help.contains("Examples:") && help.contains("wtdaq sim --model box-kite"), "{help}");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
-        .args(["sim", "--drop-rate", "1.5"])
-        .output()
-        .unwrap();
+    let o = common::cli::cmd().args(["sim", "--drop-rate", "1.5"]).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("probability"));
 }
 
