@@ -21,7 +21,9 @@ pub mod read;
 
 use std::path::{Path, PathBuf};
 
-pub use import::{ImportError, ImportOptions, ImportSummary, MetaOverrides, Stream, import_lvm, parse_map};
+pub use import::{
+    ImportError, ImportOptions, ImportSummary, ImportWarning, MetaOverrides, Stream, import_lvm, parse_map,
+};
 pub use read::{ChannelHeader, FileHeader, LvmReader, LvmWarning, Row, SegmentHeader, Tag, XColumns};
 
 /// An error reading a `.lvm` file. Every variant names the file.
@@ -45,6 +47,13 @@ pub enum LvmError {
         /// What is wrong and what was expected.
         message: String,
     },
+}
+
+impl LvmError {
+    /// The file is malformed at `line`: `message` says what and what was expected.
+    pub(crate) fn bad(path: &Path, line: u64, message: impl Into<String>) -> LvmError {
+        LvmError::Bad { path: path.to_owned(), line, message: message.into() }
+    }
 }
 
 /// One channel of a collected segment.
