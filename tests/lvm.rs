@@ -8,7 +8,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use wtdaq::lvm::{self, ImportOptions, LvmError, LvmReader, LvmWarning, Stream, XColumns, import::parse_map};
+use wtdaq::lvm::{
+    self, ImportOptions, ImportWarning, LvmError, LvmReader, LvmWarning, Stream, XColumns, import::parse_map,
+};
 use wtdaq::record::{LoadcellReader, RunKind, RunMeta, TunnelReader, read_events};
 use wtdaq::units;
 
@@ -639,8 +641,21 @@ fn segments_are_joined_by_their_times() {
     let s = lvm::import_lvm(&data("segments.lvm"), &run, &opts).unwrap();
     assert_eq!((s.samples, s.segments), (7, 3));
     // q is labelled psf and also mapped (oddly) to t_c: said, not refused.
+    let labelled = s.warnings.iter().find(|w| {
+        matches!(w, ImportWarning::UnitLabel { segment: 0, channel, label, label_unit: "psf", column, .. }
+            if channel == "q" && label == "psf" && column == "t_c")
+    });
+    let labelled = labelled.unwrap_or_else(|| panic!("{:?}", s.warnings));
     assert!(
-        s.warnings.iter().any(|w| w.contains("channel `q` is labelled `psf` (psf) but is mapped to t_c")),
+        labelled
+            .to_string()
+            .ends_with("segments.lvm: segment 0: channel `q` is labelled `psf` (psf) but is mapped to t_c"),
+        "{labelled}"
+    );
+    // The reader's own warning (the special block) comes first, naming the file.
+    assert!(
+        matches!(&s.warnings[0], ImportWarning::Reader { warning: LvmWarning::SpecialBlock { line: 27, lines: 1 }, file }
+            if file.ends_with("segments.lvm")),
         "{:?}",
         s.warnings
     );
