@@ -188,7 +188,13 @@ impl<R: BufRead> LvmReader<R> {
 
     /// The open segment's rows have ended: check its counts, keep its header.
     fn end_segment(&mut self) {
-        let State::Rows(open) = std::mem::replace(&mut self.state, State::Start) else { return };
+        let open = match std::mem::replace(&mut self.state, State::Start) {
+            State::Rows(open) => open,
+            other => {
+                self.state = other;
+                return;
+            }
+        };
         let s = &open.seg;
         self.next_offset = s.row_offset + open.rows;
         if !s.inherited {
