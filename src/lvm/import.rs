@@ -389,8 +389,7 @@ fn stream_rows<R: BufRead>(
         }
         let seg = seg.clone();
         s.segments += 1;
-        let chans = map::resolve(cx, &seg, this, &mut s.unit_warnings)?;
-        let tch = chans[0];
+        let map::Mapped { time: tch, all: chans } = map::resolve(cx, &seg, this, &mut s.unit_warnings)?;
         if s.rate.is_none() {
             s.rate = seg.channels[tch].dx.filter(|d| *d > 0.0).map(|d| 1.0 / d);
         }

@@ -200,6 +200,14 @@ pub(super) fn unit_mismatch(column: &str, label: &str) -> Option<&'static str> {
     (!suffixes.contains(col_suffix)).then_some(*what)
 }
 
+/// The channels of one segment that the map names.
+pub(super) struct Mapped {
+    /// The channel whose X is the time: the first mapped.
+    pub time: usize,
+    /// Every mapped channel, in map order.
+    pub all: Vec<usize>,
+}
+
 /// The channels of segment `seg` (number `this`) that the map names, in map
 /// order; warns of contradicting unit labels into `warnings`; refuses
 /// channels whose `X0`/`Delta_X` differ (they cannot be rows of one stream).
@@ -208,7 +216,7 @@ pub(super) fn resolve(
     seg: &SegmentHeader,
     this: usize,
     warnings: &mut Vec<ImportWarning>,
-) -> Result<Vec<usize>, ImportError> {
+) -> Result<Mapped, ImportError> {
     let mut chans = Vec::with_capacity(cx.opts.map.len());
     for (col, name) in &cx.opts.map {
         let i = seg
@@ -230,8 +238,10 @@ pub(super) fn resolve(
             });
         }
     }
-    let tch = chans[0];
-    for &c in &chans[1..] {
+    let Some((&tch, rest)) = chans.split_first() else {
+        return Err(ImportError::Usage("no COLUMN=CHANNEL mappings".into()));
+    };
+    for &c in rest {
         let (a, b) = (&seg.channels[tch], &seg.channels[c]);
         if a.dx.zip(b.dx).is_some_and(|(p, q)| (p - q).abs() > 1e-12 * p.abs().max(q.abs()))
             || a.x0.zip(b.x0).is_some_and(|(p, q)| (p - q).abs() > 1e-9 * p.abs().max(q.abs()).max(1.0))
@@ -245,7 +255,7 @@ pub(super) fn resolve(
             ));
         }
     }
-    Ok(chans)
+    Ok(Mapped { time: tch, all: chans })
 }
 
 #[cfg(test)]

@@ -80,7 +80,7 @@ impl RowCx<'_> {
         if all_empty && (f.len() <= 2 || f.len() <= layout.value_col(layout.n.saturating_sub(1))) {
             return Ok(Step::End);
         }
-        let f0 = trim(f[0]);
+        let f0 = trim(f.first().copied().unwrap_or_default());
         if !f0.is_empty() && self.file.num(f0).is_err() {
             if f0 == "X_Value" || SEGMENT_TAGS.contains(&f0) {
                 return Ok(Step::Next(l));
