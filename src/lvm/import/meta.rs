@@ -139,7 +139,7 @@ fn apply_overrides(meta: &mut RunMeta, o: &MetaOverrides) {
 }
 
 /// The run's event log after the import: its existing events, `start`/`stop`
-/// (at `t_first_s`/`t_last_s`) if it had none, and `marks`; sorted, duplicates dropped.
+/// (at `t_first_s`/`t_last_s`) if it had none, and `marks`; sorted, repeated events dropped.
 pub(super) fn events(
     run_dir: &Path,
     source: &str,
