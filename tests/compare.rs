@@ -305,9 +305,11 @@ fn retaring_from_the_command_line_and_a_missing_tare() {
         "{:?}",
         kite0.iter().map(|p| truth_err(p)).collect::<Vec<_>>()
     );
-    assert!(!res.warnings.iter().any(|w| w.contains("sting-later")));
+    assert!(!res.warnings.iter().any(|w| w.to_string().contains("sting-later")));
     // The α = 15° run tared at α = 0 says so.
-    assert!(res.warnings.iter().any(|w| w.contains("kite-a15b10: tare run sting0 is at alpha 0")));
+    assert!(
+        res.warnings.iter().any(|w| w.to_string().contains("kite-a15b10: tare run sting0 is at alpha 0"))
+    );
 
     // Through the command line, and errors that name what is wrong.
     let out2 = tmp.path().join("r2");
@@ -340,7 +342,7 @@ fn retaring_from_the_command_line_and_a_missing_tare() {
     let opts = ReduceOptions { tares: vec![("kite-a0".into(), "sphere1".into())], ..Default::default() };
     let res = reduce_campaigns(std::slice::from_ref(&a), &opts).unwrap();
     assert!(res.points.iter().filter(|p| p.run_id == "kite-a0").all(|p| p.tare == TareStatus::Missing));
-    assert!(res.warnings.iter().any(|w| w.contains("--tare names `sphere1`")));
+    assert!(res.warnings.iter().any(|w| w.to_string().contains("--tare names `sphere1`")));
 }
 
 #[test]

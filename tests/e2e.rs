@@ -438,12 +438,20 @@ fn injected_faults_are_named_in_the_events_and_the_results_still_hold() {
     println!("warnings: {:#?}", res.warnings);
     let lost_warning = format!("{} load-cell samples lost in ", c.loadcell.lost);
     assert!(
-        res.warnings.iter().any(|w| w.contains("sphere-a0") && w.contains(&lost_warning)),
+        res.warnings
+            .iter()
+            .map(ToString::to_string)
+            .any(|w| w.contains("sphere-a0") && w.contains(&lost_warning)),
         "reduce names the lost samples: {:#?}",
         res.warnings
     );
     let tun_warning = format!("{} tunnel samples lost in ", c.tunnel.lost);
-    assert!(res.warnings.iter().any(|w| w.contains("sphere-a0") && w.contains(&tun_warning)));
+    assert!(
+        res.warnings
+            .iter()
+            .map(ToString::to_string)
+            .any(|w| w.contains("sphere-a0") && w.contains(&tun_warning))
+    );
     assert_eq!(points_of(&res, "sphere-a0").len(), 3, "{:#?}", res.warnings);
     // The recorder's final counters reach the run inventory (run.toml [recorded]).
     let inv = &res.runs.iter().find(|r| r.meta.run_id == "sphere-a0").unwrap().inventory;

@@ -284,7 +284,8 @@ fn the_console_serves_a_schedule_driven_run() {
 
     // wtdaq reduce names the run and the planned set-point without a point.
     let res = wtdaq::reduce::reduce_campaign(&campaign, &Default::default()).unwrap();
-    let w: Vec<_> = res.warnings.iter().filter(|w| w.contains("planned set-point")).collect();
+    let w: Vec<_> =
+        res.warnings.iter().map(ToString::to_string).filter(|w| w.contains("planned set-point")).collect();
     assert_eq!(w.len(), 1, "{:?}", res.warnings);
     assert!(w[0].starts_with("sphere-a0: planned set-point 1 (q 120.0 Pa"), "{w:?}");
 }

@@ -7,6 +7,7 @@ use std::process::Command;
 
 use common::*;
 use wtdaq::record::RunKind;
+use wtdaq::reduce::warning::{MissingZero, Stream, Warning};
 use wtdaq::reduce::{self, ReduceOptions, TareStatus};
 
 #[test]
@@ -74,7 +75,13 @@ fn recovers_coefficients_and_reynolds_numbers() {
     assert_eq!(sphere.inventory.loadcell_lost, 500);
     assert_eq!(sphere.loadcell.gaps.len(), 1);
     assert!((sphere.loadcell.gaps[0].t_s - 58.05).abs() < 1e-3, "{:?}", sphere.loadcell.gaps);
-    assert!(res.warnings.iter().any(|w| w.contains("500 load-cell samples lost")), "{:?}", res.warnings);
+    assert!(
+        res.warnings.iter().any(|w| matches!(w,
+            Warning::SamplesLost { run, stream: Stream::Loadcell, lost: 500, gaps: 1 } if run.run_id == "sphere-a0")
+            && w.to_string() == "sphere-a0: 500 load-cell samples lost in 1 gaps"),
+        "{:?}",
+        res.warnings
+    );
     // The drift was seen: the zero moved by the synthesised 0.08 N over the run.
     let (z0, z1) = (sphere.drift.start.unwrap(), sphere.drift.end.unwrap());
     assert!(((z1.mean[1] - z0.mean[1]) - 0.08 * (z1.t_s - z0.t_s) / 96.0).abs() < 0.01);
@@ -102,11 +109,20 @@ fn missing_closing_zero_and_tare_range_are_flagged() {
     assert_eq!(pts[1].tare, TareStatus::Extrapolated);
     assert!(pts.iter().all(|p| !p.drift_corrected));
     assert!(
-        res.warnings.iter().any(|w| w.contains("kite") && w.contains("not drift-corrected")),
+        res.warnings.iter().any(|w| matches!(w,
+            Warning::MissingZero { run, missing: MissingZero::Closing } if run.run_id == "kite")
+            && w.to_string().starts_with("kite: ")
+            && w.to_string().contains("not drift-corrected")),
         "{:?}",
         res.warnings
     );
-    assert!(res.warnings.iter().any(|w| w.contains("outside the tare's q range")), "{:?}", res.warnings);
+    assert!(
+        res.warnings.iter().any(|w| matches!(w,
+            Warning::ExtrapolatedTare { run, points: 1 } if run.run_id == "kite")
+            && w.to_string().contains("outside the tare's q range")),
+        "{:?}",
+        res.warnings
+    );
     // Without the closing zero the drift is not removed: the error grows but the
     // point is still within a few per cent here, and u_cd says the tare was extrapolated.
     assert!(pts[1].u_cd_tare > pts[0].u_cd_tare);
@@ -201,6 +217,7 @@ fn killed_recorder_run_still_reduces() {
     std::fs::write(&lc, text).unwrap();
     let res = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
     assert!(res.runs[0].inventory.partial_last_line);
-    assert!(res.warnings.iter().any(|w| w.contains("partial line")));
+    assert!(res.warnings.iter().any(|w| matches!(w, Warning::PartialLastLine { run } if run.run_id == "m1")
+        && w.to_string().contains("partial line")));
     assert_eq!(res.points.len(), 2);
 }

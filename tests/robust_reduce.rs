@@ -11,7 +11,13 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use wtdaq::record::RunKind;
-use wtdaq::reduce::{self, ReduceOptions, TareStatus};
+use wtdaq::reduce::warning::{NotARun, Warning};
+use wtdaq::reduce::{self, PlateauNote, ReduceOptions, TareStatus};
+
+/// The warnings as printed, one a line.
+fn text(warnings: &[Warning]) -> String {
+    warnings.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n")
+}
 
 /// A tare and a model run at 2 kHz: small enough to write and reduce in a second or two.
 fn small_campaign(dir: &Path) -> Vec<PointTruth> {
@@ -61,7 +67,15 @@ fn one_absurd_sample_costs_one_sample_not_the_run() {
     let clean_pts: Vec<_> = clean.points.iter().filter(|p| p.run_id == "kite").cloned().collect();
     assert_eq!(clean_pts.len(), truth.len(), "{clean_pts:#?}");
     // A clean run has nothing to say about its holds.
-    assert!(!clean.warnings.iter().any(|w| w.contains("makes no point")), "{:?}", clean.warnings);
+    assert!(
+        !clean.warnings.iter().any(|w| matches!(
+            w,
+            Warning::Plateau { .. } | Warning::TooFewSamples { .. } | Warning::BelowMinQ { .. }
+        )),
+        "{:?}",
+        clean.warnings
+    );
+    assert!(!text(&clean.warnings).contains("makes no point"), "{:?}", clean.warnings);
 
     // In the middle of the 250 Pa hold (t = 12 + 18 + 6 + 6 = 42 s): one tunnel
     // line with q = 1e308 (both units), one with T = NaN; one load-cell line with
@@ -86,7 +100,18 @@ fn one_absurd_sample_costs_one_sample_not_the_run() {
     }
     let run = res.runs.iter().find(|r| r.meta.run_id == "kite").unwrap();
     assert_eq!((run.tunnel.rejected, run.loadcell.rejected), (2, 2));
-    let w = res.warnings.join("\n");
+    let rejected: Vec<(&str, u64, usize)> = res
+        .warnings
+        .iter()
+        .filter_map(|w| match w {
+            Warning::NonPhysicalSamples { run, file, count, first } if run.run_id == "kite" => {
+                Some((file.as_str(), *count, first.len()))
+            }
+            _ => None,
+        })
+        .collect();
+    assert_eq!(rejected, [("loadcell.csv", 2, 2), ("tunnel.csv", 2, 2)], "{:?}", res.warnings);
+    let w = text(&res.warnings);
     for want in [
         format!(
             "kite: tunnel.csv: 2 non-physical samples left out of the reduction: line {tn_line} (t = 42.0000 s): q = 1e308 Pa, outside the tunnel's q range (-1225.7346 to 2451.4693 Pa)"
@@ -246,7 +271,19 @@ fn every_run_left_out_is_named() {
     let meta = std::fs::read_to_string(&toml).unwrap();
     std::fs::write(&toml, meta.replace("model = \"box-kite\"", "model = \"box-kyte\"")).unwrap();
     let res = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
-    let w = res.warnings.join("\n");
+    let w = text(&res.warnings);
+    assert!(
+        res.warnings
+            .iter()
+            .any(|x| matches!(x, Warning::FolderNotReduced { folder, reason: NotARun::NoRunToml }
+            if folder.ends_with("stray"))),
+        "{w}"
+    );
+    assert!(
+        res.warnings.iter().any(|x| matches!(x, Warning::UnknownModel { run, model, .. }
+            if run.run_id == "kite" && model == "box-kyte")),
+        "{w}"
+    );
     assert!(w.contains("stray is not reduced: it has no run.toml"), "{w}");
     assert!(w.contains("kite: model `box-kyte` is not in the model catalogue (known: box-kite,"), "{w}");
     assert_eq!(res.points.len(), 3);
@@ -265,12 +302,22 @@ fn a_tare_without_plateaus_is_warned_and_its_points_flagged() {
     m.tare_run = Some("sting".into());
     write_run(&dir, &m);
     let res = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
-    let w = res.warnings.join("\n");
+    let w = text(&res.warnings);
     assert!(
         w.contains("kite: tare run sting has no steady point to subtract; reduced without a tare"),
         "{w}"
     );
     assert!(w.contains("sting: tare run without a steady point"), "{w}");
+    assert!(
+        res.warnings.iter().any(|x| matches!(x, Warning::MissingTare { run, tare_run } if run.run_id == "kite" && tare_run == "sting")),
+        "{w}"
+    );
+    assert!(
+        res.warnings
+            .iter()
+            .any(|x| matches!(x, Warning::TareWithoutPlateaus { run } if run.run_id == "sting")),
+        "{w}"
+    );
     assert_eq!(res.points.len(), 2);
     assert!(res.points.iter().all(|p| p.tare == TareStatus::Missing));
 }
@@ -285,11 +332,13 @@ fn holds_that_make_no_point_say_why() {
     m.hold_s = 6.5;
     write_run(&dir, &m);
     let res = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
-    let w = res.warnings.join("\n");
+    let w = text(&res.warnings);
     for q in ["q = 40.0 Pa", "q = 24"] {
         assert!(
-            res.warnings.iter().any(|l| l.starts_with(&format!("kite: the steady stretch at {q}"))
-                && l.contains("shorter than `min_hold_s` = 5 s")),
+            res.warnings.iter().any(|l| matches!(l, Warning::Plateau { run, note: PlateauNote::StretchTooShort { min_hold_s, .. } }
+                    if run.run_id == "kite" && *min_hold_s == 5.0)
+                && l.to_string().starts_with(&format!("kite: the steady stretch at {q}"))
+                && l.to_string().contains("shorter than `min_hold_s` = 5 s")),
             "{q}: {w}"
         );
     }
@@ -299,8 +348,13 @@ fn holds_that_make_no_point_say_why() {
     m.hold_s = 12.0;
     write_run(&dir2, &m);
     let res = reduce::reduce_campaign(&dir2, &ReduceOptions::default()).unwrap();
-    let w = res.warnings.join("\n");
+    let w = text(&res.warnings);
     assert!(w.contains("makes no point: below the tunnel's minimum q of 1.2 psf"), "{w}");
+    assert!(
+        res.warnings.iter().any(|x| matches!(x, Warning::BelowMinQ { run, q_pa, min_q_psf, .. }
+            if run.run_id == "kite" && (q_pa - 40.0).abs() < 1.0 && *min_q_psf == 1.2)),
+        "{w}"
+    );
     assert_eq!(res.points.len(), 1);
 }
 
@@ -358,7 +412,7 @@ fn load_limits_come_from_the_runs_calibration_file() {
     let res = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
     let run = res.runs.iter().find(|r| r.meta.run_id == "kite").unwrap();
     assert_eq!(run.loadcell.rejected, 1);
-    let w = res.warnings.join("\n");
+    let w = text(&res.warnings);
     assert!(
         w.contains(&format!("line {}", 84_000 + 2))
             && w.contains("beyond 2 times the load cell's range of ±20 N"),

@@ -273,9 +273,7 @@ pub fn tare_point(
     let n = win.n_lc as f64;
     let r6 = cfg.resolution6();
     let res: [f64; 6] = std::array::from_fn(|i| {
-        let m = win.sum_lc[i] / n;
-        let var = ((win.sum_sq_lc[i] / n - m * m) * n / (n - 1.0)).max(0.0);
-        stats::quantisation_u(r6[i], var.sqrt())
+        stats::quantisation_u(r6[i], stats::variance_from_sums(n, win.sum_lc[i], win.sum_sq_lc[i]).sqrt())
     });
     let (uz, zdof) = drift.u_offset_at(t_mean);
     let mut u = [0.0; 6];
@@ -308,153 +306,22 @@ pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
     let t_mean = win.sum_t_lc / win.n_lc as f64;
     let zero = inp.drift.offset_at(t_mean);
     let raw: [f64; 6] = std::array::from_fn(|i| win.sum_lc[i] / win.n_lc as f64 - zero[i]);
-    let none = TareValue { ft: [0.0; 6], u: [0.0; 6], dof: f64::INFINITY, status: TareStatus::Missing };
-    let tare_at = |q: f64| inp.tare.map_or(none, |c| c.at(q));
-    let tare = tare_at(q_pa);
-    let c_ob = frames::tunnel_from_body(inp.alpha_deg, inp.beta_deg);
-    let net_b = [raw[0] - tare.ft[0], raw[1] - tare.ft[1], raw[2] - tare.ft[2]];
-    let net_o = frames::to_tunnel(net_b, inp.alpha_deg, inp.beta_deg);
-    let h = inp.moment_centre_m;
-    let mom_b = transfer_moment([raw[3] - tare.ft[3], raw[4] - tare.ft[4], raw[5] - tare.ft[5]], net_b, h);
-    let mom_o = frames::to_tunnel(mom_b, inp.alpha_deg, inp.beta_deg);
+    let tare = tare_at(inp, q_pa);
+    let net = net_loads(inp, raw, &tare);
     let qs = q_pa * inp.area_m2;
-    let c = net_o.map(|f| f / qs);
-    let cm = mom_o.map(|m| m / (qs * inp.d_m));
-
-    // Statistical: coefficients batch by batch, batch length chosen on C_y.
-    let coeff_batches = |m: usize| -> Vec<[f64; 6]> {
-        batch_series(&win, m)
-            .into_iter()
-            .map(|(q, f)| {
-                let t = tare_at(q).ft;
-                let fb = [f[0] - t[0], f[1] - t[1], f[2] - t[2]];
-                let mb = transfer_moment([f[3] - t[3], f[4] - t[4], f[5] - t[5]], fb, h);
-                let fo = frames::to_tunnel(fb, inp.alpha_deg, inp.beta_deg);
-                let mo = frames::to_tunnel(mb, inp.alpha_deg, inp.beta_deg);
-                let qs = q * inp.area_m2;
-                [
-                    fo[0] / qs,
-                    fo[1] / qs,
-                    fo[2] / qs,
-                    mo[0] / (qs * inp.d_m),
-                    mo[1] / (qs * inp.d_m),
-                    mo[2] / (qs * inp.d_m),
-                ]
-            })
-            .collect()
-    };
-    let mut chosen = None;
-    let mut fallback: Option<(f64, usize)> = None;
-    for &m in &stats::BATCH_CANDIDATES {
-        let cb = coeff_batches(m);
-        if cb.len() < 3 {
-            break;
-        }
-        let cy: Vec<f64> = cb.iter().map(|c| c[1]).collect();
-        let lag = stats::lag1_autocorrelation(&cy);
-        if cb.len() >= stats::MIN_BATCHES && lag < stats::MAX_LAG1 {
-            chosen = Some(m);
-            break;
-        }
-        if fallback.is_none_or(|(l, _)| lag < l) {
-            fallback = Some((lag, m));
-        }
-    }
-    let m = chosen.or(fallback.map(|f| f.1)).unwrap_or(1);
-    let cb = coeff_batches(m);
-    let nb = cb.len();
-    let se: [f64; 6] = std::array::from_fn(|i| {
-        let x: Vec<f64> = cb.iter().map(|c| c[i]).collect();
-        let (_, var) = stats::mean_var(&x);
-        (var / nb as f64).sqrt()
-    });
-    let stat_dof = nb.saturating_sub(1).max(1) as f64;
-
-    // Per-sample variance of each body channel (for quantisation and N_eff).
-    let n = win.n_lc as f64;
-    let var_b: [f64; 6] = std::array::from_fn(|i| {
-        let m = win.sum_lc[i] / n;
-        ((win.sum_sq_lc[i] / n - m * m) * n / (n - 1.0)).max(0.0)
-    });
-    // Body-frame standard uncertainties of the systematic parts, then rotated.
-    let r6 = cfg.resolution6();
-    let res: [f64; 6] = std::array::from_fn(|i| stats::quantisation_u(r6[i], var_b[i].sqrt()));
-    let (uz, zdof) = inp.drift.u_offset_at(t_mean);
-    let n_res = if inp.tare.is_some() { 2.0f64.sqrt() } else { 1.0 };
-    let rot = |u: [f64; 3]| -> [f64; 3] {
-        std::array::from_fn(|i| (0..3).map(|j| (c_ob[(i, j)] * u[j]).powi(2)).sum::<f64>().sqrt())
-    };
-    let u_res_o = rot([res[0] * n_res, res[1] * n_res, res[2] * n_res]).map(|u| u / qs);
-    let u_zero_o = rot([uz[0], uz[1], uz[2]]).map(|u| u / qs);
-    let u_tare_o = rot([tare.u[0], tare.u[1], tare.u[2]]).map(|u| u / qs);
-    let u_q_rel = cfg.q_u_at(q_pa) / q_pa;
-    let u_area_rel = 2.0 * inp.u_d_m / inp.d_m;
-    let mut u95 = [0.0; 3];
-    let mut parts_y = [0.0; 6];
-    let mut dof_y = f64::INFINITY;
-    let mut k_y = 1.96;
-    for i in 0..3 {
-        let comps = [
-            (se[i], stat_dof),
-            (c[i].abs() * u_q_rel, f64::INFINITY),
-            (u_res_o[i], f64::INFINITY),
-            (u_zero_o[i], zdof),
-            (u_tare_o[i], tare.dof),
-            (c[i].abs() * u_area_rel, f64::INFINITY),
-        ];
-        let uc = comps.iter().map(|(u, _)| u * u).sum::<f64>().sqrt();
-        let dof = stats::welch_satterthwaite(&comps);
-        let k = stats::t95(dof);
-        u95[i] = k * uc;
-        if i == 1 {
-            parts_y = comps.map(|(u, _)| u);
-            dof_y = dof;
-            k_y = k;
-        }
-    }
-
-    // Moments: the torque channels' resolution, zero and tare, and the
-    // forces' through the transfer (|h| times the perpendicular force's).
-    let u_m_body = |u: &[f64; 6], scale: f64| -> [f64; 3] {
-        [
-            (u[3] * u[3] + (h * u[1]).powi(2)).sqrt() * scale,
-            (u[4] * u[4] + (h * u[0]).powi(2)).sqrt() * scale,
-            u[5] * scale,
-        ]
-    };
-    let qsd = qs * inp.d_m;
-    let u_mres_o = rot(u_m_body(&res, n_res)).map(|u| u / qsd);
-    let u_mzero_o = rot(u_m_body(&uz, 1.0)).map(|u| u / qsd);
-    let u_mtare_o = rot(u_m_body(&tare.u, 1.0)).map(|u| u / qsd);
-    let mut u95_m = [0.0; 3];
-    for i in 0..3 {
-        let comps = [
-            (se[3 + i], stat_dof),
-            (cm[i].abs() * u_q_rel, f64::INFINITY),
-            (u_mres_o[i], f64::INFINITY),
-            (u_mzero_o[i], zdof),
-            (u_mtare_o[i], tare.dof),
-            (cm[i].abs() * (u_area_rel + inp.u_d_m / inp.d_m), f64::INFINITY),
-        ];
-        let uc = comps.iter().map(|(u, _)| u * u).sum::<f64>().sqrt();
-        u95_m[i] = stats::t95(stats::welch_satterthwaite(&comps)) * uc;
-    }
-
-    // Reynolds numbers and their uncertainty (ρ, v from q, μ from T, d).
-    let mu_pas = air::sutherland_mu_air(t_k);
-    let re_test = air::reynolds(rho_kgm3, v_ms, inp.d_m, mu_pas);
-    let re_eff = air::effective_reynolds(re_test, cfg.turbulence_factor);
-    let dlnmu_dlnt = 1.5 - t_k / (t_k + air::SUTHERLAND_S_AIR_K);
-    // Re = ρ v d/μ with v = √(2q/ρ): Re ∝ √(ρ q) d / μ.
-    let u_re_rel = ((0.5 * cfg.rho_u_frac).powi(2)
-        + (0.5 * u_q_rel).powi(2)
-        + (inp.u_d_m / inp.d_m).powi(2)
-        + (dlnmu_dlnt * cfg.t_u_k / t_k).powi(2))
-    .sqrt();
+    let c = net.f_o.map(|f| f / qs);
+    let cm = net.m_o.map(|m| m / (qs * inp.d_m));
+    let stat = batch_errors(inp, &win);
+    let budget = Budget::of(inp, &win, t_mean, q_pa, &tare);
+    let forces = budget.forces(&stat, c, qs);
+    let u95_m = budget.moments(&stat, cm, qs * inp.d_m);
+    let re = reynolds(inp, t_k, rho_kgm3, v_ms, budget.u_q_rel);
     // Effective sample count of the drag-axis force: per-sample variance over
     // the squared standard error (channel covariances neglected).
-    let var_oy: f64 = (0..3).map(|j| c_ob[(1, j)].powi(2) * var_b[j]).sum();
-    let se_fy = se[1] * qs;
+    let c_ob = frames::tunnel_from_body(inp.alpha_deg, inp.beta_deg);
+    let var_oy: f64 = (0..3).map(|j| c_ob[(1, j)].powi(2) * budget.var_b[j]).sum();
+    let se_fy = stat.se[1] * qs;
+    let n = win.n_lc as f64;
     let lost_loadcell = lost_in(inp.loadcell, inp.plateau, win.n_lc);
     Some(PointResult {
         campaign: String::new(),
@@ -469,35 +336,35 @@ pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
         rho_kgm3,
         t_c: units::k_to_degc(t_k),
         v_ms,
-        mu_pas,
-        re_test,
-        re_eff,
-        u_re_eff: 2.0 * u_re_rel * re_eff,
+        mu_pas: re.mu_pas,
+        re_test: re.re_test,
+        re_eff: re.re_eff,
+        u_re_eff: 2.0 * re.u_rel * re.re_eff,
         cx: c[0],
         cy: c[1],
         cz: c[2],
         cd: c[1],
-        u_cx: u95[0],
-        u_cd: u95[1],
-        u_cz: u95[2],
+        u_cx: forces.u95[0],
+        u_cd: forces.u95[1],
+        u_cz: forces.u95[2],
         cmx: cm[0],
         cmy: cm[1],
         cmz: cm[2],
         u_cmx: u95_m[0],
         u_cmy: u95_m[1],
         u_cmz: u95_m[2],
-        moment_centre_m: h,
-        m_body_nm: mom_b,
-        k95: k_y,
-        dof_eff: dof_y,
-        u_cd_stat: parts_y[0],
-        u_cd_q: parts_y[1],
-        u_cd_res: parts_y[2],
-        u_cd_zero: parts_y[3],
-        u_cd_tare: parts_y[4],
-        u_cd_area: parts_y[5],
-        f_body_n: net_b,
-        f_tunnel_n: net_o,
+        moment_centre_m: inp.moment_centre_m,
+        m_body_nm: net.m_b,
+        k95: forces.k_y,
+        dof_eff: forces.dof_y,
+        u_cd_stat: forces.parts_y[0],
+        u_cd_q: forces.parts_y[1],
+        u_cd_res: forces.parts_y[2],
+        u_cd_zero: forces.parts_y[3],
+        u_cd_tare: forces.parts_y[4],
+        u_cd_area: forces.parts_y[5],
+        f_body_n: net.f_b,
+        f_tunnel_n: net.f_o,
         zero_removed_n: [zero[0], zero[1], zero[2]],
         tare_removed_n: [tare.ft[0], tare.ft[1], tare.ft[2]],
         tare: if inp.tare.is_some() { tare.status } else { TareStatus::Missing },
@@ -506,13 +373,222 @@ pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
         samples_loadcell: win.n_lc,
         samples_tunnel: win.n_tn,
         lost_loadcell,
-        batch_s: m as f64 * inp.bin_s,
-        n_batches: nb,
+        batch_s: stat.batch_bins as f64 * inp.bin_s,
+        n_batches: stat.n_batches,
         n_eff: if se_fy > 0.0 { (var_oy / (se_fy * se_fy)).min(n) } else { n },
         blockage_pct: 100.0 * air::blockage_ratio(inp.area_m2, cfg.section_area_m2()),
         diameter_m: inp.d_m,
         area_m2: inp.area_m2,
     })
+}
+
+/// The tare at `q_pa` (nothing, flagged missing, without a tare curve).
+fn tare_at(inp: &PointInputs, q_pa: f64) -> TareValue {
+    let none = TareValue { ft: [0.0; 6], u: [0.0; 6], dof: f64::INFINITY, status: TareStatus::Missing };
+    inp.tare.map_or(none, |c| c.at(q_pa))
+}
+
+/// Net loads after the zero and the tare (eq. 3.10), the moments moved to
+/// the moment centre, both in the body and the tunnel frame (eqs. 3.7–3.9).
+struct NetLoads {
+    f_b: [f64; 3],
+    m_b: [f64; 3],
+    f_o: [f64; 3],
+    m_o: [f64; 3],
+}
+
+fn net_loads(inp: &PointInputs, f: [f64; 6], tare: &TareValue) -> NetLoads {
+    let t = tare.ft;
+    let f_b = [f[0] - t[0], f[1] - t[1], f[2] - t[2]];
+    let m_b = transfer_moment([f[3] - t[3], f[4] - t[4], f[5] - t[5]], f_b, inp.moment_centre_m);
+    let f_o = frames::to_tunnel(f_b, inp.alpha_deg, inp.beta_deg);
+    let m_o = frames::to_tunnel(m_b, inp.alpha_deg, inp.beta_deg);
+    NetLoads { f_b, m_b, f_o, m_o }
+}
+
+/// The statistical part: standard errors of the six coefficients by batch means.
+struct BatchErrors {
+    batch_bins: usize,
+    n_batches: usize,
+    se: [f64; 6],
+    dof: f64,
+}
+
+/// The coefficients formed batch by batch (c_j = ᴼC_B(F_j − tare(q_j))/(q_j S)),
+/// the batch length chosen on C_y by [`stats::choose_batch_by`], and the
+/// standard error of each coefficient's mean.
+fn batch_errors(inp: &PointInputs, win: &Window) -> BatchErrors {
+    let coeff_batches = |m: usize| -> Vec<[f64; 6]> {
+        batch_series(win, m)
+            .into_iter()
+            .map(|(q, f)| {
+                let net = net_loads(inp, f, &tare_at(inp, q));
+                let (fo, mo) = (net.f_o, net.m_o);
+                let qs = q * inp.area_m2;
+                [
+                    fo[0] / qs,
+                    fo[1] / qs,
+                    fo[2] / qs,
+                    mo[0] / (qs * inp.d_m),
+                    mo[1] / (qs * inp.d_m),
+                    mo[2] / (qs * inp.d_m),
+                ]
+            })
+            .collect()
+    };
+    let m = stats::choose_batch_by(|m| {
+        let cb = coeff_batches(m);
+        let cy: Vec<f64> = cb.iter().map(|c| c[1]).collect();
+        (cb.len(), stats::lag1_autocorrelation(&cy))
+    });
+    let cb = coeff_batches(m);
+    let nb = cb.len();
+    let se: [f64; 6] = std::array::from_fn(|i| {
+        let x: Vec<f64> = cb.iter().map(|c| c[i]).collect();
+        let (_, var) = stats::mean_var(&x);
+        (var / nb as f64).sqrt()
+    });
+    BatchErrors { batch_bins: m, n_batches: nb, se, dof: nb.saturating_sub(1).max(1) as f64 }
+}
+
+/// The systematic parts of the budget (resolution, zero, tare, q, diameter),
+/// in the body frame, with what rotating them needs.
+struct Budget {
+    c_ob: nalgebra::Rotation3<f64>,
+    /// Per-sample variance of each body channel.
+    var_b: [f64; 6],
+    /// Resolution (quantisation) of each body channel, N and N·m.
+    res: [f64; 6],
+    /// Resolution counted once, or twice with a tare reading.
+    n_res: f64,
+    uz: [f64; 6],
+    zdof: f64,
+    tare_u: [f64; 6],
+    tare_dof: f64,
+    u_q_rel: f64,
+    u_area_rel: f64,
+    u_d_rel: f64,
+    h: f64,
+}
+
+/// The force coefficients' expanded uncertainties, and C_y's budget.
+struct ForceU {
+    u95: [f64; 3],
+    parts_y: [f64; 6],
+    dof_y: f64,
+    k_y: f64,
+}
+
+impl Budget {
+    fn of(inp: &PointInputs, win: &Window, t_mean: f64, q_pa: f64, tare: &TareValue) -> Budget {
+        let n = win.n_lc as f64;
+        let var_b: [f64; 6] =
+            std::array::from_fn(|i| stats::variance_from_sums(n, win.sum_lc[i], win.sum_sq_lc[i]));
+        let r6 = inp.cfg.resolution6();
+        let res: [f64; 6] = std::array::from_fn(|i| stats::quantisation_u(r6[i], var_b[i].sqrt()));
+        let (uz, zdof) = inp.drift.u_offset_at(t_mean);
+        Budget {
+            c_ob: frames::tunnel_from_body(inp.alpha_deg, inp.beta_deg),
+            var_b,
+            res,
+            n_res: if inp.tare.is_some() { 2.0f64.sqrt() } else { 1.0 },
+            uz,
+            zdof,
+            tare_u: tare.u,
+            tare_dof: tare.dof,
+            u_q_rel: inp.cfg.q_u_at(q_pa) / q_pa,
+            u_area_rel: 2.0 * inp.u_d_m / inp.d_m,
+            u_d_rel: inp.u_d_m / inp.d_m,
+            h: inp.moment_centre_m,
+        }
+    }
+
+    /// Body-frame standard uncertainties rotated with the squares of the direction cosines.
+    fn rot(&self, u: [f64; 3]) -> [f64; 3] {
+        std::array::from_fn(|i| (0..3).map(|j| (self.c_ob[(i, j)] * u[j]).powi(2)).sum::<f64>().sqrt())
+    }
+
+    /// Expanded (95 %) uncertainties of the force coefficients `c` (q·S = `qs`).
+    fn forces(&self, stat: &BatchErrors, c: [f64; 3], qs: f64) -> ForceU {
+        let (res, n_res, uz, tu) = (&self.res, self.n_res, &self.uz, &self.tare_u);
+        let u_res_o = self.rot([res[0] * n_res, res[1] * n_res, res[2] * n_res]).map(|u| u / qs);
+        let u_zero_o = self.rot([uz[0], uz[1], uz[2]]).map(|u| u / qs);
+        let u_tare_o = self.rot([tu[0], tu[1], tu[2]]).map(|u| u / qs);
+        let mut out = ForceU { u95: [0.0; 3], parts_y: [0.0; 6], dof_y: f64::INFINITY, k_y: 1.96 };
+        for i in 0..3 {
+            let comps = [
+                (stat.se[i], stat.dof),
+                (c[i].abs() * self.u_q_rel, f64::INFINITY),
+                (u_res_o[i], f64::INFINITY),
+                (u_zero_o[i], self.zdof),
+                (u_tare_o[i], self.tare_dof),
+                (c[i].abs() * self.u_area_rel, f64::INFINITY),
+            ];
+            let uc = comps.iter().map(|(u, _)| u * u).sum::<f64>().sqrt();
+            let dof = stats::welch_satterthwaite(&comps);
+            let k = stats::t95(dof);
+            out.u95[i] = k * uc;
+            if i == 1 {
+                out.parts_y = comps.map(|(u, _)| u);
+                out.dof_y = dof;
+                out.k_y = k;
+            }
+        }
+        out
+    }
+
+    /// Expanded (95 %) uncertainties of the moment coefficients `cm`
+    /// (q·S·d = `qsd`): the torque channels' resolution, zero and tare, and
+    /// the forces' through the transfer (|h| times the perpendicular force's).
+    fn moments(&self, stat: &BatchErrors, cm: [f64; 3], qsd: f64) -> [f64; 3] {
+        let h = self.h;
+        let u_m_body = |u: &[f64; 6], scale: f64| -> [f64; 3] {
+            [
+                (u[3] * u[3] + (h * u[1]).powi(2)).sqrt() * scale,
+                (u[4] * u[4] + (h * u[0]).powi(2)).sqrt() * scale,
+                u[5] * scale,
+            ]
+        };
+        let u_mres_o = self.rot(u_m_body(&self.res, self.n_res)).map(|u| u / qsd);
+        let u_mzero_o = self.rot(u_m_body(&self.uz, 1.0)).map(|u| u / qsd);
+        let u_mtare_o = self.rot(u_m_body(&self.tare_u, 1.0)).map(|u| u / qsd);
+        std::array::from_fn(|i| {
+            let comps = [
+                (stat.se[3 + i], stat.dof),
+                (cm[i].abs() * self.u_q_rel, f64::INFINITY),
+                (u_mres_o[i], f64::INFINITY),
+                (u_mzero_o[i], self.zdof),
+                (u_mtare_o[i], self.tare_dof),
+                (cm[i].abs() * (self.u_area_rel + self.u_d_rel), f64::INFINITY),
+            ];
+            let uc = comps.iter().map(|(u, _)| u * u).sum::<f64>().sqrt();
+            stats::t95(stats::welch_satterthwaite(&comps)) * uc
+        })
+    }
+}
+
+/// Reynolds numbers of a point and the relative standard uncertainty of Re.
+struct Reynolds {
+    mu_pas: f64,
+    re_test: f64,
+    re_eff: f64,
+    u_rel: f64,
+}
+
+/// μ by Sutherland, Re_test = ρvd/μ (eq. 3.1), Re_eff = TF·Re_test (eq. 3.4),
+/// and u(Re)/Re from ρ, q, d and T (Re ∝ √(ρq)·d/μ with v = √(2q/ρ)).
+fn reynolds(inp: &PointInputs, t_k: f64, rho_kgm3: f64, v_ms: f64, u_q_rel: f64) -> Reynolds {
+    let cfg = inp.cfg;
+    let mu_pas = air::sutherland_mu_air(t_k);
+    let re_test = air::reynolds(rho_kgm3, v_ms, inp.d_m, mu_pas);
+    let re_eff = air::effective_reynolds(re_test, cfg.turbulence_factor);
+    let dlnmu_dlnt = 1.5 - t_k / (t_k + air::SUTHERLAND_S_AIR_K);
+    let u_rel = ((0.5 * cfg.rho_u_frac).powi(2)
+        + (0.5 * u_q_rel).powi(2)
+        + (inp.u_d_m / inp.d_m).powi(2)
+        + (dlnmu_dlnt * cfg.t_u_k / t_k).powi(2))
+    .sqrt();
+    Reynolds { mu_pas, re_test, re_eff, u_rel }
 }
 
 /// Samples missing from a window: expected from the bins' nominal fill less those present.

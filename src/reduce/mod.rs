@@ -19,21 +19,31 @@
 //!    (eq. 3.11), Sutherland viscosity, Re_test and Re_eff = TF·Re_test
 //!    (eqs. 3.1, 3.4), and the GUM uncertainty of every coefficient.
 //!
-//! [`campaign`] ties these together over a campaign folder, runs in
-//! parallel, and [`output`] writes `results.csv` and `diagnostics.csv`.
+//! [`campaign`] ties these together over a campaign folder: [`runs`] finds
+//! the runs and the configuration, [`run`] reduces each run (in parallel),
+//! [`tare_match`] gives each model run its tare, [`points`] its points, and
+//! [`inputs`] lists the files for provenance. What is worth saying is a
+//! typed [`Warning`]. [`output`] writes `results.csv` and `diagnostics.csv`.
 
 pub mod bins;
 pub mod campaign;
 pub mod coefficients;
 pub mod drift;
+pub mod inputs;
 pub mod output;
 pub mod plateau;
+pub mod points;
+pub mod run;
+pub mod runs;
 pub mod stats;
 pub mod tare;
+pub mod tare_match;
+pub mod warning;
 
 pub use campaign::{
     CampaignResult, CampaignSource, InputFile, ReduceOptions, RunInventory, RunReduction, reduce_campaign,
     reduce_campaigns, reduce_run,
 };
 pub use coefficients::{PointResult, TareStatus};
-pub use plateau::{Plateau, PlateauKind, PlateauSource};
+pub use plateau::{Plateau, PlateauKind, PlateauNote, PlateauSource};
+pub use warning::{RunRef, Warning};

@@ -106,95 +106,226 @@ pub fn find_plateaus(
     find_plateaus_explained(bins, bin_s, cfg, events).0
 }
 
-/// As [`find_plateaus`], and say in words why each steady stretch of q
-/// with the wind on that made no plateau was dropped (too short after
-/// trimming, cut by a gap in the tunnel stream), and what is wrong with
-/// any `mark` events (a start with no end, an end with no start, an end
-/// before its start, a window outside the run).
-pub fn find_plateaus_explained(
-    bins: &[TunnelBin],
-    bin_s: f64,
-    cfg: &TunnelConfig,
-    events: &[EventRow],
-) -> (Vec<Plateau>, Vec<String>) {
-    let mut notes = Vec::new();
-    let n = bins.len();
-    if n == 0 {
-        notes.extend(marked_windows_explained(events).1);
-        return (Vec::new(), notes);
-    }
-    let per_s = (1.0 / bin_s).round().max(1.0) as usize;
-    let smooth = running_mean_q(bins, per_s / 2);
-    let half_w = (1.5 * per_s as f64).round() as usize;
-    // Cumulative sums for window means.
-    let mut cn = vec![0u64; n + 1];
-    let mut cs = vec![0.0; n + 1];
-    for (i, b) in bins.iter().enumerate() {
-        cn[i + 1] = cn[i] + b.n as u64;
-        cs[i + 1] = cs[i] + b.sum_q_pa;
-    }
-    let wmean = |a: usize, b: usize| {
-        let k = cn[b] - cn[a];
-        if k == 0 { f64::NAN } else { (cs[b] - cs[a]) / k as f64 }
-    };
-    // steady[i]: the mean of q over the 1.5 s before bin i and over the 1.5 s
-    // after it differ by less than the tolerance: no trend, whatever the noise.
-    let mut steady: Vec<bool> = (0..n)
-        .map(|i| {
-            let a = i.saturating_sub(half_w);
-            let b = (i + half_w).min(n);
-            if b - i < half_w / 2 || i - a < half_w / 2 {
-                // Too close to an end for a two-sided test: judge by the side there is.
-                let (m1, m2) = if i - a < half_w / 2 {
-                    (wmean(i, (i + half_w / 2).min(n)), wmean((i + half_w / 2).min(n), b))
-                } else {
-                    (wmean(a, a + (i - a) / 2), wmean(a + (i - a) / 2, i + 1))
-                };
-                return m1.is_finite()
-                    && m2.is_finite()
-                    && (m2 - m1).abs() <= steady_tolerance(cfg, smooth[i]);
+/// Why a steady stretch ends short: the gap in the tunnel stream next to it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GapCut {
+    /// It ends at a gap that starts at this time, s.
+    EndsAtGap(f64),
+    /// It starts after a gap that ends at this time, s.
+    StartsAfterGap(f64),
+}
+
+/// What [`find_plateaus_explained`] says about a steady stretch that made
+/// no plateau, or about bad `mark` events.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlateauNote {
+    /// A steady stretch with the wind on, too short once trimmed.
+    StretchTooShort {
+        /// Its level, Pa.
+        q_pa: f64,
+        /// Its start and end before trimming, s.
+        t_s: (f64, f64),
+        /// What is left after trimming, s.
+        left_s: f64,
+        /// The tunnel's `settle_s`, s.
+        settle_s: f64,
+        /// The tunnel's `min_hold_s`, s.
+        min_hold_s: f64,
+        /// The gap in the tunnel stream that cuts it, if one does.
+        cut: Option<GapCut>,
+    },
+    /// A mark `start` followed by another `start` before any `end`.
+    MarkStartBeforeNextStart {
+        /// The unclosed start, s.
+        start_s: f64,
+        /// The next start, s.
+        next_s: f64,
+    },
+    /// A mark `end` at or before its `start`.
+    MarkInverted {
+        /// The end, s.
+        end_s: f64,
+        /// The start, s.
+        start_s: f64,
+    },
+    /// A mark `end` with no `start`.
+    MarkEndWithoutStart {
+        /// The end, s.
+        end_s: f64,
+    },
+    /// A mark `start` never ended.
+    MarkStartWithoutEnd {
+        /// The start, s.
+        start_s: f64,
+    },
+    /// A marked window reaching outside the run.
+    MarkOutsideRun {
+        /// The window, s.
+        window_s: (f64, f64),
+        /// The run's length, s.
+        t_run_s: f64,
+        /// It lies wholly outside, so it is ignored (else its part inside is used).
+        ignored: bool,
+    },
+    /// A marked window with no tunnel samples.
+    MarkWithoutSamples {
+        /// The window, s.
+        window_s: (f64, f64),
+    },
+}
+
+impl std::fmt::Display for PlateauNote {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlateauNote::StretchTooShort { q_pa, t_s, left_s, settle_s, min_hold_s, cut } => {
+                write!(
+                    f,
+                    "the steady stretch at q = {q_pa:.1} Pa ({:.2} psf) from {:.1} s to {:.1} s makes no point: \
+                     {left_s:.1} s of it is left after trimming the approach and `settle_s` = {settle_s} s at each end, \
+                     shorter than `min_hold_s` = {min_hold_s} s",
+                    crate::units::pa_to_psf(*q_pa),
+                    t_s.0,
+                    t_s.1,
+                )?;
+                match cut {
+                    Some(GapCut::EndsAtGap(t)) => {
+                        write!(f, "; it ends at a gap in the tunnel stream at {t:.1} s")
+                    }
+                    Some(GapCut::StartsAfterGap(t)) => {
+                        write!(f, "; it starts after a gap in the tunnel stream that ends at {t:.1} s")
+                    }
+                    None => Ok(()),
+                }
             }
-            let (m1, m2) = (wmean(a, i), wmean(i, b));
-            let empty = bins[a..b].iter().any(|x| x.n == 0);
-            !empty && m1.is_finite() && m2.is_finite() && (m2 - m1).abs() <= steady_tolerance(cfg, smooth[i])
-        })
-        .collect();
-    // Close short interruptions (< 1 s) of a steady stretch at the same level.
-    let mut i = 0;
-    while i < n {
-        if steady[i] {
-            i += 1;
-            continue;
-        }
-        let a = i;
-        while i < n && !steady[i] {
-            i += 1;
-        }
-        if a > 0
-            && i < n
-            && i - a < per_s
-            && (smooth[a - 1] - smooth[i]).abs() <= steady_tolerance(cfg, smooth[i])
-        {
-            steady[a..i].iter_mut().for_each(|s| *s = true);
+            PlateauNote::MarkStartBeforeNextStart { start_s, next_s } => write!(
+                f,
+                "the mark `start` at {start_s:.1} s has no `end` before the next `start` at {next_s:.1} s; it is ignored"
+            ),
+            PlateauNote::MarkInverted { end_s, start_s } => write!(
+                f,
+                "the mark `end` at {end_s:.1} s is not after its `start` at {start_s:.1} s (inverted); the window is ignored"
+            ),
+            PlateauNote::MarkEndWithoutStart { end_s } => {
+                write!(f, "the mark `end` at {end_s:.1} s has no `start`; it is ignored")
+            }
+            PlateauNote::MarkStartWithoutEnd { start_s } => {
+                write!(f, "the mark `start` at {start_s:.1} s has no `end`; it is ignored")
+            }
+            PlateauNote::MarkOutsideRun { window_s: (t0, t1), t_run_s, ignored } => write!(
+                f,
+                "the marked window {t0:.1} s to {t1:.1} s reaches outside the run (0 to {t_run_s:.1} s){}",
+                if *ignored { "; it is ignored" } else { "; only its part inside is used" }
+            ),
+            PlateauNote::MarkWithoutSamples { window_s: (t0, t1) } => {
+                write!(
+                    f,
+                    "the marked window {t0:.1} s to {t1:.1} s holds no tunnel samples; it makes no point"
+                )
+            }
         }
     }
-    let settle = (cfg.settle_s / bin_s).round() as usize;
-    let min_bins = (cfg.min_hold_s / bin_s).ceil() as usize;
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < n {
-        if !steady[i] {
-            i += 1;
-            continue;
+}
+
+/// A run's tunnel trace with what the plateau search derives from it once.
+struct Trace<'a> {
+    bins: &'a [TunnelBin],
+    bin_s: f64,
+    cfg: &'a TunnelConfig,
+    /// Bins per second.
+    per_s: usize,
+    /// Half the 3 s window of the steady test, bins.
+    half_w: usize,
+    /// The 1 s running mean of q.
+    smooth: Vec<f64>,
+    /// Cumulative sample counts and q sums (window means).
+    cn: Vec<u64>,
+    cs: Vec<f64>,
+}
+
+impl<'a> Trace<'a> {
+    fn new(bins: &'a [TunnelBin], bin_s: f64, cfg: &'a TunnelConfig) -> Trace<'a> {
+        let n = bins.len();
+        let per_s = (1.0 / bin_s).round().max(1.0) as usize;
+        let smooth = running_mean_q(bins, per_s / 2);
+        let half_w = (1.5 * per_s as f64).round() as usize;
+        let mut cn = vec![0u64; n + 1];
+        let mut cs = vec![0.0; n + 1];
+        for (i, b) in bins.iter().enumerate() {
+            cn[i + 1] = cn[i] + b.n as u64;
+            cs[i + 1] = cs[i] + b.sum_q_pa;
         }
-        let a0 = i;
-        while i < n && steady[i] {
-            i += 1;
+        Trace { bins, bin_s, cfg, per_s, half_w, smooth, cn, cs }
+    }
+
+    fn n(&self) -> usize {
+        self.bins.len()
+    }
+
+    /// Mean q of bins a..b (NaN where empty).
+    fn wmean(&self, a: usize, b: usize) -> f64 {
+        let k = self.cn[b] - self.cn[a];
+        if k == 0 { f64::NAN } else { (self.cs[b] - self.cs[a]) / k as f64 }
+    }
+
+    /// Whether bin i is steady: the mean of q over the 1.5 s before it and
+    /// over the 1.5 s after it differ by less than the tolerance (no trend,
+    /// whatever the noise).
+    fn steady_at(&self, i: usize) -> bool {
+        let (n, half_w) = (self.n(), self.half_w);
+        let a = i.saturating_sub(half_w);
+        let b = (i + half_w).min(n);
+        let tol = steady_tolerance(self.cfg, self.smooth[i]);
+        if b - i < half_w / 2 || i - a < half_w / 2 {
+            // Too close to an end for a two-sided test: judge by the side there is.
+            let (m1, m2) = if i - a < half_w / 2 {
+                (self.wmean(i, (i + half_w / 2).min(n)), self.wmean((i + half_w / 2).min(n), b))
+            } else {
+                (self.wmean(a, a + (i - a) / 2), self.wmean(a + (i - a) / 2, i + 1))
+            };
+            return m1.is_finite() && m2.is_finite() && (m2 - m1).abs() <= tol;
         }
-        let b0 = i;
+        let (m1, m2) = (self.wmean(a, i), self.wmean(i, b));
+        let empty = self.bins[a..b].iter().any(|x| x.n == 0);
+        !empty && m1.is_finite() && m2.is_finite() && (m2 - m1).abs() <= tol
+    }
+
+    /// The steady bins, short interruptions (< 1 s) of a steady stretch at
+    /// the same level closed.
+    fn steady(&self) -> Vec<bool> {
+        let n = self.n();
+        let smooth = &self.smooth;
+        let mut steady: Vec<bool> = (0..n).map(|i| self.steady_at(i)).collect();
+        let mut i = 0;
+        while i < n {
+            if steady[i] {
+                i += 1;
+                continue;
+            }
+            let a = i;
+            while i < n && !steady[i] {
+                i += 1;
+            }
+            if a > 0
+                && i < n
+                && i - a < self.per_s
+                && (smooth[a - 1] - smooth[i]).abs() <= steady_tolerance(self.cfg, smooth[i])
+            {
+                steady[a..i].iter_mut().for_each(|s| *s = true);
+            }
+        }
+        steady
+    }
+
+    /// The plateau of the steady stretch a0..b0, trimmed (the approach to
+    /// its level, then `settle_s` at each end), or, if too little is left,
+    /// the note saying so (`None` for a short wobble not worth saying).
+    fn stretch(&self, a0: usize, b0: usize) -> Result<Plateau, Option<PlateauNote>> {
+        let (n, cfg, smooth, bin_s) = (self.n(), self.cfg, &self.smooth, self.bin_s);
+        let settle = (cfg.settle_s / bin_s).round() as usize;
+        let min_bins = (cfg.min_hold_s / bin_s).ceil() as usize;
         // The wind-off windows at the very ends extend to the ends of the run.
-        let touches_start = a0 <= half_w;
-        let touches_end = b0 + half_w >= n;
+        let touches_start = a0 <= self.half_w;
+        let touches_end = b0 + self.half_w >= n;
         let level = {
             let mut v: Vec<f64> = smooth[a0..b0].to_vec();
             v.sort_by(f64::total_cmp);
@@ -221,82 +352,119 @@ pub fn find_plateaus_explained(
             b = n;
         }
         let too_short = b <= a
-            || b - a < min_bins.min(if windoff { 2 * per_s } else { min_bins })
+            || b - a < min_bins.min(if windoff { 2 * self.per_s } else { min_bins })
             || (!windoff && b - a < min_bins);
         if too_short {
             // A stretch with the wind on that is steady for at least 1 s and
             // makes no point is said; short wobbles during a ramp are not.
-            if !windoff && b0 - a0 >= per_s {
-                let gap = |r: std::ops::Range<usize>| bins[r].iter().position(|x| x.n == 0);
-                // The steady test needs `half_w` whole bins either side, so a
-                // stretch cut by a gap ends (or starts) up to 2·half_w from it.
-                let reach = 2 * half_w + 1;
-                let before = bins[a0.saturating_sub(reach)..a0].iter().rposition(|x| x.n == 0);
-                let after = gap(b0..(b0 + reach).min(n));
-                let cut = match (before, after) {
-                    (_, Some(k)) => {
-                        format!("; it ends at a gap in the tunnel stream at {:.1} s", (b0 + k) as f64 * bin_s)
-                    }
-                    (Some(k), None) => format!(
-                        "; it starts after a gap in the tunnel stream that ends at {:.1} s",
-                        (a0.saturating_sub(reach) + k + 1) as f64 * bin_s
-                    ),
-                    _ => String::new(),
-                };
-                notes.push(format!(
-                    "the steady stretch at q = {:.1} Pa ({:.2} psf) from {:.1} s to {:.1} s makes no point: \
-                     {:.1} s of it is left after trimming the approach and `settle_s` = {} s at each end, \
-                     shorter than `min_hold_s` = {} s{cut}",
-                    level,
-                    crate::units::pa_to_psf(level),
-                    a0 as f64 * bin_s,
-                    b0 as f64 * bin_s,
-                    b.saturating_sub(a) as f64 * bin_s,
-                    cfg.settle_s,
-                    cfg.min_hold_s
-                ));
-            }
-            continue;
+            return Err((!windoff && b0 - a0 >= self.per_s).then(|| PlateauNote::StretchTooShort {
+                q_pa: level,
+                t_s: (a0 as f64 * bin_s, b0 as f64 * bin_s),
+                left_s: b.saturating_sub(a) as f64 * bin_s,
+                settle_s: cfg.settle_s,
+                min_hold_s: cfg.min_hold_s,
+                cut: self.gap_cut(a0, b0),
+            }));
         }
-        let mut p = window_of(bins, bin_s, cfg, a, b, PlateauSource::Detected);
+        let mut p = window_of(self.bins, bin_s, cfg, a, b, PlateauSource::Detected);
         if windoff {
             p.kind = PlateauKind::WindOff;
         }
-        out.push(p);
+        Ok(p)
     }
-    let (marked, mark_notes) = marked_windows_explained(events);
-    notes.extend(mark_notes);
-    let t_run = n as f64 * bin_s;
-    if !marked.is_empty() {
+
+    /// The gap in the tunnel stream that cuts the stretch a0..b0, if one does.
+    fn gap_cut(&self, a0: usize, b0: usize) -> Option<GapCut> {
+        let (bins, n) = (self.bins, self.n());
+        // The steady test needs `half_w` whole bins either side, so a
+        // stretch cut by a gap ends (or starts) up to 2·half_w from it.
+        let reach = 2 * self.half_w + 1;
+        let before = bins[a0.saturating_sub(reach)..a0].iter().rposition(|x| x.n == 0);
+        let after = bins[b0..(b0 + reach).min(n)].iter().position(|x| x.n == 0);
+        match (before, after) {
+            (_, Some(k)) => Some(GapCut::EndsAtGap((b0 + k) as f64 * self.bin_s)),
+            (Some(k), None) => {
+                Some(GapCut::StartsAfterGap((a0.saturating_sub(reach) + k + 1) as f64 * self.bin_s))
+            }
+            _ => None,
+        }
+    }
+
+    /// The detected plateaus, in time order, and the notes on stretches that made none.
+    fn detected(&self) -> (Vec<Plateau>, Vec<PlateauNote>) {
+        let n = self.n();
+        let steady = self.steady();
+        let (mut out, mut notes) = (Vec::new(), Vec::new());
+        let mut i = 0;
+        while i < n {
+            if !steady[i] {
+                i += 1;
+                continue;
+            }
+            let a0 = i;
+            while i < n && steady[i] {
+                i += 1;
+            }
+            match self.stretch(a0, i) {
+                Ok(p) => out.push(p),
+                Err(note) => notes.extend(note),
+            }
+        }
+        (out, notes)
+    }
+
+    /// Replace the detected points of `out` by the marked windows, if there are any.
+    fn apply_marks(&self, out: &mut Vec<Plateau>, events: &[EventRow], notes: &mut Vec<PlateauNote>) {
+        let (marked, mark_notes) = marked_windows_explained(events);
+        notes.extend(mark_notes);
+        let n = self.n();
+        let t_run = n as f64 * self.bin_s;
+        if marked.is_empty() {
+            return;
+        }
         // Keep the detected wind-off windows (zeros); the marks are the points.
         out.retain(|p| p.kind == PlateauKind::WindOff);
         for (t0, t1) in marked {
             if t0 < 0.0 || t1 > t_run {
-                notes.push(format!(
-                    "the marked window {t0:.1} s to {t1:.1} s reaches outside the run (0 to {t_run:.1} s){}",
-                    if t0 >= t_run || t1 <= 0.0 {
-                        "; it is ignored"
-                    } else {
-                        "; only its part inside is used"
-                    }
-                ));
+                notes.push(PlateauNote::MarkOutsideRun {
+                    window_s: (t0, t1),
+                    t_run_s: t_run,
+                    ignored: t0 >= t_run || t1 <= 0.0,
+                });
             }
-            let a = bin_index(t0, bin_s).min(n);
-            let b = bin_index(t1, bin_s).min(n);
+            let a = bin_index(t0, self.bin_s).min(n);
+            let b = bin_index(t1, self.bin_s).min(n);
             if b <= a {
                 continue;
             }
-            let p = window_of(bins, bin_s, cfg, a, b, PlateauSource::Marked);
+            let p = window_of(self.bins, self.bin_s, self.cfg, a, b, PlateauSource::Marked);
             if p.q_pa.is_finite() {
                 out.push(p);
             } else {
-                notes.push(format!(
-                    "the marked window {t0:.1} s to {t1:.1} s holds no tunnel samples; it makes no point"
-                ));
+                notes.push(PlateauNote::MarkWithoutSamples { window_s: (t0, t1) });
             }
         }
         out.sort_by(|x, y| x.t_start_s.total_cmp(&y.t_start_s));
     }
+}
+
+/// As [`find_plateaus`], and say why each steady stretch of q with the
+/// wind on that made no plateau was dropped (too short after trimming, cut
+/// by a gap in the tunnel stream), and what is wrong with any `mark`
+/// events (a start with no end, an end with no start, an end before its
+/// start, a window outside the run).
+pub fn find_plateaus_explained(
+    bins: &[TunnelBin],
+    bin_s: f64,
+    cfg: &TunnelConfig,
+    events: &[EventRow],
+) -> (Vec<Plateau>, Vec<PlateauNote>) {
+    if bins.is_empty() {
+        return (Vec::new(), marked_windows_explained(events).1);
+    }
+    let trace = Trace::new(bins, bin_s, cfg);
+    let (mut out, mut notes) = trace.detected();
+    trace.apply_marks(&mut out, events, &mut notes);
     (out, notes)
 }
 
@@ -334,10 +502,10 @@ pub fn marked_windows(events: &[EventRow]) -> Vec<(f64, f64)> {
     marked_windows_explained(events).0
 }
 
-/// As [`marked_windows`], with what is wrong with the marks in words: a
-/// start with no end (or followed by another start), an end with no start,
-/// an end at or before its start. Those marks make no window.
-pub fn marked_windows_explained(events: &[EventRow]) -> (Vec<(f64, f64)>, Vec<String>) {
+/// As [`marked_windows`], with what is wrong with the marks: a start with
+/// no end (or followed by another start), an end with no start, an end at
+/// or before its start. Those marks make no window.
+pub fn marked_windows_explained(events: &[EventRow]) -> (Vec<(f64, f64)>, Vec<PlateauNote>) {
     let mut out = Vec::new();
     let mut notes = Vec::new();
     let mut open: Option<f64> = None;
@@ -345,25 +513,19 @@ pub fn marked_windows_explained(events: &[EventRow]) -> (Vec<(f64, f64)>, Vec<St
         let d = e.detail.trim().to_ascii_lowercase();
         if d.starts_with("start") || d.starts_with("begin") {
             if let Some(t0) = open {
-                notes.push(format!(
-                    "the mark `start` at {t0:.1} s has no `end` before the next `start` at {:.1} s; it is ignored",
-                    e.t_s
-                ));
+                notes.push(PlateauNote::MarkStartBeforeNextStart { start_s: t0, next_s: e.t_s });
             }
             open = Some(e.t_s);
         } else if d.starts_with("end") || d.starts_with("stop") {
             match open.take() {
                 Some(t0) if e.t_s > t0 => out.push((t0, e.t_s)),
-                Some(t0) => notes.push(format!(
-                    "the mark `end` at {:.1} s is not after its `start` at {t0:.1} s (inverted); the window is ignored",
-                    e.t_s
-                )),
-                None => notes.push(format!("the mark `end` at {:.1} s has no `start`; it is ignored", e.t_s)),
+                Some(t0) => notes.push(PlateauNote::MarkInverted { end_s: e.t_s, start_s: t0 }),
+                None => notes.push(PlateauNote::MarkEndWithoutStart { end_s: e.t_s }),
             }
         }
     }
     if let Some(t0) = open {
-        notes.push(format!("the mark `start` at {t0:.1} s has no `end`; it is ignored"));
+        notes.push(PlateauNote::MarkStartWithoutEnd { start_s: t0 });
     }
     (out, notes)
 }
@@ -480,12 +642,20 @@ mod tests {
         let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[]);
         assert_eq!(p.iter().filter(|p| p.kind == PlateauKind::Point).count(), 1, "{p:#?}");
         assert_eq!(notes.len(), 1, "{notes:#?}");
+        let PlateauNote::StretchTooShort { q_pa, left_s, min_hold_s, cut, .. } = notes[0] else {
+            panic!("{notes:?}")
+        };
         assert!(
-            notes[0].starts_with("the steady stretch at q = 19")
-                || notes[0].starts_with("the steady stretch at q = 20"),
+            (190.0..210.0).contains(&q_pa) && left_s < 5.0 && min_hold_s == 5.0 && cut.is_none(),
             "{notes:?}"
         );
-        assert!(notes[0].contains("shorter than `min_hold_s` = 5 s"), "{notes:?}");
+        let text = notes[0].to_string();
+        assert!(
+            text.starts_with("the steady stretch at q = 19")
+                || text.starts_with("the steady stretch at q = 20"),
+            "{text}"
+        );
+        assert!(text.contains("shorter than `min_hold_s` = 5 s"), "{text}");
         // A 30 s hold cut in two by a 20 s gap in the tunnel stream: pieces too short, the gap named.
         let mut bins = stepped(&[(0.0, 12.0), (300.0, 40.0), (0.0, 12.0)]);
         for b in &mut bins[250..450] {
@@ -493,14 +663,19 @@ mod tests {
         }
         let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[]);
         assert!(p.iter().all(|p| p.kind == PlateauKind::WindOff), "{p:#?}");
-        assert!(
-            notes.iter().any(|n| n.contains("ends at a gap in the tunnel stream at 25.0 s")),
-            "{notes:#?}"
-        );
-        assert!(
-            notes.iter().any(|n| n.contains("starts after a gap in the tunnel stream that ends at 45.0 s")),
-            "{notes:#?}"
-        );
+        let cuts: Vec<_> = notes
+            .iter()
+            .filter_map(|n| match n {
+                PlateauNote::StretchTooShort { cut: Some(c), .. } => Some(*c),
+                _ => None,
+            })
+            .collect();
+        let near = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        assert!(cuts.iter().any(|c| matches!(c, GapCut::EndsAtGap(t) if near(*t, 25.0))), "{notes:#?}");
+        assert!(cuts.iter().any(|c| matches!(c, GapCut::StartsAfterGap(t) if near(*t, 45.0))), "{notes:#?}");
+        let all = notes.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n");
+        assert!(all.contains("ends at a gap in the tunnel stream at 25.0 s"), "{all}");
+        assert!(all.contains("starts after a gap in the tunnel stream that ends at 45.0 s"), "{all}");
         // A clean run has nothing to say.
         let bins = stepped(&[(0.0, 15.0), (100.0, 30.0), (300.0, 30.0), (0.0, 15.0)]);
         assert!(find_plateaus_explained(&bins, 0.1, &cfg, &[]).1.is_empty());
@@ -523,7 +698,21 @@ mod tests {
             ev(85.0, "start e"), // never ended
         ];
         let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &events);
-        let all = notes.join("\n");
+        assert_eq!(
+            notes[..4],
+            [
+                PlateauNote::MarkEndWithoutStart { end_s: 2.0 },
+                PlateauNote::MarkStartBeforeNextStart { start_s: 20.0, next_s: 25.0 },
+                PlateauNote::MarkInverted { end_s: 45.0, start_s: 50.0 },
+                PlateauNote::MarkStartWithoutEnd { start_s: 85.0 },
+            ]
+        );
+        assert!(
+            matches!(notes[4], PlateauNote::MarkOutsideRun { window_s: (80.0, 500.0), t_run_s, ignored: false }
+                if (t_run_s - 90.0).abs() < 1e-9),
+            "{notes:?}"
+        );
+        let all = notes.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n");
         for want in [
             "the mark `end` at 2.0 s has no `start`",
             "the mark `start` at 20.0 s has no `end` before the next `start` at 25.0 s",

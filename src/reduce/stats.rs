@@ -98,20 +98,42 @@ pub fn batch_estimate(values: &[f64], weights: &[f64], m: usize) -> BatchEstimat
 /// that, the candidate with the least autocorrelation (the longest batches
 /// still giving 3 or more).
 pub fn choose_batch(values: &[f64], weights: &[f64]) -> usize {
+    choose_batch_by(|m| {
+        let est = batch_estimate(values, weights, m);
+        (est.n_batches, est.lag1)
+    })
+}
+
+/// The batch-length rule of [`choose_batch`] (method of batch means: the
+/// batch means of [`BATCH_CANDIDATES`] bins tried in turn, the first with at
+/// least [`MIN_BATCHES`] batches and a lag-1 autocorrelation below
+/// [`MAX_LAG1`] taken; Law & Kelton, *Simulation Modeling and Analysis*,
+/// §9.5.3) for any series: `batches_of(m)` gives the number of batches of
+/// `m` bins and the lag-1 autocorrelation of their means. A point's
+/// coefficients use it on the coefficient formed batch by batch.
+pub fn choose_batch_by(mut batches_of: impl FnMut(usize) -> (usize, f64)) -> usize {
     let mut best: Option<(f64, usize)> = None;
     for &m in &BATCH_CANDIDATES {
-        let est = batch_estimate(values, weights, m);
-        if est.n_batches < 3 {
+        let (n_batches, lag1) = batches_of(m);
+        if n_batches < 3 {
             break;
         }
-        if est.n_batches >= MIN_BATCHES && est.lag1 < MAX_LAG1 {
+        if n_batches >= MIN_BATCHES && lag1 < MAX_LAG1 {
             return m;
         }
-        if best.is_none_or(|(l, _)| est.lag1 < l) {
-            best = Some((est.lag1, m));
+        if best.is_none_or(|(l, _)| lag1 < l) {
+            best = Some((lag1, m));
         }
     }
     best.map_or(1, |(_, m)| m)
+}
+
+/// Sample variance of `n` values from their sum and sum of squares, as a
+/// bin keeps them: s² = (Σx²/n − x̄²)·n/(n − 1) (GUM, JCGM 100:2008, eq. 4),
+/// never negative (rounding of the one-pass form).
+pub fn variance_from_sums(n: f64, sum: f64, sum_sq: f64) -> f64 {
+    let m = sum / n;
+    ((sum_sq / n - m * m) * n / (n - 1.0)).max(0.0)
 }
 
 /// Student's t for 95 % two-sided coverage at `dof` degrees of freedom (1.96 when infinite).
@@ -132,7 +154,8 @@ pub fn welch_satterthwaite(components: &[(f64, f64)]) -> f64 {
 }
 
 /// Standard uncertainty of a rectangular distribution of full width `r`
-/// (a digital resolution step): r / (2√3) (GUM F.2.2.1).
+/// (a digital resolution step): r / (2√3) = r/√12 (GUM, JCGM 100:2008,
+/// 4.3.7 and F.2.2.1). The one formula for the reduction and the planner.
 pub fn resolution_u(r: f64) -> f64 {
     r / (2.0 * 3f64.sqrt())
 }
@@ -206,6 +229,30 @@ mod tests {
         // White noise: batch length 1 is accepted.
         let white = ar1(5_000, 0.0, 3);
         assert_eq!(choose_batch(&white, &vec![1.0; 5_000]), 1);
+    }
+
+    #[test]
+    fn one_pass_variance_matches_two_pass() {
+        let x = [1.0, 2.0, 4.0, 7.0];
+        let (_, var) = mean_var(&x);
+        let (sum, sum_sq) = (x.iter().sum::<f64>(), x.iter().map(|a| a * a).sum::<f64>());
+        assert!((variance_from_sums(4.0, sum, sum_sq) - var).abs() < 1e-12);
+        assert!((var - 7.0).abs() < 1e-12, "mean 3.5, squares 6.25+2.25+0.25+12.25 = 21, / 3");
+        // A constant whose one-pass variance rounds below zero is 0, not negative.
+        let v = variance_from_sums(3.0, 0.3, 0.029_999_999_999);
+        assert!((0.0..1e-12).contains(&v), "{v}");
+    }
+
+    #[test]
+    fn the_batch_rule_takes_the_first_uncorrelated_length() {
+        // Correlated until 5 bins per batch: 5 is taken.
+        let lag = |m: usize| (1000 / m, if m < 5 { 0.5 } else { 0.1 });
+        assert_eq!(choose_batch_by(lag), 5);
+        // Never uncorrelated: the least correlated while at least 3 batches remain.
+        let lag = |m: usize| (100 / m, 1.0 / m as f64 + 0.3);
+        assert_eq!(choose_batch_by(lag), 30, "100/50 = 2 batches is too few");
+        // Too few batches from the start: 1.
+        assert_eq!(choose_batch_by(|_| (2, 0.0)), 1);
     }
 
     #[test]

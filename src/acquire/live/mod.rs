@@ -43,7 +43,9 @@ use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::plan::Schedule;
 use crate::record::{EventKind, EventRow, LoadcellSample, RunKind, RunMeta, TunnelSample};
 use crate::reduce::bins::{Binned, DEFAULT_BIN_S, LoadcellBin, TunnelBin, bin_index};
-use crate::reduce::campaign::{PointGeometry, model_points, moment_centre_of, reduce_binned};
+use crate::reduce::campaign::{
+    PointGeometry, ReadRun, RunContext, model_points, moment_centre_of, reduce_binned,
+};
 use crate::reduce::plateau::steady_tolerance;
 use crate::reduce::tare::TareCurve;
 use crate::reduce::{PointResult, RunReduction};
@@ -241,30 +243,7 @@ fn setpoints_without(schedule: &Schedule, q_pa: &[f64], tunnel: &TunnelConfig) -
 /// §8): one per planned set-point without a reduced point, naming the run
 /// and the set-point. `points` may hold other runs' points too.
 pub fn schedule_warnings(run: &RunReduction, points: &[PointResult], tunnel: &TunnelConfig) -> Vec<String> {
-    let Some(file) = run.meta.extra.get("schedule").and_then(|v| v.as_str()) else { return Vec::new() };
-    let id = &run.meta.run_id;
-    let path = run.dir.join(file);
-    let schedule = match crate::plan::load_schedule(&path) {
-        Ok(s) => s,
-        Err(e) => {
-            return vec![format!(
-                "{id}: its schedule cannot be read, so planned points are not checked: {e}"
-            )];
-        }
-    };
-    let mine: Vec<PointResult> = points.iter().filter(|p| &p.run_id == id).cloned().collect();
-    setpoints_without_point(&schedule, &mine, tunnel)
-        .into_iter()
-        .map(|k| {
-            let sp = &schedule.setpoints[k - 1];
-            format!(
-                "{id}: planned set-point {k} (q {:.1} Pa, {:.2} psf, hold {} s) has no reduced point",
-                sp.q_pa,
-                units::pa_to_psf(sp.q_pa),
-                sp.hold_s
-            )
-        })
-        .collect()
+    crate::reduce::points::schedule_warnings(run, points, tunnel).iter().map(ToString::to_string).collect()
 }
 
 /// The pre-flight summary printed before recording: what will be recorded,
@@ -516,17 +495,15 @@ impl Console {
         events: Vec<EventRow>,
     ) -> (Vec<PointResult>, Vec<f64>, Option<[f64; 6]>) {
         let s = &self.setup;
-        let Ok(run) = reduce_binned(
-            s.meta.clone(),
-            Path::new("."),
-            lc,
-            tn,
-            events,
-            &s.tunnel,
-            &s.models,
-            DEFAULT_BIN_S,
-            self.range,
-        ) else {
+        let ctx = RunContext {
+            run_dir: Path::new("."),
+            tunnel: &s.tunnel,
+            models: &s.models,
+            bin_s: DEFAULT_BIN_S,
+            range: self.range,
+        };
+        let read = ReadRun { meta: s.meta.clone(), loadcell: lc, tunnel: tn, events };
+        let Ok(run) = reduce_binned(read, &ctx) else {
             return (Vec::new(), Vec::new(), None);
         };
         let zero = run.drift.start.map(|z| z.mean);

@@ -156,9 +156,7 @@ fn saturated_times(run: &RunReduction, range6: &[f64; 6]) -> Vec<f64> {
         .bins
         .iter()
         .enumerate()
-        .filter(|(_, b)| {
-            b.n > 0 && (0..6).any(|i| b.max[i].abs() >= range6[i] || b.min[i].abs() >= range6[i])
-        })
+        .filter(|(_, b)| crate::reduce::run::bin_saturated(b, range6))
         .map(|(k, _)| (k as f64 + 0.5) * bin_s)
         .collect()
 }

@@ -1,0 +1,120 @@
+//! Finding a campaign's runs and its configuration.
+//!
+//! Runs are the sub-folders of a campaign holding a `run.toml` (or the runs
+//! of a Parquet archive); every other sub-folder is named in a warning, so
+//! a run that is not reduced is never silent. The tunnel configuration
+//! comes from (first found) the command line, the campaign's
+//! `campaign.toml` key `tunnel`, or the built-in NCSU tunnel; the model
+//! catalogue from `campaign.toml`'s `models` or the built-in one. A run's
+//! load-cell range (the bound of a physical sample and of saturation) comes
+//! from its calibration file when one can be read.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+
+use crate::config::{ModelCatalogue, TunnelConfig};
+use crate::record::{self, RunMeta};
+
+use super::campaign::ReduceOptions;
+use super::warning::{NotARun, Warning};
+
+/// The run folders of a campaign, sorted by name.
+pub fn find_runs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    Ok(find_runs_explained(dir)?.0)
+}
+
+/// The run folders of a campaign, sorted by name, and a warning for each
+/// other sub-folder (one without a `run.toml`, or whose `run.toml` is not a
+/// regular file), naming it: a run that is not reduced is never silent.
+pub fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<Warning>)> {
+    if let Some(runs) = crate::archive::run_dirs(dir)? {
+        return Ok((runs, Vec::new())); // a Parquet archive: `<archive>/<run_id>` per run
+    }
+    if !dir.is_dir() {
+        bail!("{}: not a campaign folder (expected a folder of runs, each with a run.toml)", dir.display());
+    }
+    let mut runs = Vec::new();
+    let mut skipped = Vec::new();
+    for e in std::fs::read_dir(dir).with_context(|| format!("{}: cannot list", dir.display()))? {
+        let p = e.with_context(|| format!("{}: cannot list", dir.display()))?.path();
+        if !p.is_dir() {
+            continue;
+        }
+        let toml = p.join(record::RUN_TOML);
+        if toml.is_file() {
+            runs.push(p);
+        } else {
+            let reason = match record::special_file_kind(&toml) {
+                Some(what) => NotARun::SpecialRunToml(what.to_owned()),
+                None => NotARun::NoRunToml,
+            };
+            skipped.push((p, reason));
+        }
+    }
+    runs.sort();
+    skipped.sort_by(|a, b| a.0.cmp(&b.0));
+    if runs.is_empty() {
+        bail!("{}: no runs found (expected sub-folders with a run.toml)", dir.display());
+    }
+    let warnings =
+        skipped.into_iter().map(|(folder, reason)| Warning::FolderNotReduced { folder, reason }).collect();
+    Ok((runs, warnings))
+}
+
+/// The load cell's rated range of a run, N and N·m: the `max` of its
+/// calibration file (run.toml `calibration`, looked up as written, then
+/// beside the run and in the campaign folder) when it can be read, else the
+/// tunnel file's `loadcell_range_*`. The second value says which.
+pub fn loadcell_range(meta: &RunMeta, run_dir: &Path, tunnel: &TunnelConfig) -> ([f64; 6], Option<PathBuf>) {
+    if let Some(cal) = &meta.calibration {
+        let p = Path::new(cal);
+        let mut candidates = vec![p.to_path_buf(), run_dir.join(p)];
+        if let Some(parent) = run_dir.parent() {
+            candidates.push(parent.join(p));
+        }
+        for c in candidates {
+            if c.is_file()
+                && let Ok(cal) = crate::calibration::Calibration::load(&c)
+            {
+                let r = cal.max_si();
+                if r.iter().all(|x| x.is_finite() && *x > 0.0) {
+                    return (r, Some(c));
+                }
+            }
+        }
+    }
+    (tunnel.range6(), None)
+}
+
+/// Campaign-level configuration: tunnel, where it came from, and model catalogue.
+pub fn campaign_config(
+    dir: &Path,
+    opts: &ReduceOptions,
+) -> anyhow::Result<(TunnelConfig, String, ModelCatalogue)> {
+    let ctoml = dir.join(record::CAMPAIGN_TOML);
+    let table = if ctoml.exists() { Some(record::read_table(&ctoml)?) } else { None };
+    for k in ["tunnel", "models"] {
+        if let Some(v) = table.as_ref().and_then(|t| t.get(k))
+            && !v.is_str()
+        {
+            bail!(
+                "{}: key `{k}` is a {} (`{v}`), expected a string: the path of the {} file, relative to the campaign folder",
+                ctoml.display(),
+                v.type_str(),
+                if k == "tunnel" { "tunnel" } else { "model catalogue" }
+            );
+        }
+    }
+    let key = |k: &str| table.as_ref().and_then(|t| t.get(k)).and_then(|v| v.as_str()).map(|s| dir.join(s));
+    let tunnel_path = opts.tunnel.clone().or_else(|| key("tunnel"));
+    let (tunnel, source) = match tunnel_path {
+        Some(p) => (TunnelConfig::load(&p)?, p.display().to_string()),
+        None => (TunnelConfig::ncsu(), "built-in calibration/ncsu-subsonic.toml".to_owned()),
+    };
+    let models = match opts.models.clone().or_else(|| key("models")) {
+        Some(p) => ModelCatalogue::load(&p)?,
+        None => ModelCatalogue::builtin(),
+    };
+    Ok((tunnel, source, models))
+}
