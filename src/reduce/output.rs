@@ -7,8 +7,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
-use super::campaign::CampaignResult;
-use super::plateau::PlateauKind;
+use super::PointResult;
+use super::campaign::{CampaignResult, RunReduction};
+use super::plateau::{Plateau, PlateauKind};
 use crate::units;
 
 /// The columns of `results.csv`: the contract's first, then extras.
@@ -161,121 +162,128 @@ pub fn write_results_json(res: &CampaignResult, path: &Path) -> anyhow::Result<(
     std::fs::write(path, text + "\n").with_context(|| format!("{}: cannot write", path.display()))
 }
 
+/// The columns of `diagnostics.csv`.
+const DIAGNOSTICS_COLUMNS: [&str; 33] = [
+    "run_id",
+    "kind",
+    "plateau",
+    "point",
+    "source",
+    "t_start_s",
+    "t_end_s",
+    "q_pa",
+    "samples_loadcell",
+    "samples_tunnel",
+    "lost_loadcell",
+    "gaps_in_window",
+    "batch_s",
+    "n_batches",
+    "n_eff",
+    "dof_eff",
+    "k95",
+    "u_cd_stat",
+    "u_cd_q",
+    "u_cd_res",
+    "u_cd_zero",
+    "u_cd_tare",
+    "u_cd_area",
+    "zero_fx_n",
+    "zero_fy_n",
+    "zero_fz_n",
+    "tare",
+    "tare_fx_n",
+    "tare_fy_n",
+    "tare_fz_n",
+    "tare_q_min_pa",
+    "tare_q_max_pa",
+    "drift_corrected",
+];
+
 /// Write `diagnostics.csv`: every plateau of every run, with what was done to it.
 pub fn write_diagnostics(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
     let mut w = csv::Writer::from_path(path).with_context(|| format!("{}: cannot create", path.display()))?;
-    w.write_record([
-        "run_id",
-        "kind",
-        "plateau",
-        "point",
-        "source",
-        "t_start_s",
-        "t_end_s",
-        "q_pa",
-        "samples_loadcell",
-        "samples_tunnel",
-        "lost_loadcell",
-        "gaps_in_window",
-        "batch_s",
-        "n_batches",
-        "n_eff",
-        "dof_eff",
-        "k95",
-        "u_cd_stat",
-        "u_cd_q",
-        "u_cd_res",
-        "u_cd_zero",
-        "u_cd_tare",
-        "u_cd_area",
-        "zero_fx_n",
-        "zero_fy_n",
-        "zero_fz_n",
-        "tare",
-        "tare_fx_n",
-        "tare_fy_n",
-        "tare_fz_n",
-        "tare_q_min_pa",
-        "tare_q_max_pa",
-        "drift_corrected",
-    ])?;
-    let tare_range = |id: &Option<String>| {
-        id.as_ref()
-            .and_then(|id| res.runs.iter().find(|r| &r.meta.run_id == id))
-            .and_then(|r| r.tare_curve.as_ref())
-            .and_then(|c| c.q_range())
-    };
+    w.write_record(DIAGNOSTICS_COLUMNS)?;
     for run in &res.runs {
         for (i, p) in run.plateaus.iter().enumerate() {
-            let kind = match p.kind {
-                PlateauKind::WindOff => "wind-off",
-                PlateauKind::Point => "point",
-                PlateauKind::BelowMinQ => "below-min-q",
-            };
-            let gaps = run.loadcell.gaps.iter().filter(|g| g.t_s >= p.t_start_s && g.t_s < p.t_end_s).count();
-            let pt = res.points.iter().find(|r| {
-                r.campaign == run.campaign
-                    && r.run_id == run.meta.run_id
-                    && (r.t_start_s - p.t_start_s).abs() < 1e-9
-            });
-            let mut row = vec![
-                run.meta.run_id.clone(),
-                kind.to_owned(),
-                (i + 1).to_string(),
-                pt.map(|r| r.point.to_string()).unwrap_or_default(),
-                format!("{:?}", p.source).to_lowercase(),
-                format!("{:.1}", p.t_start_s),
-                format!("{:.1}", p.t_end_s),
-                sig(p.q_pa, 6),
-            ];
-            match pt {
-                Some(r) => {
-                    let range = tare_range(&r.tare_run);
-                    row.extend([
-                        r.samples_loadcell.to_string(),
-                        r.samples_tunnel.to_string(),
-                        r.lost_loadcell.to_string(),
-                        gaps.to_string(),
-                        format!("{}", r.batch_s),
-                        r.n_batches.to_string(),
-                        sig(r.n_eff, 4),
-                        sig(r.dof_eff, 4),
-                        sig(r.k95, 4),
-                        g(r.u_cd_stat),
-                        g(r.u_cd_q),
-                        g(r.u_cd_res),
-                        g(r.u_cd_zero),
-                        g(r.u_cd_tare),
-                        g(r.u_cd_area),
-                        g(r.zero_removed_n[0]),
-                        g(r.zero_removed_n[1]),
-                        g(r.zero_removed_n[2]),
-                        r.tare.as_str().to_owned(),
-                        g(r.tare_removed_n[0]),
-                        g(r.tare_removed_n[1]),
-                        g(r.tare_removed_n[2]),
-                        range.map(|r| sig(r.0, 6)).unwrap_or_default(),
-                        range.map(|r| sig(r.1, 6)).unwrap_or_default(),
-                        r.drift_corrected.to_string(),
-                    ]);
-                }
-                None => {
-                    let (n_lc, _, _) = super::bins::sum_loadcell(&run.loadcell.bins, p.bin_start, p.bin_end);
-                    let n_tn: u64 = run.tunnel.bins
-                        [p.bin_start.min(run.tunnel.bins.len())..p.bin_end.min(run.tunnel.bins.len())]
-                        .iter()
-                        .map(|b| b.n as u64)
-                        .sum();
-                    row.extend([n_lc.to_string(), n_tn.to_string(), String::new(), gaps.to_string()]);
-                    row.extend(std::iter::repeat_n(String::new(), 20));
-                    row.push(run.drift.corrected().to_string());
-                }
-            }
-            w.write_record(&row)?;
+            w.write_record(diagnostics_row(res, run, i, p))?;
         }
     }
     w.flush()?;
     Ok(())
+}
+
+/// The row of `diagnostics.csv` of plateau `i` (0-based) of a run.
+fn diagnostics_row(res: &CampaignResult, run: &RunReduction, i: usize, p: &Plateau) -> Vec<String> {
+    let kind = match p.kind {
+        PlateauKind::WindOff => "wind-off",
+        PlateauKind::Point => "point",
+        PlateauKind::BelowMinQ => "below-min-q",
+    };
+    let gaps = run.loadcell.gaps.iter().filter(|g| g.t_s >= p.t_start_s && g.t_s < p.t_end_s).count();
+    let pt = res.points.iter().find(|r| {
+        r.campaign == run.campaign && r.run_id == run.meta.run_id && (r.t_start_s - p.t_start_s).abs() < 1e-9
+    });
+    let mut row = vec![
+        run.meta.run_id.clone(),
+        kind.to_owned(),
+        (i + 1).to_string(),
+        pt.map(|r| r.point.to_string()).unwrap_or_default(),
+        format!("{:?}", p.source).to_lowercase(),
+        format!("{:.1}", p.t_start_s),
+        format!("{:.1}", p.t_end_s),
+        sig(p.q_pa, 6),
+    ];
+    match pt {
+        Some(r) => row.extend(point_diagnostics(res, r, gaps)),
+        None => {
+            let (n_lc, _, _) = super::bins::sum_loadcell(&run.loadcell.bins, p.bin_start, p.bin_end);
+            let tn = &run.tunnel.bins;
+            let n_tn: u64 =
+                tn[p.bin_start.min(tn.len())..p.bin_end.min(tn.len())].iter().map(|b| b.n as u64).sum();
+            row.extend([n_lc.to_string(), n_tn.to_string(), String::new(), gaps.to_string()]);
+            row.extend(std::iter::repeat_n(String::new(), 20));
+            row.push(run.drift.corrected().to_string());
+        }
+    }
+    row
+}
+
+/// The diagnostics of a plateau that made point `r`: samples, batches, the
+/// budget of u_cd, the zero and the tare removed.
+fn point_diagnostics(res: &CampaignResult, r: &PointResult, gaps: usize) -> [String; 25] {
+    let range = r
+        .tare_run
+        .as_ref()
+        .and_then(|id| res.runs.iter().find(|x| &x.meta.run_id == id))
+        .and_then(|x| x.tare_curve.as_ref())
+        .and_then(|c| c.q_range());
+    [
+        r.samples_loadcell.to_string(),
+        r.samples_tunnel.to_string(),
+        r.lost_loadcell.to_string(),
+        gaps.to_string(),
+        format!("{}", r.batch_s),
+        r.n_batches.to_string(),
+        sig(r.n_eff, 4),
+        sig(r.dof_eff, 4),
+        sig(r.k95, 4),
+        g(r.u_cd_stat),
+        g(r.u_cd_q),
+        g(r.u_cd_res),
+        g(r.u_cd_zero),
+        g(r.u_cd_tare),
+        g(r.u_cd_area),
+        g(r.zero_removed_n[0]),
+        g(r.zero_removed_n[1]),
+        g(r.zero_removed_n[2]),
+        r.tare.as_str().to_owned(),
+        g(r.tare_removed_n[0]),
+        g(r.tare_removed_n[1]),
+        g(r.tare_removed_n[2]),
+        range.map(|r| sig(r.0, 6)).unwrap_or_default(),
+        range.map(|r| sig(r.1, 6)).unwrap_or_default(),
+        r.drift_corrected.to_string(),
+    ]
 }
 
 /// Write `runs.csv`: the inventory of every run.

@@ -312,8 +312,59 @@ impl Warning {
     }
 }
 
-fn plural(n: u64) -> &'static str {
-    if n == 1 { "" } else { "s" }
+impl MissingZero {
+    fn as_text(self) -> &'static str {
+        match self {
+            MissingZero::Closing => {
+                "no closing wind-off window: zero taken from the opening one alone, not drift-corrected"
+            }
+            MissingZero::Opening => "no opening wind-off window: zero from the closing one alone",
+            MissingZero::Both => {
+                "no wind-off window at either end: no zero removed beyond the recorder's bias"
+            }
+        }
+    }
+}
+
+/// The text of [`Warning::NonPhysicalSamples`]: the first three named.
+fn fmt_rejected(f: &mut fmt::Formatter<'_>, file: &str, count: u64, first: &[Rejected]) -> fmt::Result {
+    let shown: Vec<String> =
+        first.iter().take(3).map(|r| format!("line {} (t = {:.4} s): {}", r.line, r.t_s, r.reason)).collect();
+    let more = count - shown.len() as u64;
+    write!(
+        f,
+        "{file}: {count} non-physical sample{} left out of the reduction: {}",
+        if count == 1 { "" } else { "s" },
+        shown.join("; ")
+    )?;
+    if more > 0 {
+        write!(f, "; and {more} more")?;
+    }
+    Ok(())
+}
+
+/// The text of [`Warning::TareNotFound`].
+fn fmt_tare_not_found(
+    f: &mut fmt::Formatter<'_>,
+    source: &TareSource,
+    named: &str,
+    ambiguous: bool,
+    tares: &[String],
+) -> fmt::Result {
+    match source {
+        TareSource::CommandLine => f.write_str("--tare")?,
+        TareSource::RunToml(p) => write!(f, "key `tare_run` in {}", p.display())?,
+    }
+    write!(
+        f,
+        " names `{named}`, which is {} (tare runs of this campaign: {}); reduced without a tare, every point flagged `missing`",
+        if ambiguous {
+            "a tare run in several campaigns: write CAMPAIGN/RUN"
+        } else {
+            "not a tare run of the campaigns given"
+        },
+        if tares.is_empty() { "none".to_owned() } else { tares.join(", ") }
+    )
 }
 
 impl fmt::Display for Warning {
@@ -329,35 +380,12 @@ impl fmt::Display for Warning {
                     NotARun::SpecialRunToml(what) => write!(f, "its run.toml is {what}, not a regular file"),
                 }
             }
-            Warning::NonPhysicalSamples { file, count, first, .. } => {
-                let shown: Vec<String> = first
-                    .iter()
-                    .take(3)
-                    .map(|r| format!("line {} (t = {:.4} s): {}", r.line, r.t_s, r.reason))
-                    .collect();
-                let more = count - shown.len() as u64;
-                write!(
-                    f,
-                    "{file}: {count} non-physical sample{} left out of the reduction: {}",
-                    plural(*count),
-                    shown.join("; ")
-                )?;
-                if more > 0 {
-                    write!(f, "; and {more} more")?;
-                }
-                Ok(())
-            }
+            Warning::NonPhysicalSamples { file, count, first, .. } => fmt_rejected(f, file, *count, first),
             Warning::LimitsFromTunnelFile { .. } => f.write_str(
                 "load-cell limits are twice the tunnel file's `loadcell_range_n`/`loadcell_range_nm` (run.toml names no readable calibration file)",
             ),
             Warning::Plateau { note, .. } => write!(f, "{note}"),
-            Warning::MissingZero { missing, .. } => f.write_str(match missing {
-                MissingZero::Closing => {
-                    "no closing wind-off window: zero taken from the opening one alone, not drift-corrected"
-                }
-                MissingZero::Opening => "no opening wind-off window: zero from the closing one alone",
-                MissingZero::Both => "no wind-off window at either end: no zero removed beyond the recorder's bias",
-            }),
+            Warning::MissingZero { missing, .. } => f.write_str(missing.as_text()),
             Warning::PartialLastLine { .. } => f.write_str(
                 "a stream ends in a partial line (recorder stopped mid-write); read up to the last whole line",
             ),
@@ -392,20 +420,7 @@ impl fmt::Display for Warning {
                 crate::units::pa_to_psf(*q_pa)
             ),
             Warning::TareNotFound { source, named, ambiguous, tares, .. } => {
-                match source {
-                    TareSource::CommandLine => f.write_str("--tare")?,
-                    TareSource::RunToml(p) => write!(f, "key `tare_run` in {}", p.display())?,
-                }
-                write!(
-                    f,
-                    " names `{named}`, which is {} (tare runs of this campaign: {}); reduced without a tare, every point flagged `missing`",
-                    if *ambiguous {
-                        "a tare run in several campaigns: write CAMPAIGN/RUN"
-                    } else {
-                        "not a tare run of the campaigns given"
-                    },
-                    if tares.is_empty() { "none".to_owned() } else { tares.join(", ") }
-                )
+                fmt_tare_not_found(f, source, named, *ambiguous, tares)
             }
             Warning::NoTareAtAttitude { count, alpha_deg, beta_deg, .. } => write!(
                 f,
@@ -433,5 +448,55 @@ impl fmt::Display for Warning {
                 crate::units::pa_to_psf(*q_pa)
             ),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_campaign_and_the_run_come_first() {
+        let w = Warning::NoPoint { run: RunRef::new("kite"), min_q_psf: 1.2 };
+        assert_eq!(w.to_string(), "kite: no steady point at or above 1.2 psf");
+        let w = w.in_campaign("ted");
+        assert_eq!(w.run().and_then(|r| r.campaign.as_deref()), Some("ted"));
+        assert_eq!(w.to_string(), "ted: kite: no steady point at or above 1.2 psf");
+        let folder =
+            Warning::FolderNotReduced { folder: PathBuf::from("c/stray"), reason: NotARun::NoRunToml };
+        assert_eq!(folder.clone().in_campaign("ted"), folder, "a folder is not a run: no campaign tag");
+        assert_eq!(folder.to_string(), "folder c/stray is not reduced: it has no run.toml");
+    }
+
+    #[test]
+    fn rejected_samples_name_three_and_count_the_rest() {
+        let r = |line| Rejected { line, t_s: 1.5, reason: "T is NaN, not a number".into() };
+        let w = Warning::NonPhysicalSamples {
+            run: RunRef::new("m1"),
+            file: "tunnel.csv".into(),
+            count: 5,
+            first: vec![r(2), r(3), r(4), r(5)],
+        };
+        assert_eq!(
+            w.to_string(),
+            "m1: tunnel.csv: 5 non-physical samples left out of the reduction: line 2 (t = 1.5000 s): T is NaN, not a number; \
+             line 3 (t = 1.5000 s): T is NaN, not a number; line 4 (t = 1.5000 s): T is NaN, not a number; and 2 more"
+        );
+    }
+
+    #[test]
+    fn a_tare_not_found_says_where_it_was_named() {
+        let w = Warning::TareNotFound {
+            run: RunRef::new("kite"),
+            source: TareSource::CommandLine,
+            named: "ghost".into(),
+            ambiguous: false,
+            tares: vec![],
+        };
+        assert_eq!(
+            w.to_string(),
+            "kite: --tare names `ghost`, which is not a tare run of the campaigns given (tare runs of this campaign: none); \
+             reduced without a tare, every point flagged `missing`"
+        );
     }
 }
