@@ -158,7 +158,8 @@ pub fn results_json(res: &CampaignResult) -> serde_json::Value {
 
 /// Write `results.json` (see [`results_json`]).
 pub fn write_results_json(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
-    let text = serde_json::to_string_pretty(&results_json(res)).expect("numbers and strings serialise");
+    let text = serde_json::to_string_pretty(&results_json(res))
+        .with_context(|| format!("{}: cannot write the results as JSON", path.display()))?;
     std::fs::write(path, text + "\n").with_context(|| format!("{}: cannot write", path.display()))
 }
 
