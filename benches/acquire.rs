@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 use wtdaq::acquire::clock::RunClock;
 use wtdaq::acquire::source::Reading;
 use wtdaq::acquire::status::StreamStats;
-use wtdaq::acquire::stream::{BiasMode, Pipeline, StreamCfg, StreamKind};
+use wtdaq::acquire::stream::{BiasMode, GaugeCal, Pipeline, StreamCfg, StreamKind};
 use wtdaq::acquire::{AcquireConfig, acquire};
 use wtdaq::calibration::Calibration;
 use wtdaq::protocol::gauge::{self, FrameDecoder, GaugeReading};
@@ -62,8 +62,7 @@ fn codec() {
         kind: StreamKind::Loadcell,
         rate_hz: 1e6,
         window: 256,
-        cal: Some(cal),
-        bias: BiasMode::Start,
+        gauge: Some(GaugeCal { cal, bias: BiasMode::Start }),
         connect_timeout: Duration::from_secs(1),
         stall_timeout: Duration::from_secs(1),
     };

@@ -17,7 +17,7 @@ use tokio::sync::mpsc;
 
 use super::seq::Unwrap32;
 use super::source::{Note, Reading, Source, SourceError};
-use super::uri::{Format, Scheme, Uri};
+use super::uri::{Format, Instrument, StreamSetup};
 use crate::protocol::ati_ascii;
 use crate::protocol::gauge::{self, FrameDecoder, GaugeReading};
 use crate::protocol::lines::{Line, LineSplitter, shorten};
@@ -176,17 +176,14 @@ impl Decoder for AtiAsciiDecoder {
     }
 }
 
-/// The decoder for a URI's `format=`.
-pub fn decoder_for(uri: &Uri) -> Result<Box<dyn Decoder>, String> {
-    Ok(match uri.format {
-        Some(Format::TunnelText) => Box::new(TunnelTextDecoder::default()),
-        Some(Format::GaugeText) => Box::new(GaugeTextDecoder::default()),
-        Some(Format::GaugeFrames) => Box::new(GaugeFrameDecoder::default()),
-        Some(Format::AtiAscii) => Box::new(AtiAsciiDecoder::new(
-            CountsPerUnit::from_uri(uri)?.ok_or("ati-ascii needs `cpf=` and `cpt=`")?,
-        )),
-        None => return Err(format!("`{uri}` is not a byte stream")),
-    })
+/// The decoder for what a byte stream carries.
+pub fn decoder_for(stream: &StreamSetup) -> Box<dyn Decoder> {
+    match stream {
+        StreamSetup::Tunnel => Box::new(TunnelTextDecoder::default()),
+        StreamSetup::Gauge { format: Format::GaugeFrames, .. } => Box::new(GaugeFrameDecoder::default()),
+        StreamSetup::Gauge { .. } => Box::new(GaugeTextDecoder::default()),
+        StreamSetup::Ft { counts } => Box::new(AtiAsciiDecoder::new(*counts)),
+    }
 }
 
 impl Decoder for Box<dyn Decoder> {
@@ -219,24 +216,19 @@ pub struct ByteSource<D: Decoder> {
 }
 
 impl<D: Decoder> ByteSource<D> {
-    /// A source for a `tcp://` or `serial://` URI with this decoder.
-    pub fn new(uri: &Uri, decoder: D, timeout: Duration) -> Result<ByteSource<D>, String> {
-        let target = match &uri.scheme {
-            Scheme::Tcp(h) => Target::Tcp(h.clone()),
-            Scheme::Serial(p) => Target::Serial {
-                path: p.clone(),
-                baud: uri.param("baud").and_then(|b| b.parse().ok()).ok_or("`baud=` is required")?,
-            },
-            _ => return Err(format!("`{uri}` is not tcp:// or serial://")),
+    /// A source for a `tcp://` or `serial://` instrument with this decoder.
+    pub fn new(
+        instrument: &Instrument,
+        describe: String,
+        decoder: D,
+        timeout: Duration,
+    ) -> Result<ByteSource<D>, String> {
+        let target = match instrument {
+            Instrument::Tcp { addr, .. } => Target::Tcp(addr.clone()),
+            Instrument::Serial { device, baud, .. } => Target::Serial { path: device.clone(), baud: *baud },
+            _ => return Err(format!("`{describe}` is not tcp:// or serial://")),
         };
-        Ok(ByteSource {
-            target,
-            describe: uri.to_string(),
-            link: None,
-            decoder,
-            buf: vec![0; 1 << 16],
-            timeout,
-        })
+        Ok(ByteSource { target, describe, link: None, decoder, buf: vec![0; 1 << 16], timeout })
     }
 }
 

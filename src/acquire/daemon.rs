@@ -24,21 +24,25 @@ use tokio::sync::{broadcast, mpsc};
 
 use super::bytes::{ByteSource, Decoder, decoder_for};
 use super::clock::RunClock;
+use super::live::{Console, ConsoleSummary, LiveServer};
 use super::netft::NetftSource;
 use super::recorder::{Live, RecorderCtx, RecorderSummary, run_recorder};
 use super::replay::ReplaySource;
 use super::shutdown::Trigger;
 use super::source::{Note, Reading, Source, SourceError};
 use super::status::StreamStats;
-use super::stream::{BiasMode, Msg, Pipeline, Sink, StreamCfg, StreamKind, connect_with_retry, run_stream};
-use super::uri::{Format, Scheme, Uri};
-use crate::calibration::{Calibration, ToolTransform};
+use super::stream::{
+    BiasMode, GaugeCal, Msg, Pipeline, Sink, StreamCfg, StreamKind, StreamTask, connect_with_retry,
+    run_stream,
+};
+use super::uri::{Instrument, StreamSetup, Uri};
+use crate::calibration::Calibration;
+use crate::protocol::netft::CountsPerUnit;
 use crate::record::EventKind;
 use crate::record::{LoadcellUnits, RunMeta, RunWriter, WriterOptions};
 use crate::units::{ForceUnit, TorqueUnit};
 
-/// The fastest nominal sample rate accepted, Hz.
-pub const MAX_RATE_HZ: f64 = 1e6;
+pub use super::uri::MAX_RATE_HZ;
 
 /// Everything `wtdaq acquire` needs.
 #[derive(Debug, Clone)]
@@ -139,13 +143,21 @@ impl Source for AnySource {
     }
 }
 
+/// A gauge stream's calibration file: loaded, and where it came from.
+struct CalFile {
+    gauge: GaugeCal,
+    path: PathBuf,
+    sha256: String,
+}
+
 /// A stream ready to connect.
 struct Planned {
     uri: Uri,
+    kind: StreamKind,
     source: AnySource,
     rate_hz: f64,
-    cal: Option<(Arc<Calibration>, String, String)>,
-    bias: BiasMode,
+    window: usize,
+    cal: Option<CalFile>,
 }
 
 async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig) -> anyhow::Result<Planned> {
@@ -162,59 +174,66 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
         }
         _ => {}
     }
-    let per_try = cfg.connect_timeout.min(Duration::from_secs(2));
     let default_rate = match kind {
         StreamKind::Loadcell => meta.loadcell_rate_hz,
         StreamKind::Tunnel => meta.tunnel_rate_hz,
     };
-    let mut rate_hz =
-        uri.positive("rate").map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?.unwrap_or(default_rate);
-    if !(rate_hz > 0.0 && rate_hz <= MAX_RATE_HZ) {
+    if uri.rate_hz.is_none() && !(default_rate > 0.0 && default_rate <= MAX_RATE_HZ) {
         anyhow::bail!(
-            "--{role} `{uri}`: `rate={}`: expected a sample rate above 0 and at most {MAX_RATE_HZ} Hz",
-            uri.param("rate").map_or_else(|| rate_hz.to_string(), str::to_owned)
+            "--{role} `{uri}`: `rate={default_rate}`: expected a sample rate above 0 and at most {MAX_RATE_HZ} Hz"
         );
     }
-    let mut cal = None;
-    let mut bias = BiasMode::None;
-    let source = match &uri.scheme {
-        Scheme::Netft(_) => AnySource::Netft(Box::new(
-            NetftSource::new(&uri, per_try).await.map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?,
-        )),
-        Scheme::Replay(_) => {
-            let r = ReplaySource::new(&uri, kind).map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?;
-            if uri.param("rate").is_none() {
-                rate_hz = r.rate_hz();
-            }
-            AnySource::Replay(Box::new(r))
+    let cal = match uri.stream() {
+        Some(StreamSetup::Gauge { cal, bias, tool, .. }) => {
+            Some(load_cal(cal, *bias, *tool).with_context(|| format!("--{role} `{uri}`: calibration"))?)
         }
-        Scheme::Tcp(_) | Scheme::Serial(_) => {
-            if matches!(uri.format, Some(Format::GaugeText | Format::GaugeFrames)) {
-                let path = uri.param("cal").expect("checked by the URI parser");
-                let mut c =
-                    Calibration::load(path).with_context(|| format!("--{role} `{uri}`: calibration"))?;
-                if let Some(t) = uri.param("tool") {
-                    let t = ToolTransform::parse(t).map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?;
-                    c = c.with_tool_transform(t);
-                }
-                let (sha, _) = crate::digest::sha256_file(Path::new(path))?;
-                cal = Some((Arc::new(c), path.to_owned(), sha));
-                bias = match uri.param("bias").unwrap_or("start") {
-                    "start" => BiasMode::Start,
-                    "none" => BiasMode::None,
-                    other => anyhow::bail!("--{role} `{uri}`: `bias={other}`, expected start or none"),
-                };
-            }
-            let d = decoder_for(&uri).map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?;
-            AnySource::Bytes(Box::new(
-                ByteSource::new(&uri, d, per_try).map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?,
-            ))
-        }
+        _ => None,
     };
-    Ok(Planned { uri, source, rate_hz, cal, bias })
+    let per_try = cfg.connect_timeout.min(Duration::from_secs(2));
+    let source =
+        open_source(&uri, kind, per_try).await.map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?;
+    let rate_hz = match (&source, uri.rate_hz) {
+        (_, Some(hz)) => hz,
+        (AnySource::Replay(r), None) => r.rate_hz(),
+        (_, None) => default_rate,
+    };
+    let window = uri.window.unwrap_or(cfg.window);
+    tracing::debug!(stream = role, address = %uri, rate_hz, window, "planned");
+    Ok(Planned { uri, kind, source, rate_hz, window, cal })
 }
 
-/// The file units of the load-cell stream: imperial when the sensor speaks lbf and lbf-in.
+/// Load a gauge stream's `.cal` file (with its tool transform) and hash it.
+fn load_cal(
+    path: &Path,
+    bias: BiasMode,
+    tool: Option<crate::calibration::ToolTransform>,
+) -> anyhow::Result<CalFile> {
+    let mut c = Calibration::load(path)?;
+    if let Some(t) = tool {
+        c = c.with_tool_transform(t);
+    }
+    let (sha256, _) = crate::digest::sha256_file(path)?;
+    Ok(CalFile { gauge: GaugeCal { cal: Arc::new(c), bias }, path: path.to_owned(), sha256 })
+}
+
+/// The source for a parsed address.
+async fn open_source(uri: &Uri, kind: StreamKind, per_try: Duration) -> Result<AnySource, String> {
+    let describe = uri.to_string();
+    Ok(match &uri.instrument {
+        Instrument::Netft { addr, setup } => {
+            AnySource::Netft(Box::new(NetftSource::new(addr, *setup, describe, per_try).await?))
+        }
+        Instrument::Replay { dir, speed } => {
+            AnySource::Replay(Box::new(ReplaySource::new(dir, *speed, kind, describe)?))
+        }
+        i @ (Instrument::Tcp { stream, .. } | Instrument::Serial { stream, .. }) => {
+            AnySource::Bytes(Box::new(ByteSource::new(i, describe, decoder_for(stream), per_try)?))
+        }
+    })
+}
+
+/// The file units of the load-cell stream and whether it has status words and gauge volts:
+/// imperial when the sensor speaks lbf and lbf-in.
 fn units_of(p: &Planned) -> (LoadcellUnits, bool, bool) {
     let imperial = |f: ForceUnit, t: TorqueUnit| {
         if f == ForceUnit::Lbf && t == TorqueUnit::LbfIn {
@@ -223,19 +242,18 @@ fn units_of(p: &Planned) -> (LoadcellUnits, bool, bool) {
             LoadcellUnits::Si
         }
     };
-    match &p.source {
-        AnySource::Netft(s) => {
-            (s.counts().map_or(LoadcellUnits::Si, |c| imperial(c.force_unit, c.torque_unit)), true, false)
+    let of_counts =
+        |c: Option<CountsPerUnit>| c.map_or(LoadcellUnits::Si, |c| imperial(c.force_unit, c.torque_unit));
+    match (&p.source, &p.cal, p.uri.stream()) {
+        (AnySource::Netft(s), _, _) => (of_counts(s.counts()), true, false),
+        (AnySource::Replay(r), _, _) => (LoadcellUnits::Si, r.has_status, r.has_gauges),
+        (AnySource::Bytes(_), Some(c), _) => {
+            (imperial(c.gauge.cal.force_unit, c.gauge.cal.torque_unit), false, true)
         }
-        AnySource::Bytes(_) => match (&p.cal, p.uri.format) {
-            (Some((c, _, _)), _) => (imperial(c.force_unit, c.torque_unit), false, true),
-            (None, Some(Format::AtiAscii)) => {
-                let c = crate::protocol::netft::CountsPerUnit::from_uri(&p.uri).ok().flatten();
-                (c.map_or(LoadcellUnits::Si, |c| imperial(c.force_unit, c.torque_unit)), true, false)
-            }
-            _ => (LoadcellUnits::Si, false, false),
-        },
-        AnySource::Replay(r) => (LoadcellUnits::Si, r.has_status, r.has_gauges),
+        (AnySource::Bytes(_), None, Some(StreamSetup::Ft { counts })) => {
+            (of_counts(Some(*counts)), true, false)
+        }
+        (AnySource::Bytes(_), None, _) => (LoadcellUnits::Si, false, false),
     }
 }
 
@@ -257,20 +275,9 @@ pub async fn acquire(
     cfg: AcquireConfig,
     live: Option<broadcast::Sender<Live>>,
 ) -> anyhow::Result<AcquireSummary> {
-    let run_id = cfg
-        .out
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .ok_or_else(|| anyhow::anyhow!("--out `{}`: expected a run folder path", cfg.out.display()))?;
-    if run_id.is_empty() || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)) {
-        anyhow::bail!(
-            "--out `{}`: the folder name is the run_id and must be letters, digits, `.`, `_` or `-`",
-            cfg.out.display()
-        );
-    }
     refuse_recorded(&cfg.out)?;
     let mut meta = cfg.meta.clone();
-    meta.run_id = run_id;
+    meta.run_id = run_id_of(&cfg.out)?;
 
     let mut lc = plan(&cfg.loadcell, StreamKind::Loadcell, &meta, &cfg).await?;
     let mut tun = plan(&cfg.tunnel, StreamKind::Tunnel, &meta, &cfg).await?;
@@ -280,6 +287,7 @@ pub async fn acquire(
         spawn_signal_handler(trigger.clone());
     }
     // Reach both instruments before anything is written.
+    tracing::info!(loadcell = %lc.uri, tunnel = %tun.uri, "reaching the instruments");
     let (mut s1, mut s2) = (trigger.subscribe(), trigger.subscribe());
     let (n1, n2) = tokio::join!(
         connect_with_retry(&mut lc.source, cfg.connect_timeout, &mut s1),
@@ -288,60 +296,14 @@ pub async fn acquire(
     let n1 = n1.context("load cell")?;
     let n2 = n2.context("tunnel")?;
 
-    meta.loadcell_rate_hz = lc.rate_hz;
-    meta.tunnel_rate_hz = tun.rate_hz;
-    meta.extra.insert("loadcell_uri".into(), toml::Value::String(lc.uri.to_string()));
-    meta.extra.insert("tunnel_uri".into(), toml::Value::String(tun.uri.to_string()));
-    if let Some((_, path, sha)) = &lc.cal {
-        // The run keeps its own copy (docs/contracts.md §8); the original path is noted.
-        meta.calibration = Some(super::live::CALIBRATION_COPY.into());
-        meta.extra.insert("calibration_source".into(), toml::Value::String(path.clone()));
-        meta.extra.insert("calibration_sha256".into(), toml::Value::String(sha.clone()));
-        let mode = if lc.bias == BiasMode::Start { "start" } else { "none" };
-        meta.extra.insert("bias".into(), toml::Value::String(mode.into()));
-        if lc.bias == BiasMode::None {
-            meta.extra.insert("bias_gauges_v".into(), toml::Value::Array(vec![toml::Value::Float(0.0); 6]));
-        }
-    }
-    if cfg.schedule_file.is_some() {
-        meta.extra.insert("schedule".into(), toml::Value::String(super::live::SCHEDULE_COPY.into()));
-    }
-    let (units, status, gauges) = units_of(&lc);
-    // Again, in case a run appeared there while the instruments were reached.
-    refuse_recorded(&cfg.out)?;
-    let mut writer = RunWriter::create(&cfg.out, &meta, WriterOptions { units, status, gauges })?;
-    super::live::keep_inputs(
-        &cfg.out,
-        lc.cal.as_ref().map(|(_, p, _)| Path::new(p)),
-        cfg.schedule_file.as_deref(),
-    )?;
-    writer.event(
-        0.0,
-        &EventKind::Start,
-        &format!("loadcell {} ({} Hz), tunnel {} ({} Hz)", lc.uri, lc.rate_hz, tun.uri, tun.rate_hz),
-    )?;
-    writer.flush()?;
+    describe_streams(&mut meta, &lc, &tun, cfg.schedule_file.is_some());
+    let writer = create_run(&cfg, &meta, &lc, &tun)?;
 
     let run = RunClock::new();
     let stats = [Arc::new(StreamStats::default()), Arc::new(StreamStats::default())];
     let (tx, rx) = mpsc::channel::<Msg>(cfg.queue.max(4));
-    let console = cfg.console.clone().map(|c| super::live::Console::new(c, run.clone(), stats.clone()));
-    let server = match (&console, &cfg.live) {
-        (Some(c), Some((addr, token))) => Some(super::live::serve(c.clone(), addr, token.clone()).await?),
-        _ => None,
-    };
-    if let Some(s) = &server {
-        // A line nobody can read (the terminal went away) is dropped: it must
-        // never end the recording (docs/robustness.md §1).
-        let line = match &s.token {
-            Some(t) => format!(
-                "live: {}?token={t} (marks need the token: the console is reachable beyond this machine)\n",
-                s.url
-            ),
-            None => format!("live: {}\n", s.url),
-        };
-        let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), line.as_bytes());
-    }
+    let console = cfg.console.clone().map(|c| Console::new(c, run.clone(), stats.clone()));
+    let server = start_server(console.as_ref(), cfg.live.as_ref()).await?;
     let ctx = RecorderCtx {
         meta: meta.clone(),
         run: run.clone(),
@@ -355,20 +317,133 @@ pub async fn acquire(
         .spawn(move || run_recorder(writer, rx, ctx))
         .context("start the recorder thread")?;
 
-    let mut tasks = Vec::new();
-    for (p, notes, kind, st) in
-        [(lc, n1, StreamKind::Loadcell, stats[0].clone()), (tun, n2, StreamKind::Tunnel, stats[1].clone())]
-    {
+    let streams = Streams { run: &run, tx: &tx, trigger: &trigger, cfg: &cfg };
+    let tasks = [streams.spawn(lc, n1, stats[0].clone()), streams.spawn(tun, n2, stats[1].clone())];
+    let ticker = spawn_timers(&tx, &trigger, cfg.duration);
+    let first_err = join_streams(tasks).await;
+    trigger.stop("the replayed streams ended");
+    let _ = ticker.await;
+    let reason = trigger.reason().unwrap_or_default();
+    tracing::info!(reason = %reason, "stopping: the streams are drained; the recorder finishes the run");
+    let _ = tx.send(Msg::Stop(reason)).await;
+    drop(tx);
+    let summary = tokio::task::spawn_blocking(move || recorder.join())
+        .await
+        .context("join the recorder")?
+        .map_err(|_| anyhow::anyhow!("the recorder thread panicked"))?
+        .with_context(|| format!("recording {}", cfg.out.display()))?;
+    tracing::info!(run = %cfg.out.display(), "the run is written and synced");
+    let live = finish_console(console, server).await?;
+    if let Some(e) = first_err {
+        return Err(e.context(format!("the run in {} was stopped and kept", cfg.out.display())));
+    }
+    Ok(AcquireSummary { run_dir: cfg.out.clone(), recorder: summary, live })
+}
+
+/// The run_id: the `--out` folder's name, letters, digits, `.`, `_` or `-`.
+fn run_id_of(out: &Path) -> anyhow::Result<String> {
+    let run_id = out
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .ok_or_else(|| anyhow::anyhow!("--out `{}`: expected a run folder path", out.display()))?;
+    if run_id.is_empty() || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)) {
+        anyhow::bail!(
+            "--out `{}`: the folder name is the run_id and must be letters, digits, `.`, `_` or `-`",
+            out.display()
+        );
+    }
+    Ok(run_id)
+}
+
+/// The streams' rates, addresses, calibration and bias, into the run's meta.
+fn describe_streams(meta: &mut RunMeta, lc: &Planned, tun: &Planned, schedule: bool) {
+    meta.loadcell_rate_hz = lc.rate_hz;
+    meta.tunnel_rate_hz = tun.rate_hz;
+    meta.extra.insert("loadcell_uri".into(), toml::Value::String(lc.uri.to_string()));
+    meta.extra.insert("tunnel_uri".into(), toml::Value::String(tun.uri.to_string()));
+    if let Some(c) = &lc.cal {
+        // The run keeps its own copy (docs/contracts.md §8); the original path is noted.
+        meta.calibration = Some(super::live::CALIBRATION_COPY.into());
+        let source = c.path.to_string_lossy().into_owned();
+        meta.extra.insert("calibration_source".into(), toml::Value::String(source));
+        meta.extra.insert("calibration_sha256".into(), toml::Value::String(c.sha256.clone()));
+        meta.extra.insert("bias".into(), toml::Value::String(c.gauge.bias.name().into()));
+        if c.gauge.bias == BiasMode::None {
+            meta.extra.insert("bias_gauges_v".into(), toml::Value::Array(vec![toml::Value::Float(0.0); 6]));
+        }
+    }
+    if schedule {
+        meta.extra.insert("schedule".into(), toml::Value::String(super::live::SCHEDULE_COPY.into()));
+    }
+}
+
+/// Create the run folder: `run.toml`, the CSV headers, the kept inputs and a `start` event.
+fn create_run(cfg: &AcquireConfig, meta: &RunMeta, lc: &Planned, tun: &Planned) -> anyhow::Result<RunWriter> {
+    let (units, status, gauges) = units_of(lc);
+    // Again, in case a run appeared there while the instruments were reached.
+    refuse_recorded(&cfg.out)?;
+    let mut writer = RunWriter::create(&cfg.out, meta, WriterOptions { units, status, gauges })?;
+    super::live::keep_inputs(
+        &cfg.out,
+        lc.cal.as_ref().map(|c| c.path.as_path()),
+        cfg.schedule_file.as_deref(),
+    )?;
+    writer.event(
+        0.0,
+        &EventKind::Start,
+        &format!("loadcell {} ({} Hz), tunnel {} ({} Hz)", lc.uri, lc.rate_hz, tun.uri, tun.rate_hz),
+    )?;
+    writer.flush()?;
+    tracing::info!(run = %cfg.out.display(), "run created");
+    Ok(writer)
+}
+
+/// Serve the live console when there is one and an address for it.
+async fn start_server(
+    console: Option<&Arc<Console>>,
+    live: Option<&(String, Option<String>)>,
+) -> anyhow::Result<Option<LiveServer>> {
+    let (Some(c), Some((addr, token))) = (console, live) else { return Ok(None) };
+    let s = super::live::serve(c.clone(), addr, token.clone()).await?;
+    tracing::info!(url = %s.url, "live console started");
+    // A line nobody can read (the terminal went away) is dropped: it must
+    // never end the recording (docs/robustness.md §1).
+    let line = match &s.token {
+        Some(t) => format!(
+            "live: {}?token={t} (marks need the token: the console is reachable beyond this machine)\n",
+            s.url
+        ),
+        None => format!("live: {}\n", s.url),
+    };
+    let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), line.as_bytes());
+    Ok(Some(s))
+}
+
+/// What the stream tasks share.
+struct Streams<'a> {
+    run: &'a Arc<RunClock>,
+    tx: &'a mpsc::Sender<Msg>,
+    trigger: &'a Trigger,
+    cfg: &'a AcquireConfig,
+}
+
+impl Streams<'_> {
+    /// Start one stream's task.
+    fn spawn(
+        &self,
+        p: Planned,
+        notes: Vec<Note>,
+        stats: Arc<StreamStats>,
+    ) -> tokio::task::JoinHandle<anyhow::Result<()>> {
         let scfg = StreamCfg {
-            kind,
+            kind: p.kind,
             rate_hz: p.rate_hz,
-            window: cfg.window,
-            cal: p.cal.as_ref().map(|(c, _, _)| c.clone()),
-            bias: p.bias,
-            connect_timeout: cfg.connect_timeout,
-            stall_timeout: cfg.stall_timeout,
+            window: p.window,
+            gauge: p.cal.map(|c| c.gauge),
+            connect_timeout: self.cfg.connect_timeout,
+            stall_timeout: self.cfg.stall_timeout,
         };
-        let mut pipe = Pipeline::new(scfg, run.clone(), st.clone());
+        let mut pipe = Pipeline::new(scfg, self.run.clone(), stats.clone());
         for n in notes {
             pipe.note(n);
         }
@@ -378,26 +453,27 @@ pub async fn acquire(
             pipe.anchor_at(t);
         }
         let lossless = p.source.is_replay();
-        let stall = if lossless { Duration::from_secs(3600 * 24) } else { cfg.stall_timeout };
-        let sink = Sink::new(tx.clone(), st.clone(), kind, lossless);
-        let fut = run_stream(p.source, pipe, sink, trigger.subscribe(), trigger.clone(), stall, st);
-        tasks.push(tokio::spawn(fut));
+        let stall = if lossless { Duration::from_secs(3600 * 24) } else { self.cfg.stall_timeout };
+        let task = StreamTask {
+            src: p.source,
+            pipe,
+            sink: Sink::new(self.tx.clone(), stats.clone(), p.kind, lossless),
+            shutdown: self.trigger.subscribe(),
+            trigger: self.trigger.clone(),
+            stall,
+            stats,
+        };
+        tokio::spawn(run_stream(task))
     }
-    // Ticks: flushes and the status line even when no data flows.
-    let ticker = {
-        let tx = tx.clone();
-        let mut sd = trigger.subscribe();
-        tokio::spawn(async move {
-            let mut iv = tokio::time::interval(Duration::from_millis(250));
-            loop {
-                tokio::select! {
-                    _ = sd.recv() => return,
-                    _ = iv.tick() => { let _ = tx.send(Msg::Tick).await; }
-                }
-            }
-        })
-    };
-    if let Some(d) = cfg.duration {
+}
+
+/// Ticks (flushes and the status line even when no data flows) and the `--duration` stop.
+fn spawn_timers(
+    tx: &mpsc::Sender<Msg>,
+    trigger: &Trigger,
+    duration: Option<Duration>,
+) -> tokio::task::JoinHandle<()> {
+    if let Some(d) = duration {
         let t = trigger.clone();
         let mut sd = trigger.subscribe();
         tokio::spawn(async move {
@@ -407,6 +483,21 @@ pub async fn acquire(
             }
         });
     }
+    let tx = tx.clone();
+    let mut sd = trigger.subscribe();
+    tokio::spawn(async move {
+        let mut iv = tokio::time::interval(Duration::from_millis(250));
+        loop {
+            tokio::select! {
+                _ = sd.recv() => return,
+                _ = iv.tick() => { let _ = tx.send(Msg::Tick).await; }
+            }
+        }
+    })
+}
+
+/// Wait for both stream tasks; the first error, if any.
+async fn join_streams(tasks: [tokio::task::JoinHandle<anyhow::Result<()>>; 2]) -> Option<anyhow::Error> {
     let mut first_err = None;
     for t in tasks {
         match t.await {
@@ -419,32 +510,28 @@ pub async fn acquire(
             }
         }
     }
-    trigger.stop("the replayed streams ended");
-    let _ = ticker.await;
-    let reason = trigger.reason().unwrap_or_default();
-    let _ = tx.send(Msg::Stop(reason)).await;
-    drop(tx);
-    let summary = tokio::task::spawn_blocking(move || recorder.join())
-        .await
-        .context("join the recorder")?
-        .map_err(|_| anyhow::anyhow!("the recorder thread panicked"))?
-        .with_context(|| format!("recording {}", cfg.out.display()))?;
+    tracing::debug!(failed = first_err.is_some(), "both stream tasks are done");
+    first_err
+}
+
+/// Stop the console's server and take its last points.
+async fn finish_console(
+    console: Option<Arc<Console>>,
+    server: Option<LiveServer>,
+) -> anyhow::Result<Option<ConsoleSummary>> {
     let url = server.as_ref().map(|s| s.url.clone());
     if let Some(s) = server {
         s.stop().await;
+        tracing::debug!("live console server stopped");
     }
-    let live = match console {
-        Some(c) => Some(
+    match console {
+        Some(c) => Ok(Some(
             tokio::task::spawn_blocking(move || c.finish(url))
                 .await
                 .context("the live console's last points")?,
-        ),
-        None => None,
-    };
-    if let Some(e) = first_err {
-        return Err(e.context(format!("the run in {} was stopped and kept", cfg.out.display())));
+        )),
+        None => Ok(None),
     }
-    Ok(AcquireSummary { run_dir: cfg.out.clone(), recorder: summary, live })
 }
 
 /// The files of a run; `--out` must hold none of them (nothing recorded is

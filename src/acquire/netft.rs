@@ -14,41 +14,10 @@ use tokio::net::{TcpStream, UdpSocket};
 
 use super::seq::Unwrap32;
 use super::source::{Note, Reading, Source, SourceError};
-use super::uri::Uri;
+use super::uri::NetftSetup;
 use crate::protocol::netft::{
-    CALINFO_PORT, CalInfo, Command, CountsPerUnit, RDT_PORT, calinfo_request, decode_calinfo,
-    decode_datagram, encode_request,
+    CalInfo, Command, CountsPerUnit, calinfo_request, decode_calinfo, decode_datagram, encode_request,
 };
-
-impl CountsPerUnit {
-    /// From URI parameters `cpf`, `cpt`, `force_unit`, `torque_unit`, if `cpf` is there.
-    pub fn from_uri(uri: &Uri) -> Result<Option<CountsPerUnit>, String> {
-        let (Some(cpf), Some(cpt)) = (uri.param("cpf"), uri.param("cpt")) else {
-            if uri.param("cpf").is_some() || uri.param("cpt").is_some() {
-                return Err("give both `cpf` and `cpt` (counts per force and per torque unit)".into());
-            }
-            return Ok(None);
-        };
-        let num = |k: &str, s: &str| match s.parse::<f64>() {
-            Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
-            _ => Err(format!("`{k}` is `{s}`, expected a positive number of counts per unit")),
-        };
-        Ok(Some(CountsPerUnit {
-            cpf: num("cpf", cpf)?,
-            cpt: num("cpt", cpt)?,
-            force_unit: uri
-                .param("force_unit")
-                .unwrap_or("N")
-                .parse()
-                .map_err(|e| format!("`force_unit`: {e}"))?,
-            torque_unit: uri
-                .param("torque_unit")
-                .unwrap_or("Nm")
-                .parse()
-                .map_err(|e| format!("`torque_unit`: {e}"))?,
-        }))
-    }
-}
 
 /// Ask the sensor's TCP interface for its counts per unit.
 pub async fn read_calinfo(addr: SocketAddr, timeout: Duration) -> Result<CalInfo, String> {
@@ -82,31 +51,20 @@ pub struct NetftSource {
 }
 
 impl NetftSource {
-    /// From a `netft://HOST[:PORT]?…` URI.
-    pub async fn new(uri: &Uri, timeout: Duration) -> Result<NetftSource, String> {
-        let host = uri.host_port(RDT_PORT)?;
-        let addr = tokio::net::lookup_host(&host)
+    /// A sensor at `host` (`HOST:PORT`), asked for what `setup` says;
+    /// `describe` is its address as given.
+    pub async fn new(
+        host: &str,
+        setup: NetftSetup,
+        describe: String,
+        timeout: Duration,
+    ) -> Result<NetftSource, String> {
+        let addr = tokio::net::lookup_host(host)
             .await
             .map_err(|e| format!("cannot resolve `{host}`: {e}"))?
             .next()
             .ok_or_else(|| format!("`{host}` resolves to no address"))?;
-        let calport = match uri.param("calport") {
-            Some(p) => p.parse::<u16>().map_err(|_| format!("`calport` is `{p}`, expected a TCP port"))?,
-            None => CALINFO_PORT,
-        };
-        let buffered = match uri.param("mode").unwrap_or("realtime") {
-            "realtime" | "rt" => false,
-            "buffered" => true,
-            other => return Err(format!("`mode` is `{other}`, expected realtime or buffered")),
-        };
-        let bias_at_start = match uri.param("bias").unwrap_or("none") {
-            "none" => false,
-            "start" | "sensor" => true,
-            other => {
-                return Err(format!("`bias` is `{other}`, expected none or start (a software bias command)"));
-            }
-        };
-        let counts = CountsPerUnit::from_uri(uri)?;
+        let NetftSetup { counts, buffered, bias_at_start, calport } = setup;
         Ok(NetftSource {
             addr,
             calinfo_addr: SocketAddr::new(addr.ip(), calport),
@@ -118,7 +76,7 @@ impl NetftSource {
             unwrap: Unwrap32::new(),
             buf: vec![0u8; 65536],
             timeout,
-            describe: uri.to_string(),
+            describe,
             last_status: 0,
         })
     }

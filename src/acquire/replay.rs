@@ -9,12 +9,11 @@
 //! original stay gaps. The stream ends with the file; the daemon then stops
 //! the run.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use super::source::{Note, Reading, Source, SourceError};
 use super::stream::StreamKind;
-use super::uri::{Scheme, Uri};
 use crate::protocol::tunnel_text::TunnelLine;
 use crate::record::{LOADCELL_CSV, LoadcellReader, LoadcellSample, RunMeta, TUNNEL_CSV, TunnelReader};
 
@@ -46,16 +45,16 @@ pub struct ReplaySource {
 }
 
 impl ReplaySource {
-    /// From a `replay:` URI, for one of the run's streams.
-    pub fn new(uri: &Uri, kind: StreamKind) -> Result<ReplaySource, String> {
-        let Scheme::Replay(p) = &uri.scheme else { return Err(format!("`{uri}` is not a replay: address")) };
-        let dir = PathBuf::from(p);
+    /// The run in `dir` played at `speed` (`None`: as fast as it goes), for
+    /// one of the run's streams; `describe` is its address as given.
+    pub fn new(
+        dir: &Path,
+        speed: Option<f64>,
+        kind: StreamKind,
+        describe: String,
+    ) -> Result<ReplaySource, String> {
+        let dir = dir.to_path_buf();
         let meta = RunMeta::load(&dir).map_err(|e| format!("replay: {e}"))?;
-        let speed = match uri.param("speed") {
-            Some("max") => None,
-            Some(s) => Some(s.parse::<f64>().map_err(|_| format!("`speed={s}`: expected a number or max"))?),
-            None => Some(1.0),
-        };
         let mut r = ReplaySource {
             dir,
             kind,
@@ -64,7 +63,7 @@ impl ReplaySource {
             peeked: None,
             start: None,
             row: 0,
-            describe: uri.to_string(),
+            describe,
             done: false,
             has_status: false,
             has_gauges: false,

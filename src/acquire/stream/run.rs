@@ -1,0 +1,232 @@
+//! Driving one instrument: connect, read, reconnect, stop.
+//!
+//! [`connect_with_retry`] reaches an instrument before the run is created,
+//! with backoff, so one that never answers is a clear error and no run
+//! folder is written. A [`StreamTask`] then reads the connected source into
+//! its [`Pipeline`] and [`Sink`] until the shutdown signal or the end of a
+//! replay; when the instrument goes away it keeps what it has, logs a
+//! `disconnect`, and reconnects with backoff (a `reconnect` event says how
+//! long it was away). An instrument that accepts the connection but never
+//! sends is an error once the connect and stall timeouts have both passed.
+//!
+//! Diagnostics (attempts, retries, reconnects) go to `tracing` at debug and
+//! info level, never per sample.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use super::{Pipeline, Sink};
+use crate::acquire::shutdown::{Shutdown, Trigger};
+use crate::acquire::source::{Note, Reading, Source, SourceError};
+use crate::acquire::status::StreamStats;
+use crate::record::EventKind;
+
+/// Connect, retrying with backoff until `timeout`; the error says who did not answer and why.
+pub async fn connect_with_retry<S: Source>(
+    src: &mut S,
+    timeout: Duration,
+    shutdown: &mut Shutdown,
+) -> anyhow::Result<Vec<Note>> {
+    let start = Instant::now();
+    let mut backoff = Duration::from_millis(50);
+    let mut attempt = 1u32;
+    loop {
+        let mut notes = Vec::new();
+        tracing::debug!(source = %src.describe(), attempt, "connecting");
+        let r = tokio::select! {
+            _ = shutdown.recv() => anyhow::bail!("{}: stopped before it answered", src.describe()),
+            r = src.connect(&mut notes) => r,
+        };
+        match r {
+            Ok(()) => {
+                tracing::info!(source = %src.describe(), attempt, "connected");
+                return Ok(notes);
+            }
+            Err(SourceError::Fatal(e)) => anyhow::bail!("{}: {e}", src.describe()),
+            Err(e) => {
+                if start.elapsed() + backoff >= timeout || src.is_replay() {
+                    anyhow::bail!(
+                        "{}: no answer after {:.1} s (last error: {e}); is the instrument on and the address right?",
+                        src.describe(),
+                        start.elapsed().as_secs_f64()
+                    );
+                }
+                tracing::debug!(source = %src.describe(), attempt, error = %e, retry_in_ms = backoff.as_millis() as u64, "no answer yet");
+                tokio::select! {
+                    _ = shutdown.recv() => anyhow::bail!("{}: stopped before it answered", src.describe()),
+                    _ = tokio::time::sleep(backoff) => {}
+                }
+                backoff = (backoff * 2).min(Duration::from_secs(1));
+                attempt += 1;
+            }
+        }
+    }
+}
+
+/// Everything one stream's task owns while it runs.
+pub struct StreamTask<S: Source> {
+    /// The connected instrument.
+    pub src: S,
+    /// Its pipeline.
+    pub pipe: Pipeline,
+    /// Where its samples and events go.
+    pub sink: Sink,
+    /// Tells the task to stop.
+    pub shutdown: Shutdown,
+    /// Stops the whole run (a fatal error, an instrument that sends nothing).
+    pub trigger: Trigger,
+    /// No data for this long means the instrument went away.
+    pub stall: Duration,
+    /// The stream's counters.
+    pub stats: Arc<StreamStats>,
+}
+
+/// Watches for an instrument that accepted the connection and never sent.
+struct Silence {
+    connected_at: Instant,
+    after: Duration,
+    watch: bool,
+}
+
+/// How a reconnect ended.
+enum Reconnect {
+    /// The instrument is back.
+    Back,
+    /// The stream is over, with this result.
+    Over(anyhow::Result<()>),
+}
+
+/// Drive a connected source until shutdown or its end.
+pub async fn run_stream<S: Source>(task: StreamTask<S>) -> anyhow::Result<()> {
+    task.run().await
+}
+
+impl<S: Source> StreamTask<S> {
+    /// Read until shutdown, the end of a replay or a fatal error; then drain.
+    pub async fn run(mut self) -> anyhow::Result<()> {
+        let mut readings: Vec<Reading> = Vec::with_capacity(8192);
+        let mut notes: Vec<Note> = Vec::new();
+        let silence = Silence {
+            connected_at: Instant::now(),
+            after: self.pipe.cfg.connect_timeout + self.pipe.cfg.stall_timeout,
+            watch: !self.src.is_replay(),
+        };
+        let name = self.pipe.name();
+        let result = loop {
+            if let Some(e) = self.silent(&silence) {
+                break Err(e);
+            }
+            let r = tokio::select! {
+                _ = self.shutdown.recv() => break Ok(()),
+                r = tokio::time::timeout(self.stall, self.src.read(&mut readings, &mut notes)) => r,
+            };
+            self.pipe.ingest(&mut readings, Instant::now());
+            for n in notes.drain(..) {
+                self.pipe.note(n);
+            }
+            self.sink.send(&mut self.pipe).await;
+            let why = match r {
+                Ok(Ok(true)) => continue,
+                Ok(Ok(false)) => {
+                    // A replay at its end: this stream is done; the run ends when
+                    // both are (or on the other stop conditions).
+                    // Stamped at its last sample: the end of its data, not the host's clock.
+                    let t = if self.pipe.has_data() { self.pipe.last_t } else { self.pipe.now_t() };
+                    self.pipe.event(t, EventKind::Info, format!("{name}: {} ended", self.src.describe()));
+                    tracing::info!(stream = name, "source ended");
+                    break Ok(());
+                }
+                Ok(Err(SourceError::Fatal(e))) => {
+                    let t = self.pipe.now_t();
+                    self.pipe.event(t, EventKind::Error, format!("{name}: {e}"));
+                    break Err(self.fail(&e));
+                }
+                Ok(Err(e)) => e.to_string(),
+                Err(_) => format!("no data for {:.1} s", self.stall.as_secs_f64()),
+            };
+            match self.reconnect(&why, &silence, &mut notes).await {
+                Reconnect::Back => {}
+                Reconnect::Over(r) => break r,
+            }
+        };
+        self.pipe.finish();
+        self.sink.send(&mut self.pipe).await;
+        self.sink.close().await;
+        self.src.stop().await;
+        tracing::debug!(stream = name, "stream task done");
+        result
+    }
+
+    /// A fatal error: stop the run, and the error to return.
+    fn fail(&self, e: &str) -> anyhow::Error {
+        let name = self.pipe.name();
+        tracing::warn!(stream = name, error = e, "instrument failed");
+        self.trigger.stop(&format!("{name} failed: {e}"));
+        anyhow::anyhow!("{name} {}: {e}", self.src.describe())
+    }
+
+    /// The error once the instrument has been connected and silent too long.
+    fn silent(&mut self, s: &Silence) -> Option<anyhow::Error> {
+        if !s.watch || self.pipe.has_data() || s.connected_at.elapsed() < s.after {
+            return None;
+        }
+        let name = self.pipe.name();
+        let msg = format!(
+            "{} accepted the connection but sent no data in {:.1} s (the connect and stall timeouts); \
+             the run holds no {name} data",
+            self.src.describe(),
+            s.connected_at.elapsed().as_secs_f64()
+        );
+        let t = self.pipe.now_t();
+        self.pipe.event(t, EventKind::Error, format!("{name}: {msg}"));
+        tracing::warn!(stream = name, "{msg}");
+        self.trigger.stop(&format!("{name} sent no data"));
+        Some(anyhow::anyhow!("{name}: {msg}"))
+    }
+
+    /// The instrument went away: keep what we have, then reconnect with backoff.
+    async fn reconnect(&mut self, why: &str, silence: &Silence, notes: &mut Vec<Note>) -> Reconnect {
+        let name = self.pipe.name();
+        self.pipe.flush_window(Instant::now());
+        let t = self.pipe.now_t();
+        self.pipe.event(t, EventKind::Disconnect, format!("{name}: {why}; reconnecting"));
+        self.sink.send(&mut self.pipe).await;
+        tracing::info!(stream = name, reason = why, "disconnected; reconnecting");
+        let lost_at = Instant::now();
+        let mut backoff = Duration::from_millis(50);
+        loop {
+            if let Some(e) = self.silent(silence) {
+                return Reconnect::Over(Err(e));
+            }
+            tokio::select! {
+                _ = self.shutdown.recv() => return Reconnect::Over(Ok(())),
+                _ = tokio::time::sleep(backoff) => {}
+            }
+            let c = tokio::select! {
+                _ = self.shutdown.recv() => return Reconnect::Over(Ok(())),
+                c = self.src.connect(notes) => c,
+            };
+            match c {
+                Ok(()) => {
+                    self.pipe.reconnected();
+                    StreamStats::add(&self.stats.reconnects, 1);
+                    let away_s = lost_at.elapsed().as_secs_f64();
+                    let t = self.pipe.now_t();
+                    let detail = format!("{name}: {} back after {away_s:.2} s", self.src.describe());
+                    self.pipe.event(t, EventKind::Reconnect, detail);
+                    for n in notes.drain(..) {
+                        self.pipe.note(n);
+                    }
+                    self.sink.send(&mut self.pipe).await;
+                    tracing::info!(stream = name, away_s, "reconnected");
+                    return Reconnect::Back;
+                }
+                Err(SourceError::Fatal(e)) => return Reconnect::Over(Err(self.fail(&e))),
+                Err(e) => {
+                    tracing::debug!(stream = name, error = %e, retry_in_ms = backoff.as_millis() as u64, "reconnect failed");
+                    backoff = (backoff * 2).min(Duration::from_secs(2));
+                }
+            }
+        }
+    }
+}
