@@ -292,3 +292,63 @@ fn acquire_from_the_built_in_rig() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("both --loadcell and --tunnel"));
 }
+
+/// `WTDAQ_LOG=debug`: the daemon's diagnostics (connections, the run
+/// created, the shutdown steps) go to stderr; stdout holds the summary only.
+#[test]
+fn wtdaq_log_debug_writes_diagnostics_to_stderr() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("c").join("sphere-a0");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+        .env("WTDAQ_LOG", "debug")
+        .args(["acquire", "--loadcell", "sim:?speed=20&seed=1", "--tunnel", "sim:", "--duration", "1.5"])
+        .args(["--out", run.to_str().unwrap(), "--quiet", "--live", "off"])
+        .args(["--kind", "model", "--model", "sphere", "--diameter", "0.08"])
+        .output()
+        .unwrap();
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{err}");
+    for want in ["connecting", "connected", "run created", "stopping", "the run is written and synced"] {
+        assert!(err.contains(want), "no `{want}` in stderr:\n{err}");
+    }
+    assert!(err.contains("DEBUG") && err.contains("INFO"), "{err}");
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 1, "stdout is the summary only:\n{out}");
+    assert!(lines[0].starts_with(run.to_str().unwrap()), "{out}");
+
+    // Without WTDAQ_LOG nothing of that is logged.
+    let run2 = dir.path().join("c").join("sphere-a1");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+        .env_remove("WTDAQ_LOG")
+        .args(["acquire", "--loadcell", "sim:?speed=20&seed=1", "--tunnel", "sim:", "--duration", "1"])
+        .args(["--out", run2.to_str().unwrap(), "--quiet", "--live", "off"])
+        .args(["--kind", "model", "--model", "sphere", "--diameter", "0.08"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("connecting") && !err.contains("DEBUG") && !err.contains(" INFO "), "{err}");
+}
+
+/// A stderr whose reader went away while `WTDAQ_LOG=debug` logs: the writes
+/// fail and are dropped, and the run is recorded and finalised all the same.
+#[test]
+fn a_closed_stderr_does_not_end_a_logged_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("c").join("sphere-a0");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq"))
+        .env("WTDAQ_LOG", "trace")
+        .args(["acquire", "--loadcell", "sim:?speed=20&seed=2", "--tunnel", "sim:", "--duration", "1.5"])
+        .args(["--out", run.to_str().unwrap(), "--live", "off"])
+        .args(["--kind", "model", "--model", "sphere", "--diameter", "0.08"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take()); // the reader of stderr is gone from the start
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{:?}", o.status);
+    let meta: toml::Table = std::fs::read_to_string(run.join("run.toml")).unwrap().parse().unwrap();
+    assert!(meta["recorded"]["stop_reason"].as_str().unwrap().contains("--duration"), "{meta:?}");
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with(run.to_str().unwrap()));
+}

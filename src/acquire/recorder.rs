@@ -21,7 +21,7 @@ use super::clock::RunClock;
 use super::status::{Latest, StatsSnapshot, StreamStats, status_line};
 use super::stream::Msg;
 use crate::record::EventKind;
-use crate::record::{RecordError, RunMeta, RunWriter};
+use crate::record::{LoadcellSample, RecordError, RunMeta, RunWriter, TunnelSample};
 
 /// The recorder hands rows to the OS once this has passed (checked at each message).
 pub const FLUSH_EVERY: Duration = Duration::from_millis(500);
@@ -135,160 +135,227 @@ pub struct RecorderSummary {
 
 /// Consume the queue until every sender is gone; write, flush, sync.
 pub fn run_recorder(
-    mut w: RunWriter,
+    w: RunWriter,
     mut rx: mpsc::Receiver<Msg>,
-    mut ctx: RecorderCtx,
+    ctx: RecorderCtx,
 ) -> Result<RecorderSummary, RecordError> {
-    let mut sum = RecorderSummary::default();
-    let mut last_flush = Instant::now();
-    let mut last_status = Instant::now();
-    let mut last_counts = (0u64, 0u64);
-    let mut latest = Latest::default();
-    let mut last_data = [Instant::now(); 2];
-    let mut started = false;
-    let mut lc_bin: Bin<6> = Bin::default();
-    let mut tun_bin: Bin<4> = Bin::default();
-    let live = ctx.live.clone();
-    let send_live = |f: Live| {
-        if let Some(tx) = &live {
+    let mut r = Recorder::new(w, ctx);
+    while let Some(msg) = rx.blocking_recv() {
+        r.take(msg)?;
+        r.housekeeping((rx.len(), rx.max_capacity()))?;
+    }
+    r.finish().inspect_err(|e| tracing::error!(error = %e, "finishing the run failed"))
+}
+
+/// The recorder's state between messages.
+struct Recorder {
+    w: RunWriter,
+    ctx: RecorderCtx,
+    sum: RecorderSummary,
+    last_flush: Instant,
+    last_status: Instant,
+    last_counts: (u64, u64),
+    latest: Latest,
+    last_data: [Instant; 2],
+    started: bool,
+    lc_bin: Bin<6>,
+    tun_bin: Bin<4>,
+    stop_reason: String,
+}
+
+impl Recorder {
+    fn new(w: RunWriter, ctx: RecorderCtx) -> Recorder {
+        Recorder {
+            w,
+            ctx,
+            sum: RecorderSummary::default(),
+            last_flush: Instant::now(),
+            last_status: Instant::now(),
+            last_counts: (0, 0),
+            latest: Latest::default(),
+            last_data: [Instant::now(); 2],
+            started: false,
+            lc_bin: Bin::default(),
+            tun_bin: Bin::default(),
+            stop_reason: String::from("the streams ended"),
+        }
+    }
+
+    fn send_live(&self, f: Live) {
+        if let Some(tx) = &self.ctx.live {
             let _ = tx.send(f);
         }
-    };
-    let mut stop_reason = String::from("the streams ended");
-    while let Some(msg) = rx.blocking_recv() {
+    }
+
+    /// Write one message.
+    fn take(&mut self, msg: Msg) -> Result<(), RecordError> {
         match msg {
-            Msg::Loadcell(batch) => {
-                for s in &batch {
-                    w.loadcell(s)?;
-                    if let Some((t, m, n)) = lc_bin.add(s.t_s, s.ft) {
-                        send_live(Live::Loadcell { t_s: t, ft: m, n });
-                    }
-                }
-                if let Some(s) = batch.last() {
-                    latest.ft = s.ft;
-                    last_data[0] = Instant::now();
-                    sum.last_t_s = sum.last_t_s.max(s.t_s);
-                }
-                sum.loadcell_rows += batch.len() as u64;
-                if let Some(c) = &ctx.console {
-                    c.loadcell(&batch);
-                }
-            }
-            Msg::Tunnel(batch) => {
-                for s in &batch {
-                    w.tunnel(s)?;
-                    if let Some((t, m, n)) = tun_bin.add(s.t_s, [s.q_pa, s.t_k, s.rho_kgm3, s.v_ms]) {
-                        send_live(Live::Tunnel {
-                            t_s: t,
-                            q_pa: m[0],
-                            t_k: m[1],
-                            rho_kgm3: m[2],
-                            v_ms: m[3],
-                            n,
-                        });
-                    }
-                }
-                if let Some(s) = batch.last() {
-                    latest.q_pa = s.q_pa;
-                    latest.v_ms = s.v_ms;
-                    latest.t_k = s.t_k;
-                    last_data[1] = Instant::now();
-                    sum.last_t_s = sum.last_t_s.max(s.t_s);
-                }
-                sum.tunnel_rows += batch.len() as u64;
-                if let Some(c) = &ctx.console {
-                    c.tunnel(&batch);
-                }
-            }
-            Msg::Event(e) => {
-                w.event(e.t_s, &e.kind, &e.detail)?;
-                sum.events += 1;
-                if let Some(c) = &ctx.console {
-                    c.event(e.t_s, &e.kind, &e.detail);
-                }
-            }
+            Msg::Loadcell(batch) => self.loadcell(&batch)?,
+            Msg::Tunnel(batch) => self.tunnel(&batch)?,
+            Msg::Event(e) => self.event(e.t_s, &e.kind, &e.detail)?,
             Msg::Bias { gauges_v, thermistor_v, samples } => {
                 let arr = toml::Value::Array(gauges_v.iter().map(|v| toml::Value::Float(*v)).collect());
-                ctx.meta.extra.insert("bias_gauges_v".into(), arr);
+                self.ctx.meta.extra.insert("bias_gauges_v".into(), arr);
                 if let Some(t) = thermistor_v {
-                    ctx.meta.extra.insert("bias_thermistor_v".into(), toml::Value::Float(t));
+                    self.ctx.meta.extra.insert("bias_thermistor_v".into(), toml::Value::Float(t));
                 }
-                ctx.meta.extra.insert("bias_samples".into(), toml::Value::Integer(samples as i64));
-                w.update_meta(&ctx.meta)?;
+                self.ctx.meta.extra.insert("bias_samples".into(), toml::Value::Integer(samples as i64));
+                self.w.update_meta(&self.ctx.meta)?;
+                tracing::debug!(samples, "gauge bias written to run.toml");
             }
             Msg::Tick => {}
-            Msg::Stop(reason) => stop_reason = reason,
+            Msg::Stop(reason) => self.stop_reason = reason,
         }
+        Ok(())
+    }
+
+    fn loadcell(&mut self, batch: &[LoadcellSample]) -> Result<(), RecordError> {
+        for s in batch {
+            self.w.loadcell(s)?;
+            if let Some((t, m, n)) = self.lc_bin.add(s.t_s, s.ft) {
+                self.send_live(Live::Loadcell { t_s: t, ft: m, n });
+            }
+        }
+        if let Some(s) = batch.last() {
+            self.latest.ft = s.ft;
+            self.last_data[0] = Instant::now();
+            self.sum.last_t_s = self.sum.last_t_s.max(s.t_s);
+        }
+        self.sum.loadcell_rows += batch.len() as u64;
+        if let Some(c) = &self.ctx.console {
+            c.loadcell(batch);
+        }
+        Ok(())
+    }
+
+    fn tunnel(&mut self, batch: &[TunnelSample]) -> Result<(), RecordError> {
+        for s in batch {
+            self.w.tunnel(s)?;
+            if let Some((t, m, n)) = self.tun_bin.add(s.t_s, [s.q_pa, s.t_k, s.rho_kgm3, s.v_ms]) {
+                self.send_live(Live::Tunnel { t_s: t, q_pa: m[0], t_k: m[1], rho_kgm3: m[2], v_ms: m[3], n });
+            }
+        }
+        if let Some(s) = batch.last() {
+            self.latest.q_pa = s.q_pa;
+            self.latest.v_ms = s.v_ms;
+            self.latest.t_k = s.t_k;
+            self.last_data[1] = Instant::now();
+            self.sum.last_t_s = self.sum.last_t_s.max(s.t_s);
+        }
+        self.sum.tunnel_rows += batch.len() as u64;
+        if let Some(c) = &self.ctx.console {
+            c.tunnel(batch);
+        }
+        Ok(())
+    }
+
+    fn event(&mut self, t_s: f64, kind: &EventKind, detail: &str) -> Result<(), RecordError> {
+        self.w.event(t_s, kind, detail)?;
+        self.sum.events += 1;
+        if let Some(c) = &self.ctx.console {
+            c.event(t_s, kind, detail);
+        }
+        Ok(())
+    }
+
+    /// After each message: the console's marks, the start time, the flush and the status line.
+    fn housekeeping(&mut self, queue: (usize, usize)) -> Result<(), RecordError> {
         // Marks and set-point notes from the console, written like any event.
-        for (t, kind, detail) in ctx.console.as_ref().map(|c| c.take_pending()).unwrap_or_default() {
-            w.event(t, &kind, &detail)?;
-            sum.events += 1;
-            if let Some(c) = &ctx.console {
-                c.event(t, &kind, &detail);
-            }
+        for (t, kind, detail) in self.ctx.console.as_ref().map(|c| c.take_pending()).unwrap_or_default() {
+            self.event(t, &kind, &detail)?;
         }
-        if !started && let Some(at) = ctx.run.started_at() {
-            started = true;
-            ctx.meta.started_at = humantime::format_rfc3339_millis(at).to_string();
-            w.update_meta(&ctx.meta)?;
+        if !self.started
+            && let Some(at) = self.ctx.run.started_at()
+        {
+            self.started = true;
+            self.ctx.meta.started_at = humantime::format_rfc3339_millis(at).to_string();
+            self.w.update_meta(&self.ctx.meta)?;
+            tracing::debug!(started_at = %self.ctx.meta.started_at, "the run's start time written to run.toml");
         }
-        if last_flush.elapsed() >= FLUSH_EVERY {
-            w.flush()?;
-            last_flush = Instant::now();
+        if self.last_flush.elapsed() >= FLUSH_EVERY {
+            self.w.flush().inspect_err(|e| tracing::error!(error = %e, "flushing the run failed"))?;
+            tracing::trace!(
+                loadcell_rows = self.sum.loadcell_rows,
+                tunnel_rows = self.sum.tunnel_rows,
+                "flushed"
+            );
+            self.last_flush = Instant::now();
         }
-        let dt = last_status.elapsed();
+        let dt = self.last_status.elapsed();
         if dt >= Duration::from_secs(1) {
-            let s = dt.as_secs_f64();
-            let rates = [
-                (sum.loadcell_rows - last_counts.0) as f64 / s,
-                (sum.tunnel_rows - last_counts.1) as f64 / s,
-            ];
-            last_counts = (sum.loadcell_rows, sum.tunnel_rows);
-            last_status = Instant::now();
-            latest.stale = last_data.map(|t| t.elapsed() >= Duration::from_secs(1));
-            if ctx.status_line {
-                let line = status_line(
-                    ctx.run.now_s(),
-                    rates,
-                    &ctx.stats[0].snapshot(),
-                    &ctx.stats[1].snapshot(),
-                    &latest,
-                    (rx.len(), rx.max_capacity()),
-                );
-                // A terminal that went away (a closed pipe, a hung-up ssh
-                // session) loses the line, never the run.
-                let mut err = std::io::stderr().lock();
-                let _ = writeln!(err, "{line}");
-            }
+            self.status(dt, queue);
+        }
+        Ok(())
+    }
+
+    /// Once a second: the rates, staleness and, if asked, the status line.
+    fn status(&mut self, dt: Duration, queue: (usize, usize)) {
+        let s = dt.as_secs_f64();
+        let rates = [
+            (self.sum.loadcell_rows - self.last_counts.0) as f64 / s,
+            (self.sum.tunnel_rows - self.last_counts.1) as f64 / s,
+        ];
+        self.last_counts = (self.sum.loadcell_rows, self.sum.tunnel_rows);
+        self.last_status = Instant::now();
+        self.latest.stale = self.last_data.map(|t| t.elapsed() >= Duration::from_secs(1));
+        if self.ctx.status_line {
+            let line = status_line(
+                self.ctx.run.now_s(),
+                rates,
+                &self.ctx.stats[0].snapshot(),
+                &self.ctx.stats[1].snapshot(),
+                &self.latest,
+                queue,
+            );
+            // A terminal that went away (a closed pipe, a hung-up ssh
+            // session) loses the line, never the run.
+            let mut err = std::io::stderr().lock();
+            let _ = writeln!(err, "{line}");
         }
     }
-    if let Some((t, m, n)) = lc_bin.take() {
-        send_live(Live::Loadcell { t_s: t, ft: m, n });
+
+    /// The last live frames, the `stop` event, the final counters in `run.toml`, the sync.
+    fn finish(mut self) -> Result<RecorderSummary, RecordError> {
+        if let Some((t, m, n)) = self.lc_bin.take() {
+            self.send_live(Live::Loadcell { t_s: t, ft: m, n });
+        }
+        if let Some((t, m, n)) = self.tun_bin.take() {
+            self.send_live(Live::Tunnel { t_s: t, q_pa: m[0], t_k: m[1], rho_kgm3: m[2], v_ms: m[3], n });
+        }
+        let mut sum = self.sum;
+        sum.loadcell = self.ctx.stats[0].snapshot();
+        sum.tunnel = self.ctx.stats[1].snapshot();
+        let (a, b) = (sum.loadcell, sum.tunnel);
+        let stop_reason = self.stop_reason;
+        self.w.event(
+            sum.last_t_s,
+            &EventKind::Stop,
+            &format!(
+                "{stop_reason}; loadcell {} rows (lost {}, duplicates {}, overrun {}), tunnel {} rows (lost {}, bad lines {})",
+                sum.loadcell_rows, a.lost, a.duplicates, a.overrun, sum.tunnel_rows, b.lost, b.bad_lines
+            ),
+        )?;
+        sum.events += 1;
+        let recorded = recorded_table(&sum, &stop_reason);
+        self.ctx.meta.extra.insert("recorded".into(), toml::Value::Table(recorded));
+        self.w.update_meta(&self.ctx.meta)?;
+        sum.stop_reason = stop_reason;
+        tracing::debug!("syncing the run's files");
+        self.w.finish()?;
+        Ok(sum)
     }
-    if let Some((t, m, n)) = tun_bin.take() {
-        send_live(Live::Tunnel { t_s: t, q_pa: m[0], t_k: m[1], rho_kgm3: m[2], v_ms: m[3], n });
-    }
-    sum.loadcell = ctx.stats[0].snapshot();
-    sum.tunnel = ctx.stats[1].snapshot();
-    let (a, b) = (sum.loadcell, sum.tunnel);
-    w.event(
-        sum.last_t_s,
-        &EventKind::Stop,
-        &format!(
-            "{stop_reason}; loadcell {} rows (lost {}, duplicates {}, overrun {}), tunnel {} rows (lost {}, bad lines {})",
-            sum.loadcell_rows, a.lost, a.duplicates, a.overrun, sum.tunnel_rows, b.lost, b.bad_lines
-        ),
-    )?;
-    sum.events += 1;
-    // The final counters go into run.toml too ([recorded.loadcell] and
-    // [recorded.tunnel]), so the reduction's inventory can report them.
+}
+
+/// The final counters for `run.toml` (`[recorded.loadcell]` and
+/// `[recorded.tunnel]`), so the reduction's inventory can report them.
+fn recorded_table(sum: &RecorderSummary, stop_reason: &str) -> toml::Table {
     let mut recorded = toml::Table::new();
     for (name, snap) in [("loadcell", &sum.loadcell), ("tunnel", &sum.tunnel)] {
         if let Ok(v) = toml::Value::try_from(snap) {
             recorded.insert(name.into(), v);
         }
     }
-    recorded.insert("stop_reason".into(), toml::Value::String(stop_reason.clone()));
+    recorded.insert("stop_reason".into(), toml::Value::String(stop_reason.to_owned()));
     // A stream that delivered nothing is said so in words, not only by a 0.
     let empty: Vec<toml::Value> = [("loadcell", sum.loadcell_rows), ("tunnel", sum.tunnel_rows)]
         .into_iter()
@@ -298,11 +365,7 @@ pub fn run_recorder(
     if !empty.is_empty() {
         recorded.insert("no_data".into(), toml::Value::Array(empty));
     }
-    ctx.meta.extra.insert("recorded".into(), toml::Value::Table(recorded));
-    w.update_meta(&ctx.meta)?;
-    sum.stop_reason = stop_reason;
-    w.finish()?;
-    Ok(sum)
+    recorded
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use super::out::{errln, outln};
 use std::path::PathBuf;
 
 use anyhow::Context;
-use wtdaq::acquire::{AcquireConfig, acquire};
+use wtdaq::acquire::{AcquireConfig, AcquireSummary, acquire};
 use wtdaq::record::{RunKind, RunMeta};
 
 use super::num;
@@ -30,7 +30,9 @@ Addresses (docs/contracts.md §2.5):
   sim:[?speed=X&seed=N&schedule=SCHEDULE.toml&protocol=gauge-frames|netft|gauge-text&drop=P&corrupt=P]
         the built-in virtual rig (give it for both --loadcell and --tunnel); the run's model,
         alpha and beta are simulated; without --duration it records the whole schedule
-  Any address takes rate=HZ (the nominal sample rate; defaults 10000 and 1000).
+  Any address takes rate=HZ (the nominal sample rate; defaults 10000 and 1000) and window=N
+  (this stream's reorder window). Values are percent-encoded: a space is %20, an & is %26,
+  a % is %25 (cal=my%20cals/a%26b.cal is the file `my cals/a&b.cal`).
 
 Examples:
   wtdaq acquire --loadcell 'netft://192.168.1.1?mode=buffered' \\
@@ -43,7 +45,13 @@ Examples:
       --tunnel 'tcp://127.0.0.1:7002?format=tunnel-text' --out runs/c1/sting-a0 --kind tare --model sting
 
 Files written in RUN_DIR: run.toml (first, with the addresses, calibration sha256 and bias),
-loadcell.csv, tunnel.csv, events.csv; flushed at least once a second and synced at the end.";
+loadcell.csv, tunnel.csv, events.csv; flushed at least once a second and synced at the end.
+
+Diagnostics: WTDAQ_LOG sets what the daemon logs to stderr (tracing's EnvFilter syntax, default
+`warn`): WTDAQ_LOG=info shows connections, reconnects, the live console and the shutdown steps;
+WTDAQ_LOG=debug adds connection attempts, retries and the recorder's run.toml updates; e.g.
+WTDAQ_LOG=wtdaq::acquire=debug. Nothing is logged per sample, stdout keeps only the summary, and
+a stderr that went away never ends a recording.";
 
 /// Arguments of `wtdaq acquire`.
 #[derive(Debug, clap::Args)]
@@ -279,15 +287,32 @@ fn check_model(a: &Args, m: &RunMeta) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The numbers of the command line, checked before anything starts.
+struct Limits {
+    duration: Option<std::time::Duration>,
+    connect_timeout: std::time::Duration,
+    stall_timeout: std::time::Duration,
+    window: usize,
+    queue: usize,
+}
+
+impl Limits {
+    fn of(a: &Args) -> anyhow::Result<Limits> {
+        Ok(Limits {
+            duration: a.duration.map(|d| num::seconds("--duration", d, num::MAX_SECONDS)).transpose()?,
+            connect_timeout: num::seconds("--connect-timeout", a.connect_timeout, MAX_TIMEOUT_S)?,
+            stall_timeout: num::seconds("--stall-timeout", a.stall_timeout, MAX_TIMEOUT_S)?,
+            window: num::count("--window", a.window, 64, 1 << 20, "a reorder window in samples")?,
+            queue: num::count("--queue", a.queue, 4, 1 << 20, "a number of queued batches")?,
+        })
+    }
+}
+
 pub fn run(a: Args) -> anyhow::Result<()> {
     let meta = meta_of(&a)?;
     check_model(&a, &meta)?;
     // Every number is checked before anything starts.
-    let duration = a.duration.map(|d| num::seconds("--duration", d, num::MAX_SECONDS)).transpose()?;
-    let connect_timeout = num::seconds("--connect-timeout", a.connect_timeout, MAX_TIMEOUT_S)?;
-    let stall_timeout = num::seconds("--stall-timeout", a.stall_timeout, MAX_TIMEOUT_S)?;
-    let window = num::count("--window", a.window, 64, 1 << 20, "a reorder window in samples")?;
-    let queue = num::count("--queue", a.queue, 4, 1 << 20, "a number of queued batches")?;
+    let limits = Limits::of(&a)?;
     wtdaq::acquire::daemon::refuse_recorded(&a.out)?;
     let schedule = a
         .schedule
@@ -324,16 +349,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None => (a.loadcell.clone(), a.tunnel.clone()),
     };
     let mut cfg = AcquireConfig::new(&lc, &tn, &a.out, meta);
-    cfg.duration = duration;
+    cfg.duration = limits.duration;
     if let (Some((r, speed)), None) = (&rig, cfg.duration) {
         // The whole schedule less the last 2 s of the closing wind-off, in host time.
         let host_s = (r.duration_s - 2.0).max(1.0) / speed;
         cfg.duration = Some(num::seconds("the sim: schedule at this speed", host_s, num::MAX_SECONDS)?);
     }
-    cfg.connect_timeout = connect_timeout;
-    cfg.stall_timeout = stall_timeout;
-    cfg.window = window;
-    cfg.queue = queue;
+    cfg.connect_timeout = limits.connect_timeout;
+    cfg.stall_timeout = limits.stall_timeout;
+    cfg.window = limits.window;
+    cfg.queue = limits.queue;
     cfg.status_line = !a.quiet;
     if live.is_some() || schedule.is_some() {
         cfg.console = Some(setup);
@@ -346,6 +371,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .build()
         .context("start the tokio runtime")?;
     let s = rt.block_on(acquire(cfg, None))?;
+    finish(&a, &s, schedule.as_ref())
+}
+
+/// After the run: the Parquet export if asked, the summary, the schedule's plan against what was taken.
+fn finish(a: &Args, s: &AcquireSummary, schedule: Option<&wtdaq::plan::Schedule>) -> anyhow::Result<()> {
     let exported = if a.export_parquet {
         // Recording stays CSV (crash-safe, flushed every second); the finished run is exported beside it.
         let out = s.run_dir.join("parquet");
@@ -361,7 +391,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None
     };
     if a.json {
-        outln!("{}", serde_json::to_string_pretty(&s)?);
+        outln!("{}", serde_json::to_string_pretty(s)?);
     } else {
         let r = &s.recorder;
         outln!(
@@ -390,7 +420,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             sum.parquet_bytes as f64 / 1e6
         );
     }
-    if let (Some(l), Some(sched)) = (&s.live, &schedule) {
+    if let (Some(l), Some(sched)) = (&s.live, schedule) {
         errln!("{}", wtdaq::acquire::live::planned_vs_taken(sched, l));
     }
     Ok(())

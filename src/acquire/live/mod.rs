@@ -27,6 +27,7 @@
 //! `POST /api/mark`. A mark is queued here and written by the recorder as a
 //! `mark` event, the same as any other event, so the reduction honours it.
 
+mod schedule;
 pub mod server;
 
 use std::collections::VecDeque;
@@ -42,14 +43,16 @@ use super::status::StreamStats;
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::plan::Schedule;
 use crate::record::{EventKind, EventRow, LoadcellSample, RunKind, RunMeta, TunnelSample};
+use crate::reduce::PointResult;
 use crate::reduce::bins::{Binned, DEFAULT_BIN_S, LoadcellBin, TunnelBin, bin_index};
 use crate::reduce::campaign::{PointGeometry, model_points, moment_centre_of, reduce_binned};
-use crate::reduce::plateau::steady_tolerance;
 use crate::reduce::tare::TareCurve;
-use crate::reduce::{PointResult, RunReduction};
 use crate::units;
 
+pub use schedule::{at_setpoint, planned_vs_taken, schedule_warnings, setpoints_without_point};
 pub use server::{LiveServer, serve};
+
+use schedule::{setpoints_without, steady_of};
 
 /// Default console address (docs/contracts.md §7).
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8750";
@@ -211,62 +214,6 @@ pub struct Console {
     area_m2: Option<f64>,
 }
 
-/// Whether `q_pa` is at the set-point `sp_q_pa`: within the tunnel's steady
-/// tolerance, or 10 % (a tunnel is set by hand to about the planned q).
-pub fn at_setpoint(tunnel: &TunnelConfig, sp_q_pa: f64, q_pa: f64) -> bool {
-    (q_pa - sp_q_pa).abs() <= steady_tolerance(tunnel, sp_q_pa).max(0.1 * sp_q_pa.abs())
-}
-
-/// Which planned set-points have no point among `points` (1-based).
-pub fn setpoints_without_point(
-    schedule: &Schedule,
-    points: &[PointResult],
-    tunnel: &TunnelConfig,
-) -> Vec<usize> {
-    setpoints_without(schedule, &points.iter().map(|p| p.q_pa).collect::<Vec<_>>(), tunnel)
-}
-
-/// Which planned set-points have no point at any of the q values `q_pa` (1-based).
-fn setpoints_without(schedule: &Schedule, q_pa: &[f64], tunnel: &TunnelConfig) -> Vec<usize> {
-    schedule
-        .setpoints
-        .iter()
-        .enumerate()
-        .filter(|(_, sp)| !q_pa.iter().any(|&q| at_setpoint(tunnel, sp.q_pa, q)))
-        .map(|(i, _)| i + 1)
-        .collect()
-}
-
-/// `wtdaq reduce`'s warnings for a schedule-driven run (docs/contracts.md
-/// §8): one per planned set-point without a reduced point, naming the run
-/// and the set-point. `points` may hold other runs' points too.
-pub fn schedule_warnings(run: &RunReduction, points: &[PointResult], tunnel: &TunnelConfig) -> Vec<String> {
-    let Some(file) = run.meta.extra.get("schedule").and_then(|v| v.as_str()) else { return Vec::new() };
-    let id = &run.meta.run_id;
-    let path = run.dir.join(file);
-    let schedule = match crate::plan::load_schedule(&path) {
-        Ok(s) => s,
-        Err(e) => {
-            return vec![format!(
-                "{id}: its schedule cannot be read, so planned points are not checked: {e}"
-            )];
-        }
-    };
-    let mine: Vec<PointResult> = points.iter().filter(|p| &p.run_id == id).cloned().collect();
-    setpoints_without_point(&schedule, &mine, tunnel)
-        .into_iter()
-        .map(|k| {
-            let sp = &schedule.setpoints[k - 1];
-            format!(
-                "{id}: planned set-point {k} (q {:.1} Pa, {:.2} psf, hold {} s) has no reduced point",
-                sp.q_pa,
-                units::pa_to_psf(sp.q_pa),
-                sp.hold_s
-            )
-        })
-        .collect()
-}
-
 /// The pre-flight summary printed before recording: what will be recorded,
 /// from where, against what, and what the operator should know (`notes`,
 /// e.g. a tare run not yet in the campaign folder).
@@ -316,27 +263,6 @@ pub fn preflight(
         out.push_str(&format!("warning: {n}\n"));
     }
     out
-}
-
-/// The end-of-run comparison of a schedule-driven run: each planned
-/// set-point, whether its hold was complete, and whether it gave a point.
-pub fn planned_vs_taken(schedule: &Schedule, summary: &ConsoleSummary) -> String {
-    let n = schedule.setpoints.len();
-    let taken = n - summary.setpoints_without_point.len();
-    let mut out = format!("schedule: {n} set-points planned, {taken} taken as points\n");
-    for (i, sp) in schedule.setpoints.iter().enumerate() {
-        let held = summary.setpoints.get(i).map_or(0.0, |s| s.held_s);
-        let point = if summary.setpoints_without_point.contains(&(i + 1)) { "NO POINT" } else { "point" };
-        out.push_str(&format!(
-            "  {:>2}. q {:7.2} psf ({:7.1} Pa), hold {:4.0} s: held {:5.1} s, {point}\n",
-            i + 1,
-            units::pa_to_psf(sp.q_pa),
-            sp.q_pa,
-            sp.hold_s,
-            held
-        ));
-    }
-    out.trim_end().to_owned()
 }
 
 /// `x` as the run's files hold it: printed with `decimals` and read back.
@@ -657,64 +583,6 @@ impl Console {
         })
     }
 
-    fn advance_schedule(&self, g: &mut Inner, steady: bool, steady_s: f64, q_pa: Option<f64>) -> Value {
-        let Some(sched) = &self.setup.schedule else { return Value::Null };
-        let tunnel = &self.setup.tunnel;
-        let n = sched.setpoints.len();
-        if let (true, Some(q)) = (steady, q_pa) {
-            // The tunnel may have moved on to a later set-point: follow it.
-            if let Some(j) = (g.current..n).find(|&j| at_setpoint(tunnel, sched.setpoints[j].q_pa, q))
-                && j > g.current
-            {
-                let t = self.now_s(g);
-                for k in g.current..j {
-                    if !g.setpoints[k].held {
-                        g.pending.push((
-                            t,
-                            EventKind::Setpoint,
-                            format!("set-point {} left before its hold was complete", k + 1),
-                        ));
-                    }
-                }
-                g.current = j;
-            }
-        }
-        if g.current >= n {
-            return json!({"index": null, "done": true, "planned": n,
-                "held": g.setpoints.iter().filter(|s| s.held).count()});
-        }
-        let k = g.current;
-        let sp = &sched.setpoints[k];
-        let here = steady && q_pa.is_some_and(|q| at_setpoint(tunnel, sp.q_pa, q));
-        let held_s = if here { steady_s } else { 0.0 };
-        let st = &mut g.setpoints[k];
-        st.held_s = st.held_s.max(held_s);
-        let remaining = (sp.hold_s - held_s).max(0.0);
-        if here && held_s >= sp.hold_s && !st.held {
-            st.held = true;
-            let t = self.now_s(g);
-            g.pending.push((
-                t,
-                EventKind::Setpoint,
-                format!("set-point {} (q {:.1} Pa) held {:.0} s", k + 1, sp.q_pa, sp.hold_s),
-            ));
-            g.current += 1;
-        }
-        let next = sched.setpoints.get(k + 1).map(|s| json!({"index": k + 2, "q_pa": num(s.q_pa), "q_psf": num(units::pa_to_psf(s.q_pa)), "hold_s": num(s.hold_s)}));
-        json!({
-            "index": k + 1,
-            "of": n,
-            "q_pa": num(sp.q_pa),
-            "q_psf": num(units::pa_to_psf(sp.q_pa)),
-            "hold_s": num(sp.hold_s),
-            "held_s": num(held_s),
-            "remaining": num(remaining),
-            "at_setpoint": here,
-            "next": next,
-            "done": false,
-        })
-    }
-
     /// Decimated history for the whole-run charts: every `every`-th 0.1 s
     /// bin as `[t_s, q_pa, fx, fy, fz, tx, ty, tz]` (zero removed when known).
     pub fn history(&self, every: usize) -> Value {
@@ -743,62 +611,5 @@ impl Console {
         }
         let frame: Arc<str> = format!("event: status\ndata: {}\n\n", self.status()).into();
         let _ = self.frames.send(frame);
-    }
-}
-
-/// Whether q is steady and for how long, from the complete 0.1 s bins.
-fn steady_of(bins: &[TunnelBin], bin_s: f64, tunnel: &TunnelConfig) -> (bool, f64) {
-    let done = &bins[..bins.len().saturating_sub(1)];
-    let per_s = (STEADY_MIN_S / bin_s).round() as usize;
-    if done.len() < per_s {
-        return (false, 0.0);
-    }
-    let last = &done[done.len() - per_s..];
-    if last.iter().any(|b| b.n == 0) {
-        return (false, 0.0);
-    }
-    let q_ref = last.iter().map(|b| b.q_pa()).sum::<f64>() / per_s as f64;
-    let tol = steady_tolerance(tunnel, q_ref);
-    let held = done.iter().rev().take_while(|b| b.n > 0 && (b.q_pa() - q_ref).abs() <= tol).count();
-    let steady_s = held as f64 * bin_s;
-    (held >= per_s, steady_s)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn bins_of(q: &[f64]) -> Vec<TunnelBin> {
-        q.iter()
-            .map(|&q| {
-                let mut b = TunnelBin::default();
-                b.add(&TunnelSample { t_s: 0.0, seq: None, q_pa: q, t_k: 293.0, rho_kgm3: 1.2, v_ms: 1.0 });
-                b
-            })
-            .collect()
-    }
-
-    #[test]
-    fn steady_counts_the_time_within_tolerance() {
-        let cfg = TunnelConfig::ncsu();
-        // A ramp, then 3 s flat at 300 Pa, then a bin still filling.
-        let mut q: Vec<f64> = (0..20).map(|k| 100.0 + 10.0 * k as f64).collect();
-        q.extend(std::iter::repeat_n(300.0, 30));
-        q.push(0.0);
-        let (steady, s) = steady_of(&bins_of(&q), 0.1, &cfg);
-        assert!(steady);
-        assert!((s - 3.0).abs() < 0.25, "{s}");
-        // Still ramping: not steady.
-        let ramp: Vec<f64> = (0..40).map(|k| 100.0 + 20.0 * k as f64).collect();
-        assert!(!steady_of(&bins_of(&ramp), 0.1, &cfg).0);
-    }
-
-    #[test]
-    fn setpoints_match_within_ten_percent_or_the_tolerance() {
-        let cfg = TunnelConfig::ncsu();
-        assert!(at_setpoint(&cfg, 300.0, 320.0));
-        assert!(!at_setpoint(&cfg, 300.0, 340.0));
-        // Near zero the absolute tolerance applies.
-        assert!(at_setpoint(&cfg, 0.0, steady_tolerance(&cfg, 0.0) * 0.5));
     }
 }
