@@ -6,7 +6,7 @@
 //! `ft_sequence` numbers the samples; it is unwrapped wrap-safely and put in
 //! order by the stream pipeline (see `seq.rs`).
 
-use std::net::SocketAddr;
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::time::Duration;
 
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -39,10 +39,13 @@ pub struct NetftSource {
     addr: SocketAddr,
     calinfo_addr: SocketAddr,
     buffered: bool,
+    /// Counts per unit given in the address; `None`: asked over READCALINFO.
+    given: Option<CountsPerUnit>,
+    /// The counts per unit in use, once known.
     counts: Option<CountsPerUnit>,
-    from_uri: bool,
     bias_at_start: bool,
-    sock: Option<UdpSocket>,
+    /// The connected socket and the counts per unit its records are read with.
+    link: Option<(UdpSocket, CountsPerUnit)>,
     unwrap: Unwrap32,
     buf: Vec<u8>,
     timeout: Duration,
@@ -69,10 +72,10 @@ impl NetftSource {
             addr,
             calinfo_addr: SocketAddr::new(addr.ip(), calport),
             buffered,
-            from_uri: counts.is_some(),
+            given: counts,
             counts,
             bias_at_start,
-            sock: None,
+            link: None,
             unwrap: Unwrap32::new(),
             buf: vec![0u8; 65536],
             timeout,
@@ -97,15 +100,21 @@ impl Source for NetftSource {
     }
 
     async fn connect(&mut self, notes: &mut Vec<Note>) -> Result<(), SourceError> {
-        if !self.from_uri {
-            let ci = read_calinfo(self.calinfo_addr, self.timeout).await.map_err(SourceError::Connect)?;
-            notes.push(Note::Info(format!(
-                "READCALINFO: {} counts/{}, {} counts/{}",
-                ci.counts.cpf, ci.counts.force_unit, ci.counts.cpt, ci.counts.torque_unit
-            )));
-            self.counts = Some(ci.counts);
-        }
-        let local: SocketAddr = if self.addr.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }.parse().unwrap();
+        let counts = match self.given {
+            Some(c) => c,
+            None => {
+                let ci = read_calinfo(self.calinfo_addr, self.timeout).await.map_err(SourceError::Connect)?;
+                notes.push(Note::Info(format!(
+                    "READCALINFO: {} counts/{}, {} counts/{}",
+                    ci.counts.cpf, ci.counts.force_unit, ci.counts.cpt, ci.counts.torque_unit
+                )));
+                ci.counts
+            }
+        };
+        self.counts = Some(counts);
+        let any: IpAddr =
+            if self.addr.is_ipv4() { Ipv4Addr::UNSPECIFIED.into() } else { Ipv6Addr::UNSPECIFIED.into() };
+        let local = SocketAddr::new(any, 0);
         let sock =
             UdpSocket::bind(local).await.map_err(|e| SourceError::Connect(format!("bind UDP: {e}")))?;
         sock.connect(self.addr)
@@ -147,13 +156,13 @@ impl Source for NetftSource {
         }
         // The unwrapper is kept across reconnects: a sensor that kept
         // counting keeps its numbers (the clock decides, see clock.rs).
-        self.sock = Some(sock);
+        self.link = Some((sock, counts));
         Ok(())
     }
 
     async fn read(&mut self, out: &mut Vec<Reading>, notes: &mut Vec<Note>) -> Result<bool, SourceError> {
-        let sock = self.sock.as_ref().ok_or_else(|| SourceError::Lost("not connected".into()))?;
-        let counts = self.counts.expect("counts known after connect");
+        let (sock, counts) = self.link.as_ref().ok_or_else(|| SourceError::Lost("not connected".into()))?;
+        let counts = *counts;
         let mut n =
             sock.recv(&mut self.buf).await.map_err(|e| SourceError::Lost(format!("UDP receive: {e}")))?;
         loop {
@@ -187,7 +196,7 @@ impl Source for NetftSource {
     }
 
     async fn stop(&mut self) {
-        if let Some(s) = &self.sock {
+        if let Some((s, _)) = &self.link {
             let _ = s.send(&encode_request(Command::Stop, 0)).await;
         }
     }

@@ -346,6 +346,16 @@ impl fmt::Display for Uri {
     }
 }
 
+/// The parameters of a `sim:` address (the built-in rig, which the command
+/// line starts itself), decoded and each given once, in order.
+pub fn sim_params(s: &str) -> Result<Vec<(String, String)>, String> {
+    let query = s.strip_prefix("sim:").map(|r| r.strip_prefix('?').unwrap_or(r));
+    let Some(query) = query else {
+        return Err(format!("instrument address `{}`: not a sim: address", shorten(s)));
+    };
+    Params::parse(Some(query)).map(|p| p.0).map_err(|m| format!("instrument address `{}`: {m}", shorten(s)))
+}
+
 /// The expected shape of an address of this scheme, for error messages.
 fn shape_of(scheme: &str) -> &'static str {
     match scheme {
@@ -569,6 +579,15 @@ mod tests {
         assert!(
             matches!(&u.instrument, Instrument::Serial { device, .. } if device == "/dev/serial/by-id/usb x")
         );
+    }
+
+    #[test]
+    fn sim_parameters_are_decoded_and_checked() {
+        let p = sim_params("sim:?speed=10&schedule=my%20plans/a%26b.toml").unwrap();
+        assert_eq!(p, vec![("speed".into(), "10".into()), ("schedule".into(), "my plans/a&b.toml".into())]);
+        assert_eq!(sim_params("sim:").unwrap(), vec![]);
+        assert!(sim_params("sim:?seed=1&seed=2").unwrap_err().contains("`seed` is given twice"));
+        assert!(sim_params("sim:?speed").unwrap_err().contains("`speed` has no `=value`"));
     }
 
     #[test]

@@ -211,11 +211,10 @@ fn sim_config(
         cfg.schedule = SimSchedule::from(s);
     }
     let mut faults = Faults::none();
-    let query = a.loadcell.split_once('?').map_or("", |(_, q)| q);
-    for kv in query.split('&').filter(|s| !s.is_empty()) {
-        let (k, v) = kv
-            .split_once('=')
-            .with_context(|| format!("--loadcell `{}`: `{kv}` is not key=value", a.loadcell))?;
+    let params =
+        wtdaq::acquire::uri::sim_params(&a.loadcell).map_err(|e| anyhow::anyhow!("--loadcell: {e}"))?;
+    for (k, v) in &params {
+        let (k, v) = (k.as_str(), v.as_str());
         let name = format!("--loadcell sim: `{k}`");
         let num = |v: &str| {
             v.parse::<f64>().with_context(|| format!("--loadcell sim: `{k}={v}`: expected a number"))
