@@ -6,7 +6,7 @@
 //! `ft_sequence` numbers the samples; it is unwrapped wrap-safely and put in
 //! order by the stream pipeline (see `seq.rs`).
 
-use std::net::SocketAddr;
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::time::Duration;
 
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -14,41 +14,10 @@ use tokio::net::{TcpStream, UdpSocket};
 
 use super::seq::Unwrap32;
 use super::source::{Note, Reading, Source, SourceError};
-use super::uri::Uri;
+use super::uri::NetftSetup;
 use crate::protocol::netft::{
-    CALINFO_PORT, CalInfo, Command, CountsPerUnit, RDT_PORT, calinfo_request, decode_calinfo,
-    decode_datagram, encode_request,
+    CalInfo, Command, CountsPerUnit, calinfo_request, decode_calinfo, decode_datagram, encode_request,
 };
-
-impl CountsPerUnit {
-    /// From URI parameters `cpf`, `cpt`, `force_unit`, `torque_unit`, if `cpf` is there.
-    pub fn from_uri(uri: &Uri) -> Result<Option<CountsPerUnit>, String> {
-        let (Some(cpf), Some(cpt)) = (uri.param("cpf"), uri.param("cpt")) else {
-            if uri.param("cpf").is_some() || uri.param("cpt").is_some() {
-                return Err("give both `cpf` and `cpt` (counts per force and per torque unit)".into());
-            }
-            return Ok(None);
-        };
-        let num = |k: &str, s: &str| match s.parse::<f64>() {
-            Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
-            _ => Err(format!("`{k}` is `{s}`, expected a positive number of counts per unit")),
-        };
-        Ok(Some(CountsPerUnit {
-            cpf: num("cpf", cpf)?,
-            cpt: num("cpt", cpt)?,
-            force_unit: uri
-                .param("force_unit")
-                .unwrap_or("N")
-                .parse()
-                .map_err(|e| format!("`force_unit`: {e}"))?,
-            torque_unit: uri
-                .param("torque_unit")
-                .unwrap_or("Nm")
-                .parse()
-                .map_err(|e| format!("`torque_unit`: {e}"))?,
-        }))
-    }
-}
 
 /// Ask the sensor's TCP interface for its counts per unit.
 pub async fn read_calinfo(addr: SocketAddr, timeout: Duration) -> Result<CalInfo, String> {
@@ -70,10 +39,13 @@ pub struct NetftSource {
     addr: SocketAddr,
     calinfo_addr: SocketAddr,
     buffered: bool,
+    /// Counts per unit given in the address; `None`: asked over READCALINFO.
+    given: Option<CountsPerUnit>,
+    /// The counts per unit in use, once known.
     counts: Option<CountsPerUnit>,
-    from_uri: bool,
     bias_at_start: bool,
-    sock: Option<UdpSocket>,
+    /// The connected socket and the counts per unit its records are read with.
+    link: Option<(UdpSocket, CountsPerUnit)>,
     unwrap: Unwrap32,
     buf: Vec<u8>,
     timeout: Duration,
@@ -82,43 +54,32 @@ pub struct NetftSource {
 }
 
 impl NetftSource {
-    /// From a `netft://HOST[:PORT]?…` URI.
-    pub async fn new(uri: &Uri, timeout: Duration) -> Result<NetftSource, String> {
-        let host = uri.host_port(RDT_PORT)?;
-        let addr = tokio::net::lookup_host(&host)
+    /// A sensor at `host` (`HOST:PORT`), asked for what `setup` says;
+    /// `describe` is its address as given.
+    pub async fn new(
+        host: &str,
+        setup: NetftSetup,
+        describe: String,
+        timeout: Duration,
+    ) -> Result<NetftSource, String> {
+        let addr = tokio::net::lookup_host(host)
             .await
             .map_err(|e| format!("cannot resolve `{host}`: {e}"))?
             .next()
             .ok_or_else(|| format!("`{host}` resolves to no address"))?;
-        let calport = match uri.param("calport") {
-            Some(p) => p.parse::<u16>().map_err(|_| format!("`calport` is `{p}`, expected a TCP port"))?,
-            None => CALINFO_PORT,
-        };
-        let buffered = match uri.param("mode").unwrap_or("realtime") {
-            "realtime" | "rt" => false,
-            "buffered" => true,
-            other => return Err(format!("`mode` is `{other}`, expected realtime or buffered")),
-        };
-        let bias_at_start = match uri.param("bias").unwrap_or("none") {
-            "none" => false,
-            "start" | "sensor" => true,
-            other => {
-                return Err(format!("`bias` is `{other}`, expected none or start (a software bias command)"));
-            }
-        };
-        let counts = CountsPerUnit::from_uri(uri)?;
+        let NetftSetup { counts, buffered, bias_at_start, calport } = setup;
         Ok(NetftSource {
             addr,
             calinfo_addr: SocketAddr::new(addr.ip(), calport),
             buffered,
-            from_uri: counts.is_some(),
+            given: counts,
             counts,
             bias_at_start,
-            sock: None,
+            link: None,
             unwrap: Unwrap32::new(),
             buf: vec![0u8; 65536],
             timeout,
-            describe: uri.to_string(),
+            describe,
             last_status: 0,
         })
     }
@@ -139,15 +100,21 @@ impl Source for NetftSource {
     }
 
     async fn connect(&mut self, notes: &mut Vec<Note>) -> Result<(), SourceError> {
-        if !self.from_uri {
-            let ci = read_calinfo(self.calinfo_addr, self.timeout).await.map_err(SourceError::Connect)?;
-            notes.push(Note::Info(format!(
-                "READCALINFO: {} counts/{}, {} counts/{}",
-                ci.counts.cpf, ci.counts.force_unit, ci.counts.cpt, ci.counts.torque_unit
-            )));
-            self.counts = Some(ci.counts);
-        }
-        let local: SocketAddr = if self.addr.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }.parse().unwrap();
+        let counts = match self.given {
+            Some(c) => c,
+            None => {
+                let ci = read_calinfo(self.calinfo_addr, self.timeout).await.map_err(SourceError::Connect)?;
+                notes.push(Note::Info(format!(
+                    "READCALINFO: {} counts/{}, {} counts/{}",
+                    ci.counts.cpf, ci.counts.force_unit, ci.counts.cpt, ci.counts.torque_unit
+                )));
+                ci.counts
+            }
+        };
+        self.counts = Some(counts);
+        let any: IpAddr =
+            if self.addr.is_ipv4() { Ipv4Addr::UNSPECIFIED.into() } else { Ipv6Addr::UNSPECIFIED.into() };
+        let local = SocketAddr::new(any, 0);
         let sock =
             UdpSocket::bind(local).await.map_err(|e| SourceError::Connect(format!("bind UDP: {e}")))?;
         sock.connect(self.addr)
@@ -189,13 +156,13 @@ impl Source for NetftSource {
         }
         // The unwrapper is kept across reconnects: a sensor that kept
         // counting keeps its numbers (the clock decides, see clock.rs).
-        self.sock = Some(sock);
+        self.link = Some((sock, counts));
         Ok(())
     }
 
     async fn read(&mut self, out: &mut Vec<Reading>, notes: &mut Vec<Note>) -> Result<bool, SourceError> {
-        let sock = self.sock.as_ref().ok_or_else(|| SourceError::Lost("not connected".into()))?;
-        let counts = self.counts.expect("counts known after connect");
+        let (sock, counts) = self.link.as_ref().ok_or_else(|| SourceError::Lost("not connected".into()))?;
+        let counts = *counts;
         let mut n =
             sock.recv(&mut self.buf).await.map_err(|e| SourceError::Lost(format!("UDP receive: {e}")))?;
         loop {
@@ -229,7 +196,7 @@ impl Source for NetftSource {
     }
 
     async fn stop(&mut self) {
-        if let Some(s) = &self.sock {
+        if let Some((s, _)) = &self.link {
             let _ = s.send(&encode_request(Command::Stop, 0)).await;
         }
     }
