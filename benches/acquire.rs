@@ -123,7 +123,7 @@ fn writer_only() {
 }
 
 fn meta() -> RunMeta {
-    let mut m = RunMeta::new("b", RunKind::Model, "sphere");
+    let mut m = RunMeta::new("b".parse().unwrap(), RunKind::Model, "sphere");
     m.diameter_m = Some(0.08);
     m
 }

@@ -143,7 +143,7 @@ async fn record_one(
         ..RigConfig::default()
     };
     let rig = Rig::start(cfg).with_context(|| format!("starting the virtual rig for {}", run.run_id))?;
-    let mut meta = RunMeta::new(run.run_id, run.kind, run.model);
+    let mut meta = RunMeta::new(run.run_id.parse()?, run.kind, run.model);
     meta.diameter_m = (run.kind == RunKind::Model).then_some(rig.diameter_m);
     meta.alpha_deg = run.alpha_deg;
     meta.beta_deg = run.beta_deg;

@@ -111,7 +111,7 @@ async fn record(campaign: PathBuf, s: Spec) -> Recorded {
         ..RigConfig::default()
     })
     .unwrap();
-    let mut meta = RunMeta::new(s.id, s.kind, s.model);
+    let mut meta = RunMeta::new(s.id.parse().unwrap(), s.kind, s.model);
     meta.diameter_m = (s.kind == RunKind::Model).then_some(rig.diameter_m);
     meta.alpha_deg = s.alpha_deg;
     meta.beta_deg = s.beta_deg;

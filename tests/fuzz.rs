@@ -269,7 +269,7 @@ const URIS: &[&str] = &[
 fn run_files() -> [Vec<u8>; 4] {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("fz-a0");
-    let mut meta = RunMeta::new("fz-a0", RunKind::Model, "sphere");
+    let mut meta = RunMeta::new("fz-a0".parse().unwrap(), RunKind::Model, "sphere");
     meta.diameter_m = Some(0.08);
     let opts = WriterOptions { units: LoadcellUnits::Si, status: true, gauges: true };
     let mut w = RunWriter::create(&run, &meta, opts).unwrap();

@@ -370,7 +370,7 @@ fn final_live_points_equal_the_offline_reduction() {
         })
         .unwrap();
         let kind = if tare.is_none() { RunKind::Tare } else { RunKind::Model };
-        let mut meta = RunMeta::new(id, kind, model);
+        let mut meta = RunMeta::new(id.parse().unwrap(), kind, model);
         meta.diameter_m = (kind == RunKind::Model).then_some(rig.diameter_m);
         meta.tare_run = tare.map(String::from);
         let out = campaign.join(id);

@@ -61,7 +61,7 @@ fn specs() -> Vec<RunSpec> {
 /// A short wind-off-only run whose strings are all hostile: a model named
 /// with markup, events carrying markup. It yields no point, only a diagnostic.
 fn write_hostile_run(campaign: &Path) {
-    let mut meta = RunMeta::new("zz-hostile", RunKind::Model, "ted<9>");
+    let mut meta = RunMeta::new("zz-hostile".parse().unwrap(), RunKind::Model, "ted<9>");
     meta.diameter_m = Some(0.08);
     meta.tunnel_rate_hz = 100.0;
     meta.loadcell_rate_hz = 100.0;

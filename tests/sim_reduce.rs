@@ -30,7 +30,7 @@ struct Spec<'a> {
 }
 
 fn write_run(dir: &Path, s: &Spec, sched: &SimSchedule) {
-    let mut meta = RunMeta::new(s.id, s.kind, s.model);
+    let mut meta = RunMeta::new(s.id.parse().unwrap(), s.kind, s.model);
     meta.diameter_m = (s.kind == RunKind::Model).then_some(s.d_m);
     meta.alpha_deg = s.alpha_deg;
     meta.beta_deg = s.beta_deg;

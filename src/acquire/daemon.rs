@@ -262,12 +262,13 @@ pub async fn acquire(
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
         .ok_or_else(|| anyhow::anyhow!("--out `{}`: expected a run folder path", cfg.out.display()))?;
-    if run_id.is_empty() || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)) {
-        anyhow::bail!(
-            "--out `{}`: the folder name is the run_id and must be letters, digits, `.`, `_` or `-`",
-            cfg.out.display()
-        );
-    }
+    let run_id = crate::record::RunId::parse(&run_id).map_err(|e| {
+        anyhow::anyhow!(
+            "--out `{}`: the folder name is the run_id and must be {}",
+            cfg.out.display(),
+            e.expected()
+        )
+    })?;
     refuse_recorded(&cfg.out)?;
     let mut meta = cfg.meta.clone();
     meta.run_id = run_id;

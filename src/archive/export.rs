@@ -402,6 +402,12 @@ fn parse_i64(field: &[u8]) -> Option<i64> {
 /// the campaign's defaults) as columns, and the whole table as `run_toml`
 /// so that keys wtdaq does not know survive the trip.
 fn write_runs(out: &Path, metas: &[RunMeta], opts: &ExportOptions) -> anyhow::Result<u64> {
+    let run_tomls = metas
+        .iter()
+        .map(|m| {
+            m.to_toml_string().map(Some).with_context(|| format!("run `{}`: run.toml as TOML", m.run_id))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let s = |f: &dyn Fn(&RunMeta) -> Option<String>| -> ArrayRef {
         Arc::new(StringArray::from(metas.iter().map(f).collect::<Vec<_>>()))
     };
@@ -409,7 +415,7 @@ fn write_runs(out: &Path, metas: &[RunMeta], opts: &ExportOptions) -> anyhow::Re
         Arc::new(Float64Array::from(metas.iter().map(f).collect::<Vec<_>>()))
     };
     let cols: Vec<(&str, DataType, bool, ArrayRef)> = vec![
-        ("run_id", DataType::Utf8, false, s(&|m| Some(m.run_id.clone()))),
+        ("run_id", DataType::Utf8, false, s(&|m| Some(m.run_id.to_string()))),
         ("format", DataType::Utf8, false, s(&|_| Some(record::FORMAT.to_owned()))),
         ("kind", DataType::Utf8, false, s(&|m| Some(m.kind.as_str().to_owned()))),
         ("model", DataType::Utf8, false, s(&|m| Some(m.model.clone()))),
@@ -424,7 +430,7 @@ fn write_runs(out: &Path, metas: &[RunMeta], opts: &ExportOptions) -> anyhow::Re
         ("tunnel", DataType::Utf8, true, s(&|m| m.tunnel.clone())),
         ("calibration", DataType::Utf8, true, s(&|m| m.calibration.clone())),
         ("notes", DataType::Utf8, true, s(&|m| m.notes.clone())),
-        ("run_toml", DataType::Utf8, false, s(&|m| Some(m.to_toml_string()))),
+        ("run_toml", DataType::Utf8, false, Arc::new(StringArray::from(run_tomls))),
     ];
     let schema = Arc::new(Schema::new(
         cols.iter().map(|(n, t, null, _)| Field::new(*n, t.clone(), *null)).collect::<Vec<_>>(),

@@ -30,6 +30,8 @@ use std::path::{Path, PathBuf};
 
 pub use export::{ExportOptions, ExportSummary, export_campaign, export_run};
 
+use crate::record::RunId;
+
 /// The run table of an archive.
 pub const RUNS_PARQUET: &str = "runs.parquet";
 /// The streams of an archive, each a folder of `run_id=<id>` partitions.
@@ -47,7 +49,7 @@ pub fn is_archive(dir: &Path) -> bool {
 }
 
 /// The partition file of `stream` for run `run_id` in archive `root`.
-pub fn part_path(root: &Path, stream: &str, run_id: &str) -> PathBuf {
+pub fn part_path(root: &Path, stream: &str, run_id: &RunId) -> PathBuf {
     root.join(stream).join(format!("run_id={run_id}")).join(PART)
 }
 
@@ -58,18 +60,19 @@ pub struct ArchiveRun {
     /// The archive folder.
     pub root: PathBuf,
     /// The run.
-    pub run_id: String,
+    pub run_id: RunId,
 }
 
 impl ArchiveRun {
     /// The archive run that `run_dir` names, if its parent folder is an
-    /// archive and `run_dir` itself is not a run folder on disk.
+    /// archive, `run_dir` itself is not a run folder on disk and its name is
+    /// a valid run id.
     pub fn of(run_dir: &Path) -> Option<ArchiveRun> {
         let root = run_dir.parent()?;
         if run_dir.join(crate::record::RUN_TOML).is_file() || !is_archive(root) {
             return None;
         }
-        let run_id = run_dir.file_name()?.to_str()?.to_owned();
+        let run_id = run_dir.file_name()?.to_str()?.parse().ok()?;
         Some(ArchiveRun { root: root.to_owned(), run_id })
     }
     /// The partition file of `stream`.
@@ -84,7 +87,7 @@ pub fn run_dirs(dir: &Path) -> anyhow::Result<Option<Vec<PathBuf>>> {
     if !is_archive(dir) {
         return Ok(None);
     }
-    let mut ids: Vec<String> = read::read_runs(dir)?.into_iter().map(|m| m.run_id).collect();
+    let mut ids: Vec<RunId> = read::read_runs(dir)?.into_iter().map(|m| m.run_id).collect();
     ids.sort();
     if ids.is_empty() {
         anyhow::bail!("{}: holds no runs", dir.join(RUNS_PARQUET).display());
@@ -93,7 +96,7 @@ pub fn run_dirs(dir: &Path) -> anyhow::Result<Option<Vec<PathBuf>>> {
 }
 
 /// Every file of an archive that results depend on, for provenance.
-pub fn input_files(dir: &Path, run_ids: &[&str]) -> Vec<PathBuf> {
+pub fn input_files(dir: &Path, run_ids: &[&RunId]) -> Vec<PathBuf> {
     let mut files = vec![dir.join(RUNS_PARQUET)];
     for id in run_ids {
         for s in STREAMS {

@@ -161,7 +161,14 @@ fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
         (None, RunKind::Tare) => "sting".into(),
         (None, RunKind::Model) => anyhow::bail!("--model is required for a model run (or give --run-toml)"),
     };
-    let mut m = RunMeta::new(&run_id, kind, &model);
+    let run_id = run_id.parse::<wtdaq::record::RunId>().map_err(|e| {
+        anyhow::anyhow!(
+            "--out `{}`: the folder name is the run_id and must be {}",
+            a.out.display(),
+            e.expected()
+        )
+    })?;
+    let mut m = RunMeta::new(run_id, kind, &model);
     if let Some(d) = a.diameter {
         m.diameter_m = Some(num::diameter("--diameter", d)?);
     } else if kind == RunKind::Model {

@@ -428,14 +428,12 @@ fn import_into(
     scratch: &Path,
     opts: &ImportOptions,
 ) -> Result<ImportSummary, ImportError> {
-    let run_id = run_dir
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .filter(|s| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)))
-        .ok_or_else(|| {
+    let run_id = crate::record::RunId::parse(&run_dir.file_name().unwrap_or_default().to_string_lossy())
+        .map_err(|e| {
             ImportError::Usage(format!(
-                "{}: a run folder's name is its run_id and must be letters, digits, `.`, `_` or `-`",
-                run_dir.display()
+                "{}: a run folder's name is its run_id and must be {}",
+                run_dir.display(),
+                e.expected()
             ))
         })?;
     let plan = plan(opts.stream, &opts.map)?;
@@ -472,7 +470,7 @@ fn import_into(
         status: plan.status,
         gauges: plan.gauges,
     };
-    let placeholder = RunMeta::new(&run_id, RunKind::Model, "unknown");
+    let placeholder = RunMeta::new(run_id.clone(), RunKind::Model, "unknown");
     let mut w = RunWriter::create(scratch, &placeholder, wopts)?;
 
     let mut samples = 0u64;
@@ -744,7 +742,7 @@ fn import_into(
                 t.insert(rate_key.into(), rate_hz.into());
             }
             t.entry("format").or_insert_with(|| FORMAT.into());
-            t.entry("run_id").or_insert_with(|| run_id.clone().into());
+            t.entry("run_id").or_insert_with(|| run_id.to_string().into());
             t.entry("kind").or_insert_with(|| "model".into());
             t.entry("model").or_insert_with(|| "unknown".into());
             t.entry("alpha_deg").or_insert(0.0.into());

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use toml::{Table, Value};
 
-use super::RecordError;
+use super::{RecordError, RunId};
 
 /// The format string of this version of the run format.
 pub const FORMAT: &str = "wtdaq-run/1";
@@ -40,7 +40,7 @@ impl RunKind {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunMeta {
     /// Run identifier, equal to the folder name.
-    pub run_id: String,
+    pub run_id: RunId,
     /// Model or tare.
     pub kind: RunKind,
     /// Model name (a catalogue entry).
@@ -132,7 +132,39 @@ impl Keys<'_> {
     fn f64(&self, key: &str, what: &str) -> Result<f64, RecordError> {
         self.opt_f64(key, what)?.ok_or_else(|| self.missing(key, what))
     }
+    /// An optional number within `range`.
+    fn opt_f64_in(&self, key: &str, what: &str, range: Range) -> Result<Option<f64>, RecordError> {
+        let v = self.opt_f64(key, what)?;
+        if let Some(x) = v {
+            self.check(key, x, range)?;
+        }
+        Ok(v)
+    }
+    /// A required number within `range`.
+    fn f64_in(&self, key: &str, what: &str, range: Range) -> Result<f64, RecordError> {
+        let x = self.f64(key, what)?;
+        self.check(key, x, range)?;
+        Ok(x)
+    }
+    fn check(&self, key: &str, x: f64, r: Range) -> Result<(), RecordError> {
+        crate::config::check_range(key, x, r.lo, r.lo_ok, r.hi, r.unit).map_err(|m| self.err(m))
+    }
 }
+
+/// The physical range of a numeric key: `lo` (itself allowed if `lo_ok`) to `hi`, in `unit`.
+#[derive(Clone, Copy)]
+struct Range {
+    lo: f64,
+    lo_ok: bool,
+    hi: f64,
+    unit: &'static str,
+}
+
+const DIAMETER_M: Range =
+    Range { lo: 0.0, lo_ok: false, hi: crate::config::MAX_MODEL_DIAMETER_M, unit: " m" };
+const AREA_M2: Range = Range { lo: 0.0, lo_ok: false, hi: crate::config::MAX_MODEL_AREA_M2, unit: " m2" };
+const ANGLE_DEG: Range = Range { lo: -360.0, lo_ok: true, hi: 360.0, unit: " degrees" };
+const RATE_HZ: Range = Range { lo: 0.0, lo_ok: false, hi: 1e7, unit: " Hz" };
 
 impl RunMeta {
     /// Read `run.toml` from a run folder, with `campaign.toml` defaults if the
@@ -175,11 +207,8 @@ impl RunMeta {
             return Err(k.err(format!("key `format` is `{format}`, expected `{FORMAT}`")));
         }
         let run_id = k.str("run_id")?;
-        if run_id.is_empty() || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)) {
-            return Err(
-                k.err(format!("key `run_id` is `{run_id}`, expected letters, digits, `.`, `_` or `-`"))
-            );
-        }
+        let run_id = RunId::parse(&run_id)
+            .map_err(|e| k.err(format!("key `run_id` is `{run_id}`, expected {}", e.expected())))?;
         let kind = match k.str("kind")?.as_str() {
             "model" => RunKind::Model,
             "tare" => RunKind::Tare,
@@ -188,36 +217,12 @@ impl RunMeta {
         let model = k.str("model")?;
         // Physical ranges: no model is over 10 m across, no angle beyond a
         // full turn, no instrument streams at 10 MHz.
-        let within = |key: &str, v: Option<f64>, lo: f64, lo_ok: bool, hi: f64, unit: &str| match v {
-            Some(x) => {
-                crate::config::check_range(key, x, lo, lo_ok, hi, unit).map(|_| v).map_err(|m| k.err(m))
-            }
-            None => Ok(None),
-        };
-        let diameter_m = within(
-            "diameter_m",
-            k.opt_f64("diameter_m", "a float (metres)")?,
-            0.0,
-            false,
-            crate::config::MAX_MODEL_DIAMETER_M,
-            " m",
-        )?;
-        let reference_area_m2 = within(
-            "reference_area_m2",
-            k.opt_f64("reference_area_m2", "a float (m²)")?,
-            0.0,
-            false,
-            crate::config::MAX_MODEL_AREA_M2,
-            " m2",
-        )?;
-        let alpha_deg = k.f64("alpha_deg", "a float (degrees)")?;
-        within("alpha_deg", Some(alpha_deg), -360.0, true, 360.0, " degrees")?;
-        let beta_deg = k.f64("beta_deg", "a float (degrees)")?;
-        within("beta_deg", Some(beta_deg), -360.0, true, 360.0, " degrees")?;
-        let loadcell_rate_hz = k.f64("loadcell_rate_hz", "a float (Hz)")?;
-        within("loadcell_rate_hz", Some(loadcell_rate_hz), 0.0, false, 1e7, " Hz")?;
-        let tunnel_rate_hz = k.f64("tunnel_rate_hz", "a float (Hz)")?;
-        within("tunnel_rate_hz", Some(tunnel_rate_hz), 0.0, false, 1e7, " Hz")?;
+        let diameter_m = k.opt_f64_in("diameter_m", "a float (metres)", DIAMETER_M)?;
+        let reference_area_m2 = k.opt_f64_in("reference_area_m2", "a float (m²)", AREA_M2)?;
+        let alpha_deg = k.f64_in("alpha_deg", "a float (degrees)", ANGLE_DEG)?;
+        let beta_deg = k.f64_in("beta_deg", "a float (degrees)", ANGLE_DEG)?;
+        let loadcell_rate_hz = k.f64_in("loadcell_rate_hz", "a float (Hz)", RATE_HZ)?;
+        let tunnel_rate_hz = k.f64_in("tunnel_rate_hz", "a float (Hz)", RATE_HZ)?;
         let started_at = k.str("started_at")?;
         if humantime::parse_rfc3339_weak(&started_at).is_err() {
             return Err(k.err(format!(
@@ -282,16 +287,17 @@ impl RunMeta {
         t
     }
 
-    /// The `run.toml` text of this meta.
-    pub fn to_toml_string(&self) -> String {
-        toml::to_string(&self.to_table()).expect("a TOML table serialises")
+    /// The `run.toml` text of this meta. The TOML writer refuses nothing a
+    /// parsed table holds; its error is passed on rather than assumed away.
+    pub fn to_toml_string(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(&self.to_table())
     }
 
     /// A model-run meta with the thesis's rates and the current time, for
     /// writers that fill in the rest.
-    pub fn new(run_id: &str, kind: RunKind, model: &str) -> RunMeta {
+    pub fn new(run_id: RunId, kind: RunKind, model: &str) -> RunMeta {
         RunMeta {
-            run_id: run_id.to_owned(),
+            run_id,
             kind,
             model: model.to_owned(),
             diameter_m: None,
@@ -346,10 +352,11 @@ operator = "JS"
     fn reads_and_round_trips() {
         let m = parse(GOOD).unwrap();
         assert_eq!(m.kind, RunKind::Model);
+        assert_eq!(m.run_id, "sphere-a0");
         assert_eq!(m.beta_deg, 0.0);
         assert_eq!(m.tare_run.as_deref(), Some("sting-a0"));
         assert_eq!(m.extra.get("operator").and_then(|v| v.as_str()), Some("JS"));
-        let again = parse(&m.to_toml_string()).unwrap();
+        let again = parse(&m.to_toml_string().unwrap()).unwrap();
         assert_eq!(again, m);
     }
 
@@ -361,6 +368,18 @@ operator = "JS"
             (GOOD.replace("kind = \"model\"", "kind = \"wind\""), "`kind` is `wind`"),
             (GOOD.replace("wtdaq-run/1", "wtdaq-run/9"), "`format`"),
             (GOOD.replace("run_id = \"sphere-a0\"", "run_id = \"a b\""), "`run_id`"),
+            (
+                GOOD.replace("run_id = \"sphere-a0\"", "run_id = \"..\""),
+                "key `run_id` is `..`, expected letters, digits, `.`, `_` or `-`, other than `.` and `..`",
+            ),
+            (GOOD.replace("run_id = \"sphere-a0\"", "run_id = \".\""), "key `run_id` is `.`, expected"),
+            (
+                GOOD.replace("run_id = \"sphere-a0\"", "run_id = \"\""),
+                "key `run_id` is ``, expected a non-empty",
+            ),
+            (GOOD.replace("run_id = \"sphere-a0\"", "run_id = \"../x\""), "(found '/')"),
+            (GOOD.replace("run_id = \"sphere-a0\"", "run_id = \"sphère\""), "(found 'è')"),
+            (GOOD.replace("run_id = \"sphere-a0\"", "run_id = 7"), "key `run_id` is a integer"),
             (GOOD.replace("diameter_m = 0.08", "diameter_m = -0.08"), "`diameter_m`"),
             (GOOD.replace("2019-03-14T10:02:00Z", "yesterday"), "`started_at`"),
             (GOOD.replace("diameter_m = 0.08", "diameter_m = 1e308"), "key `diameter_m` is 1e308, expected"),

@@ -16,6 +16,7 @@
 mod event;
 mod meta;
 pub mod read;
+mod run_id;
 mod write;
 
 pub use event::EventKind;
@@ -23,6 +24,7 @@ pub use meta::{FORMAT, RunKind, RunMeta, read_table};
 pub use read::{
     EventRow, LoadcellReader, LoadcellSample, ReadWarning, TunnelReader, TunnelSample, read_events,
 };
+pub use run_id::{RunId, RunIdError, RunIdFault};
 pub use write::{LoadcellUnits, PRECISION, RunWriter, WriterOptions};
 
 use std::path::PathBuf;

@@ -85,8 +85,12 @@ fn create(path: &Path) -> Result<File, RecordError> {
 pub(crate) fn write_meta(dir: &Path, meta: &RunMeta) -> Result<(), RecordError> {
     let path = dir.join(RUN_TOML);
     let tmp = dir.join(".run.toml.tmp");
+    let text = meta.to_toml_string().map_err(|e| RecordError::Meta {
+        path: path.clone(),
+        message: format!("cannot be written as TOML: {e}"),
+    })?;
     let mut f = create(&tmp)?;
-    f.write_all(meta.to_toml_string().as_bytes()).map_err(|e| RecordError::io(&tmp, e))?;
+    f.write_all(text.as_bytes()).map_err(|e| RecordError::io(&tmp, e))?;
     f.sync_all().map_err(|e| RecordError::io(&tmp, e))?;
     std::fs::rename(&tmp, &path).map_err(|e| RecordError::io(&path, e))
 }
@@ -247,7 +251,7 @@ mod tests {
     fn writes_what_the_readers_read() {
         let dir = tempfile::tempdir().unwrap();
         let run = dir.path().join("r1");
-        let mut meta = RunMeta::new("r1", RunKind::Model, "sphere");
+        let mut meta = RunMeta::new("r1".parse().unwrap(), RunKind::Model, "sphere");
         meta.diameter_m = Some(0.08);
         meta.notes = Some("a \"quoted\", comma'd note".into());
         let opts = WriterOptions { units: LoadcellUnits::Imperial, status: true, gauges: true };

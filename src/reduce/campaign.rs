@@ -544,7 +544,7 @@ pub fn model_points(
             Some(mut r) => {
                 r.campaign = run.campaign.clone();
                 r.model = m.model.clone();
-                r.run_id = m.run_id.clone();
+                r.run_id = m.run_id.to_string();
                 r.point = points.len() + 1;
                 points.push(r);
             }
@@ -686,7 +686,7 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
                         if multi {
                             format!("{}/{}", l.source.name, r.meta.run_id)
                         } else {
-                            r.meta.run_id.clone()
+                            r.meta.run_id.to_string()
                         }
                     })
                 })
@@ -745,7 +745,7 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
                     if found.len() == 1 {
                         Some(found[0])
                     } else {
-                        let list: Vec<String> = own_tares.iter().map(|t| t.meta.run_id.clone()).collect();
+                        let list: Vec<String> = own_tares.iter().map(|t| t.meta.run_id.to_string()).collect();
                         warnings.push(pre(&format!(
                             "{}: {source} names `{r}`, which is {} (tare runs of this campaign: {}); reduced without a tare, every point flagged `missing`",
                             m.run_id,
@@ -847,7 +847,7 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
             files.push(ctoml);
         }
         if crate::archive::is_archive(&l.source.dir) {
-            let ids: Vec<&str> = l.runs.iter().map(|r| r.meta.run_id.as_str()).collect();
+            let ids: Vec<_> = l.runs.iter().map(|r| &r.meta.run_id).collect();
             files.extend(crate::archive::input_files(&l.source.dir, &ids));
         }
         for r in &l.runs {

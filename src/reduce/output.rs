@@ -219,7 +219,7 @@ pub fn write_diagnostics(res: &CampaignResult, path: &Path) -> anyhow::Result<()
                     && (r.t_start_s - p.t_start_s).abs() < 1e-9
             });
             let mut row = vec![
-                run.meta.run_id.clone(),
+                run.meta.run_id.to_string(),
                 kind.to_owned(),
                 (i + 1).to_string(),
                 pt.map(|r| r.point.to_string()).unwrap_or_default(),
@@ -318,7 +318,7 @@ pub fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> 
         };
         let events = inv.event_counts.iter().map(|(k, n)| format!("{k}:{n}")).collect::<Vec<_>>().join(" ");
         w.write_record([
-            r.meta.run_id.clone(),
+            r.meta.run_id.to_string(),
             r.meta.kind.as_str().to_owned(),
             r.meta.model.clone(),
             r.meta.alpha_deg.to_string(),

@@ -23,7 +23,7 @@ use wtdaq::record::{
 pub const FT11712: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5.cal");
 
 pub fn meta() -> RunMeta {
-    let mut m = RunMeta::new("run", RunKind::Model, "sphere");
+    let mut m = RunMeta::new("run".parse().unwrap(), RunKind::Model, "sphere");
     m.diameter_m = Some(0.08);
     m
 }

@@ -144,7 +144,7 @@ fn body_from_tunnel(a_deg: f64, b_deg: f64) -> [[f64; 3]; 3] {
 /// Write a run into `campaign/<run_id>/` and return its set-points' truth.
 pub fn write_run(campaign: &Path, spec: &RunSpec) -> Vec<PointTruth> {
     let dir = campaign.join(&spec.run_id);
-    let mut meta = RunMeta::new(&spec.run_id, spec.kind, &spec.model);
+    let mut meta = RunMeta::new(spec.run_id.parse().unwrap(), spec.kind, &spec.model);
     meta.diameter_m = (spec.kind == RunKind::Model).then_some(spec.d_m);
     meta.alpha_deg = spec.alpha_deg;
     meta.beta_deg = spec.beta_deg;
