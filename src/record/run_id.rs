@@ -230,8 +230,12 @@ mod tests {
     #[test]
     fn compares_with_strings_both_ways() {
         let id = RunId::parse("kite").unwrap();
-        assert!(id == "kite" && "kite" == id && id == *"kite");
-        assert!(id == String::from("kite") && String::from("kite") == id);
+        let (s, owned): (&str, String) = ("kite", "kite".into());
+        assert_eq!(id, s);
+        assert_eq!(s, id);
+        assert_eq!(id, *s);
+        assert_eq!(id, owned);
+        assert_eq!(owned, id);
         assert!(id != "kite2");
         assert_eq!(AsRef::<Path>::as_ref(&id), Path::new("kite"));
     }
