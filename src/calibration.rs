@@ -27,7 +27,10 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
-use quick_xml::events::{BytesStart, Event};
+
+mod xml;
+
+use xml::{Attrs, Found, Raw, RawAxis, read_raw};
 
 use crate::units::{ForceUnit, LengthUnit, TorqueUnit};
 
@@ -66,9 +69,9 @@ pub struct ToolTransform {
 impl ToolTransform {
     /// Parse `dx,dy,dz,rx,ry,rz` (metres and degrees).
     pub fn parse(s: &str) -> Result<ToolTransform, String> {
-        let v = parse_list(s, 6)
+        let [dx_m, dy_m, dz_m, rx_deg, ry_deg, rz_deg] = parse_array(s)
             .map_err(|e| format!("tool transform: {e} (expected dx,dy,dz in m, rx,ry,rz in degrees)"))?;
-        Ok(ToolTransform { dx_m: v[0], dy_m: v[1], dz_m: v[2], rx_deg: v[3], ry_deg: v[4], rz_deg: v[5] })
+        Ok(ToolTransform { dx_m, dy_m, dz_m, rx_deg, ry_deg, rz_deg })
     }
 }
 
@@ -189,205 +192,102 @@ pub fn parse_list(s: &str, n: usize) -> Result<Vec<f64>, String> {
         .collect()
 }
 
-fn six(v: Vec<f64>) -> [f64; 6] {
-    let mut a = [0.0; 6];
-    a.copy_from_slice(&v);
-    a
+/// As [`parse_list`], for exactly `N` numbers, as an array.
+pub fn parse_array<const N: usize>(s: &str) -> Result<[f64; N], String> {
+    <[f64; N]>::try_from(parse_list(s, N)?).map_err(|v| format!("expected {N} numbers, found {}", v.len()))
 }
 
-/// Attributes of one element, looked up by name, with located errors.
-struct Attrs {
-    element: String,
-    line: usize,
-    pairs: Vec<(String, String)>,
+/// The units a `.cal` file states: forces, torques, distances (of the
+/// `BasicTransform`) and angles (as the factor to radians).
+struct FileUnits {
+    force: ForceUnit,
+    torque: TorqueUnit,
+    dist: LengthUnit,
+    angle_to_rad: f64,
 }
 
-impl Attrs {
-    fn get(&self, key: &str) -> Option<&str> {
-        self.pairs.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
-    }
-    fn what(&self) -> String {
-        format!("line {}: <{}>", self.line, self.element)
-    }
-    fn req(&self, key: &str) -> Result<&str, String> {
-        self.get(key).ok_or_else(|| format!("{}: attribute `{key}` is missing", self.what()))
-    }
-    fn num(&self, key: &str, default: Option<f64>) -> Result<f64, String> {
-        match (self.get(key), default) {
-            (None, Some(d)) => Ok(d),
-            (None, None) => Err(format!("{}: attribute `{key}` is missing (expected a number)", self.what())),
-            (Some(s), _) => match s.trim().parse::<f64>() {
-                Ok(x) if x.is_finite() => Ok(x),
-                _ => Err(format!("{}: attribute `{key}` is `{s}`, expected a number", self.what())),
-            },
-        }
-    }
-    fn list6(&self, key: &str) -> Result<[f64; 6], String> {
-        let s = self.req(key)?;
-        parse_list(s, 6).map(six).map_err(|e| format!("{}: attribute `{key}`: {e}", self.what()))
-    }
-}
-
-#[derive(Default)]
-struct RawAxis {
-    values: [f64; 6],
-    max: f64,
-    scale: f64,
-}
-
-#[derive(Default)]
-struct Raw {
-    sensor: Option<Attrs>,
-    calibration: Option<Attrs>,
-    axes: [Option<RawAxis>; 6],
-    user_axes: [Option<RawAxis>; 6],
-    basic: Option<Attrs>,
-    bias_slope: Option<[f64; 6]>,
-    gain_slope: Option<[f64; 6]>,
-    thermistor: Option<f64>,
-}
-
-/// Line numbers of byte offsets, counted forward from the last one asked
-/// for, so that naming the line of every element stays linear in the file.
-struct Lines<'a> {
-    text: &'a [u8],
-    pos: usize,
-    line: usize,
-}
-
-impl<'a> Lines<'a> {
-    fn new(text: &'a str) -> Lines<'a> {
-        Lines { text: text.as_bytes(), pos: 0, line: 1 }
-    }
-
-    /// The 1-based line of byte offset `pos`.
-    fn at(&mut self, pos: u64) -> usize {
-        let end = (pos as usize).min(self.text.len());
-        if end < self.pos {
-            // Backwards (not expected from the reader): count afresh.
-            self.pos = 0;
-            self.line = 1;
-        }
-        self.line += memchr::memchr_iter(b'\n', &self.text[self.pos..end]).count();
-        self.pos = end;
-        self.line
-    }
-}
-
-fn attrs_of(e: &BytesStart<'_>, line: usize) -> Result<Attrs, String> {
-    let element = e.name().as_ref().to_owned();
-    let mut pairs = Vec::new();
-    for a in e.attributes() {
-        let a = a.map_err(|err| format!("line {line}: <{element}>: malformed attribute: {err}"))?;
-        let key = a.key.as_ref().to_owned();
-        let value = a
-            .normalized_value(quick_xml::XmlVersion::Implicit1_0)
-            .map_err(|err| format!("line {line}: <{element}>: attribute `{key}`: {err}"))?
-            .into_owned();
-        pairs.push((key, value));
-    }
-    Ok(Attrs { element, line, pairs })
-}
-
-fn read_raw(text: &str) -> Result<Raw, String> {
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut reader = quick_xml::Reader::from_str(text);
-    let mut lines = Lines::new(text);
-    let mut raw = Raw::default();
-    let mut stack: Vec<String> = Vec::new();
-    let mut calibrations = 0usize;
-    let mut closed_root = false;
-    loop {
-        let before = reader.buffer_position();
-        let ev = reader.read_event().map_err(|e| {
-            use quick_xml::errors::{Error, SyntaxError as S};
-            let cut = match &e {
-                Error::Syntax(s) => !matches!(s, S::InvalidBangMarkup),
-                _ => false,
-            };
-            let at = lines.at(reader.error_position().max(before));
-            let hint = if cut { " (the file ends inside markup: it is truncated)" } else { "" };
-            format!("line {at}: not well-formed XML: {e}{hint}")
-        })?;
-        let line = lines.at(before);
-        let (e, empty) = match &ev {
-            Event::Start(e) => (e, false),
-            Event::Empty(e) => (e, true),
-            Event::End(e) => {
-                let name = e.name().as_ref().to_owned();
-                match stack.pop() {
-                    Some(open) if open == name => {}
-                    Some(open) => {
-                        return Err(format!("line {line}: </{name}> closes <{open}>; the XML is malformed"));
-                    }
-                    None => return Err(format!("line {line}: </{name}> without an opening tag")),
-                }
-                if stack.is_empty() {
-                    closed_root = true;
-                }
-                continue;
+impl FileUnits {
+    fn of(cal: &Attrs, has_basic: bool) -> Result<FileUnits, String> {
+        let force: ForceUnit =
+            cal.req("ForceUnits")?.parse().map_err(|e| format!("{}: `ForceUnits`: {e}", cal.what()))?;
+        let torque: TorqueUnit =
+            cal.req("TorqueUnits")?.parse().map_err(|e| format!("{}: `TorqueUnits`: {e}", cal.what()))?;
+        let dist: LengthUnit = match cal.get("DistUnits") {
+            Some(s) => s.parse().map_err(|e| format!("{}: `DistUnits`: {e}", cal.what()))?,
+            None if has_basic => {
+                return Err(format!(
+                    "{}: attribute `DistUnits` is missing (the BasicTransform needs it)",
+                    cal.what()
+                ));
             }
-            Event::Eof => break,
-            _ => continue,
+            None => LengthUnit::M,
         };
-        let name = e.name().as_ref().to_owned();
-        if closed_root {
-            return Err(format!("line {line}: <{name}> after the end of <FTSensor>"));
-        }
-        let parent = stack.last().map(String::as_str);
-        let in_first_cal = parent == Some("Calibration") && calibrations == 1;
-        match (parent, name.as_str()) {
-            (None, "FTSensor") => raw.sensor = Some(attrs_of(e, line)?),
-            (None, other) => {
-                return Err(format!("line {line}: the root element is <{other}>, expected <FTSensor>"));
+        let angle_to_rad = match cal.get("AngleUnits").map(|s| s.trim().to_ascii_lowercase()) {
+            None => std::f64::consts::PI / 180.0,
+            Some(u) if matches!(u.as_str(), "deg" | "degree" | "degrees") => std::f64::consts::PI / 180.0,
+            Some(u) if matches!(u.as_str(), "rad" | "radian" | "radians") => 1.0,
+            Some(u) => {
+                return Err(format!("{}: `AngleUnits` is `{u}`, expected degrees or radians", cal.what()));
             }
-            (Some("FTSensor"), "Calibration") => {
-                calibrations += 1;
-                if calibrations == 1 {
-                    raw.calibration = Some(attrs_of(e, line)?);
-                }
-            }
-            (Some("Calibration"), "Axis" | "UserAxis") if in_first_cal => {
-                let a = attrs_of(e, line)?;
-                let axis_name = a.req("Name")?.trim().to_owned();
-                let idx = AXES.iter().position(|x| x.eq_ignore_ascii_case(&axis_name)).ok_or_else(|| {
-                    format!("{}: axis `{axis_name}` is not one of Fx, Fy, Fz, Tx, Ty, Tz", a.what())
-                })?;
-                let user = name == "UserAxis";
-                let scale = if user { 1.0 } else { a.num("scale", Some(1.0))? };
-                if scale == 0.0 {
-                    return Err(format!("{}: attribute `scale` is 0, expected a non-zero number", a.what()));
-                }
-                let ax = RawAxis { values: a.list6("values")?, max: a.num("max", None)?, scale };
-                let slot = if user { &mut raw.user_axes[idx] } else { &mut raw.axes[idx] };
-                if slot.is_some() {
-                    return Err(format!("{}: axis {} appears twice", a.what(), AXES[idx]));
-                }
-                *slot = Some(ax);
-            }
-            (Some("Calibration"), "BasicTransform") if in_first_cal => raw.basic = Some(attrs_of(e, line)?),
-            (Some("Calibration"), "BiasSlope") if in_first_cal => {
-                raw.bias_slope = Some(attrs_of(e, line)?.list6("values")?);
-            }
-            (Some("Calibration"), "GainSlope") if in_first_cal => {
-                raw.gain_slope = Some(attrs_of(e, line)?.list6("values")?);
-            }
-            (Some("Calibration"), "Thermistor") if in_first_cal => {
-                raw.thermistor = Some(attrs_of(e, line)?.num("value", None)?);
-            }
-            _ => {}
-        }
-        if !empty {
-            stack.push(name);
-        }
+        };
+        Ok(FileUnits { force, torque, dist, angle_to_rad })
     }
-    if let Some(open) = stack.last() {
-        return Err(format!("the file ends inside <{open}>: it is truncated"));
+}
+
+/// The six rows of `axes` (`elem` names them in errors) as a matrix, each
+/// divided by its scale, and their rated loads.
+fn axis_rows(axes: &[Option<RawAxis>; 6], elem: &str) -> Result<(Matrix6<f64>, [f64; 6]), String> {
+    let mut m = Matrix6::zeros();
+    let mut max = [0.0; 6];
+    for i in 0..6 {
+        let a = axes[i].as_ref().ok_or_else(|| {
+            format!("<Calibration> has no <{elem} Name=\"{}\">: the {} axis is missing", AXES[i], AXES[i])
+        })?;
+        for j in 0..6 {
+            m[(i, j)] = a.values[j] / a.scale;
+        }
+        max[i] = a.max;
     }
-    if raw.sensor.is_none() {
-        return Err("no <FTSensor> element: not an ATI calibration file".into());
+    Ok((m, max))
+}
+
+/// The working matrix of a `version` file and its rated loads: for 1.0 the
+/// `BasicTransform` times the `Axis` rows over their scales, for 1.1 the
+/// `UserAxis` rows.
+fn working_matrix(
+    version: &str,
+    sensor: &Attrs,
+    found: &Found,
+    units: &FileUnits,
+    basic_transform: &[f64; 6],
+) -> Result<(Matrix6<f64>, [f64; 6]), String> {
+    match version {
+        "1.0" => {
+            let (basic, max) = axis_rows(&found.axes, "Axis")?;
+            // Distances in DistUnits become torque-unit per force-unit.
+            let k = units.dist.to_si() * units.force.to_si() / units.torque.to_si();
+            let [dx, dy, dz, rx, ry, rz] = *basic_transform;
+            let a = units.angle_to_rad;
+            let t = tool_transform_matrix([dx * k, dy * k, dz * k], [rx * a, ry * a, rz * a]);
+            Ok((t * basic, max))
+        }
+        "1.1" => axis_rows(&found.user_axes, "UserAxis"),
+        other => Err(format!("{}: `CalFileVersion` is `{other}`, expected 1.0 or 1.1", sensor.what())),
     }
-    Ok(raw)
+}
+
+/// The temperature compensation a file's `BiasSlope`, `GainSlope` and `Thermistor` give.
+fn temp_comp_of(found: &Found) -> Result<Option<TempComp>, String> {
+    Ok(match (found.bias_slope, found.gain_slope) {
+        (None, None) => None,
+        (bs, gs) => Some(TempComp {
+            bias_slope: bs.unwrap_or([0.0; 6]),
+            gain_slope: gs.unwrap_or([0.0; 6]),
+            thermistor_v: found.thermistor.ok_or(
+                "<Calibration> has BiasSlope/GainSlope but no <Thermistor value=…>: temperature compensation needs it",
+            )?,
+        }),
+    })
 }
 
 impl Calibration {
@@ -408,9 +308,7 @@ impl Calibration {
     }
 
     fn parse_inner(text: &str, path: &Path) -> Result<Calibration, String> {
-        let raw = read_raw(text)?;
-        let sensor = raw.sensor.as_ref().expect("checked in read_raw");
-        let cal = raw.calibration.as_ref().ok_or("<FTSensor> has no <Calibration> element")?;
+        let Raw { sensor, calibration: cal, found } = read_raw(text)?;
         let version = sensor.get("CalFileVersion").unwrap_or("1.0").trim().to_owned();
         let gauges = sensor.get("NumGages").unwrap_or("6").trim();
         if gauges != "6" {
@@ -419,86 +317,20 @@ impl Calibration {
                 sensor.what()
             ));
         }
-        let force_unit: ForceUnit =
-            cal.req("ForceUnits")?.parse().map_err(|e| format!("{}: `ForceUnits`: {e}", cal.what()))?;
-        let torque_unit: TorqueUnit =
-            cal.req("TorqueUnits")?.parse().map_err(|e| format!("{}: `TorqueUnits`: {e}", cal.what()))?;
-        let dist_unit: LengthUnit = match cal.get("DistUnits") {
-            Some(s) => s.parse().map_err(|e| format!("{}: `DistUnits`: {e}", cal.what()))?,
-            None if raw.basic.is_some() => {
-                return Err(format!(
-                    "{}: attribute `DistUnits` is missing (the BasicTransform needs it)",
-                    cal.what()
-                ));
-            }
-            None => LengthUnit::M,
-        };
-        let angle_to_rad = match cal.get("AngleUnits").map(|s| s.trim().to_ascii_lowercase()) {
-            None => std::f64::consts::PI / 180.0,
-            Some(u) if matches!(u.as_str(), "deg" | "degree" | "degrees") => std::f64::consts::PI / 180.0,
-            Some(u) if matches!(u.as_str(), "rad" | "radian" | "radians") => 1.0,
-            Some(u) => {
-                return Err(format!("{}: `AngleUnits` is `{u}`, expected degrees or radians", cal.what()));
-            }
-        };
+        let units = FileUnits::of(&cal, found.basic.is_some())?;
         let mut basic_transform = [0.0; 6];
-        if let Some(b) = &raw.basic {
+        if let Some(b) = &found.basic {
             for (i, k) in ["Dx", "Dy", "Dz", "Rx", "Ry", "Rz"].iter().enumerate() {
                 basic_transform[i] = b.num(k, Some(0.0))?;
             }
         }
-        let take = |axes: &[Option<RawAxis>; 6], elem: &str| -> Result<(Matrix6<f64>, [f64; 6]), String> {
-            let mut m = Matrix6::zeros();
-            let mut max = [0.0; 6];
-            for i in 0..6 {
-                let a = axes[i].as_ref().ok_or_else(|| {
-                    format!(
-                        "<Calibration> has no <{elem} Name=\"{}\">: the {} axis is missing",
-                        AXES[i], AXES[i]
-                    )
-                })?;
-                for j in 0..6 {
-                    m[(i, j)] = a.values[j] / a.scale;
-                }
-                max[i] = a.max;
-            }
-            Ok((m, max))
-        };
-        let (matrix, max) = match version.as_str() {
-            "1.0" => {
-                let (basic, max) = take(&raw.axes, "Axis")?;
-                // Distances in DistUnits become torque-unit per force-unit.
-                let k = dist_unit.to_si() * force_unit.to_si() / torque_unit.to_si();
-                let t = tool_transform_matrix(
-                    [basic_transform[0] * k, basic_transform[1] * k, basic_transform[2] * k],
-                    [
-                        basic_transform[3] * angle_to_rad,
-                        basic_transform[4] * angle_to_rad,
-                        basic_transform[5] * angle_to_rad,
-                    ],
-                );
-                (t * basic, max)
-            }
-            "1.1" => take(&raw.user_axes, "UserAxis")?,
-            other => {
-                return Err(format!("{}: `CalFileVersion` is `{other}`, expected 1.0 or 1.1", sensor.what()));
-            }
-        };
+        let (matrix, max) = working_matrix(&version, &sensor, &found, &units, &basic_transform)?;
         for (i, m) in max.iter().enumerate() {
             if *m <= 0.0 {
                 return Err(format!("axis {}: `max` is {m}, expected a positive rated load", AXES[i]));
             }
         }
-        let temp_comp = match (raw.bias_slope, raw.gain_slope) {
-            (None, None) => None,
-            (bs, gs) => Some(TempComp {
-                bias_slope: bs.unwrap_or([0.0; 6]),
-                gain_slope: gs.unwrap_or([0.0; 6]),
-                thermistor_v: raw.thermistor.ok_or(
-                    "<Calibration> has BiasSlope/GainSlope but no <Thermistor value=…>: temperature compensation needs it",
-                )?,
-            }),
-        };
+        let temp_comp = temp_comp_of(&found)?;
         let mut c = Calibration {
             path: path.to_owned(),
             serial: sensor.get("Serial").unwrap_or("").to_owned(),
@@ -507,9 +339,9 @@ impl Calibration {
             part_number: cal.get("PartNumber").unwrap_or("").to_owned(),
             cal_date: cal.get("CalDate").unwrap_or("").to_owned(),
             version,
-            force_unit,
-            torque_unit,
-            dist_unit,
+            force_unit: units.force,
+            torque_unit: units.torque,
+            dist_unit: units.dist,
             basic_transform,
             max,
             matrix,
@@ -680,6 +512,12 @@ mod tests {
         assert!(parse_list("1,2,3", 6).unwrap_err().contains("expected 6"));
         assert!(parse_list("1,2,3,4,5,x", 6).unwrap_err().contains("`x`"));
         assert!(parse_list("1,2,3,4,5,NaN", 6).is_err());
+        assert_eq!(parse_array::<3>(" 1,2 -3.5 ").unwrap(), [1.0, 2.0, -3.5]);
+        assert!(parse_array::<3>("1,2").unwrap_err().contains("expected 3 numbers, found 2"));
+        let t = ToolTransform::parse("0.1, 0, -0.2, 90, 0, 45").unwrap();
+        assert_eq!((t.dx_m, t.dz_m, t.rx_deg, t.rz_deg), (0.1, -0.2, 90.0, 45.0));
+        let e = ToolTransform::parse("1,2,3,4,5").unwrap_err();
+        assert!(e.contains("expected 6 numbers, found 5") && e.contains("dx,dy,dz in m"), "{e}");
     }
 
     /// A `.cal` whose first `<Calibration>` is preceded by `n` empty elements, one a line.
