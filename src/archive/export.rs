@@ -231,6 +231,167 @@ fn bad_field(path: &Path, line: u64, column: &str, expected: &str, found: &[u8])
     }
 }
 
+/// A CSV stream opened for export: a reader up to its last whole line, its
+/// header (trimmed, lower-cased, every name present once), its length and
+/// what to say about a partial last line.
+struct CsvIn {
+    rdr: csv::Reader<Box<dyn Read + Send>>,
+    headers: Vec<String>,
+    len: u64,
+    warning: Option<String>,
+}
+
+impl CsvIn {
+    fn open(csv_path: &Path, stream: Stream) -> anyhow::Result<CsvIn> {
+        // The readers resolve the columns the reduction needs: a file they
+        // would refuse is refused here, with their message.
+        match stream {
+            Stream::Loadcell => {
+                record::LoadcellReader::open(csv_path)?;
+            }
+            Stream::Tunnel => {
+                record::TunnelReader::open(csv_path)?;
+            }
+            Stream::Events => {}
+        }
+        let mut file = File::open(csv_path).map_err(|e| RecordError::io(csv_path, e))?;
+        let len = file.metadata().map_err(|e| RecordError::io(csv_path, e))?.len();
+        let whole = record::read::whole_lines_len(&mut file).map_err(|e| RecordError::io(csv_path, e))?;
+        let warning = (whole < len).then(|| {
+            format!(
+                "{}: ends in a partial line ({} bytes, the writer was stopped mid-line); exported up to the last whole line",
+                csv_path.display(),
+                len - whole
+            )
+        });
+        let mut rdr = csv::ReaderBuilder::new()
+            .has_headers(true)
+            .buffer_capacity(1 << 17)
+            .from_reader(Box::new(file.take(whole)) as Box<dyn Read + Send>);
+        let headers: Vec<String> = rdr
+            .headers()
+            .map_err(|e| anyhow::anyhow!("{}: line 1 (header): {e}", csv_path.display()))?
+            .iter()
+            .map(|h| h.trim().to_ascii_lowercase())
+            .collect();
+        for (i, h) in headers.iter().enumerate() {
+            if h.is_empty() {
+                bail!("{}: line 1 (header): column {} has no name", csv_path.display(), i + 1);
+            }
+            if headers[..i].contains(h) {
+                bail!("{}: line 1 (header): column `{h}` appears twice", csv_path.display());
+            }
+        }
+        Ok(CsvIn { rdr, headers, len, warning })
+    }
+}
+
+/// The Parquet schema of a stream's columns.
+fn schema_of(headers: &[String], kinds: &[Kind]) -> SchemaRef {
+    Arc::new(Schema::new(
+        headers
+            .iter()
+            .zip(kinds)
+            .map(|(h, k)| match k {
+                Kind::F64 => Field::new(h, DataType::Float64, false),
+                Kind::Seq => Field::new(h, DataType::Int64, false),
+                Kind::Status => Field::new(h, DataType::Int64, true),
+                Kind::Text => Field::new(h, DataType::Utf8, true),
+            })
+            .collect::<Vec<_>>(),
+    ))
+}
+
+/// The columns of the batch being built, and the checks a stream reader
+/// makes across rows: every field what its column holds, `t_s` never going
+/// backwards and `seq` increasing (not in the event log).
+struct Rows<'a> {
+    path: &'a Path,
+    stream: Stream,
+    headers: &'a [String],
+    cols: Vec<Column>,
+    t_col: Option<usize>,
+    seq_col: Option<usize>,
+    last_t: f64,
+    last_seq: Option<i64>,
+}
+
+impl<'a> Rows<'a> {
+    fn new(path: &'a Path, stream: Stream, headers: &'a [String], kinds: &[Kind]) -> Rows<'a> {
+        Rows {
+            path,
+            stream,
+            headers,
+            cols: kinds.iter().map(|k| Column::new(*k)).collect(),
+            t_col: headers.iter().position(|h| h == "t_s"),
+            seq_col: headers.iter().position(|h| h == "seq" && stream != Stream::Events),
+            last_t: f64::NEG_INFINITY,
+            last_seq: None,
+        }
+    }
+
+    fn bad_row(&self, line: u64, message: String) -> RecordError {
+        RecordError::BadRow { path: self.path.to_owned(), line, message }
+    }
+
+    /// Add row `rec`, line `line` of the file, to the batch.
+    fn push(&mut self, rec: &ByteRecord, line: u64) -> Result<(), RecordError> {
+        if rec.len() != self.headers.len() {
+            let message = format!("{} fields, expected {} as in the header", rec.len(), self.headers.len());
+            return Err(self.bad_row(line, message));
+        }
+        let (path, headers) = (self.path, self.headers);
+        let whole = |i: usize, field: &[u8]| {
+            parse_i64(field).ok_or_else(|| bad_field(path, line, &headers[i], "a whole number >= 0", field))
+        };
+        let (mut t, mut seq) = (None, None);
+        for (i, col) in self.cols.iter_mut().enumerate() {
+            let field = rec[i].trim_ascii();
+            match col {
+                Column::F64(v) => match fast_float2::parse::<f64, _>(field) {
+                    Ok(x) if x.is_finite() => {
+                        v.push(x);
+                        if self.t_col == Some(i) {
+                            t = Some(x);
+                        }
+                    }
+                    _ => return Err(bad_field(path, line, &headers[i], "a finite number", field)),
+                },
+                Column::I64(v) => {
+                    let x = whole(i, field)?;
+                    v.push(x);
+                    if self.seq_col == Some(i) {
+                        seq = Some(x);
+                    }
+                }
+                Column::OptI64(v) => v.push(if field.is_empty() { None } else { Some(whole(i, field)?) }),
+                Column::Text(b) => b.append_value(String::from_utf8_lossy(field)),
+            }
+        }
+        if let Some(t) = t {
+            if t < self.last_t && self.stream != Stream::Events {
+                return Err(self.bad_row(line, format!("`t_s` goes backwards: {t} after {}", self.last_t)));
+            }
+            self.last_t = t;
+        }
+        if let Some(s) = seq {
+            if let Some(prev) = self.last_seq
+                && s <= prev
+            {
+                return Err(self.bad_row(line, format!("`seq` does not increase: {s} after {prev}")));
+            }
+            self.last_seq = Some(s);
+        }
+        Ok(())
+    }
+
+    /// The batch so far, as arrays of `schema`; the columns start again empty.
+    fn take(&mut self, schema: &SchemaRef) -> anyhow::Result<RecordBatch> {
+        let arrays: Vec<ArrayRef> = self.cols.iter_mut().map(Column::take).collect();
+        Ok(RecordBatch::try_new(schema.clone(), arrays)?)
+    }
+}
+
 /// Export one CSV stream to one Parquet file, checking it as the readers do.
 fn export_stream(
     csv_path: &Path,
@@ -239,73 +400,19 @@ fn export_stream(
     opts: &ExportOptions,
     progress: &(dyn Fn(u64) + Sync),
 ) -> anyhow::Result<StreamOut> {
-    // The readers resolve the columns the reduction needs: a file they
-    // would refuse is refused here, with their message.
-    match stream {
-        Stream::Loadcell => {
-            record::LoadcellReader::open(csv_path)?;
-        }
-        Stream::Tunnel => {
-            record::TunnelReader::open(csv_path)?;
-        }
-        Stream::Events => {}
-    }
-    let mut file = File::open(csv_path).map_err(|e| RecordError::io(csv_path, e))?;
-    let len = file.metadata().map_err(|e| RecordError::io(csv_path, e))?.len();
-    let whole = record::read::whole_lines_len(&mut file).map_err(|e| RecordError::io(csv_path, e))?;
-    let warning = (whole < len).then(|| {
-        format!(
-            "{}: ends in a partial line ({} bytes, the writer was stopped mid-line); exported up to the last whole line",
-            csv_path.display(),
-            len - whole
-        )
-    });
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .buffer_capacity(1 << 17)
-        .from_reader(Box::new(file.take(whole)) as Box<dyn Read + Send>);
-    let headers: Vec<String> = rdr
-        .headers()
-        .map_err(|e| anyhow::anyhow!("{}: line 1 (header): {e}", csv_path.display()))?
-        .iter()
-        .map(|h| h.trim().to_ascii_lowercase())
-        .collect();
-    for (i, h) in headers.iter().enumerate() {
-        if h.is_empty() {
-            bail!("{}: line 1 (header): column {} has no name", csv_path.display(), i + 1);
-        }
-        if headers[..i].contains(h) {
-            bail!("{}: line 1 (header): column `{h}` appears twice", csv_path.display());
-        }
-    }
+    let CsvIn { mut rdr, headers, len, warning } = CsvIn::open(csv_path, stream)?;
     let kinds: Vec<Kind> = headers.iter().map(|h| kind_of(stream, h)).collect();
-    let schema: SchemaRef = Arc::new(Schema::new(
-        headers
-            .iter()
-            .zip(&kinds)
-            .map(|(h, k)| match k {
-                Kind::F64 => Field::new(h, DataType::Float64, false),
-                Kind::Seq => Field::new(h, DataType::Int64, false),
-                Kind::Status => Field::new(h, DataType::Int64, true),
-                Kind::Text => Field::new(h, DataType::Utf8, true),
-            })
-            .collect::<Vec<_>>(),
-    ));
+    let schema = schema_of(&headers, &kinds);
     let source = csv_path.file_name().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
     let (partial, out) = Partial::create(dest)?;
     let mut w =
         ArrowWriter::try_new(out, schema.clone(), Some(properties(&schema, opts.zstd_level, &source)?))
             .with_context(|| format!("{}: cannot start the Parquet file", dest.display()))?;
-    let mut cols: Vec<Column> = kinds.iter().map(|k| Column::new(*k)).collect();
-    let t_col = headers.iter().position(|h| h == "t_s");
-    let seq_col = headers.iter().position(|h| h == "seq" && stream != Stream::Events);
+    let mut batch = Rows::new(csv_path, stream, &headers, &kinds);
     let mut rec = ByteRecord::new();
-    let (mut last_t, mut last_seq) = (f64::NEG_INFINITY, None::<i64>);
     let (mut rows, mut in_batch, mut reported) = (0u64, 0usize, 0u64);
-    let flush = |w: &mut ArrowWriter<File>, cols: &mut Vec<Column>| -> anyhow::Result<()> {
-        let arrays: Vec<ArrayRef> = cols.iter_mut().map(Column::take).collect();
-        let batch = RecordBatch::try_new(schema.clone(), arrays)?;
-        w.write(&batch).with_context(|| format!("{}: cannot write", dest.display()))
+    let flush = |w: &mut ArrowWriter<File>, batch: &mut Rows<'_>| -> anyhow::Result<()> {
+        w.write(&batch.take(&schema)?).with_context(|| format!("{}: cannot write", dest.display()))
     };
     loop {
         let more = rdr.read_byte_record(&mut rec).map_err(|e| {
@@ -315,69 +422,11 @@ fn export_stream(
         if !more {
             break;
         }
-        let line = rec.position().map_or(rows + 2, |p| p.line());
-        if rec.len() != headers.len() {
-            return Err(RecordError::BadRow {
-                path: csv_path.to_owned(),
-                line,
-                message: format!("{} fields, expected {} as in the header", rec.len(), headers.len()),
-            }
-            .into());
-        }
-        for (i, col) in cols.iter_mut().enumerate() {
-            let field = rec[i].trim_ascii();
-            match col {
-                Column::F64(v) => match fast_float2::parse::<f64, _>(field) {
-                    Ok(x) if x.is_finite() => v.push(x),
-                    _ => return Err(bad_field(csv_path, line, &headers[i], "a finite number", field).into()),
-                },
-                Column::I64(v) => {
-                    v.push(parse_i64(field).ok_or_else(|| {
-                        bad_field(csv_path, line, &headers[i], "a whole number >= 0", field)
-                    })?)
-                }
-                Column::OptI64(v) => v.push(if field.is_empty() {
-                    None
-                } else {
-                    Some(parse_i64(field).ok_or_else(|| {
-                        bad_field(csv_path, line, &headers[i], "a whole number >= 0", field)
-                    })?)
-                }),
-                Column::Text(b) => b.append_value(String::from_utf8_lossy(field)),
-            }
-        }
-        if let Some(c) = t_col {
-            let Column::F64(v) = &cols[c] else { unreachable!("t_s is float64") };
-            let t = *v.last().expect("pushed above");
-            if t < last_t && stream != Stream::Events {
-                return Err(RecordError::BadRow {
-                    path: csv_path.to_owned(),
-                    line,
-                    message: format!("`t_s` goes backwards: {t} after {last_t}"),
-                }
-                .into());
-            }
-            last_t = t;
-        }
-        if let Some(c) = seq_col {
-            let Column::I64(v) = &cols[c] else { unreachable!("seq is int64") };
-            let s = *v.last().expect("pushed above");
-            if let Some(prev) = last_seq
-                && s <= prev
-            {
-                return Err(RecordError::BadRow {
-                    path: csv_path.to_owned(),
-                    line,
-                    message: format!("`seq` does not increase: {s} after {prev}"),
-                }
-                .into());
-            }
-            last_seq = Some(s);
-        }
+        batch.push(&rec, rec.position().map_or(rows + 2, |p| p.line()))?;
         rows += 1;
         in_batch += 1;
         if in_batch == BATCH_ROWS {
-            flush(&mut w, &mut cols)?;
+            flush(&mut w, &mut batch)?;
             in_batch = 0;
             let at = rec.position().map_or(reported, |p| p.byte());
             progress(at.saturating_sub(reported));
@@ -385,7 +434,7 @@ fn export_stream(
         }
     }
     if in_batch > 0 || rows == 0 {
-        flush(&mut w, &mut cols)?;
+        flush(&mut w, &mut batch)?;
     }
     w.close().with_context(|| format!("{}: cannot finish the Parquet file", dest.display()))?;
     progress(len.saturating_sub(reported));
