@@ -340,19 +340,15 @@ pub async fn acquire(
     Ok(AcquireSummary { run_dir: cfg.out.clone(), recorder: summary, live })
 }
 
-/// The run_id: the `--out` folder's name, letters, digits, `.`, `_` or `-`.
-fn run_id_of(out: &Path) -> anyhow::Result<String> {
-    let run_id = out
+/// The run_id: the `--out` folder's name (letters, digits, `.`, `_` or `-`).
+fn run_id_of(out: &Path) -> anyhow::Result<crate::record::RunId> {
+    let name = out
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
         .ok_or_else(|| anyhow::anyhow!("--out `{}`: expected a run folder path", out.display()))?;
-    if run_id.is_empty() || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)) {
-        anyhow::bail!(
-            "--out `{}`: the folder name is the run_id and must be letters, digits, `.`, `_` or `-`",
-            out.display()
-        );
-    }
-    Ok(run_id)
+    crate::record::RunId::parse(&name).map_err(|e| {
+        anyhow::anyhow!("--out `{}`: the folder name is the run_id and must be {}", out.display(), e.expected())
+    })
 }
 
 /// The streams' rates, addresses, calibration and bias, into the run's meta.

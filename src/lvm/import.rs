@@ -217,17 +217,14 @@ pub fn import_lvm(lvm: &Path, run_dir: &Path, opts: &ImportOptions) -> Result<Im
 }
 
 /// The run id: the run folder's name, which must be a valid run id.
-fn run_id_of(run_dir: &Path) -> Result<String, ImportError> {
-    run_dir
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .filter(|s| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)))
-        .ok_or_else(|| {
-            ImportError::Usage(format!(
-                "{}: a run folder's name is its run_id and must be letters, digits, `.`, `_` or `-`",
-                run_dir.display()
-            ))
-        })
+fn run_id_of(run_dir: &Path) -> Result<crate::record::RunId, ImportError> {
+    crate::record::RunId::parse(&run_dir.file_name().unwrap_or_default().to_string_lossy()).map_err(|e| {
+        ImportError::Usage(format!(
+            "{}: a run folder's name is its run_id and must be {}",
+            run_dir.display(),
+            e.expected()
+        ))
+    })
 }
 
 /// Refuse to replace the stream's file unless the options say so.
@@ -259,7 +256,7 @@ fn import_into(cx: &Cx, run_dir: &Path, scratch: &Path) -> Result<ImportSummary,
         status: plan.status,
         gauges: plan.gauges,
     };
-    let placeholder = RunMeta::new(&run_id, RunKind::Model, "unknown");
+    let placeholder = RunMeta::new(run_id.clone(), RunKind::Model, "unknown");
     let mut w = RunWriter::create(scratch, &placeholder, wopts)?;
     let time = TimeBase::new(cx, rdr.header().clone(), prior.as_ref().map(|p| p.started_at.as_str()));
     let s = stream_rows(cx, &mut rdr, &mut w, &plan, time)?;

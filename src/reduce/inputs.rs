@@ -42,7 +42,7 @@ pub(super) fn input_files(
             files.push(ctoml);
         }
         if crate::archive::is_archive(&l.source.dir) {
-            let ids: Vec<&str> = l.runs.iter().map(|r| r.meta.run_id.as_str()).collect();
+            let ids: Vec<_> = l.runs.iter().map(|r| &r.meta.run_id).collect();
             files.extend(crate::archive::input_files(&l.source.dir, &ids));
         }
         for r in &l.runs {

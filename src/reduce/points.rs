@@ -85,7 +85,7 @@ pub fn model_points(
             Some(mut r) => {
                 r.campaign = run.campaign.clone();
                 r.model = m.model.clone();
-                r.run_id = m.run_id.clone();
+                r.run_id = m.run_id.to_string();
                 r.point = points.len() + 1;
                 points.push(r);
             }

@@ -60,7 +60,7 @@ pub(super) fn overrides(loaded: &[Loaded], tares: &[(String, String)]) -> anyhow
                         if multi {
                             format!("{}/{}", l.source.name, r.meta.run_id)
                         } else {
-                            r.meta.run_id.clone()
+                            r.meta.run_id.to_string()
                         }
                     })
                 })
@@ -97,7 +97,7 @@ pub(super) fn tare_of<'a>(
     };
     let tare = match ov.or_else(|| m.tare_run.clone()) {
         Some(named) => named_tare(loaded, ci, &named).map_err(|ambiguous| {
-            let tares = tares_of(&loaded[ci]).map(|t| t.meta.run_id.clone()).collect();
+            let tares = tares_of(&loaded[ci]).map(|t| t.meta.run_id.to_string()).collect();
             warnings.push(Warning::TareNotFound { run: at.clone(), source, named, ambiguous, tares });
         }),
         None => {
@@ -120,13 +120,13 @@ pub(super) fn tare_of<'a>(
     }
     .ok()?;
     if tare.tare_curve.as_ref().is_none_or(|c| c.points.is_empty()) {
-        warnings.push(Warning::MissingTare { run: at, tare_run: tare.meta.run_id.clone() });
+        warnings.push(Warning::MissingTare { run: at, tare_run: tare.meta.run_id.to_string() });
         return None;
     }
     if tare.meta.alpha_deg != m.alpha_deg || tare.meta.beta_deg != m.beta_deg {
         warnings.push(Warning::TareAtOtherAttitude {
             run: at,
-            tare_run: tare.meta.run_id.clone(),
+            tare_run: tare.meta.run_id.to_string(),
             tare_deg: (tare.meta.alpha_deg, tare.meta.beta_deg),
             model_deg: (m.alpha_deg, m.beta_deg),
         });
