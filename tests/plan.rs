@@ -362,6 +362,8 @@ fn cli_out_writes_a_schedule_that_loads() {
     assert_eq!(s.wind_off_s, 12.0);
     assert_eq!(s.transition_s, 5.0);
     assert!(s.setpoints.iter().all(|p| p.hold_s == 45.0));
+    // The full-scale body of --atmosphere and --body-diameter, for the report's top axis.
+    assert_eq!(s.full_scale, Some(plan::FullScaleBody { planet: plan::Planet::Mars, length_m: 6.0 }));
     // Same q as the plan's, to the schedule's rounding (1 mPa).
     let mut input = PlanInput::thesis();
     input.points = 5;
@@ -458,10 +460,29 @@ fn schedule_example_parses() {
     assert_eq!((p.q_pa, p.hold_s), (57.456, 30.0));
     assert_eq!((p.q_psf, p.v_ms, p.re_test, p.re_eff), (Some(1.2), Some(9.69), Some(52000.0), Some(65000.0)));
     assert_eq!(p.below_min_q, Some(false));
+    // A schedule without the full-scale keys (as written before them) names no body.
+    assert_eq!(s.full_scale, None);
     // Only the required keys; integers accepted; defaults for the times.
     let s = parse("format = \"wtdaq-schedule/1\"\n[[setpoint]]\nq_pa = 100\nhold_s = 30\n").unwrap();
     assert_eq!((s.wind_off_s, s.transition_s), (plan::DEFAULT_WIND_OFF_S, plan::DEFAULT_TRANSITION_S));
     assert_eq!((s.setpoints[0].q_pa, s.setpoints[0].hold_s, s.setpoints[0].v_ms), (100.0, 30.0, None));
+}
+
+/// The example with a full-scale body: `atmosphere` and `length` as TOML values.
+fn with_body(atmosphere: &str, length: &str) -> String {
+    EXAMPLE.replacen(
+        "\n",
+        &format!("\nfull_scale_atmosphere = {atmosphere}\nfull_scale_length_m = {length}\n"),
+        1,
+    )
+}
+
+#[test]
+fn schedule_with_a_full_scale_body_parses() {
+    let s = parse(&with_body("\"earth\"", "2")).unwrap();
+    assert_eq!(s.full_scale, Some(plan::FullScaleBody { planet: plan::Planet::Earth, length_m: 2.0 }));
+    assert_eq!(s.setpoints.len(), 1);
+    assert_eq!(parse(&s.to_toml_string()).unwrap(), s);
 }
 
 #[test]
@@ -492,6 +513,18 @@ fn schedule_errors_name_line_and_key() {
         ("format = \"wtdaq-schedule/1\"\n", &["at least one set-point"]),
         ("format = \"wtdaq-schedule/1\"\n[[setpoint]\nq_pa = 1\n", &["s.toml", "line 2"]),
         ("", &["format"]),
+        (&with_body("\"venus\"", "6.0"), &["s.toml", "line 2", "full_scale_atmosphere", "venus", "mars"]),
+        (&with_body("\"mars\"", "-6.0"), &["s.toml", "line 3", "full_scale_length_m", "-6", "positive"]),
+        (&with_body("\"mars\"", "\"6 m\""), &["s.toml", "full_scale_length_m"]),
+        (&with_body("6", "6.0"), &["s.toml", "full_scale_atmosphere"]),
+        (
+            &with_body("\"mars\"", "6.0").replace("full_scale_length_m = 6.0\n", ""),
+            &["s.toml", "line 2", "full_scale_atmosphere", "without `full_scale_length_m`"],
+        ),
+        (
+            &EXAMPLE.replace("wind_off_s", "full_scale_length_m = 2.0\nwind_off_s"),
+            &["s.toml", "line 3", "full_scale_length_m", "without `full_scale_atmosphere`"],
+        ),
     ];
     for (text, needles) in cases {
         let e = parse(text).unwrap_err();

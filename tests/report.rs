@@ -356,3 +356,99 @@ fn hostile_strings_from_run_and_reference_files_are_escaped() {
         assert!(html.contains(escaped), "{escaped:?} not on the page");
     }
 }
+
+fn wtdaq(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap()
+}
+
+/// Give a run the schedule a `wtdaq acquire --schedule FILE` run keeps: the
+/// file copied in as `schedule.toml` and named in `run.toml`.
+fn attach_schedule(run_dir: &Path, schedule_text: &str) {
+    std::fs::write(run_dir.join("schedule.toml"), schedule_text).unwrap();
+    let mut meta = RunMeta::load(run_dir).unwrap();
+    meta.extra.insert("schedule".into(), "schedule.toml".into());
+    std::fs::write(run_dir.join("run.toml"), meta.to_toml_string()).unwrap();
+}
+
+/// A tare and a sphere run, each recorded with `schedule_text`.
+fn scheduled_campaign(dir: &Path, schedule_text: &str) {
+    let specs: Vec<RunSpec> =
+        specs().into_iter().filter(|s| ["sting0", "sphere1"].contains(&s.run_id.as_str())).collect();
+    std::fs::create_dir_all(dir).unwrap();
+    for s in &specs {
+        common::write_run(dir, s);
+        attach_schedule(&dir.join(&s.run_id), schedule_text);
+    }
+}
+
+/// `wtdaq plan --out` names the full-scale body; a run recorded with that
+/// schedule keeps it, and `wtdaq report` without `--full-scale` labels the
+/// top axis with it: the figure is the one `--full-scale earth:2` draws, not
+/// the default Mars rover's, and the tables' column names the Earth body.
+#[test]
+fn the_top_axis_comes_from_the_runs_schedule() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sched = tmp.path().join("schedule.toml");
+    let out = wtdaq(&[
+        "plan",
+        "--atmosphere",
+        "earth",
+        "--body-diameter",
+        "2",
+        "--wind",
+        "20:60",
+        "--points",
+        "4",
+        "--out",
+        sched.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&sched).unwrap();
+    assert!(text.contains("full_scale_atmosphere = \"earth\""), "{text}");
+    assert!(text.contains("full_scale_length_m = 2.0"), "{text}");
+
+    let camp = tmp.path().join("camp");
+    scheduled_campaign(&camp, &text);
+    let report = |extra: &[&str], name: &str| {
+        let dir = tmp.path().join(name);
+        let mut args = vec!["report", camp.to_str().unwrap(), "--out", dir.to_str().unwrap()];
+        args.extend(extra);
+        let o = wtdaq(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let svg = std::fs::read(dir.join("figures/cd_re_sphere.svg")).unwrap();
+        let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+        (svg, html, String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (svg_sched, html_sched, err) = report(&[], "from-schedule");
+    assert!(!err.contains("different full-scale bodies"), "{err}");
+    assert!(html_sched.contains("Earth v, 2 m body (m/s)"), "the table's full-scale column");
+    assert!(!html_sched.contains("Mars v, 6 m body"));
+    let (svg_earth, _, _) = report(&["--full-scale", "earth:2"], "given-earth");
+    assert!(svg_sched == svg_earth, "the figure differs from --full-scale earth:2's");
+    let (svg_mars, html_mars, _) = report(&["--full-scale", "mars:6"], "given-mars");
+    assert!(svg_sched != svg_mars, "the figure is the default's");
+    assert!(html_mars.contains("Mars v, 6 m body (m/s)"));
+
+    // One run planned for another body: the runs disagree, neither is used.
+    let other = text.replace("full_scale_atmosphere = \"earth\"", "full_scale_atmosphere = \"mars\"");
+    attach_schedule(&camp.join("sphere1"), &other);
+    let (svg_split, html_split, err) = report(&[], "disagree");
+    assert!(err.contains("different full-scale bodies"), "{err}");
+    assert!(err.contains("earth:2 (camp/sting0)") && err.contains("mars:2 (camp/sphere1)"), "{err}");
+    assert!(svg_split == svg_mars, "disagreeing schedules give the default axis");
+    assert!(html_split.contains("Mars v, 6 m body (m/s)"));
+}
+
+/// A schedule written before the full-scale keys existed names no body: the
+/// default axis, no warning.
+#[test]
+fn an_old_schedule_gives_the_default_axis() {
+    let tmp = tempfile::tempdir().unwrap();
+    let camp = tmp.path().join("old");
+    scheduled_campaign(&camp, "format = \"wtdaq-schedule/1\"\n[[setpoint]]\nq_pa = 100.0\nhold_s = 12.0\n");
+    let res = wtdaq::reduce::reduce_campaign(&camp, &Default::default()).unwrap();
+    let choice = wtdaq::report::full_scale::choose(None, &res.runs);
+    assert_eq!(choice.full_scale, wtdaq::report::analysis::FullScale::default());
+    assert_eq!(choice.source, wtdaq::report::full_scale::FullScaleSource::Default);
+    assert!(choice.warning.is_none());
+}

@@ -98,7 +98,8 @@ struct Opts {
     /// Print the plan as a JSON object instead of a table.
     #[arg(long)]
     json: bool,
-    /// Write the set-point schedule (wtdaq-schedule/1) here.
+    /// Write the set-point schedule (wtdaq-schedule/1) here, with the full-scale body
+    /// (--atmosphere, --body-diameter) that `wtdaq report` labels its top axis with.
     #[arg(long, value_name = "SCHEDULE.toml")]
     out: Option<PathBuf>,
 }
@@ -170,6 +171,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let input = PlanInput {
+        planet: match a.atmosphere {
+            Planet::Mars => plan::Planet::Mars,
+            Planet::Earth => plan::Planet::Earth,
+        },
         atmosphere_name,
         full_scale_air,
         body_diameter_m: a.body_diameter,

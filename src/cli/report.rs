@@ -22,7 +22,10 @@ Several campaigns give one comparison: each is a series family (its own marker a
 line style, its name in the legend), every point and input file is labelled with its
 campaign. --reference FILE.csv overlays published data (columns re or re_eff, cd,
 optional u_cd, model, label; '#' lines hold the citation). --tare MODEL_RUN=TARE_RUN
-re-tares a model run against another sting run. --full-scale sets the top axis.
+re-tares a model run against another sting run. --full-scale sets the top axis;
+without it the axis is the full-scale body the runs' schedule.toml files name
+(`wtdaq plan --out` writes it, `wtdaq acquire --schedule` keeps a copy in the run),
+else mars:6. Runs whose schedules disagree give a warning and the default axis.
 
 Examples:
   wtdaq report runs/demo --out reports/demo
@@ -40,9 +43,10 @@ pub struct Args {
     #[arg(long = "reference", value_name = "FILE.csv")]
     references: Vec<std::path::PathBuf>,
     /// Top axis of the C_D figures: the wind speed at which a full-scale body meets
-    /// the same Re: PLANET:DIAMETER_M (mars:6, earth:2), or none.
-    #[arg(long, value_name = "PLANET:D_M|none", default_value = "mars:6", value_parser = parse_full_scale)]
-    full_scale: wtdaq::report::analysis::FullScale,
+    /// the same Re: PLANET:DIAMETER_M (mars:6, earth:2), or none [default: the body
+    /// in the runs' schedule.toml, else mars:6].
+    #[arg(long, value_name = "PLANET:D_M|none", value_parser = parse_full_scale)]
+    full_scale: Option<wtdaq::report::analysis::FullScale>,
 }
 
 fn parse_full_scale(s: &str) -> Result<wtdaq::report::analysis::FullScale, String> {
@@ -67,7 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )
     .with_context(|| format!("writing the report into {}", out.display()))?;
     if !args.c.quiet {
-        for w in &res.warnings {
+        for w in res.warnings.iter().chain(&rep.warnings) {
             errln!("warning: {w}");
         }
         outln!(

@@ -203,6 +203,14 @@ impl FullScale {
         }
     }
 
+    /// The axis as `--full-scale` spells it: `mars:6`, `earth:2`, `none`.
+    pub fn spelled(&self) -> String {
+        match self {
+            FullScale::None => "none".into(),
+            FullScale::Body { planet, diameter_m, .. } => format!("{planet}:{diameter_m}"),
+        }
+    }
+
     /// The wind speed at which the body meets `re`, m/s (`None` without a body).
     pub fn speed_ms(&self, re: f64) -> Option<f64> {
         match self {

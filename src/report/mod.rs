@@ -17,6 +17,7 @@
 
 pub mod analysis;
 pub mod figures;
+pub mod full_scale;
 pub mod html;
 pub mod reference;
 pub mod style;
@@ -42,8 +43,9 @@ pub struct ReportOptions {
     pub models_override: Option<PathBuf>,
     /// Published data to overlay (`--reference`).
     pub references: Vec<reference::Reference>,
-    /// The full-scale top axis of the C_D figures (`--full-scale`).
-    pub full_scale: analysis::FullScale,
+    /// The full-scale top axis of the C_D figures (`--full-scale`); `None`:
+    /// the body the runs' schedules name, else the default ([`full_scale::choose`]).
+    pub full_scale: Option<analysis::FullScale>,
 }
 
 /// What [`write_report`] wrote.
@@ -55,6 +57,10 @@ pub struct Report {
     pub tables: Vec<PathBuf>,
     /// Every figure, in report order.
     pub figures: Vec<FigureFile>,
+    /// The top axis drawn, and where it came from.
+    pub full_scale: full_scale::FullScaleChoice,
+    /// What the report itself warns about (besides the reduction's warnings).
+    pub warnings: Vec<String>,
 }
 
 /// Models in the order a report shows them: the sphere first, then the Box
@@ -170,7 +176,8 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
     let tables = crate::reduce::output::write_all(res, out)?;
     let fig_dir = out.join("figures");
     std::fs::create_dir_all(&fig_dir).with_context(|| format!("{}: cannot create", fig_dir.display()))?;
-    let figs = figure_list_with(res, &opts.references, opts.full_scale);
+    let choice = full_scale::choose(opts.full_scale, &res.runs);
+    let figs = figure_list_with(res, &opts.references, choice.full_scale);
     let bar = opts.progress.task("drawing", figs.len() as u64, crate::progress::Unit::Figures);
     style::register_fonts();
     let mut seen = std::collections::BTreeMap::<String, usize>::new();
@@ -194,10 +201,11 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
         .collect::<anyhow::Result<Vec<_>>>()?;
     bar.finish();
     let models = opts.models_override.as_ref().map(|p| p.display().to_string());
-    let page = html::render_full(res, &files, models.as_deref(), &opts.references, opts.full_scale);
+    let page = html::render_full(res, &files, models.as_deref(), &opts.references, choice.full_scale);
     let html_path = out.join("report.html");
     std::fs::write(&html_path, page).with_context(|| format!("{}: cannot write", html_path.display()))?;
-    Ok(Report { html: html_path, tables, figures: files })
+    let warnings = choice.warning.iter().cloned().collect();
+    Ok(Report { html: html_path, tables, figures: files, full_scale: choice, warnings })
 }
 
 #[cfg(test)]

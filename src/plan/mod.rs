@@ -22,13 +22,18 @@
 //! `wtdaq-schedule/1` file that `wtdaq plan --out` writes and `wtdaq sim` and
 //! an operator's run sheet read.
 
-use std::fmt::Write as _;
-use std::path::Path;
+mod loadcell;
+mod schedule;
+mod text;
+
+pub use loadcell::LoadCell;
+pub use schedule::{
+    FullScaleBody, MAX_SCHEDULE_Q_PA, MAX_SCHEDULE_S, Schedule, ScheduleError, Setpoint, load_schedule,
+};
 
 use serde::{Deserialize, Serialize};
 
 use crate::air::{self, Atmosphere};
-use crate::calibration::Calibration;
 use crate::config::TunnelConfig;
 use crate::units;
 
@@ -67,73 +72,53 @@ pub const READINGS_PER_FORCE: f64 = 2.0;
 #[error("{0}")]
 pub struct PlanError(pub String);
 
-fn bad(msg: String) -> PlanError {
+pub(crate) fn bad(msg: String) -> PlanError {
     PlanError(msg)
 }
 
-/// A six-axis load cell as the planner sees it: ranges and resolutions per
-/// axis, SI (N for Fx..Fz, N·m for Tx..Tz).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct LoadCell {
-    /// What it is and where the figures come from.
-    pub name: String,
-    /// Sensing range per axis (±), N and N·m.
-    pub range_si: [f64; 6],
-    /// Resolution (one count of the smallest change it reports) per axis, N and N·m.
-    pub resolution_si: [f64; 6],
+/// The planet whose near-surface air the full-size body is in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Planet {
+    /// Mars: CO2.
+    Mars,
+    /// Earth: air.
+    Earth,
 }
 
-impl LoadCell {
-    /// Thesis Table 3.2: ATI Gamma IP65 (SI-130-10): ranges Fx, Fy 130 N,
-    /// Fz 400 N, Tx..Tz 10 N·m; resolutions 1/40 N, 1/40 N, 1/20 N, 1/800 N·m.
-    pub fn gamma_ip65_table_3_2() -> LoadCell {
-        LoadCell {
-            name: "ATI Gamma IP65 SI-130-10 (thesis Table 3.2)".into(),
-            range_si: [130.0, 130.0, 400.0, 10.0, 10.0, 10.0],
-            resolution_si: [1.0 / 40.0, 1.0 / 40.0, 1.0 / 20.0, 1.0 / 800.0, 1.0 / 800.0, 1.0 / 800.0],
+impl Planet {
+    /// `mars` or `earth`, as `--atmosphere`, `--full-scale` and a schedule spell it.
+    pub fn key(self) -> &'static str {
+        match self {
+            Planet::Mars => "mars",
+            Planet::Earth => "earth",
         }
     }
 
-    /// A load cell known by its ranges alone (a `.cal` file's per-axis `max`,
-    /// in SI). Resolutions are Table 3.2's scaled by the ratio of ranges, axis
-    /// by axis: a Gamma's resolution is a fixed fraction of its calibrated
-    /// range (ATI rates SI-65-5 at 1/80 N and SI-32-2.5 at 1/160 N against
-    /// SI-130-10's 1/40 N), and we assume the same of any other sensor.
-    pub fn from_ranges(name: String, range_si: [f64; 6]) -> Result<LoadCell, PlanError> {
-        let t = Self::gamma_ip65_table_3_2();
-        let mut resolution_si = [0.0; 6];
-        for i in 0..6 {
-            if !(range_si[i].is_finite() && range_si[i] > 0.0) {
-                return Err(bad(format!(
-                    "{name}: the range of {} must be a positive number, found {}",
-                    AXIS_NAMES[i], range_si[i]
-                )));
-            }
-            resolution_si[i] = t.resolution_si[i] * range_si[i] / t.range_si[i];
+    /// The planet a key names (`mars`, `earth`, any case).
+    pub fn from_key(s: &str) -> Option<Planet> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "mars" => Some(Planet::Mars),
+            "earth" => Some(Planet::Earth),
+            _ => None,
         }
-        Ok(LoadCell { name, range_si, resolution_si })
     }
 
-    /// The load cell of an ATI calibration file: its per-axis `max` (converted
-    /// from the file's force and torque units to SI) are the ranges, and the
-    /// resolutions are scaled from Table 3.2 as in [`LoadCell::from_ranges`].
-    pub fn from_calibration(cal: &Calibration) -> Result<LoadCell, PlanError> {
-        let name = format!(
-            "ATI {} {} serial {} ({}: ranges from `max` in {}/{}, resolution scaled from Table 3.2)",
-            cal.body_style,
-            cal.part_number,
-            cal.serial,
-            cal.path.display(),
-            cal.force_unit,
-            cal.torque_unit
-        );
-        Self::from_ranges(name, cal.max_si())
+    /// Its near-surface free stream, thesis Table 3.1.
+    pub fn table_3_1(self) -> Atmosphere {
+        match self {
+            Planet::Mars => Atmosphere::MARS_TABLE_3_1,
+            Planet::Earth => Atmosphere::EARTH_TABLE_3_1,
+        }
     }
 }
 
 /// Everything a plan is computed from.
 #[derive(Debug, Clone)]
 pub struct PlanInput {
+    /// The planet the full-size body is in (written to the schedule for the
+    /// report's full-scale axis).
+    pub planet: Planet,
     /// Name of the full-scale atmosphere, for the report.
     pub atmosphere_name: String,
     /// Full-scale free-stream properties.
@@ -166,6 +151,7 @@ impl PlanInput {
     /// load cell of Table 3.2.
     pub fn thesis() -> PlanInput {
         PlanInput {
+            planet: Planet::Mars,
             atmosphere_name: "Mars (thesis Table 3.1)".into(),
             full_scale_air: Atmosphere::MARS_TABLE_3_1,
             body_diameter_m: 6.0,
@@ -220,6 +206,8 @@ pub struct PlannedSetpoint {
 pub struct Plan {
     /// Full-scale atmosphere's name.
     pub atmosphere: String,
+    /// The planet the full-size body is in (`mars` or `earth`).
+    pub planet: Planet,
     /// Full-scale density, kg/m³.
     pub full_scale_rho_kgm3: f64,
     /// Full-scale viscosity, Pa·s.
@@ -376,8 +364,9 @@ pub fn maskell_q_factor(epsilon: f64, cd: f64, blockage: f64) -> f64 {
     1.0 + epsilon * cd * blockage
 }
 
-/// Work out a plan (thesis §3.1.1–3.1.6). Errors name the bad input.
-pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
+/// Check a plan's inputs: each must be a finite, positive number within its
+/// physical bound, and the number of set-points must suit the wind range.
+fn check_input(input: &PlanInput) -> Result<(), PlanError> {
     positive("the body diameter", " of metres", input.body_diameter_m)?;
     at_most("the body diameter", " m", input.body_diameter_m, MAX_BODY_DIAMETER_M, "a full-scale body")?;
     positive("the model diameter", " of metres", input.model_diameter_m)?;
@@ -409,51 +398,83 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
     if input.wind_min_ms < input.wind_max_ms && input.points < 2 {
         return Err(bad("a wind range MIN < MAX needs at least 2 set-points".into()));
     }
+    Ok(())
+}
 
-    let full = input.full_scale_air;
-    let tun = input.tunnel_air;
-    let tf = input.tunnel.turbulence_factor;
-    let d = input.model_diameter_m;
-    let big_d = input.body_diameter_m;
+/// The similarity maths of one plan: eq. 3.1 at full scale and in the
+/// tunnel, and eq. 3.4 between them.
+struct Similarity {
+    /// Full-scale air.
+    full: Atmosphere,
+    /// Tunnel air.
+    tun: Atmosphere,
+    /// Turbulence factor TF.
+    tf: f64,
+    /// Model diameter, m.
+    model_m: f64,
+    /// Full-scale body diameter, m.
+    body_m: f64,
+}
 
-    // Eq. 3.1 at full scale, eq. 3.4 to the tunnel, eq. 3.1 inverted for v, eq. 3.5 for q.
-    let re_full = |w: f64| air::reynolds(full.rho_kgm3, w, big_d, full.mu_pas);
-    let v_for_re_test = |re: f64| re * tun.mu_pas / (tun.rho_kgm3 * d);
-    let re_test_at = |v: f64| air::reynolds(tun.rho_kgm3, v, d, tun.mu_pas);
-    let wind_for_re_full = |re: f64| re * full.mu_pas / (full.rho_kgm3 * big_d);
+impl Similarity {
+    fn of(input: &PlanInput) -> Similarity {
+        Similarity {
+            full: input.full_scale_air,
+            tun: input.tunnel_air,
+            tf: input.tunnel.turbulence_factor,
+            model_m: input.model_diameter_m,
+            body_m: input.body_diameter_m,
+        }
+    }
+    /// Eq. 3.1 at full scale.
+    fn re_full(&self, wind_ms: f64) -> f64 {
+        air::reynolds(self.full.rho_kgm3, wind_ms, self.body_m, self.full.mu_pas)
+    }
+    /// Eq. 3.1 inverted for the tunnel speed.
+    fn v_for_re_test(&self, re: f64) -> f64 {
+        re * self.tun.mu_pas / (self.tun.rho_kgm3 * self.model_m)
+    }
+    /// Eq. 3.1 in the tunnel.
+    fn re_test_at(&self, v_ms: f64) -> f64 {
+        air::reynolds(self.tun.rho_kgm3, v_ms, self.model_m, self.tun.mu_pas)
+    }
+    /// Eq. 3.1 inverted at full scale: the wind at which the body meets `re`.
+    fn wind_for_re_full(&self, re: f64) -> f64 {
+        re * self.full.mu_pas / (self.full.rho_kgm3 * self.body_m)
+    }
+}
 
-    let (re_full_min, re_full_max) = (re_full(input.wind_min_ms), re_full(input.wind_max_ms));
-    let (re_test_min, re_test_max) = (re_full_min / tf, re_full_max / tf);
-    let (v_min_ms, v_max_ms) = (v_for_re_test(re_test_min), v_for_re_test(re_test_max));
-    let q_min_pa = air::dynamic_pressure(tun.rho_kgm3, v_min_ms);
-    let q_max_pa = air::dynamic_pressure(tun.rho_kgm3, v_max_ms);
+/// The balance along the drag axis, and what it can resolve.
+struct DragAxis {
+    /// Range, N.
+    range_n: f64,
+    /// Resolution, N.
+    resolution_n: f64,
+    /// Resolution-limited u of one drag measurement, N.
+    u_f_n: f64,
+    /// Model reference area, m².
+    area_m2: f64,
+}
 
-    let min_q_pa = input.tunnel.min_q_pa();
-    let v_at_min_q_ms = air::speed_from_q(min_q_pa, tun.rho_kgm3);
-    let re_eff_at_min_q = air::effective_reynolds(re_test_at(v_at_min_q_ms), tf);
-
-    // Eq. 3.6 and Maskell.
-    let s = air::disc_area(d);
-    let c = input.tunnel.section_area_m2();
-    let blockage = air::blockage_ratio(s, c);
-    let mq = maskell_q_factor(MASKELL_EPSILON_3D, input.cd_guess, blockage);
-
-    // The balance along the drag axis.
-    let range = input.load_cell.range_si[DRAG_AXIS];
-    let resolution = input.load_cell.resolution_si[DRAG_AXIS];
-    let u_f = resolution_u_force(resolution);
-    let q_for_u = u_f / (MAX_U_CD_REL * input.cd_guess * s);
-
+/// The `n` log-spaced set-points from `v_min_ms` to `v_max_ms`.
+fn setpoints(
+    input: &PlanInput,
+    sim: &Similarity,
+    axis: &DragAxis,
+    v_min_ms: f64,
+    v_max_ms: f64,
+) -> Vec<PlannedSetpoint> {
     let n = input.points;
-    let setpoints: Vec<PlannedSetpoint> = (0..n)
+    let min_q_pa = input.tunnel.min_q_pa();
+    (0..n)
         .map(|i| {
             let frac = if n == 1 { 0.0 } else { i as f64 / (n - 1) as f64 };
             let v = v_min_ms * (v_max_ms / v_min_ms).powf(frac);
-            let q_pa = air::dynamic_pressure(tun.rho_kgm3, v);
-            let re_test = re_test_at(v);
-            let re_eff = air::effective_reynolds(re_test, tf);
-            let drag_n = input.cd_guess * q_pa * s;
-            let u_cd = u_f / (q_pa * s);
+            let q_pa = air::dynamic_pressure(sim.tun.rho_kgm3, v);
+            let re_test = sim.re_test_at(v);
+            let re_eff = air::effective_reynolds(re_test, sim.tf);
+            let drag_n = input.cd_guess * q_pa * axis.area_m2;
+            let u_cd = axis.u_f_n / (q_pa * axis.area_m2);
             let u_cd_pct = 100.0 * u_cd / input.cd_guess;
             PlannedSetpoint {
                 index: i + 1,
@@ -462,19 +483,22 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
                 v_ms: v,
                 re_test,
                 re_eff,
-                wind_full_ms: wind_for_re_full(re_eff),
+                wind_full_ms: sim.wind_for_re_full(re_eff),
                 drag_n,
-                drag_pct_of_range: 100.0 * drag_n / range,
+                drag_pct_of_range: 100.0 * drag_n / axis.range_n,
                 u_cd,
                 u_cd_pct,
                 // A hair of tolerance so a set-point placed exactly at the minimum is not flagged.
                 below_min_q: q_pa < min_q_pa * (1.0 - 1e-9),
-                over_range: drag_n > range,
+                over_range: drag_n > axis.range_n,
                 resolution_limited: u_cd_pct > 100.0 * MAX_U_CD_REL,
             }
         })
-        .collect();
+        .collect()
+}
 
+/// A set-point that is not a number, or a model that does not fit, is an error.
+fn check_outcome(setpoints: &[PlannedSetpoint], blockage: f64, d_m: f64, c_m2: f64) -> Result<(), PlanError> {
     if let Some(p) = setpoints
         .iter()
         .find(|p| ![p.q_pa, p.v_ms, p.re_test, p.re_eff, p.drag_n, p.u_cd].iter().all(|x| x.is_finite()))
@@ -490,9 +514,17 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
     if blockage >= 1.0 {
         return Err(bad(format!(
             "the model ({} m across) does not fit in the test section ({:.3} m2)",
-            d, c
+            d_m, c_m2
         )));
     }
+    Ok(())
+}
+
+/// What the operator should know about a plan, in words.
+fn warnings(input: &PlanInput, plan: &Plan) -> Vec<String> {
+    let n = input.points;
+    let setpoints = &plan.setpoints;
+    let blockage = plan.blockage_pct / 100.0;
     let mut warnings = Vec::new();
     let max_q_pa = input.tunnel.max_q_pa();
     let over_q = setpoints.iter().filter(|p| p.q_pa > max_q_pa).count();
@@ -508,7 +540,7 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
         warnings.push(format!(
             "blockage ratio {:.2} % is above 1 %: correct C_D for blockage (Maskell estimate {:+.2} %)",
             100.0 * blockage,
-            100.0 * (1.0 / mq - 1.0)
+            plan.maskell_cd_effect_pct
         ));
     }
     let below = setpoints.iter().filter(|p| p.below_min_q).count();
@@ -516,16 +548,14 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
         warnings.push(format!(
             "{below} of {n} set-points are below the tunnel's minimum q of {} psf; the reduction discards \
              them, so full-scale Re below {:.0} (wind {:.2} m/s) cannot be tested here",
-            input.tunnel.min_q_psf,
-            re_eff_at_min_q,
-            wind_for_re_full(re_eff_at_min_q)
+            input.tunnel.min_q_psf, plan.re_eff_at_min_q, plan.wind_full_at_min_q_ms
         ));
     }
     let over = setpoints.iter().filter(|p| p.over_range).count();
     if over > 0 {
         warnings.push(format!(
-            "{over} set-points exceed the {} range of {range} N on {}",
-            input.load_cell.name, AXIS_NAMES[DRAG_AXIS]
+            "{over} set-points exceed the {} range of {} N on {}",
+            input.load_cell.name, plan.drag_range_n, AXIS_NAMES[DRAG_AXIS]
         ));
     }
     let coarse = setpoints.iter().filter(|p| p.resolution_limited).count();
@@ -534,17 +564,55 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
             "{coarse} set-points have a resolution-limited u(C_D) above {:.0} %; q must be at least \
              {:.1} Pa ({:.3} psf) for the balance to resolve C_D to {:.0} %",
             100.0 * MAX_U_CD_REL,
-            q_for_u,
-            units::pa_to_psf(q_for_u),
+            plan.q_for_u_limit_pa,
+            plan.q_for_u_limit_psf,
             100.0 * MAX_U_CD_REL
         ));
     }
+    warnings
+}
 
-    Ok(Plan {
+/// Work out a plan (thesis §3.1.1–3.1.6). Errors name the bad input.
+pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
+    check_input(input)?;
+    let sim = Similarity::of(input);
+    let (full, tun, tf) = (sim.full, sim.tun, sim.tf);
+
+    // Eq. 3.1 at full scale, eq. 3.4 to the tunnel, eq. 3.1 inverted for v, eq. 3.5 for q.
+    let (re_full_min, re_full_max) = (sim.re_full(input.wind_min_ms), sim.re_full(input.wind_max_ms));
+    let (re_test_min, re_test_max) = (re_full_min / tf, re_full_max / tf);
+    let (v_min_ms, v_max_ms) = (sim.v_for_re_test(re_test_min), sim.v_for_re_test(re_test_max));
+    let q_min_pa = air::dynamic_pressure(tun.rho_kgm3, v_min_ms);
+    let q_max_pa = air::dynamic_pressure(tun.rho_kgm3, v_max_ms);
+
+    let min_q_pa = input.tunnel.min_q_pa();
+    let v_at_min_q_ms = air::speed_from_q(min_q_pa, tun.rho_kgm3);
+    let re_eff_at_min_q = air::effective_reynolds(sim.re_test_at(v_at_min_q_ms), tf);
+
+    // Eq. 3.6 and Maskell.
+    let s = air::disc_area(sim.model_m);
+    let c = input.tunnel.section_area_m2();
+    let blockage = air::blockage_ratio(s, c);
+    let mq = maskell_q_factor(MASKELL_EPSILON_3D, input.cd_guess, blockage);
+
+    // The balance along the drag axis.
+    let axis = DragAxis {
+        range_n: input.load_cell.range_si[DRAG_AXIS],
+        resolution_n: input.load_cell.resolution_si[DRAG_AXIS],
+        u_f_n: resolution_u_force(input.load_cell.resolution_si[DRAG_AXIS]),
+        area_m2: s,
+    };
+    let q_for_u = axis.u_f_n / (MAX_U_CD_REL * input.cd_guess * s);
+
+    let setpoints = setpoints(input, &sim, &axis, v_min_ms, v_max_ms);
+    check_outcome(&setpoints, blockage, sim.model_m, c)?;
+
+    let mut plan = Plan {
         atmosphere: input.atmosphere_name.clone(),
+        planet: input.planet,
         full_scale_rho_kgm3: full.rho_kgm3,
         full_scale_mu_pas: full.mu_pas,
-        body_diameter_m: big_d,
+        body_diameter_m: sim.body_m,
         wind_min_ms: input.wind_min_ms,
         wind_max_ms: input.wind_max_ms,
         re_full_min,
@@ -553,7 +621,7 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
         turbulence_factor: tf,
         tunnel_rho_kgm3: tun.rho_kgm3,
         tunnel_mu_pas: tun.mu_pas,
-        model_diameter_m: d,
+        model_diameter_m: sim.model_m,
         re_test_min,
         re_test_max,
         v_min_ms,
@@ -566,7 +634,7 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
         tunnel_min_q_pa: min_q_pa,
         v_at_min_q_ms,
         re_eff_at_min_q,
-        wind_full_at_min_q_ms: wind_for_re_full(re_eff_at_min_q),
+        wind_full_at_min_q_ms: sim.wind_for_re_full(re_eff_at_min_q),
         reference_area_m2: s,
         section_area_m2: c,
         blockage_pct: 100.0 * blockage,
@@ -577,15 +645,17 @@ pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
         cd_guess: input.cd_guess,
         load_cell: input.load_cell.clone(),
         drag_axis: "y".into(),
-        drag_range_n: range,
-        drag_resolution_n: resolution,
-        u_drag_res_n: u_f,
+        drag_range_n: axis.range_n,
+        drag_resolution_n: axis.resolution_n,
+        u_drag_res_n: axis.u_f_n,
         q_for_u_limit_pa: q_for_u,
         q_for_u_limit_psf: units::pa_to_psf(q_for_u),
         hold_s: input.hold_s,
         setpoints,
-        warnings,
-    })
+        warnings: Vec::new(),
+    };
+    plan.warnings = warnings(input, &plan);
+    Ok(plan)
 }
 
 /// Round to `decimals` places, keeping a small non-zero value non-zero.
@@ -599,6 +669,7 @@ impl Plan {
     /// The schedule that runs this plan, with the default wind-off and transition times.
     pub fn schedule(&self) -> Schedule {
         Schedule {
+            full_scale: Some(FullScaleBody { planet: self.planet, length_m: self.body_diameter_m }),
             wind_off_s: DEFAULT_WIND_OFF_S,
             transition_s: DEFAULT_TRANSITION_S,
             setpoints: self
@@ -616,286 +687,6 @@ impl Plan {
                 })
                 .collect(),
         }
-    }
-
-    /// The plan as a readable report with a table of set-points.
-    pub fn to_text(&self) -> String {
-        let mut o = String::new();
-        let w = &mut o;
-        let _ = writeln!(
-            w,
-            "Full scale   {} m body in {}: rho {:.5} kg/m3, mu {:.4e} Pa s; wind {} to {} m/s",
-            self.body_diameter_m,
-            self.atmosphere,
-            self.full_scale_rho_kgm3,
-            self.full_scale_mu_pas,
-            self.wind_min_ms,
-            self.wind_max_ms
-        );
-        let _ = writeln!(w, "             Re_full {:.0} to {:.0}", self.re_full_min, self.re_full_max);
-        let _ = writeln!(
-            w,
-            "Tunnel       {}, TF {}: Re_test = Re_full/TF = {:.0} to {:.0}",
-            self.tunnel, self.turbulence_factor, self.re_test_min, self.re_test_max
-        );
-        let _ = writeln!(
-            w,
-            "             {} mm model in air of rho {:.4} kg/m3, mu {:.4e} Pa s",
-            self.model_diameter_m * 1000.0,
-            self.tunnel_rho_kgm3,
-            self.tunnel_mu_pas
-        );
-        let _ = writeln!(
-            w,
-            "             v {:.2} to {:.2} m/s, q {:.2} to {:.1} Pa ({:.3} to {:.2} psf)",
-            self.v_min_ms, self.v_max_ms, self.q_min_pa, self.q_max_pa, self.q_min_psf, self.q_max_psf
-        );
-        let _ = writeln!(
-            w,
-            "             minimum q {} psf ({:.2} Pa): v {:.2} m/s, Re_eff {:.0} = full-scale wind {:.2} m/s",
-            self.tunnel_min_q_psf,
-            self.tunnel_min_q_pa,
-            self.v_at_min_q_ms,
-            self.re_eff_at_min_q,
-            self.wind_full_at_min_q_ms
-        );
-        let _ = writeln!(
-            w,
-            "Blockage     {:.3} % (S {:.4e} m2 / C {:.4} m2){}; Maskell (eps {}, CD {}): q x {:.5}, CD {:+.2} %",
-            self.blockage_pct,
-            self.reference_area_m2,
-            self.section_area_m2,
-            if self.blockage_warning { " ABOVE 1 %" } else { "" },
-            self.maskell_epsilon,
-            self.cd_guess,
-            self.maskell_q_factor,
-            self.maskell_cd_effect_pct
-        );
-        let _ = writeln!(
-            w,
-            "Load cell    {}: Fy range {} N, resolution {:.4} N, u(F) = sqrt(2) res/sqrt(12) = {:.4} N",
-            self.load_cell.name, self.drag_range_n, self.drag_resolution_n, self.u_drag_res_n
-        );
-        let _ = writeln!(
-            w,
-            "             u(CD) <= {:.0} % needs q >= {:.1} Pa ({:.3} psf) at CD {}",
-            100.0 * MAX_U_CD_REL,
-            self.q_for_u_limit_pa,
-            self.q_for_u_limit_psf,
-            self.cd_guess
-        );
-        let _ = writeln!(w);
-        let _ = writeln!(
-            w,
-            "{:>3} {:>8} {:>9} {:>7} {:>9} {:>9} {:>9} {:>8} {:>7} {:>8} {:>7}  flags",
-            "#",
-            "q_psf",
-            "q_pa",
-            "v_ms",
-            "re_test",
-            "re_eff",
-            "wind_ms",
-            "drag_n",
-            "%range",
-            "u_cd",
-            "u_cd_%"
-        );
-        for p in &self.setpoints {
-            let mut flags = Vec::new();
-            if p.below_min_q {
-                flags.push("below-min-q");
-            }
-            if p.over_range {
-                flags.push("over-range");
-            }
-            if p.resolution_limited {
-                flags.push("u>5%");
-            }
-            let _ = writeln!(
-                w,
-                "{:>3} {:>8.3} {:>9.2} {:>7.2} {:>9.0} {:>9.0} {:>9.2} {:>8.4} {:>7.2} {:>8.5} {:>7.2}  {}",
-                p.index,
-                p.q_psf,
-                p.q_pa,
-                p.v_ms,
-                p.re_test,
-                p.re_eff,
-                p.wind_full_ms,
-                p.drag_n,
-                p.drag_pct_of_range,
-                p.u_cd,
-                p.u_cd_pct,
-                flags.join(",")
-            );
-        }
-        for warning in &self.warnings {
-            let _ = writeln!(w, "\nwarning: {warning}");
-        }
-        o
-    }
-}
-
-/// One set-point of a schedule: a dynamic pressure held for a time.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Setpoint {
-    /// Dynamic pressure to hold, Pa.
-    pub q_pa: f64,
-    /// How long to hold it, s.
-    pub hold_s: f64,
-    /// Informational: the same q in psf.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub q_psf: Option<f64>,
-    /// Informational: the tunnel speed, m/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub v_ms: Option<f64>,
-    /// Informational: the model's Reynolds number.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub re_test: Option<f64>,
-    /// Informational: TF · Re_test.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub re_eff: Option<f64>,
-    /// Informational: below the tunnel's minimum q.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub below_min_q: Option<bool>,
-}
-
-/// A run's schedule (`wtdaq-schedule/1`): wind off, then each set-point after
-/// a transition, then wind off again.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Schedule {
-    /// Wind-off time at the start and at the end, s.
-    pub wind_off_s: f64,
-    /// Time to move to each set-point before its hold begins, s.
-    pub transition_s: f64,
-    /// The set-points in order.
-    pub setpoints: Vec<Setpoint>,
-}
-
-/// An error reading a schedule file: names the file, the line and the key
-/// (the same error as any configuration file's).
-pub type ScheduleError = crate::config::ConfigError;
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSchedule {
-    format: toml::Spanned<String>,
-    wind_off_s: Option<toml::Spanned<f64>>,
-    transition_s: Option<toml::Spanned<f64>>,
-    #[serde(default)]
-    setpoint: Vec<toml::Spanned<RawSetpoint>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSetpoint {
-    q_pa: toml::Spanned<f64>,
-    hold_s: toml::Spanned<f64>,
-    q_psf: Option<f64>,
-    v_ms: Option<f64>,
-    re_test: Option<f64>,
-    re_eff: Option<f64>,
-    below_min_q: Option<bool>,
-}
-
-#[derive(Serialize)]
-struct SerSchedule<'a> {
-    format: &'a str,
-    wind_off_s: f64,
-    transition_s: f64,
-    setpoint: &'a [Setpoint],
-}
-
-/// The longest time a schedule holds anything, s (a day).
-pub const MAX_SCHEDULE_S: f64 = 86_400.0;
-/// The highest q a schedule may ask for, Pa (1 MPa: far beyond any subsonic tunnel).
-pub const MAX_SCHEDULE_Q_PA: f64 = 1e6;
-
-/// Read and parse a schedule file.
-pub fn load_schedule(path: &Path) -> Result<Schedule, ScheduleError> {
-    crate::config::check_regular(path)?;
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| ScheduleError::Io { path: path.to_owned(), source })?;
-    Schedule::parse(&text, path)
-}
-
-impl Schedule {
-    /// Parse a schedule's text; `path` names it in errors.
-    pub fn parse(text: &str, path: &Path) -> Result<Schedule, ScheduleError> {
-        let invalid = |message: String| ScheduleError::Invalid { path: path.to_owned(), message };
-        let line_of =
-            |span: std::ops::Range<usize>| text[..span.start.min(text.len())].matches('\n').count() + 1;
-        let raw: RawSchedule =
-            toml::from_str(text).map_err(|e| invalid(e.to_string().trim_end().to_owned()))?;
-        if raw.format.get_ref() != SCHEDULE_FORMAT {
-            return Err(invalid(format!(
-                "line {}: `format` is \"{}\", expected \"{SCHEDULE_FORMAT}\"",
-                line_of(raw.format.span()),
-                raw.format.get_ref()
-            )));
-        }
-        let nonneg = |key: &str, v: &Option<toml::Spanned<f64>>, default: f64| match v {
-            None => Ok(default),
-            Some(s) if s.get_ref().is_finite() && (0.0..=MAX_SCHEDULE_S).contains(s.get_ref()) => {
-                Ok(*s.get_ref())
-            }
-            Some(s) => Err(invalid(format!(
-                "line {}: `{key}` must be a number of seconds from 0 to {MAX_SCHEDULE_S} (a day), found {}",
-                line_of(s.span()),
-                crate::config::num(*s.get_ref())
-            ))),
-        };
-        let wind_off_s = nonneg("wind_off_s", &raw.wind_off_s, DEFAULT_WIND_OFF_S)?;
-        let transition_s = nonneg("transition_s", &raw.transition_s, DEFAULT_TRANSITION_S)?;
-        if raw.setpoint.is_empty() {
-            return Err(invalid("no `[[setpoint]]` tables: a schedule needs at least one set-point".into()));
-        }
-        let mut setpoints = Vec::with_capacity(raw.setpoint.len());
-        for (i, sp) in raw.setpoint.into_iter().enumerate() {
-            let sp = sp.into_inner();
-            let positive_key = |key: &str, unit: &str, max: f64, v: &toml::Spanned<f64>| {
-                if v.get_ref().is_finite() && *v.get_ref() > 0.0 && *v.get_ref() <= max {
-                    Ok(*v.get_ref())
-                } else {
-                    Err(invalid(format!(
-                        "line {}: set-point {}: `{key}` must be a positive number of {unit} up to {}, found {}",
-                        line_of(v.span()),
-                        i + 1,
-                        crate::config::num(max),
-                        crate::config::num(*v.get_ref())
-                    )))
-                }
-            };
-            setpoints.push(Setpoint {
-                q_pa: positive_key("q_pa", "Pa", MAX_SCHEDULE_Q_PA, &sp.q_pa)?,
-                hold_s: positive_key("hold_s", "seconds", MAX_SCHEDULE_S, &sp.hold_s)?,
-                q_psf: sp.q_psf,
-                v_ms: sp.v_ms,
-                re_test: sp.re_test,
-                re_eff: sp.re_eff,
-                below_min_q: sp.below_min_q,
-            });
-        }
-        Ok(Schedule { wind_off_s, transition_s, setpoints })
-    }
-
-    /// The schedule as `wtdaq-schedule/1` TOML text.
-    pub fn to_toml_string(&self) -> String {
-        let body = toml::to_string(&SerSchedule {
-            format: SCHEDULE_FORMAT,
-            wind_off_s: self.wind_off_s,
-            transition_s: self.transition_s,
-            setpoint: &self.setpoints,
-        })
-        .expect("a schedule of numbers and booleans serialises");
-        format!(
-            "# wtdaq set-point schedule. Each [[setpoint]] needs q_pa and hold_s;\n\
-             # q_psf, v_ms, re_test, re_eff and below_min_q are informational.\n{body}"
-        )
-    }
-
-    /// Total run time: wind off, each transition and hold, wind off again, s.
-    pub fn duration_s(&self) -> f64 {
-        2.0 * self.wind_off_s + self.setpoints.iter().map(|p| self.transition_s + p.hold_s).sum::<f64>()
     }
 }
 
