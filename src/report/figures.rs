@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
-use plotters::element::{EmptyElement, ErrorBar};
+use plotters::element::EmptyElement;
 use plotters::prelude::*;
 
 use super::analysis::{self, Deviation, FullScale};
@@ -108,6 +108,9 @@ pub enum Figure<'a> {
         curve: &'a TareCurve,
         /// Model points that took their tare from it.
         used: Vec<&'a PointResult>,
+        /// Its campaign's name when that is not the report's first campaign:
+        /// its tare points are then drawn open, the first campaign's filled.
+        other_campaign: Option<&'a str>,
     },
 }
 
@@ -320,7 +323,9 @@ impl Figure<'_> {
                 coeff_chart(root, &title, "Coefficient Cx, Cz", &s, &[], &[], FullScale::None)
             }
             Figure::Run { run, range6 } => run_chart(root, &title, run, range6),
-            Figure::Tare { curve, used, .. } => tare_chart(root, &title, curve, used),
+            Figure::Tare { curve, used, other_campaign, .. } => {
+                tare_chart(root, &title, curve, used, *other_campaign)
+            }
         }
     }
 

@@ -161,7 +161,9 @@ pub fn figure_list_with<'a>(
                 .iter()
                 .filter(|p| p.campaign == r.campaign && p.tare_run.as_deref() == Some(r.meta.run_id.as_str()))
                 .collect();
-            figs.push(Figure::Tare { run: r, curve, used });
+            let first = res.campaigns.first().is_none_or(|c| c.name == r.campaign);
+            let other_campaign = (!first).then_some(r.campaign.as_str());
+            figs.push(Figure::Tare { run: r, curve, used, other_campaign });
         }
     }
     for r in &res.runs {

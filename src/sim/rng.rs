@@ -43,11 +43,6 @@ impl Rng {
         lo + (hi - lo) * self.uniform()
     }
 
-    /// True with probability `p`.
-    pub fn chance(&mut self, p: f64) -> bool {
-        p > 0.0 && self.uniform() < p
-    }
-
     /// A standard normal draw.
     pub fn normal(&mut self) -> f64 {
         self.0.sample(StandardNormal)

@@ -320,6 +320,7 @@ pub(super) fn tare_chart<DB: DrawingBackend>(
     title: &str,
     curve: &TareCurve,
     used: &[&PointResult],
+    other_campaign: Option<&str>,
 ) -> DResult<DB> {
     let pts = &curve.points;
     let qs = pts.iter().map(|p| p.q_pa).chain(used.iter().map(|p| p.q_pa));
@@ -374,20 +375,18 @@ pub(super) fn tare_chart<DB: DrawingBackend>(
                 }
             }
         }
-        let bar = col.stroke_width(2);
-        chart.draw_series(pts.iter().map(|p| {
-            ErrorBar::new_vertical(p.q_pa, p.ft[i] - 2.0 * p.u[i], p.ft[i], p.ft[i] + 2.0 * p.u[i], bar, 16)
-        }))?;
+        // Markers first, then the ± 2u bars over them, as on the coefficient
+        // figures: the caps are wider than the marker, so a tiny u still shows.
+        // Another campaign's tare points are open, the first campaign's filled.
         let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.q_pa, p.ft[i])).collect();
-        draw_markers(
-            &mut chart,
-            i,
-            &xy,
-            col,
-            format!("{name}: tare points (± 2u), linear interpolation"),
-            false,
-            None,
-        )?;
+        let label = match other_campaign {
+            None => format!("{name}: tare points (± 2u), linear interpolation"),
+            Some(c) => format!("{name}: tare points of {c} (open, ± 2u), linear interpolation"),
+        };
+        draw_markers(&mut chart, i, &xy, col, label, other_campaign.is_some(), None)?;
+        let bars: Vec<(f64, f64, f64)> =
+            pts.iter().map(|p| (p.q_pa, p.ft[i] - 2.0 * p.u[i], p.ft[i] + 2.0 * p.u[i])).collect();
+        vbars(&mut chart, &bars, col.stroke_width(2), CAP_HALF_PX)?;
     }
     // The tare taken at each model point, drawn last so its legend entry comes last.
     for i in 0..3 {
@@ -397,7 +396,7 @@ pub(super) fn tare_chart<DB: DrawingBackend>(
                 Circle::new((p.q_pa, p.tare_removed_n[i]), style::MARKER + 4, col.stroke_width(2))
             }))?;
         if i == 2 && !used.is_empty() {
-            a.label("tare taken at a model point (open circles)")
+            a.label("tare taken at a model point (large open circles)")
                 .legend(|(x, y)| Circle::new((x + 15, y), style::MARKER + 4, BLACK.stroke_width(2)));
         }
     }

@@ -107,7 +107,8 @@ const RUN_CAPTION: &str = "Top: dynamic pressure, 0.1 s means. Bottom: the load 
 
 const TARE_CAPTION: &str = "The sting alone, body frame, against q: the reduced tare points with ± 2 standard \
     uncertainties, and the piecewise-linear interpolation in q the reduction subtracts (eq. \
-    3.10; dashed where extrapolated). Open circles: the tare taken at each model point.";
+    3.10; dashed where extrapolated). Large open circles: the tare taken at each model point. In a \
+    report of several campaigns the first campaign's tare points are filled, the others' open.";
 
 /// The caption of one figure, as plain (unescaped) text.
 pub(super) fn caption(
