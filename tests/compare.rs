@@ -207,6 +207,15 @@ fn two_campaigns_and_a_reference_in_one_report() {
     for (p, q) in a0.iter().zip(&b0) {
         assert!((p.centre_px.0 - q.centre_px.0).abs() >= 2, "{p:?} {q:?}");
     }
+    // The tare figures: the first campaign's tare points filled, the other's open.
+    let tares: Vec<(&str, Option<&str>)> = figs
+        .iter()
+        .filter_map(|f| match f {
+            Figure::Tare { run, other_campaign, .. } => Some((run.campaign.as_str(), *other_campaign)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(tares, [("lab-2025", None), ("lab-2026", Some("lab-2026"))]);
 }
 
 #[test]

@@ -73,6 +73,15 @@ impl Plan {
             self.cd_guess
         );
         let _ = writeln!(w);
+        self.write_table(w);
+        for warning in &self.warnings {
+            let _ = writeln!(w, "\nwarning: {warning}");
+        }
+        o
+    }
+
+    /// The table of set-points, one line each with its flags.
+    fn write_table(&self, w: &mut String) {
         let _ = writeln!(
             w,
             "{:>3} {:>8} {:>9} {:>7} {:>9} {:>9} {:>9} {:>8} {:>7} {:>8} {:>7}  flags",
@@ -116,9 +125,5 @@ impl Plan {
                 flags.join(",")
             );
         }
-        for warning in &self.warnings {
-            let _ = writeln!(w, "\nwarning: {warning}");
-        }
-        o
     }
 }
