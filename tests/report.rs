@@ -342,7 +342,7 @@ fn attach_schedule(run_dir: &Path, schedule_text: &str) {
     std::fs::write(run_dir.join("schedule.toml"), schedule_text).unwrap();
     let mut meta = RunMeta::load(run_dir).unwrap();
     meta.extra.insert("schedule".into(), "schedule.toml".into());
-    std::fs::write(run_dir.join("run.toml"), meta.to_toml_string()).unwrap();
+    std::fs::write(run_dir.join("run.toml"), meta.to_toml_string().unwrap()).unwrap();
 }
 
 /// A tare and a sphere run, each recorded with `schedule_text`.

@@ -71,7 +71,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )
     .with_context(|| format!("writing the report into {}", out.display()))?;
     if !args.c.quiet {
-        for w in res.warnings.iter().chain(&rep.warnings) {
+        let warnings = res.warnings.iter().map(ToString::to_string).chain(rep.warnings.iter().cloned());
+        for w in warnings {
             errln!("warning: {w}");
         }
         outln!(
