@@ -347,7 +347,11 @@ fn run_id_of(out: &Path) -> anyhow::Result<crate::record::RunId> {
         .map(|s| s.to_string_lossy().into_owned())
         .ok_or_else(|| anyhow::anyhow!("--out `{}`: expected a run folder path", out.display()))?;
     crate::record::RunId::parse(&name).map_err(|e| {
-        anyhow::anyhow!("--out `{}`: the folder name is the run_id and must be {}", out.display(), e.expected())
+        anyhow::anyhow!(
+            "--out `{}`: the folder name is the run_id and must be {}",
+            out.display(),
+            e.expected()
+        )
     })
 }
 

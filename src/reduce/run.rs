@@ -100,7 +100,7 @@ pub struct ModelGeometry {
 /// One run, reduced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunReduction {
-    /// The campaign it belongs to (see [`CampaignSource::name`]).
+    /// The campaign it belongs to (see [`CampaignSource::name`](super::CampaignSource::name)).
     pub campaign: String,
     /// Its `run.toml` (with campaign defaults).
     pub meta: RunMeta,

@@ -21,7 +21,7 @@
 //! | `sink.rs` | the recorder queue's sending end, overrun accounting |
 //! | `run.rs` | connecting, reading, reconnecting: [`run_stream`] |
 //!
-//! [`run_stream`] drives a [`Source`] through the pipeline: it reads, hands
+//! [`run_stream`] drives a [`Source`](super::source::Source) through the pipeline: it reads, hands
 //! batches to the recorder through a bounded queue ([`Sink`]: a full queue
 //! drops the batch *and counts and logs it* as an overrun; replays wait
 //! instead), reconnects with backoff when the instrument goes away, and
