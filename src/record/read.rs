@@ -601,8 +601,14 @@ pub(crate) fn read_loadcell_parallel_checked(
 
     let fast = FastColumns::of(&proto);
     let parse = |a: u64, b: u64| -> Option<Chunk> {
-        let mut bytes = vec![0u8; (b - a) as usize];
-        file.read_exact_at(&mut bytes, a).ok()?;
+        // Read into uninitialised capacity (no zeroing pass over 8 MB).
+        let mut bytes = Vec::with_capacity((b - a) as usize);
+        let mut f = File::open(path).ok()?;
+        f.seek(SeekFrom::Start(a)).ok()?;
+        f.take(b - a).read_to_end(&mut bytes).ok()?;
+        if bytes.len() as u64 != b - a {
+            return None;
+        }
         // The fast path takes plain lines of plain decimals; anything else
         // (whitespace, exponents, quotes, CR, blank lines, an error) goes
         // to the exact reader below, which gives the same samples or declines.
@@ -723,47 +729,104 @@ const POW10: [f64; 23] = [
 /// both are exact doubles, and IEEE division rounds the exact quotient
 /// correctly, so the result is the correctly rounded value of the decimal,
 /// bit for bit what a full float parser (fast-float) gives.
-pub(crate) fn parse_fixed(field: &[u8]) -> Option<f64> {
-    let (neg, digits) = match field.first()? {
-        b'-' => (true, &field[1..]),
-        b'+' => (false, &field[1..]),
-        _ => (false, field),
-    };
-    let mut m: u64 = 0;
-    let mut n = 0usize;
-    let mut dot = None;
-    for (i, &c) in digits.iter().enumerate() {
-        match c {
-            b'0'..=b'9' => {
-                n += 1;
-                if n > 19 {
-                    return None;
-                }
-                m = m * 10 + u64::from(c - b'0');
-            }
-            b'.' if dot.is_none() => dot = Some(i),
-            _ => return None,
-        }
+#[cfg(test)]
+fn parse_fixed(field: &[u8]) -> Option<f64> {
+    fixed_prefix(field, 0).and_then(|(x, end)| (end == field.len()).then_some(x))
+}
+
+/// The plain fixed decimal starting at `b[p]` (as [`parse_fixed`]) and the
+/// index of the first byte after it, or `None` if there is none there. The
+/// fast path reads a line with it in one pass: the byte after each field
+/// must be its `,` or `\n`.
+#[inline]
+fn fixed_prefix(b: &[u8], mut p: usize) -> Option<(f64, usize)> {
+    let neg = b.get(p) == Some(&b'-');
+    if neg || b.get(p) == Some(&b'+') {
+        p += 1;
     }
-    let k = match dot {
-        None => 0,
-        Some(0) => return None,
-        Some(i) if i + 1 == digits.len() => return None,
-        Some(i) => digits.len() - i - 1,
-    };
-    if n == 0 || m >= 1 << 53 || k > 22 {
+    let (mut m, mut end) = digits_prefix(b, p, 0);
+    let int_digits = end - p;
+    if int_digits == 0 {
+        return None; // empty, `-`, `.5`
+    }
+    let mut k = 0;
+    if b.get(end) == Some(&b'.') {
+        let (mf, frac_end) = digits_prefix(b, end + 1, m);
+        k = frac_end - (end + 1);
+        if k == 0 {
+            return None; // `5.`
+        }
+        (m, end) = (mf, frac_end);
+    }
+    // At most 19 digits (so m did not wrap), and m exact in a double.
+    if int_digits + k > 19 || m >= 1 << 53 {
         return None;
     }
     let x = m as f64 / POW10[k];
-    Some(if neg { -x } else { x })
+    Some((if neg { -x } else { x }, end))
 }
 
-/// A plain whole number (digits only, at most 19), or `None`.
-fn parse_whole(field: &[u8]) -> Option<u64> {
-    if field.is_empty() || field.len() > 19 || !field.iter().all(u8::is_ascii_digit) {
-        return None;
+/// The run of ASCII digits from `b[p]`, appended to `m` (wrapping: the
+/// caller counts the digits), and the index after it.
+///
+/// Eight bytes at a time where eight are left (SWAR: the digits of one
+/// 64-bit load are found and combined with three multiplications), so a
+/// field costs a couple of steps instead of a loop trip per digit; the last
+/// few bytes of a buffer go one at a time.
+#[inline]
+fn digits_prefix(b: &[u8], mut p: usize, mut m: u64) -> (u64, usize) {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    while let Some(word) = b.get(p..p + 8).and_then(|w| <[u8; 8]>::try_from(w).ok()) {
+        // Byte i of `d` is its digit's value where bytes 0..=i are digits
+        // (no borrow reaches a byte from digits before it); the first
+        // non-digit gets its top bit set, whatever it is.
+        let d = u64::from_le_bytes(word).wrapping_sub(0x30 * ONES);
+        let non_digit = (d | d.wrapping_add(0x76 * ONES)) & (0x80 * ONES);
+        let n = (non_digit.trailing_zeros() / 8) as usize; // 8 when all are digits
+        if n == 0 {
+            return (m, p);
+        }
+        // Keep the n digits, as the last n of an 8-digit number with leading zeros.
+        let v = d << (8 * (8 - n));
+        let v = v.wrapping_mul(10).wrapping_add(v >> 8);
+        let v = ((v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32))
+            + ((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32)))
+            >> 32;
+        m = m.wrapping_mul(POW10_U64[n]).wrapping_add(v);
+        p += n;
+        if n < 8 {
+            return (m, p);
+        }
     }
-    Some(field.iter().fold(0u64, |m, &c| m * 10 + u64::from(c - b'0')))
+    while let Some(&c) = b.get(p) {
+        let d = c.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        m = m.wrapping_mul(10).wrapping_add(u64::from(d));
+        p += 1;
+    }
+    (m, p)
+}
+
+/// 10^n, n = 0..=8, as integers.
+const POW10_U64: [u64; 9] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
+
+/// The plain whole number (digits only, at most 19) starting at `b[p]`, and the index after it.
+fn whole_prefix(b: &[u8], p: usize) -> Option<(u64, usize)> {
+    let (m, end) = digits_prefix(b, p, 0);
+    (end > p && end - p <= 19).then_some((m, end))
+}
+
+/// What the fast path does with a column of `loadcell.csv`.
+#[derive(Clone, Copy)]
+enum Role {
+    Skip,
+    Time,
+    Seq,
+    Ft(usize),
+    Status,
+    Gauge,
 }
 
 /// The columns a load-cell line is read for, for the fast path.
@@ -791,40 +854,68 @@ impl FastColumns {
         })
     }
 
-    /// Parse a chunk of whole lines: one pass, lines split with `memchr`,
-    /// fields found by their commas and only the needed ones converted
-    /// (`t_s`, `seq`, the six F/T channels; `status` and gauge volts, when
-    /// present, are checked as the exact reader checks them; other columns
-    /// are skipped). `None` means "let the exact reader do it": anything it
-    /// would read differently or refuse.
+    /// Parse a chunk of whole lines in one forward pass: each field is
+    /// converted where it starts and must end at its `,` (the last at the
+    /// `\n`), so lines and fields are found by the same scan that reads
+    /// the digits. Only the needed columns are converted (`t_s`, `seq`, the
+    /// six F/T channels; `status` and gauge volts, when present, are checked
+    /// as the exact reader checks them); other columns are skipped to their
+    /// comma. `None` means "let the exact reader do it": anything it would
+    /// read differently or refuse.
     fn parse_chunk(&self, bytes: &[u8], path: &Path, accept: Option<&AcceptFt<'_>>) -> Option<Chunk> {
+        let mut role = [Role::Skip; FAST_MAX_FIELDS];
+        *role.get_mut(self.t)? = Role::Time;
+        *role.get_mut(self.seq)? = Role::Seq;
+        for (i, &c) in self.ft.iter().enumerate() {
+            *role.get_mut(c)? = Role::Ft(i);
+        }
+        if let Some(c) = self.status {
+            *role.get_mut(c)? = Role::Status;
+        }
+        for c in self.gauges.into_iter().flatten() {
+            *role.get_mut(c)? = Role::Gauge;
+        }
+        let role = role.get(..self.fields)?;
+        let last_col = self.fields.checked_sub(1)?;
         let mut samples = Vec::with_capacity(bytes.len() / 60);
         let (mut rejected, mut rejected_first) = (0u64, Vec::new());
         let mut warnings = Vec::new();
         let (mut first, mut last) = (None, None);
         let (mut last_t, mut last_seq) = (f64::NEG_INFINITY, None::<u64>);
-        let mut starts = [0usize; FAST_MAX_FIELDS + 1];
-        let mut pos = 0usize;
+        let mut p = 0usize;
         let mut line = 0u64;
-        while pos < bytes.len() {
-            let end = pos + memchr::memchr(b'\n', &bytes[pos..])?;
-            let l = &bytes[pos..end];
+        while p < bytes.len() {
             line += 1;
-            let mut n = 0;
-            for i in memchr::memchr_iter(b',', l) {
-                n += 1;
-                if n >= self.fields {
+            let (mut t, mut seq, mut ft) = (0.0, 0u64, [0.0; 6]);
+            for (c, r) in role.iter().enumerate() {
+                let term = if c == last_col { b'\n' } else { b',' };
+                p = match *r {
+                    Role::Time => {
+                        let (x, end) = fixed_prefix(bytes, p)?;
+                        t = x;
+                        end
+                    }
+                    Role::Seq => {
+                        let (x, end) = whole_prefix(bytes, p)?;
+                        seq = x;
+                        end
+                    }
+                    Role::Ft(i) => {
+                        let (x, end) = fixed_prefix(bytes, p)?;
+                        ft[i] = x * self.scale[i];
+                        end
+                    }
+                    Role::Status if bytes.get(p) == Some(&term) => p,
+                    Role::Status => whole_prefix(bytes, p).filter(|&(x, _)| x <= u64::from(u32::MAX))?.1,
+                    Role::Gauge => fixed_prefix(bytes, p)?.1,
+                    Role::Skip => p + memchr::memchr2(b',', b'\n', bytes.get(p..)?)?,
+                };
+                // A blank line, a field count the exact reader reports, whitespace, CR, ...
+                if bytes.get(p) != Some(&term) {
                     return None;
                 }
-                starts[n] = i + 1;
+                p += 1;
             }
-            if n + 1 != self.fields {
-                return None; // a blank line, or a field count the exact reader reports
-            }
-            starts[n + 1] = l.len() + 1;
-            let field = |k: usize| &l[starts[k]..starts[k + 1] - 1];
-            let t = parse_fixed(field(self.t))?;
-            let seq = parse_whole(field(self.seq))?;
             if t < last_t {
                 return None;
             }
@@ -842,25 +933,9 @@ impl FastColumns {
                     });
                 }
             }
-            let mut ft = [0.0; 6];
-            for i in 0..6 {
-                ft[i] = parse_fixed(field(self.ft[i]))? * self.scale[i];
-            }
-            if let Some(c) = self.status {
-                let f = field(c);
-                if !f.is_empty() && u32::try_from(parse_whole(f)?).is_err() {
-                    return None;
-                }
-            }
-            if let Some(g) = self.gauges {
-                for c in g {
-                    parse_fixed(field(c))?;
-                }
-            }
             (last_t, last_seq) = (t, Some(seq));
             first.get_or_insert((line, t, seq));
             last = Some((t, seq));
-            pos = end + 1;
             if accept.is_some_and(|ok| !ok(&ft)) {
                 rejected += 1;
                 if rejected_first.len() < MAX_REJECTED_KEPT {
@@ -1204,6 +1279,68 @@ mod tests {
             ["", "-", ".5", "5.", "1e3", " 1", "1 ", "inf", "NaN", "1.2.3", "--1", "9007199254740993", "0x10"]
         {
             assert_eq!(parse_fixed(text.as_bytes()), None, "{text:?}");
+        }
+    }
+
+    #[test]
+    fn digit_runs_of_every_length_end_at_the_first_non_digit() {
+        let mut rng = crate::sim::rng::Rng::new(11);
+        for len in 0..=24usize {
+            for stop in [b',', b'\n', b'.', b'-', b'/', b':', b'x', b' ', 0x00, 0x7f, 0xb9, 0xff] {
+                for tail in [&b""[..], b"9", b"12345678901"] {
+                    let digits: Vec<u8> =
+                        (0..len).map(|_| b'0' + (rng.uniform() * 10.0) as u8 % 10).collect();
+                    let mut buf = b"7,".to_vec();
+                    buf.extend_from_slice(&digits);
+                    buf.push(stop);
+                    buf.extend_from_slice(tail);
+                    let want = digits
+                        .iter()
+                        .fold(0u64, |m, &c| m.wrapping_mul(10).wrapping_add(u64::from(c - b'0')));
+                    assert_eq!(
+                        digits_prefix(&buf, 2, 0),
+                        (want, 2 + len),
+                        "{:?}",
+                        String::from_utf8_lossy(&buf)
+                    );
+                    // Appended to digits already read, as the fraction of a decimal is.
+                    let (m, _) = digits_prefix(&buf, 2, 42);
+                    let scale = 10u64.wrapping_pow(len as u32);
+                    assert_eq!(m, 42u64.wrapping_mul(scale).wrapping_add(want));
+                }
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// The claim behind the fast path: a mantissa below 2^53 divided by
+        /// an exact power of ten is the correctly rounded value, so bit for
+        /// bit what the standard library's full parser gives, for every
+        /// plain decimal, wherever the field ends (`,` or `\n` after it).
+        #[test]
+        fn fixed_decimals_are_bit_identical_to_str_parse(
+            neg in proptest::prelude::any::<bool>(),
+            digits in proptest::collection::vec(0u8..10, 1..20),
+            dot in proptest::prelude::any::<proptest::sample::Index>(),
+            with_dot in proptest::prelude::any::<bool>(),
+        ) {
+            let mut text: String = digits.iter().map(|d| char::from(b'0' + d)).collect();
+            if with_dot && digits.len() > 1 {
+                text.insert(1 + dot.index(digits.len() - 1), '.');
+            }
+            if neg {
+                text.insert(0, '-');
+            }
+            let want: f64 = text.parse().unwrap();
+            let m: u64 = digits.iter().fold(0, |m, &d| m * 10 + u64::from(d));
+            match parse_fixed(text.as_bytes()) {
+                Some(got) => proptest::prop_assert_eq!(got.to_bits(), want.to_bits(), "{}", text),
+                None => proptest::prop_assert!(m >= 1 << 53, "declined {}", text),
+            }
+            let line = format!("{text},7\n");
+            if let Some((got, end)) = fixed_prefix(line.as_bytes(), 0) {
+                proptest::prop_assert_eq!((got.to_bits(), end), (want.to_bits(), text.len()));
+            }
         }
     }
 

@@ -269,7 +269,10 @@ impl<B> Binned<B> {
 /// The bin of time `t`; the small offset puts a sample stamped exactly on a
 /// boundary (0.3 s = 2.9999…·0.1 in binary) into the bin it starts.
 pub fn bin_index(t: f64, bin_s: f64) -> usize {
-    (t / bin_s + 1e-9).floor().max(0.0) as usize
+    // `as` truncates toward zero and saturates (negative and NaN to 0): for
+    // every t the same index as `.floor().max(0.0) as usize`, without the
+    // call to `floor` that a target without SSE4.1 makes per sample.
+    (t / bin_s + 1e-9) as usize
 }
 
 fn collect_warnings<B>(out: &mut Binned<B>, warnings: &[ReadWarning]) {
@@ -526,6 +529,18 @@ pub fn sum_loadcell(bins: &[LoadcellBin], a: usize, b: usize) -> (u64, f64, [f64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bin_index_is_the_floor_of_t_over_the_width_clamped_at_zero() {
+        let ts =
+            [0.0, -0.0, 0.3, 0.29999999, 1e-12, -1e-12, -0.05, -7.0, 3607.123456, f64::NAN, f64::INFINITY];
+        for t in ts.into_iter().chain((0..100_000).map(|k| k as f64 * 1e-4 - 0.5)) {
+            let want = (t / 0.1 + 1e-9).floor().max(0.0) as usize;
+            assert_eq!(bin_index(t, 0.1), want, "t = {t}");
+        }
+        assert_eq!(bin_index(0.3, 0.1), 3);
+        assert_eq!(bin_index(f64::NEG_INFINITY, 0.1), 0);
+    }
 
     #[test]
     fn bins_hold_sums_and_gaps() {
