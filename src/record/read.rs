@@ -600,11 +600,17 @@ pub(crate) fn read_loadcell_parallel_checked(
     bounds.push(whole);
 
     let fast = FastColumns::of(&proto);
+    // Chunk buffers (text and samples) are reused: a fresh 8 MB allocation
+    // per chunk costs the kernel a page fault per 4 KiB, a fifth of the time.
+    let text_pool: std::sync::Mutex<Vec<Vec<u8>>> = Default::default();
+    let sample_pool: std::sync::Mutex<Vec<Vec<TimedFt>>> = Default::default();
     let parse = |a: u64, b: u64| -> Option<Chunk> {
-        // Read into uninitialised capacity (no zeroing pass over 8 MB).
-        let mut bytes = Vec::with_capacity((b - a) as usize);
+        // Read into capacity, uninitialised or reused (no zeroing pass).
+        let mut bytes = text_pool.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
+        bytes.clear();
         let mut f = File::open(path).ok()?;
         f.seek(SeekFrom::Start(a)).ok()?;
+        bytes.reserve((b - a) as usize);
         f.take(b - a).read_to_end(&mut bytes).ok()?;
         if bytes.len() as u64 != b - a {
             return None;
@@ -612,7 +618,11 @@ pub(crate) fn read_loadcell_parallel_checked(
         // The fast path takes plain lines of plain decimals; anything else
         // (whitespace, exponents, quotes, CR, blank lines, an error) goes
         // to the exact reader below, which gives the same samples or declines.
-        if let Some(c) = fast.as_ref().and_then(|f| f.parse_chunk(&bytes, path, accept)) {
+        let samples = sample_pool.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
+        if let Some(c) = fast.as_ref().and_then(|f| f.parse_chunk(&bytes, path, accept, samples)) {
+            if let Ok(mut pool) = text_pool.lock() {
+                pool.push(bytes);
+            }
             return Some(c);
         }
         if memchr::memchr2(b'"', b'\r', &bytes).is_some() {
@@ -692,6 +702,9 @@ pub(crate) fn read_loadcell_parallel_checked(
             line_base += c.newlines;
             if c.last.is_some() {
                 prev = c.last;
+            }
+            if let Ok(mut pool) = sample_pool.lock() {
+                pool.push(c.samples);
             }
         }
     }
@@ -862,7 +875,14 @@ impl FastColumns {
     /// as the exact reader checks them); other columns are skipped to their
     /// comma. `None` means "let the exact reader do it": anything it would
     /// read differently or refuse.
-    fn parse_chunk(&self, bytes: &[u8], path: &Path, accept: Option<&AcceptFt<'_>>) -> Option<Chunk> {
+    /// `samples` is a buffer to fill (its contents are dropped).
+    fn parse_chunk(
+        &self,
+        bytes: &[u8],
+        path: &Path,
+        accept: Option<&AcceptFt<'_>>,
+        mut samples: Vec<TimedFt>,
+    ) -> Option<Chunk> {
         let mut role = [Role::Skip; FAST_MAX_FIELDS];
         *role.get_mut(self.t)? = Role::Time;
         *role.get_mut(self.seq)? = Role::Seq;
@@ -877,7 +897,8 @@ impl FastColumns {
         }
         let role = role.get(..self.fields)?;
         let last_col = self.fields.checked_sub(1)?;
-        let mut samples = Vec::with_capacity(bytes.len() / 60);
+        samples.clear();
+        samples.reserve(bytes.len() / 60);
         let (mut rejected, mut rejected_first) = (0u64, Vec::new());
         let mut warnings = Vec::new();
         let (mut first, mut last) = (None, None);
@@ -1357,7 +1378,7 @@ mod tests {
         };
         let p = Path::new("loadcell.csv");
         let good = "0.0,0,1,2,3,4,5,6\n0.1,1,1,2,3,4,5,6\n0.2,5,1,2,3,4,5,6\n";
-        let c = cols.parse_chunk(good.as_bytes(), p, None).unwrap();
+        let c = cols.parse_chunk(good.as_bytes(), p, None, vec![(9.0, [9.0; 6])]).unwrap();
         assert_eq!((c.rows, c.newlines, c.samples.len()), (3, 3, 3));
         assert_eq!(c.first, Some((1, 0.0, 0)));
         assert!(matches!(c.warnings[..], [ReadWarning::Gap { line: 3, lost: 3, after_seq: 1, .. }]));
@@ -1374,7 +1395,7 @@ mod tests {
             "0.0,0,\"1\",2,3,4,5,6\n",                // quoted
             "0.0,0,1,2,3,4,5,6\r\n",                  // CR LF
         ] {
-            assert!(cols.parse_chunk(bad.as_bytes(), p, None).is_none(), "{bad:?}");
+            assert!(cols.parse_chunk(bad.as_bytes(), p, None, vec![(9.0, [9.0; 6])]).is_none(), "{bad:?}");
         }
     }
 
