@@ -14,8 +14,9 @@
 //! is a sting tare and five models at 10 kHz / 1 kHz, each with three 30 s
 //! holds, as in the thesis. The timed figure is MB/s = bytes of
 //! `loadcell.csv` + `tunnel.csv` / wall seconds of the whole
-//! `reduce_campaign` (reading, binning, plateaus, tares, coefficients,
-//! SHA-256 provenance of every input), warm page cache.
+//! `reduce_campaign` (reading, binning, plateaus, tares, coefficients; no
+//! SHA-256 of the inputs: `ReduceOptions::default()`, like a bare `wtdaq
+//! reduce`, does not hash them), warm page cache.
 //!
 //! Options (after `--`, or as environment variables):
 //! - `--runs N` / `WTDAQ_BENCH_RUNS=N`: timed repetitions (default 5).
@@ -508,7 +509,13 @@ fn hour(root: &Path) {
     let res_pq = reduce_campaign(&archive, &ReduceOptions::default()).expect("reduce one-hour archive");
     let el = secs(t0.elapsed());
     let cpu = cpu_s(true) - c0;
-    assert_eq!(res_pq.points, res.points);
+    // The same points bit for bit, but for the campaign's name (its folder's).
+    let unnamed = |r: &wtdaq::reduce::CampaignResult| {
+        let mut v = r.points.clone();
+        v.iter_mut().for_each(|p| p.campaign.clear());
+        v
+    };
+    assert_eq!(unnamed(&res_pq), unnamed(&res), "the archive reduces to other points");
     println!(
         "  Parquet: {} points (the same) in {el:.2} s; CPU time {cpu:.2} s; peak RSS {:.0} MB{}",
         res_pq.points.len(),
