@@ -9,6 +9,7 @@
 //! [`LoadcellReader`] reads the file instead, with its exact errors.
 
 use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
 use std::os::unix::fs::FileExt;
 use std::path::Path;
 
@@ -93,13 +94,29 @@ pub(crate) fn read_loadcell_parallel_checked(
     let Some(bounds) = chunk_bounds(&file, path, chunk_bytes)? else { return Ok(None) };
 
     let fast = FastColumns::of(&proto);
+    // Chunk buffers (text and samples) are reused: a fresh 8 MB allocation
+    // per chunk costs the kernel a page fault per 4 KiB, a fifth of the time.
+    let text_pool: std::sync::Mutex<Vec<Vec<u8>>> = Default::default();
+    let sample_pool: std::sync::Mutex<Vec<Vec<TimedFt>>> = Default::default();
     let parse = |a: u64, b: u64| -> Option<Chunk> {
-        let mut bytes = vec![0u8; (b - a) as usize];
-        file.read_exact_at(&mut bytes, a).ok()?;
+        // Read into capacity, uninitialised or reused (no zeroing pass).
+        let mut bytes = text_pool.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
+        bytes.clear();
+        let mut f = File::open(path).ok()?;
+        f.seek(SeekFrom::Start(a)).ok()?;
+        bytes.reserve((b - a) as usize);
+        f.take(b - a).read_to_end(&mut bytes).ok()?;
+        if bytes.len() as u64 != b - a {
+            return None;
+        }
         // The fast path takes plain lines of plain decimals; anything else
         // (whitespace, exponents, quotes, CR, blank lines, an error) goes
         // to the exact reader below, which gives the same samples or declines.
-        if let Some(c) = fast.as_ref().and_then(|f| f.parse_chunk(&bytes, path, accept)) {
+        let samples = sample_pool.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
+        if let Some(c) = fast.as_ref().and_then(|f| f.parse_chunk(&bytes, path, accept, samples)) {
+            if let Ok(mut pool) = text_pool.lock() {
+                pool.push(bytes);
+            }
             return Some(c);
         }
         parse_exact(&proto, bytes, accept)
@@ -112,8 +129,9 @@ pub(crate) fn read_loadcell_parallel_checked(
         let parsed: Vec<Option<Chunk>> = group.par_iter().map(|&(a, b)| parse(a, b)).collect();
         for (c, &(a, b)) in parsed.into_iter().zip(group) {
             let Some(c) = c else { return Ok(None) };
-            if !stitch.add(c, b - a, sink) {
-                return Ok(None);
+            let Some(buffer) = stitch.add(c, b - a, sink) else { return Ok(None) };
+            if let Ok(mut pool) = sample_pool.lock() {
+                pool.push(buffer);
             }
         }
     }
@@ -225,11 +243,12 @@ impl<'p> Stitch<'p> {
     }
 
     /// Join chunk `c`, which covered `bytes` bytes, and hand its samples to
-    /// `sink`; false (read sequentially) if it does not follow on in order.
-    fn add(&mut self, c: Chunk, bytes: u64, sink: &mut dyn FnMut(&[TimedFt], u64)) -> bool {
+    /// `sink`; gives back the chunk's sample buffer for reuse, or `None`
+    /// (read sequentially) if the chunk does not follow on in order.
+    fn add(&mut self, c: Chunk, bytes: u64, sink: &mut dyn FnMut(&[TimedFt], u64)) -> Option<Vec<TimedFt>> {
         if let (Some((pt, ps)), Some((line, t, seq))) = (self.prev, c.first) {
             if t < pt || seq <= ps {
-                return false;
+                return None;
             }
             if seq > ps + 1 {
                 self.warnings.push(ReadWarning::Gap {
@@ -259,7 +278,7 @@ impl<'p> Stitch<'p> {
         if c.last.is_some() {
             self.prev = c.last;
         }
-        true
+        Some(c.samples)
     }
 
     fn finish(self) -> LoadcellSummary {
