@@ -552,7 +552,7 @@ fn check(root: &Path, bench_dir: &Path, bench_archive: &Path) {
                 fp(format!("{:?}", wtdaq::reduce::bins::Binned { bytes: 0, ..r.loadcell.clone() })),
                 fp(format!("{:?}", wtdaq::reduce::bins::Binned { bytes: 0, ..r.tunnel.clone() })),
                 fp(format!("{:?}", r.plateaus)),
-                r.warnings
+                r.warnings.iter().map(ToString::to_string).collect::<Vec<_>>()
             );
         }
         println!("{name}: outputs in {}", out.display());
