@@ -187,6 +187,11 @@ mod tests {
             assert_eq!(id.to_string(), s);
             assert_eq!(&*id, s);
         }
+        // Tables align run ids like any string.
+        assert_eq!(
+            format!("{:<6}|{:>4}", RunId::parse("ab").unwrap(), RunId::parse("c").unwrap()),
+            "ab    |   c"
+        );
     }
 
     #[test]
