@@ -219,8 +219,7 @@ pub type TimedFt = (f64, [f64; 6]);
 /// `(t_s, [Fx, Fy, Fz, Tx, Ty, Tz])` in N and N·m, in file order.
 pub fn read_loadcell(path: &Path, sink: &mut dyn FnMut(&[TimedFt])) -> Result<StreamSummary, RecordError> {
     let (b, cols) = builder(path)?;
-    let mut names =
-        vec![cols[col_of(path, &cols, &["t_s"])?.0].clone(), cols[col_of(path, &cols, &["seq"])?.0].clone()];
+    let mut idx = vec![col_of(path, &cols, &["t_s"])?.0, col_of(path, &cols, &["seq"])?.0];
     let mut scale = [0.0; 6];
     for (i, (axis, si, other, k)) in [
         ("fx", "_n", "_lbf", units::N_PER_LBF),
@@ -234,11 +233,10 @@ pub fn read_loadcell(path: &Path, sink: &mut dyn FnMut(&[TimedFt])) -> Result<St
     .enumerate()
     {
         let (c, which) = col_of(path, &cols, &[&format!("{axis}{si}"), &format!("{axis}{other}")])?;
-        names.push(cols[c].clone());
+        idx.push(c);
         scale[i] = if which == 0 { 1.0 } else { k };
     }
-    let idx: Vec<usize> =
-        names.iter().map(|n| cols.iter().position(|c| c == n).expect("found above")).collect();
+    let names: Vec<String> = idx.iter().map(|&c| cols[c].clone()).collect();
     let mut s = ParquetStream::open(path, b, &idx)?;
     let mut order = Order::new();
     let mut out: Vec<TimedFt> = Vec::with_capacity(BATCH_ROWS);
