@@ -64,8 +64,10 @@ pub enum SeqNote {
 #[derive(Debug)]
 pub struct Sequencer<T> {
     window: usize,
-    /// The next sequence number to release, once the first sample is seen.
-    next: Option<u64>,
+    /// Whether the first sample has been seen (it sets `next`).
+    started: bool,
+    /// The next sequence number to release (meaningful once started).
+    next: u64,
     /// Slot `i` holds the sample numbered `next + i`, if it has arrived.
     pending: VecDeque<Option<T>>,
     waiting: usize,
@@ -75,7 +77,7 @@ impl<T> Sequencer<T> {
     /// A sequencer whose reorder window holds `window` samples (at least 64).
     pub fn new(window: usize) -> Sequencer<T> {
         let window = window.max(64);
-        Sequencer { window, next: None, pending: VecDeque::with_capacity(window), waiting: 0 }
+        Sequencer { window, started: false, next: 0, pending: VecDeque::with_capacity(window), waiting: 0 }
     }
 
     /// The reorder window, in samples.
@@ -91,7 +93,10 @@ impl<T> Sequencer<T> {
     /// Offer a sample; in-order samples go to `out` as `(seq, sample)`,
     /// gaps and duplicates to `notes`.
     pub fn push(&mut self, seq: u64, item: T, out: &mut impl FnMut(u64, T), notes: &mut impl FnMut(SeqNote)) {
-        let next = *self.next.get_or_insert(seq);
+        if !self.started {
+            (self.started, self.next) = (true, seq);
+        }
+        let next = self.next;
         if seq < next {
             notes(SeqNote::Duplicate(seq));
             return;
@@ -99,14 +104,14 @@ impl<T> Sequencer<T> {
         let mut off = (seq - next) as usize;
         if off == 0 && self.pending.is_empty() {
             // The common case: exactly the next one, nothing waiting.
-            self.next = Some(seq + 1);
+            self.next = seq + 1;
             out(seq, item);
             return;
         }
         if off >= self.window {
             // The window cannot hold it: give up on the holes that keep it out.
             self.make_room(seq, out, notes);
-            off = (seq - self.next.unwrap()) as usize;
+            off = (seq - self.next) as usize;
         }
         while self.pending.len() <= off {
             self.pending.push_back(None);
@@ -122,10 +127,11 @@ impl<T> Sequencer<T> {
 
     /// Release everything in order from the front while it is present.
     fn release(&mut self, out: &mut impl FnMut(u64, T)) {
-        while let Some(Some(_)) = self.pending.front() {
-            let item = self.pending.pop_front().unwrap().unwrap();
-            let seq = self.next.unwrap();
-            self.next = Some(seq + 1);
+        while let Some(slot) = self.pending.front_mut() {
+            let Some(item) = slot.take() else { break };
+            self.pending.pop_front();
+            let seq = self.next;
+            self.next = seq + 1;
             self.waiting -= 1;
             out(seq, item);
         }
@@ -137,7 +143,7 @@ impl<T> Sequencer<T> {
     fn make_room(&mut self, seq: u64, out: &mut impl FnMut(u64, T), notes: &mut impl FnMut(SeqNote)) {
         let mut hole_from: Option<u64> = None;
         loop {
-            let next = self.next.unwrap();
+            let next = self.next;
             let must = seq - next >= self.window as u64;
             let in_hole = hole_from.is_some();
             match self.pending.front() {
@@ -145,26 +151,27 @@ impl<T> Sequencer<T> {
                     if let Some(from) = hole_from.take() {
                         notes(SeqNote::Gap { from, lost: next - from });
                     }
-                    let item = self.pending.pop_front().unwrap().unwrap();
-                    self.waiting -= 1;
-                    self.next = Some(next + 1);
-                    out(next, item);
+                    if let Some(Some(item)) = self.pending.pop_front() {
+                        self.waiting -= 1;
+                        self.next = next + 1;
+                        out(next, item);
+                    }
                 }
                 Some(None) if must || in_hole => {
                     self.pending.pop_front();
                     hole_from.get_or_insert(next);
-                    self.next = Some(next + 1);
+                    self.next = next + 1;
                 }
                 None if must || in_hole => {
                     hole_from.get_or_insert(next);
-                    self.next = Some(seq);
+                    self.next = seq;
                     break;
                 }
                 _ => break,
             }
         }
         if let Some(from) = hole_from {
-            notes(SeqNote::Gap { from, lost: self.next.unwrap() - from });
+            notes(SeqNote::Gap { from, lost: self.next - from });
         }
         self.release(out);
     }
@@ -179,9 +186,9 @@ impl<T> Sequencer<T> {
                 holes += 1;
             }
             if holes > 0 {
-                let from = self.next.unwrap();
+                let from = self.next;
                 notes(SeqNote::Gap { from, lost: holes });
-                self.next = Some(from + holes);
+                self.next = from + holes;
             }
             self.release(out);
         }
@@ -191,7 +198,7 @@ impl<T> Sequencer<T> {
     /// Forget everything (after a reconnect, the device may count afresh).
     /// Call [`Sequencer::flush`] first to keep what is waiting.
     pub fn reset(&mut self) {
-        self.next = None;
+        (self.started, self.next) = (false, 0);
         self.pending.clear();
         self.waiting = 0;
     }
