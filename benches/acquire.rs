@@ -20,10 +20,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use wtdaq::acquire::clock::RunClock;
-use wtdaq::acquire::source::Reading;
-use wtdaq::acquire::status::StreamStats;
-use wtdaq::acquire::stream::{BiasMode, GaugeCal, Pipeline, StreamCfg, StreamKind};
+use wtdaq::acquire::BiasMode;
+use wtdaq::acquire::bench_api::Reading;
+use wtdaq::acquire::bench_api::RunClock;
+use wtdaq::acquire::bench_api::StreamStats;
+use wtdaq::acquire::bench_api::{GaugeCal, Pipeline, StreamCfg, StreamKind};
 use wtdaq::acquire::{AcquireConfig, acquire};
 use wtdaq::calibration::Calibration;
 use wtdaq::protocol::gauge::{self, FrameDecoder, GaugeReading};

@@ -532,7 +532,7 @@ fn check(root: &Path, bench_dir: &Path, bench_archive: &Path) {
     {
         let res = reduce_campaign(dir, &ReduceOptions::default()).expect("reduce");
         let out = root.join("check").join(name);
-        wtdaq::reduce::output::write_all(&res, &out).expect("write outputs");
+        wtdaq::reduce::write_all(&res, &out).expect("write outputs");
         for r in &res.runs {
             let fp = |s: String| -> String {
                 use sha2::Digest;
@@ -542,8 +542,8 @@ fn check(root: &Path, bench_dir: &Path, bench_archive: &Path) {
                 "{name} {:<14} loadcell {} tunnel {} plateaus {} warnings {:?}",
                 r.meta.run_id,
                 // Of the bins, not of the bytes read (CSV and Parquet differ there).
-                fp(format!("{:?}", wtdaq::reduce::bins::Binned { bytes: 0, ..r.loadcell.clone() })),
-                fp(format!("{:?}", wtdaq::reduce::bins::Binned { bytes: 0, ..r.tunnel.clone() })),
+                fp(format!("{:?}", wtdaq::reduce::Binned { bytes: 0, ..r.loadcell.clone() })),
+                fp(format!("{:?}", wtdaq::reduce::Binned { bytes: 0, ..r.tunnel.clone() })),
                 fp(format!("{:?}", r.plateaus)),
                 r.warnings
             );

@@ -44,6 +44,8 @@
 //! draws it. Configuration (the tunnel file, the model catalogue) is
 //! [`config`]; published sphere curves are [`correlations`].
 
+#![warn(unnameable_types)]
+
 pub mod acquire;
 pub mod air;
 pub mod archive;

@@ -124,7 +124,7 @@ fn malformed_addresses_name_the_parameter_and_what_was_expected() {
 /// characters names the same file.
 #[test]
 fn plain_characters_may_be_percent_encoded_too() {
-    use wtdaq::acquire::uri::{StreamSetup, Uri};
+    use wtdaq::acquire::{StreamSetup, Uri};
     let a = Uri::parse("tcp://h:1?format=gauge-text&cal=calibration/sim.cal").unwrap();
     let b = Uri::parse("tcp://h:1?format=gauge-text&cal=calibration%2Fsim%2Ecal").unwrap();
     let cal = |u: &Uri| match u.stream() {

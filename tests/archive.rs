@@ -85,7 +85,7 @@ fn round_trip_csv_to_parquet_to_reduce_gives_identical_points() {
 trait WithBytes {
     fn clone_with_bytes(&self, bytes: u64) -> Self;
 }
-impl<B: Clone> WithBytes for wtdaq::reduce::bins::Binned<B> {
+impl<B: Clone> WithBytes for wtdaq::reduce::Binned<B> {
     fn clone_with_bytes(&self, bytes: u64) -> Self {
         let mut c = self.clone();
         c.bytes = bytes;

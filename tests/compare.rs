@@ -16,8 +16,8 @@ use std::process::Command;
 use common::{BOX_KITE, RunSpec, SPHERE, Truth};
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{ReduceOptions, TareStatus, reduce_campaigns};
-use wtdaq::report::analysis::FullScale;
-use wtdaq::report::{Figure, figure_list_with, reference};
+use wtdaq::report::FullScale;
+use wtdaq::report::{Figure, figure_list_with, load_reference};
 
 fn kite_plus_5(re: f64) -> f64 {
     1.05 * (BOX_KITE.cd)(re)
@@ -182,7 +182,7 @@ fn two_campaigns_and_a_reference_in_one_report() {
 
     // The data behind the figures: both families and the reference drawn.
     let res = reduce_campaigns(&[a, b], &ReduceOptions::default()).unwrap();
-    let refs = vec![reference::load(&roos_sphere()).unwrap(), reference::load(&kite_ref).unwrap()];
+    let refs = vec![load_reference(&roos_sphere()).unwrap(), load_reference(&kite_ref).unwrap()];
     let figs = figure_list_with(&res, &refs, FullScale::default());
     let cd_kite = figs.iter().find(|f| f.stem() == "cd_re_box-kite").unwrap().bar_log();
     let labels: Vec<&str> = cd_kite.iter().map(|l| l.series.as_str()).collect();
@@ -408,5 +408,5 @@ fn results_csv_reads_in_python_without_options() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
     let f: Vec<usize> = text.split_whitespace().map(|x| x.parse().unwrap()).collect();
-    assert_eq!(f, vec![n_rows, wtdaq::reduce::output::RESULTS_COLUMNS.len()]);
+    assert_eq!(f, vec![n_rows, wtdaq::reduce::RESULTS_COLUMNS.len()]);
 }

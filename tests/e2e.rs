@@ -26,7 +26,7 @@ use wtdaq::acquire::{AcquireConfig, AcquireSummary, acquire};
 use wtdaq::record::{EventRow, RunKind, RunMeta, read_events};
 use wtdaq::reduce::{CampaignResult, PointResult, ReduceOptions, reduce_campaign};
 use wtdaq::sim::truth;
-use wtdaq::sim::tunnel::{AirModel, TunnelModel};
+use wtdaq::sim::{AirModel, TunnelModel};
 use wtdaq::sim::{ClockStart, Faults, LoadcellProtocol, Rig, RigConfig, RigReport, SimSchedule, Transport};
 use wtdaq::units;
 
@@ -146,7 +146,7 @@ fn truth_re_eff(p: &PointResult, seed: u64, d_m: f64) -> f64 {
     let n = 1000;
     (0..n)
         .map(|k| tm.state(p.t_start_s + (p.t_end_s - p.t_start_s) * (k as f64 + 0.5) / n as f64))
-        .map(|st| wtdaq::sim::tunnel::re_eff(&st, d_m, tf) / n as f64)
+        .map(|st| wtdaq::sim::re_eff(&st, d_m, tf) / n as f64)
         .sum()
 }
 

@@ -21,11 +21,11 @@ use wtdaq::record::EventKind;
 
 use proptest::prelude::*;
 use proptest::test_runner::Config as ProptestConfig;
-use wtdaq::acquire::bytes::{
+use wtdaq::acquire::Uri;
+use wtdaq::acquire::bench_api::{
     AtiAsciiDecoder, Decoder, GaugeFrameDecoder, GaugeTextDecoder, TunnelTextDecoder,
 };
-use wtdaq::acquire::source::{Note, Reading};
-use wtdaq::acquire::uri::Uri;
+use wtdaq::acquire::bench_api::{Note, Reading};
 use wtdaq::calibration::Calibration;
 use wtdaq::lvm::LvmReader;
 use wtdaq::plan::Schedule;

@@ -228,7 +228,7 @@ fn the_console_serves_a_schedule_driven_run() {
     assert_eq!(meta.extra["schedule"].as_str(), Some("schedule.toml"));
     assert_eq!(std::fs::read(run.join("schedule.toml")).unwrap(), std::fs::read(&plan).unwrap());
     assert_eq!(meta.calibration.as_deref(), Some("calibration.cal"));
-    let cal = wtdaq::reduce::campaign::sha256_file(&run.join("calibration.cal")).unwrap();
+    let cal = wtdaq::reduce::sha256_file(&run.join("calibration.cal")).unwrap();
     assert_eq!(meta.extra["calibration_sha256"].as_str(), Some(cal.sha256.as_str()));
     wtdaq::calibration::Calibration::load(run.join("calibration.cal")).unwrap();
 
@@ -295,7 +295,7 @@ fn the_token_rule_and_the_loopback_default() {
 /// The final live points are `wtdaq reduce`'s points for the same run, tare included.
 #[test]
 fn final_live_points_equal_the_offline_reduction() {
-    use wtdaq::acquire::live::ConsoleSetup;
+    use wtdaq::acquire::ConsoleSetup;
     use wtdaq::acquire::{AcquireConfig, acquire};
     use wtdaq::sim::{ClockStart, Rig, RigConfig, SimSchedule};
 

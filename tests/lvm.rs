@@ -11,7 +11,7 @@ use approx::abs_diff_eq;
 use std::path::{Path, PathBuf};
 
 use wtdaq::lvm::{
-    self, ImportOptions, ImportWarning, LvmError, LvmReader, LvmWarning, Stream, XColumns, import::parse_map,
+    self, ImportOptions, ImportWarning, LvmError, LvmReader, LvmWarning, Stream, XColumns, parse_map,
 };
 use wtdaq::record::{LoadcellReader, RunKind, RunMeta, TunnelReader, read_events};
 use wtdaq::units;

@@ -5,7 +5,7 @@
 
 mod common;
 
-use wtdaq::lvm::{self, ImportOptions, Stream, import::parse_map};
+use wtdaq::lvm::{self, ImportOptions, Stream, parse_map};
 use wtdaq::record::TunnelReader;
 
 /// A one-segment tunnel recording: q (psf), T (°F), ρ at `dx` s per row, starting at `date time`.
@@ -140,7 +140,7 @@ fn an_alignment_of_more_than_a_day_is_refused_unless_asked_for() {
 fn an_endless_line_is_an_error_not_a_memory_hog() {
     let dir = tempfile::tempdir().unwrap();
     let mut text = tunnel_lvm("2019/03/14", "10:02:00.25", "1.000000E-2", 2);
-    text.push_str(&"9".repeat(lvm::read::MAX_LINE_BYTES + 10));
+    text.push_str(&"9".repeat(lvm::MAX_LINE_BYTES + 10));
     let e = lvm::read_all(&write(dir.path(), "endless.lvm", &text)).unwrap_err().to_string();
     assert!(e.contains("endless.lvm") && e.contains("line 25") && e.contains("MiB"), "{e}");
 }

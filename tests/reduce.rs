@@ -7,8 +7,8 @@ use common::cli::run as wtdaq;
 
 use common::*;
 use wtdaq::record::RunKind;
-use wtdaq::reduce::warning::{MissingZero, Stream, Warning};
 use wtdaq::reduce::{self, ReduceOptions, TareStatus};
+use wtdaq::reduce::{MissingZero, Stream, Warning};
 
 #[test]
 fn recovers_coefficients_and_reynolds_numbers() {

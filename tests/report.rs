@@ -245,13 +245,13 @@ fn sphere_deviation_and_mars_speeds_follow_the_physics() {
     assert_eq!(sphere.len(), 3, "three holds above 1.2 psf");
     let cgw = &wtdaq::correlations::SPHERE_CORRELATIONS[1];
     assert!(cgw.label.starts_with("Clift"));
-    let dev = wtdaq::report::analysis::deviation(&sphere, cgw).unwrap();
+    let dev = wtdaq::report::deviation(&sphere, cgw).unwrap();
     // The sphere was made from Clift, Grace & Weber's curve: what remains is noise.
     assert_eq!(dev.n, 3);
     assert!(dev.max_abs_pct < 2.0, "{dev:?}");
     for p in &sphere {
         // Independent: Re of the 6 m rover in Mars air (0.0155 kg/m³, 1.24e-5 Pa s) at that speed.
-        let v = wtdaq::report::analysis::mars_speed_ms(p.re_eff);
+        let v = wtdaq::report::mars_speed_ms(p.re_eff);
         assert!((0.0155 * v * 6.0 / 1.24e-5 - p.re_eff).abs() < 1e-6 * p.re_eff);
     }
     let out = tmp.path().join("lib-out");
@@ -305,7 +305,7 @@ fn hostile_strings_from_run_and_reference_files_are_escaped() {
          re,cd,u_cd,model,label\n1e5,0.5,0.01,<b>kite</b>,<u>law</u> & more\n2e5,0.4,0.01,,\"<em>x</em>\"\n",
     )
     .unwrap();
-    let reference = wtdaq::report::reference::load(&ref_path).unwrap();
+    let reference = wtdaq::report::load_reference(&ref_path).unwrap();
     let res = wtdaq::reduce::reduce_campaign(&dir, &Default::default()).unwrap();
     let opts = wtdaq::report::ReportOptions { references: vec![reference], ..Default::default() };
     let rep = wtdaq::report::write_report(&res, &tmp.path().join("out"), &opts).unwrap();
@@ -422,8 +422,8 @@ fn an_old_schedule_gives_the_default_axis() {
     let camp = tmp.path().join("old");
     scheduled_campaign(&camp, "format = \"wtdaq-schedule/1\"\n[[setpoint]]\nq_pa = 100.0\nhold_s = 12.0\n");
     let res = wtdaq::reduce::reduce_campaign(&camp, &Default::default()).unwrap();
-    let choice = wtdaq::report::full_scale::choose(None, &res.runs);
-    assert_eq!(choice.full_scale, wtdaq::report::analysis::FullScale::default());
-    assert_eq!(choice.source, wtdaq::report::full_scale::FullScaleSource::Default);
+    let choice = wtdaq::report::choose_full_scale(None, &res.runs);
+    assert_eq!(choice.full_scale, wtdaq::report::FullScale::default());
+    assert_eq!(choice.source, wtdaq::report::FullScaleSource::Default);
     assert!(choice.warning.is_none());
 }

@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use wtdaq::record::RunKind;
-use wtdaq::reduce::warning::{NotARun, Warning};
 use wtdaq::reduce::{self, PlateauNote, ReduceOptions, TareStatus};
+use wtdaq::reduce::{NotARun, Warning};
 
 /// The warnings as printed, one a line.
 fn text(warnings: &[Warning]) -> String {

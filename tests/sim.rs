@@ -11,8 +11,8 @@ use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpStream, UdpSocket};
 
-use wtdaq::sim::loadcell::LOADCELL_RATE_HZ;
-use wtdaq::sim::tunnel::{AirModel, TunnelModel};
+use wtdaq::sim::LOADCELL_RATE_HZ;
+use wtdaq::sim::{AirModel, TunnelModel};
 use wtdaq::sim::{ClockStart, Faults, LoadcellProtocol, Rig, RigConfig, SimSchedule, Transport, truth};
 
 const CRC: crc::Crc<u16> = crc::Crc::<u16>::new(&crc::CRC_16_IBM_3740);
@@ -140,7 +140,7 @@ async fn gauge_frames_carry_calibrated_truth_and_injected_faults() {
     for k in 0..m {
         let st = tm.state(2.0 + 1.4 * k as f64 / m as f64);
         q += st.q_pa / m as f64;
-        re += wtdaq::sim::tunnel::re_eff(&st, 0.08, 1.2515) / m as f64;
+        re += wtdaq::sim::re_eff(&st, 0.08, 1.2515) / m as f64;
     }
     let model = truth::model_force_n("sphere", q, re, 0.08).unwrap();
     let sting = truth::sting_force_n(q, 10.0, 5.0);
@@ -465,9 +465,9 @@ fn run_means(
     sched: &SimSchedule,
     windows: &[(f64, f64)],
 ) -> Vec<([f64; 6], [f64; 4])> {
-    use wtdaq::sim::loadcell::{LoadcellGen, LoadcellModel};
-    use wtdaq::sim::rng::Rng;
-    use wtdaq::sim::tunnel::{TunnelNoise, report};
+    use wtdaq::sim::bench_api::Rng;
+    use wtdaq::sim::bench_api::{LoadcellGen, LoadcellModel};
+    use wtdaq::sim::bench_api::{TunnelNoise, report};
     let tm = TunnelModel::new(sched, AirModel::default(), 0.004, 11);
     let mut g = LoadcellGen::new(LoadcellModel::new(model, d, a, b, 1.2515, 11), tm.clone(), 5);
     let mut rng = Rng::new(3);
@@ -509,7 +509,7 @@ fn closed_loop_coefficients_through_tare_rotation_and_calibration() {
     let (a, b, d) = (20.0, 10.0, 0.08);
     let mut windows = vec![(0.0, 1.9)];
     windows.extend(sched.holds().iter().map(|&(t0, t1, _)| (t0 + 0.3, t1)));
-    let cal = wtdaq::calibration::Calibration::parse(&wtdaq::sim::calfile::sim_cal_xml(), "sim.cal").unwrap();
+    let cal = wtdaq::calibration::Calibration::parse(&wtdaq::sim::sim_cal_xml(), "sim.cal").unwrap();
     for model in ["sphere", "box-kite", "ted1"] {
         let run = run_means(model, d, a, b, &sched, &windows);
         let tare = run_means("sting", 0.0127, a, b, &sched, &windows);

@@ -10,10 +10,12 @@ use std::path::Path;
 use wtdaq::record::{
     LoadcellSample, LoadcellUnits, RunKind, RunMeta, RunWriter, TunnelSample, WriterOptions,
 };
-use wtdaq::sim::loadcell::{LOADCELL_RATE_HZ, LoadcellGen, LoadcellModel};
-use wtdaq::sim::rng::Rng;
+use wtdaq::sim::LOADCELL_RATE_HZ;
+use wtdaq::sim::bench_api::Rng;
+use wtdaq::sim::bench_api::{LoadcellGen, LoadcellModel};
+use wtdaq::sim::bench_api::{TunnelNoise, report};
 use wtdaq::sim::truth;
-use wtdaq::sim::tunnel::{AirModel, SimSchedule, TUNNEL_RATE_HZ, TunnelModel, TunnelNoise, report};
+use wtdaq::sim::{AirModel, SimSchedule, TUNNEL_RATE_HZ, TunnelModel};
 
 /// One virtual run: what is on the sting, where, and the seed.
 struct Spec<'a> {
@@ -175,7 +177,7 @@ fn reduction_of_simulated_runs_recovers_the_truth() {
         let n = 1000;
         let re: f64 = (0..n)
             .map(|k| tm.state(p.t_start_s + (p.t_end_s - p.t_start_s) * (k as f64 + 0.5) / n as f64))
-            .map(|st| wtdaq::sim::tunnel::re_eff(&st, 0.08, 1.2515) / n as f64)
+            .map(|st| wtdaq::sim::re_eff(&st, 0.08, 1.2515) / n as f64)
             .sum();
         assert!(
             (p.re_eff / re - 1.0).abs() < 0.005,

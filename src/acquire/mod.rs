@@ -27,19 +27,39 @@
 //! functions and state machines with no I/O shared with the simulator; the
 //! transports here are tested against loopback peers in `tests/acquire_*.rs`.
 
-pub mod bytes;
-pub mod clock;
-pub mod daemon;
-pub mod live;
-pub mod netft;
-pub mod recorder;
-pub mod replay;
-pub mod seq;
-pub mod shutdown;
-pub mod source;
-pub mod status;
-pub mod stream;
-pub mod uri;
+mod bytes;
+mod clock;
+mod daemon;
+pub(crate) mod live;
+mod netft;
+mod recorder;
+mod replay;
+mod seq;
+mod shutdown;
+mod source;
+mod status;
+mod stream;
+mod uri;
 
-pub use daemon::{AcquireConfig, AcquireSummary, acquire};
-pub use recorder::Live;
+pub use daemon::{AcquireConfig, AcquireSummary, acquire, refuse_recorded};
+pub use live::{
+    ConsoleSetup, ConsoleSummary, DEFAULT_ADDR as DEFAULT_LIVE_ADDR, SetpointState, planned_vs_taken,
+    preflight,
+};
+pub use recorder::{Live, RecorderSummary};
+pub use status::StatsSnapshot;
+pub use uri::{BiasMode, Format, Instrument, NetftSetup, StreamSetup, Uri, sim_params};
+
+/// Not a stable API: the acquisition pipeline's pieces, for the benches
+/// (`benches/acquire.rs` drives the pipeline without sockets) and for the
+/// tests that exercise a decoder or a reading directly.
+#[doc(hidden)]
+pub mod bench_api {
+    pub use super::bytes::{
+        AtiAsciiDecoder, Decoder, GaugeFrameDecoder, GaugeTextDecoder, TunnelTextDecoder,
+    };
+    pub use super::clock::RunClock;
+    pub use super::source::{Note, Reading};
+    pub use super::status::StreamStats;
+    pub use super::stream::{Event, GaugeCal, Msg, Pipeline, StreamCfg, StreamKind};
+}

@@ -23,8 +23,8 @@
 //! and `wtdaq report`, which accept an archive folder as a campaign and give
 //! the same points, bit for bit, as from the CSV runs.
 
-pub mod export;
-pub mod read;
+mod export;
+pub(crate) mod read;
 
 use std::path::{Path, PathBuf};
 

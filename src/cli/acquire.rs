@@ -122,7 +122,7 @@ pub struct Args {
     #[arg(long)]
     export_parquet: bool,
     /// Serve the live console at HOST:PORT while recording, or `off` (a taken port falls back to a free one).
-    #[arg(long, default_value = wtdaq::acquire::live::DEFAULT_ADDR, value_name = "ADDR|off")]
+    #[arg(long, default_value = wtdaq::acquire::DEFAULT_LIVE_ADDR, value_name = "ADDR|off")]
     live: String,
     /// The token a console bound beyond loopback needs for marks (default: one is generated and printed).
     #[arg(long)]
@@ -218,8 +218,7 @@ fn sim_config(
         cfg.schedule = SimSchedule::from(s);
     }
     let mut faults = Faults::none();
-    let params =
-        wtdaq::acquire::uri::sim_params(&a.loadcell).map_err(|e| anyhow::anyhow!("--loadcell: {e}"))?;
+    let params = wtdaq::acquire::sim_params(&a.loadcell).map_err(|e| anyhow::anyhow!("--loadcell: {e}"))?;
     for (k, v) in &params {
         let (k, v) = (k.as_str(), v.as_str());
         let name = format!("--loadcell sim: `{k}`");
@@ -319,7 +318,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     check_model(&a, &meta)?;
     // Every number is checked before anything starts.
     let limits = Limits::of(&a)?;
-    wtdaq::acquire::daemon::refuse_recorded(&a.out)?;
+    wtdaq::acquire::refuse_recorded(&a.out)?;
     let schedule = a
         .schedule
         .as_ref()
@@ -333,21 +332,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // Addresses are parsed (and their numbers checked) before the pre-flight too.
     for (role, text) in [("loadcell", &a.loadcell), ("tunnel", &a.tunnel)] {
         if !text.starts_with("sim:") {
-            wtdaq::acquire::uri::Uri::parse(text).map_err(|e| anyhow::anyhow!("--{role}: {e}"))?;
+            wtdaq::acquire::Uri::parse(text).map_err(|e| anyhow::anyhow!("--{role}: {e}"))?;
         }
     }
-    let (setup, notes) = wtdaq::acquire::live::ConsoleSetup::for_run(&meta, &a.out, schedule.clone())?;
+    let (setup, notes) = wtdaq::acquire::ConsoleSetup::for_run(&meta, &a.out, schedule.clone())?;
     errln!(
         "{}",
-        wtdaq::acquire::live::preflight(
-            &meta,
-            &a.loadcell,
-            &a.tunnel,
-            schedule.as_ref(),
-            live.is_some(),
-            &notes
-        )
-        .trim_end()
+        wtdaq::acquire::preflight(&meta, &a.loadcell, &a.tunnel, schedule.as_ref(), live.is_some(), &notes)
+            .trim_end()
     );
     let rig = sim.map(start_sim).transpose()?;
     let (lc, tn) = match &rig {
@@ -427,7 +419,7 @@ fn finish(a: &Args, s: &AcquireSummary, schedule: Option<&wtdaq::plan::Schedule>
         );
     }
     if let (Some(l), Some(sched)) = (&s.live, schedule) {
-        errln!("{}", wtdaq::acquire::live::planned_vs_taken(sched, l));
+        errln!("{}", wtdaq::acquire::planned_vs_taken(sched, l));
     }
     Ok(())
 }

@@ -68,7 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let started = std::time::Instant::now();
     let s = demo::run_demo(&opts)?;
-    outln!("{}", wtdaq::reduce::output::summary_table(&s.result));
+    outln!("{}", wtdaq::reduce::summary_table(&s.result));
     for (run, a) in &s.runs {
         let (l, t) = (&a.recorder.loadcell, &a.recorder.tunnel);
         outln!(

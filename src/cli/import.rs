@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::num;
-use wtdaq::lvm::{ImportOptions, MetaOverrides, Stream, import::parse_map};
+use wtdaq::lvm::{ImportOptions, MetaOverrides, Stream, parse_map};
 use wtdaq::record::RunKind;
 
 /// `wtdaq import` subcommands.

@@ -37,9 +37,9 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let (res, out) = args.c.reduce(false)?;
-    let paths = reduce::output::write_all(&res, &out)?;
+    let paths = reduce::write_all(&res, &out)?;
     if !args.c.quiet {
-        out!("{}", reduce::output::summary_table(&res));
+        out!("{}", reduce::summary_table(&res));
         for w in &res.warnings {
             errln!("warning: {w}");
         }

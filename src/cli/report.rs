@@ -46,18 +46,18 @@ pub struct Args {
     /// the same Re: PLANET:DIAMETER_M (mars:6, earth:2), or none [default: the body
     /// in the runs' schedule.toml, else mars:6].
     #[arg(long, value_name = "PLANET:D_M|none", value_parser = parse_full_scale)]
-    full_scale: Option<wtdaq::report::analysis::FullScale>,
+    full_scale: Option<wtdaq::report::FullScale>,
 }
 
-fn parse_full_scale(s: &str) -> Result<wtdaq::report::analysis::FullScale, String> {
-    wtdaq::report::analysis::FullScale::parse(s)
+fn parse_full_scale(s: &str) -> Result<wtdaq::report::FullScale, String> {
+    wtdaq::report::FullScale::parse(s)
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     // Reference files first: a malformed one stops before the long reduction.
     let references =
-        args.references.iter().map(|p| report::reference::load(p)).collect::<anyhow::Result<Vec<_>>>()?;
+        args.references.iter().map(|p| report::load_reference(p)).collect::<anyhow::Result<Vec<_>>>()?;
     let (res, out) = args.c.reduce(true)?;
     let rep = report::write_report(
         &res,

@@ -83,7 +83,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(p) = &args.write_cal {
-        wtdaq::sim::calfile::write_sim_cal(p).with_context(|| format!("writing {}", p.display()))?;
+        wtdaq::sim::write_sim_cal(p).with_context(|| format!("writing {}", p.display()))?;
         outln!("wrote {}", p.display());
         return Ok(());
     }

@@ -16,15 +16,17 @@
 //!   [`crate::record::RunWriter`], so an old LabVIEW campaign reduces with
 //!   `wtdaq reduce` like a new one.
 
-pub mod import;
-pub mod read;
+mod import;
+mod read;
 
 use std::path::{Path, PathBuf};
 
 pub use import::{
     ImportError, ImportOptions, ImportSummary, ImportWarning, MetaOverrides, Stream, import_lvm, parse_map,
 };
-pub use read::{ChannelHeader, FileHeader, LvmReader, LvmWarning, Row, SegmentHeader, Tag, XColumns};
+pub use read::{
+    ChannelHeader, FileHeader, LvmReader, LvmWarning, MAX_LINE_BYTES, Row, SegmentHeader, Tag, XColumns,
+};
 
 /// An error reading a `.lvm` file. Every variant names the file.
 #[derive(Debug, thiserror::Error)]

@@ -15,7 +15,7 @@
 
 mod event;
 mod meta;
-pub mod read;
+pub(crate) mod read;
 mod run_id;
 mod write;
 
@@ -25,7 +25,7 @@ pub use read::{
     EventRow, LoadcellReader, LoadcellSample, ReadWarning, TunnelReader, TunnelSample, read_events,
 };
 pub use run_id::{RunId, RunIdError, RunIdFault};
-pub use write::{LoadcellUnits, PRECISION, RunWriter, WriterOptions};
+pub use write::{LoadcellUnits, PRECISION, Precision, RunWriter, WriterOptions};
 
 use std::path::PathBuf;
 

@@ -25,25 +25,31 @@
 //! [`inputs`] lists the files for provenance. What is worth saying is a
 //! typed [`Warning`]. [`output`] writes `results.csv` and `diagnostics.csv`.
 
-pub mod bins;
-pub mod campaign;
-pub mod coefficients;
-pub mod drift;
-pub mod inputs;
-pub mod output;
-pub mod plateau;
-pub mod points;
-pub mod run;
-pub mod runs;
-pub mod stats;
-pub mod tare;
-pub mod tare_match;
-pub mod warning;
+pub(crate) mod bins;
+pub(crate) mod campaign;
+mod coefficients;
+mod drift;
+mod inputs;
+pub(crate) mod output;
+pub(crate) mod plateau;
+pub(crate) mod points;
+pub(crate) mod run;
+mod runs;
+pub(crate) mod stats;
+pub(crate) mod tare;
+mod tare_match;
+mod warning;
 
+pub use bins::{Binned, Gap, LoadcellBin, Rejected, TunnelBin};
 pub use campaign::{
     CampaignResult, CampaignSource, InputFile, ReduceOptions, RunInventory, RunReduction, reduce_campaign,
-    reduce_campaigns, reduce_run,
+    reduce_campaigns, reduce_run, sha256_file,
 };
 pub use coefficients::{PointResult, TareStatus};
-pub use plateau::{Plateau, PlateauKind, PlateauNote, PlateauSource};
-pub use warning::{RunRef, Warning};
+pub use drift::{DriftLine, Zero};
+pub use output::{RESULTS_COLUMNS, summary_table, write_all};
+pub use plateau::{GapCut, Plateau, PlateauKind, PlateauNote, PlateauSource};
+pub use points::PointGeometry;
+pub use run::ModelGeometry;
+pub use tare::{TareCurve, TarePoint, TareValue};
+pub use warning::{MissingZero, NotARun, RunRef, Stream, TareSource, Warning};

@@ -15,13 +15,13 @@
 //! - [`analysis`]: the Mars-equivalent wind speed and the sphere deviations.
 //! - [`html`]: the page, a maud template that escapes every string it prints.
 
-pub mod analysis;
-pub mod figures;
-pub mod full_scale;
-pub mod html;
-pub mod reference;
-pub mod style;
-pub mod svgtext;
+mod analysis;
+mod figures;
+mod full_scale;
+mod html;
+pub(crate) mod reference;
+mod style;
+mod svgtext;
 
 use std::path::{Path, PathBuf};
 
@@ -32,7 +32,10 @@ use crate::correlations::SPHERE_CORRELATIONS;
 use crate::record::RunKind;
 use crate::reduce::{CampaignResult, PointResult};
 
-pub use figures::{Figure, FigureFile};
+pub use analysis::{Deviation, FullScale, deviation, mars_speed_ms};
+pub use figures::{BarLog, Figure, FigureFile, RefSeries};
+pub use full_scale::{FullScaleChoice, FullScaleSource, choose as choose_full_scale};
+pub use reference::{RefPoint, Reference, load as load_reference};
 
 /// How to write a report.
 #[derive(Debug, Clone, Default)]

@@ -18,18 +18,29 @@
 //!
 //! See docs/sim.md for a walk-through.
 
-pub mod calfile;
-pub mod faults;
-pub mod loadcell;
-pub mod rig;
-pub mod rng;
+mod calfile;
+mod faults;
+mod loadcell;
+mod rig;
+pub(crate) mod rng;
 pub mod truth;
-pub mod tunnel;
-pub mod wire;
+mod tunnel;
+mod wire;
 
+pub use calfile::{sim_cal_xml, write_sim_cal};
 pub use faults::{FaultCounts, Faults};
+pub use loadcell::LOADCELL_RATE_HZ;
 pub use rig::{ClockStart, LoadcellProtocol, Rig, RigConfig, RigHandle, RigReport, Transport};
-pub use tunnel::SimSchedule;
+pub use tunnel::{AirModel, FlowState, SimSchedule, TUNNEL_RATE_HZ, TunnelModel, re_eff};
+
+/// Not a stable API: the simulator's sample generators, for the tests that
+/// make synthetic runs without the rig's sockets.
+#[doc(hidden)]
+pub mod bench_api {
+    pub use super::loadcell::{LoadcellGen, LoadcellModel, LoadcellOut};
+    pub use super::rng::Rng;
+    pub use super::tunnel::{TunnelNoise, report};
+}
 
 impl From<&crate::plan::Schedule> for SimSchedule {
     /// The simulator's form of a `wtdaq-schedule/1` file read by [`crate::plan::load_schedule`].

@@ -28,7 +28,7 @@
 //! `mark` event, the same as any other event, so the reduction honours it.
 
 mod schedule;
-pub mod server;
+mod server;
 
 use std::collections::VecDeque;
 use std::path::Path;
