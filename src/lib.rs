@@ -44,7 +44,11 @@
 //! draws it. Configuration (the tunnel file, the model catalogue) is
 //! [`config`]; published sphere curves are [`correlations`].
 
+// The public surface is the re-exports of each concept module: an item no
+// outside user can reach is `pub(crate)` or narrower, and every type a public
+// signature names can be named (so it is documented).
 #![warn(unnameable_types)]
+#![warn(unreachable_pub)]
 
 pub mod acquire;
 pub mod air;

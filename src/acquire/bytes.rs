@@ -177,7 +177,7 @@ impl Decoder for AtiAsciiDecoder {
 }
 
 /// The decoder for what a byte stream carries.
-pub fn decoder_for(stream: &StreamSetup) -> Box<dyn Decoder> {
+pub(super) fn decoder_for(stream: &StreamSetup) -> Box<dyn Decoder> {
     match stream {
         StreamSetup::Tunnel => Box::new(TunnelTextDecoder::default()),
         StreamSetup::Gauge { format: Format::GaugeFrames, .. } => Box::new(GaugeFrameDecoder::default()),
@@ -206,7 +206,7 @@ enum Link {
 }
 
 /// A TCP or serial instrument with a decoder.
-pub struct ByteSource<D: Decoder> {
+pub(super) struct ByteSource<D: Decoder> {
     target: Target,
     describe: String,
     link: Option<Link>,
@@ -217,7 +217,7 @@ pub struct ByteSource<D: Decoder> {
 
 impl<D: Decoder> ByteSource<D> {
     /// A source for a `tcp://` or `serial://` instrument with this decoder.
-    pub fn new(
+    pub(super) fn new(
         instrument: &Instrument,
         describe: String,
         decoder: D,

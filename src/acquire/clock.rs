@@ -63,7 +63,7 @@ impl RunClock {
 
 /// Maps one stream's device sequence numbers to recorded `seq` and `t_s`.
 #[derive(Debug)]
-pub struct StreamClock {
+pub(super) struct StreamClock {
     rate_hz: f64,
     run: Arc<RunClock>,
     /// (anchor t of the stream's first sample, its recorded seq).
@@ -93,7 +93,7 @@ const CONTINUE_SLACK_FRACTION: f64 = 0.1;
 
 impl StreamClock {
     /// A clock for a stream of nominal `rate_hz` on the run clock.
-    pub fn new(rate_hz: f64, run: Arc<RunClock>) -> StreamClock {
+    pub(super) fn new(rate_hz: f64, run: Arc<RunClock>) -> StreamClock {
         StreamClock {
             rate_hz,
             run,
@@ -111,17 +111,12 @@ impl StreamClock {
     /// Put the stream's first sample at `t_s` rather than at its arrival: a
     /// replay keeps the recorded time axis, so the offset between its two
     /// streams is the original's and not how fast each file was opened.
-    pub fn anchor_at(&mut self, t_s: f64) {
+    pub(super) fn anchor_at(&mut self, t_s: f64) {
         self.fixed_anchor = Some(t_s);
     }
 
-    /// The nominal rate.
-    pub fn rate_hz(&self) -> f64 {
-        self.rate_hz
-    }
-
     /// Data seconds per host second while data flowed (1 until enough has been seen).
-    pub fn pace(&self) -> f64 {
+    pub(super) fn pace(&self) -> f64 {
         let (mut data, mut host) = self.paced;
         if let Some(((t0, h0), (t1, h1))) = self.seg_span {
             data += t1 - t0;
@@ -137,7 +132,7 @@ impl StreamClock {
     /// The time on this stream's axis at host instant `at`: its first
     /// sample's time plus the host time since it arrived, at the stream's
     /// pace. `None` before the first sample.
-    pub fn data_time_at(&self, at: Instant) -> Option<f64> {
+    pub(super) fn data_time_at(&self, at: Instant) -> Option<f64> {
         let ((a0, _), f) = (self.base?, self.first_arrival?);
         Some(a0 + at.saturating_duration_since(f).as_secs_f64() * self.pace())
     }
@@ -145,7 +140,7 @@ impl StreamClock {
     /// Recorded `seq` and `t_s` of the sample with device number `dev`;
     /// `arrived` anchors the first sample of a segment. `dev` must not
     /// decrease within a segment.
-    pub fn stamp(&mut self, dev: u64, arrived: Instant) -> (u64, f64) {
+    pub(super) fn stamp(&mut self, dev: u64, arrived: Instant) -> (u64, f64) {
         let (d0, o0) = match self.segment {
             Some(s) => s,
             None => {
@@ -194,17 +189,17 @@ impl StreamClock {
     }
 
     /// The recorded seq a device number maps to in the current segment, if any.
-    pub fn out_seq(&self, dev: u64) -> Option<u64> {
+    pub(super) fn out_seq(&self, dev: u64) -> Option<u64> {
         self.segment.map(|(d0, o0)| o0 + dev.saturating_sub(d0))
     }
 
     /// The time of a recorded seq on this stream's axis, once anchored.
-    pub fn time_of(&self, out: u64) -> Option<f64> {
+    pub(super) fn time_of(&self, out: u64) -> Option<f64> {
         self.base.map(|(a0, b0)| a0 + (out as f64 - b0 as f64) / self.rate_hz)
     }
 
     /// Start a new segment (after a reconnect): the next sample re-anchors.
-    pub fn new_segment(&mut self) {
+    pub(super) fn new_segment(&mut self) {
         if self.segment.is_some() {
             self.previous = self.segment;
         }

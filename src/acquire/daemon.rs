@@ -42,7 +42,7 @@ use crate::record::EventKind;
 use crate::record::{LoadcellUnits, RunMeta, RunWriter, WriterOptions};
 use crate::units::{ForceUnit, TorqueUnit};
 
-pub use super::uri::MAX_RATE_HZ;
+pub(super) use super::uri::MAX_RATE_HZ;
 
 /// Everything `wtdaq acquire` needs.
 #[derive(Debug, Clone)]
@@ -100,7 +100,7 @@ impl AcquireConfig {
 }
 
 /// One of the source kinds, so both streams run through one generic runner.
-pub enum AnySource {
+pub(super) enum AnySource {
     /// Net F/T over UDP.
     Netft(Box<NetftSource>),
     /// A TCP or serial byte stream.
@@ -536,7 +536,7 @@ async fn finish_console(
 
 /// The files of a run; `--out` must hold none of them (nothing recorded is
 /// ever overwritten).
-pub const RUN_FILES: [&str; 4] = [
+pub(super) const RUN_FILES: [&str; 4] = [
     crate::record::RUN_TOML,
     crate::record::LOADCELL_CSV,
     crate::record::TUNNEL_CSV,

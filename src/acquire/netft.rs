@@ -20,7 +20,7 @@ use crate::protocol::netft::{
 };
 
 /// Ask the sensor's TCP interface for its counts per unit.
-pub async fn read_calinfo(addr: SocketAddr, timeout: Duration) -> Result<CalInfo, String> {
+pub(super) async fn read_calinfo(addr: SocketAddr, timeout: Duration) -> Result<CalInfo, String> {
     let work = async {
         let mut s = TcpStream::connect(addr).await.map_err(|e| format!("connect: {e}"))?;
         s.write_all(&calinfo_request()).await.map_err(|e| format!("send READCALINFO: {e}"))?;
@@ -35,7 +35,7 @@ pub async fn read_calinfo(addr: SocketAddr, timeout: Duration) -> Result<CalInfo
 }
 
 /// A Net F/T or Axia sensor over UDP.
-pub struct NetftSource {
+pub(super) struct NetftSource {
     addr: SocketAddr,
     calinfo_addr: SocketAddr,
     buffered: bool,
@@ -56,7 +56,7 @@ pub struct NetftSource {
 impl NetftSource {
     /// A sensor at `host` (`HOST:PORT`), asked for what `setup` says;
     /// `describe` is its address as given.
-    pub async fn new(
+    pub(super) async fn new(
         host: &str,
         setup: NetftSetup,
         describe: String,
@@ -85,7 +85,7 @@ impl NetftSource {
     }
 
     /// The counts per unit in use, once known.
-    pub fn counts(&self) -> Option<CountsPerUnit> {
+    pub(super) fn counts(&self) -> Option<CountsPerUnit> {
         self.counts
     }
 

@@ -24,10 +24,10 @@ use crate::record::EventKind;
 use crate::record::{LoadcellSample, RecordError, RunMeta, RunWriter, TunnelSample};
 
 /// The recorder hands rows to the OS once this has passed (checked at each message).
-pub const FLUSH_EVERY: Duration = Duration::from_millis(500);
+pub(super) const FLUSH_EVERY: Duration = Duration::from_millis(500);
 
 /// Live-view frames, decimated to [`LIVE_HZ`].
-pub const LIVE_HZ: f64 = 20.0;
+pub(super) const LIVE_HZ: f64 = 20.0;
 
 /// One decimated frame for a live view: the mean over 1/[`LIVE_HZ`] s.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -99,7 +99,7 @@ impl<const N: usize> Bin<N> {
 }
 
 /// What the recorder needs besides the queue.
-pub struct RecorderCtx {
+pub(super) struct RecorderCtx {
     /// The run's meta, as written; updated with the bias and start time.
     pub meta: RunMeta,
     /// The run clock.
@@ -134,7 +134,7 @@ pub struct RecorderSummary {
 }
 
 /// Consume the queue until every sender is gone; write, flush, sync.
-pub fn run_recorder(
+pub(super) fn run_recorder(
     w: RunWriter,
     mut rx: mpsc::Receiver<Msg>,
     ctx: RecorderCtx,

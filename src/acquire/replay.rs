@@ -23,7 +23,7 @@ enum Reader {
 }
 
 /// Plays back one stream of a recorded run.
-pub struct ReplaySource {
+pub(super) struct ReplaySource {
     dir: PathBuf,
     kind: StreamKind,
     /// `None` = as fast as possible.
@@ -47,7 +47,7 @@ pub struct ReplaySource {
 impl ReplaySource {
     /// The run in `dir` played at `speed` (`None`: as fast as it goes), for
     /// one of the run's streams; `describe` is its address as given.
-    pub fn new(
+    pub(super) fn new(
         dir: &Path,
         speed: Option<f64>,
         kind: StreamKind,
@@ -78,7 +78,7 @@ impl ReplaySource {
     }
 
     /// The nominal rate of the replayed stream.
-    pub fn rate_hz(&self) -> f64 {
+    pub(super) fn rate_hz(&self) -> f64 {
         match self.kind {
             StreamKind::Loadcell => self.meta.loadcell_rate_hz,
             StreamKind::Tunnel => self.meta.tunnel_rate_hz,

@@ -6,7 +6,7 @@
 //! by comparing each value with the newest seen modulo 2³² (wrap-safe: a
 //! difference below 2³¹ is forward). [`Sequencer`] then releases samples
 //! strictly in order: a record that arrives early waits in a window of
-//! [`Sequencer::window`] slots (at least 64) for the ones before it; a hole
+//! `window` slots (at least 64) for the ones before it; a hole
 //! that the window outruns is declared lost (a gap, never a silent shift in
 //! time); a record equal to or older than one already released is dropped
 //! and counted as a duplicate (or too-late reorder).
@@ -15,19 +15,19 @@ use std::collections::VecDeque;
 
 /// Wrap-safe unwrapping of a 32-bit sequence counter into 64 bits.
 #[derive(Debug, Clone, Default)]
-pub struct Unwrap32 {
+pub(super) struct Unwrap32 {
     last: Option<u64>,
 }
 
 impl Unwrap32 {
     /// A fresh unwrapper (the first value is taken as is).
-    pub fn new() -> Unwrap32 {
+    pub(super) fn new() -> Unwrap32 {
         Unwrap32 { last: None }
     }
 
     /// The 64-bit value of `v`: the one nearest the newest value seen so far
     /// (forward by less than 2³¹, or backward by at most 2³¹).
-    pub fn unwrap(&mut self, v: u32) -> u64 {
+    pub(super) fn unwrap(&mut self, v: u32) -> u64 {
         let Some(last) = self.last else {
             self.last = Some(v as u64);
             return v as u64;
@@ -39,16 +39,11 @@ impl Unwrap32 {
         }
         full
     }
-
-    /// Forget the history (after a reconnect).
-    pub fn reset(&mut self) {
-        self.last = None;
-    }
 }
 
 /// What the sequencer did besides releasing samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SeqNote {
+pub(super) enum SeqNote {
     /// `lost` samples starting at `from` never arrived.
     Gap {
         /// First missing sequence number.
@@ -62,7 +57,7 @@ pub enum SeqNote {
 
 /// Releases samples in sequence order through a bounded reorder window.
 #[derive(Debug)]
-pub struct Sequencer<T> {
+pub(super) struct Sequencer<T> {
     window: usize,
     /// The next sequence number to release, once the first sample is seen.
     next: Option<u64>,
@@ -73,24 +68,25 @@ pub struct Sequencer<T> {
 
 impl<T> Sequencer<T> {
     /// A sequencer whose reorder window holds `window` samples (at least 64).
-    pub fn new(window: usize) -> Sequencer<T> {
+    pub(super) fn new(window: usize) -> Sequencer<T> {
         let window = window.max(64);
         Sequencer { window, next: None, pending: VecDeque::with_capacity(window), waiting: 0 }
     }
 
-    /// The reorder window, in samples.
-    pub fn window(&self) -> usize {
-        self.window
-    }
-
     /// Samples waiting for an earlier one.
-    pub fn waiting(&self) -> usize {
+    pub(super) fn waiting(&self) -> usize {
         self.waiting
     }
 
     /// Offer a sample; in-order samples go to `out` as `(seq, sample)`,
     /// gaps and duplicates to `notes`.
-    pub fn push(&mut self, seq: u64, item: T, out: &mut impl FnMut(u64, T), notes: &mut impl FnMut(SeqNote)) {
+    pub(super) fn push(
+        &mut self,
+        seq: u64,
+        item: T,
+        out: &mut impl FnMut(u64, T),
+        notes: &mut impl FnMut(SeqNote),
+    ) {
         let next = *self.next.get_or_insert(seq);
         if seq < next {
             notes(SeqNote::Duplicate(seq));
@@ -171,7 +167,7 @@ impl<T> Sequencer<T> {
 
     /// Release everything waiting, declaring the holes between lost (end of
     /// stream, shutdown, a stall).
-    pub fn flush(&mut self, out: &mut impl FnMut(u64, T), notes: &mut impl FnMut(SeqNote)) {
+    pub(super) fn flush(&mut self, out: &mut impl FnMut(u64, T), notes: &mut impl FnMut(SeqNote)) {
         while self.waiting > 0 {
             let mut holes = 0u64;
             while let Some(None) = self.pending.front() {
@@ -190,7 +186,7 @@ impl<T> Sequencer<T> {
 
     /// Forget everything (after a reconnect, the device may count afresh).
     /// Call [`Sequencer::flush`] first to keep what is waiting.
-    pub fn reset(&mut self) {
+    pub(super) fn reset(&mut self) {
         self.next = None;
         self.pending.clear();
         self.waiting = 0;

@@ -14,24 +14,19 @@ use tokio::sync::broadcast;
 
 /// Listens for the stop signal.
 #[derive(Debug)]
-pub struct Shutdown {
+pub(super) struct Shutdown {
     is_shutdown: bool,
     notify: broadcast::Receiver<()>,
 }
 
 impl Shutdown {
     /// A listener on a stop channel.
-    pub fn new(notify: broadcast::Receiver<()>) -> Shutdown {
+    pub(super) fn new(notify: broadcast::Receiver<()>) -> Shutdown {
         Shutdown { is_shutdown: false, notify }
     }
 
-    /// Whether the stop signal has been received.
-    pub fn is_shutdown(&self) -> bool {
-        self.is_shutdown
-    }
-
     /// Wait for the stop signal (returns at once if already received).
-    pub async fn recv(&mut self) {
+    pub(super) async fn recv(&mut self) {
         if self.is_shutdown {
             return;
         }
@@ -42,7 +37,7 @@ impl Shutdown {
 
 /// Sends the stop signal and remembers the first reason given.
 #[derive(Debug, Clone)]
-pub struct Trigger {
+pub(super) struct Trigger {
     tx: broadcast::Sender<()>,
     reason: Arc<Mutex<Option<String>>>,
 }
@@ -55,18 +50,18 @@ impl Default for Trigger {
 
 impl Trigger {
     /// A new stop channel.
-    pub fn new() -> Trigger {
+    pub(super) fn new() -> Trigger {
         let (tx, _) = broadcast::channel(4);
         Trigger { tx, reason: Arc::new(Mutex::new(None)) }
     }
 
     /// A listener.
-    pub fn subscribe(&self) -> Shutdown {
+    pub(super) fn subscribe(&self) -> Shutdown {
         Shutdown::new(self.tx.subscribe())
     }
 
     /// Ask every task to stop; the first reason is kept.
-    pub fn stop(&self, reason: &str) {
+    pub(super) fn stop(&self, reason: &str) {
         let mut r = self.reason.lock().unwrap_or_else(|e| e.into_inner());
         if r.is_none() {
             *r = Some(reason.to_owned());
@@ -75,7 +70,7 @@ impl Trigger {
     }
 
     /// Why the run stopped, once it has.
-    pub fn reason(&self) -> Option<String> {
+    pub(super) fn reason(&self) -> Option<String> {
         self.reason.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 }

@@ -65,7 +65,7 @@ pub enum Note {
 
 /// Why a source stopped delivering.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum SourceError {
+pub(super) enum SourceError {
     /// Could not reach the instrument (will be retried with backoff).
     #[error("{0}")]
     Connect(String),
@@ -78,7 +78,7 @@ pub enum SourceError {
 }
 
 /// An instrument stream.
-pub trait Source: Send {
+pub(super) trait Source: Send {
     /// The address, for messages.
     fn describe(&self) -> String;
 

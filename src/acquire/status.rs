@@ -85,7 +85,7 @@ impl StreamStats {
 
 /// What the status line shows besides the counters.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Latest {
+pub(super) struct Latest {
     /// Last load-cell F/T, N and N·m.
     pub ft: [f64; 6],
     /// Last q, Pa.
@@ -99,7 +99,7 @@ pub struct Latest {
 }
 
 /// One line: time, rates, losses, q and forces, queue use.
-pub fn status_line(
+pub(super) fn status_line(
     t_s: f64,
     rates: [f64; 2],
     lc: &StatsSnapshot,

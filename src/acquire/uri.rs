@@ -31,10 +31,10 @@ use crate::protocol::lines::shorten;
 use crate::protocol::netft::{CALINFO_PORT, CountsPerUnit, RDT_PORT};
 
 /// The fastest nominal sample rate accepted, Hz.
-pub const MAX_RATE_HZ: f64 = 1e6;
+pub(super) const MAX_RATE_HZ: f64 = 1e6;
 
 /// The largest reorder window an address may ask for (`window=`), samples.
-pub const MAX_WINDOW: usize = 1 << 20;
+pub(super) const MAX_WINDOW: usize = 1 << 20;
 
 /// The wire format of a byte stream (`format=`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -205,7 +205,7 @@ impl Order {
 
 /// What a stream read gave besides its samples.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct StreamSummary {
+pub(crate) struct StreamSummary {
     /// Rows read.
     pub rows: u64,
     /// Gaps in `seq`, in file order.
@@ -213,11 +213,14 @@ pub struct StreamSummary {
 }
 
 /// A load-cell sample as binning needs it: `t_s` and Fx..Tz (N, N·m).
-pub type TimedFt = (f64, [f64; 6]);
+pub(crate) type TimedFt = (f64, [f64; 6]);
 
 /// Read an archived load-cell stream, handing `sink` each batch of
 /// `(t_s, [Fx, Fy, Fz, Tx, Ty, Tz])` in N and N·m, in file order.
-pub fn read_loadcell(path: &Path, sink: &mut dyn FnMut(&[TimedFt])) -> Result<StreamSummary, RecordError> {
+pub(crate) fn read_loadcell(
+    path: &Path,
+    sink: &mut dyn FnMut(&[TimedFt]),
+) -> Result<StreamSummary, RecordError> {
     let (b, cols) = builder(path)?;
     let mut names =
         vec![cols[col_of(path, &cols, &["t_s"])?.0].clone(), cols[col_of(path, &cols, &["seq"])?.0].clone()];
@@ -262,7 +265,10 @@ pub fn read_loadcell(path: &Path, sink: &mut dyn FnMut(&[TimedFt])) -> Result<St
 }
 
 /// Read an archived tunnel stream, handing `sink` each sample in SI.
-pub fn read_tunnel(path: &Path, sink: &mut dyn FnMut(&TunnelSample)) -> Result<StreamSummary, RecordError> {
+pub(crate) fn read_tunnel(
+    path: &Path,
+    sink: &mut dyn FnMut(&TunnelSample),
+) -> Result<StreamSummary, RecordError> {
     let (b, cols) = builder(path)?;
     let t_c = col_of(path, &cols, &["t_s"])?.0;
     let seq_c = cols.iter().position(|c| c == "seq");
@@ -319,7 +325,7 @@ fn strings(path: &Path, batch: &RecordBatch, name: &str) -> Result<Vec<String>, 
 }
 
 /// Read an archived event log; a run without one has no events.
-pub fn read_events(path: &Path) -> Result<Vec<EventRow>, RecordError> {
+pub(crate) fn read_events(path: &Path) -> Result<Vec<EventRow>, RecordError> {
     if !path.exists() {
         return Ok(Vec::new());
     }
@@ -350,7 +356,7 @@ pub fn read_events(path: &Path) -> Result<Vec<EventRow>, RecordError> {
 }
 
 /// Every run of an archive, from `runs.parquet` (its `run_toml` column).
-pub fn read_runs(root: &Path) -> Result<Vec<RunMeta>, RecordError> {
+pub(crate) fn read_runs(root: &Path) -> Result<Vec<RunMeta>, RecordError> {
     let path = root.join(RUNS_PARQUET);
     let (b, cols) = builder(&path)?;
     let c = col_of(&path, &cols, &["run_toml"])?.0;
@@ -372,7 +378,7 @@ pub fn read_runs(root: &Path) -> Result<Vec<RunMeta>, RecordError> {
 }
 
 /// The `run.toml` of one archived run.
-pub fn read_meta(run: &ArchiveRun) -> Result<RunMeta, RecordError> {
+pub(crate) fn read_meta(run: &ArchiveRun) -> Result<RunMeta, RecordError> {
     let path = run.root.join(RUNS_PARQUET);
     read_runs(&run.root)?
         .into_iter()

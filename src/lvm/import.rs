@@ -36,7 +36,6 @@ mod meta;
 mod sample;
 mod warning;
 
-pub use clock::lv_datetime;
 pub use map::parse_map;
 pub use warning::ImportWarning;
 
@@ -180,7 +179,7 @@ pub enum ImportError {
 /// The largest shift onto a run's clock accepted without
 /// [`ImportOptions::allow_long_shift`]: one day. Streams of one run start
 /// seconds or minutes apart; days mean the wrong file or a wrong clock.
-pub const MAX_ALIGN_SHIFT_S: f64 = 86_400.0;
+pub(super) const MAX_ALIGN_SHIFT_S: f64 = 86_400.0;
 
 /// The scratch folder an import writes into before renaming into place.
 const SCRATCH: &str = ".lvm-import.tmp";

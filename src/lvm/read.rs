@@ -44,7 +44,7 @@ use row::{OpenSegment, RowCx, Step};
 use segment::HeaderCx;
 
 /// The tag that closes the file header and every segment header.
-pub const END_OF_HEADER: &str = "***End_of_Header***";
+pub(super) const END_OF_HEADER: &str = "***End_of_Header***";
 
 /// Where the reader is between calls.
 enum State {

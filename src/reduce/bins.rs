@@ -26,7 +26,7 @@ use crate::record::{
 };
 
 /// Default bin width, s.
-pub const DEFAULT_BIN_S: f64 = 0.1;
+pub(crate) const DEFAULT_BIN_S: f64 = 0.1;
 
 /// Sufficient statistics of the load-cell samples in one bin.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -148,11 +148,11 @@ pub struct Rejected {
 /// electronics saturate close to the rated load, so a reading twice beyond
 /// it cannot be a measurement, while readings between the range and this
 /// margin are kept and flagged as saturation.
-pub const LOAD_RANGE_MARGIN: f64 = 2.0;
+pub(crate) const LOAD_RANGE_MARGIN: f64 = 2.0;
 
 /// The bounds of a physical sample; outside them a sample is rejected.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SampleLimits {
+pub(crate) struct SampleLimits {
     /// Largest |value| of Fx, Fy, Fz (N) and Tx, Ty, Tz (N·m) kept.
     pub ft_abs_max: [f64; 6],
     /// Dynamic pressure kept, Pa (lowest, highest).
@@ -170,7 +170,7 @@ const AXES: [(&str, &str); 6] =
 
 impl SampleLimits {
     /// Anything finite is kept (what the plain `bin_*` functions use).
-    pub const FINITE: SampleLimits = SampleLimits {
+    pub(crate) const FINITE: SampleLimits = SampleLimits {
         ft_abs_max: [f64::MAX; 6],
         q_pa: (f64::MIN, f64::MAX),
         t_k: (f64::MIN, f64::MAX),
@@ -184,7 +184,7 @@ impl SampleLimits {
     /// the wind off, never a tunnel's full q); T from 150 K to 400 K, ρ from
     /// 0.01 to 10 kg/m³ and v from 0 to 2·√(2 q_max / 0.5 kg/m³), far beyond any
     /// subsonic tunnel's air, a long way inside what a corrupt line holds.
-    pub fn for_run(range6: [f64; 6], tunnel: &TunnelConfig) -> SampleLimits {
+    pub(crate) fn for_run(range6: [f64; 6], tunnel: &TunnelConfig) -> SampleLimits {
         let q_max = tunnel.max_q_pa();
         SampleLimits {
             ft_abs_max: range6.map(|r| LOAD_RANGE_MARGIN * r),
@@ -196,7 +196,7 @@ impl SampleLimits {
     }
 
     /// Why a load-cell sample is not physical, or `None` if it is.
-    pub fn loadcell_reason(&self, ft: &[f64; 6]) -> Option<String> {
+    pub(crate) fn loadcell_reason(&self, ft: &[f64; 6]) -> Option<String> {
         // Written so that NaN (which compares false) is rejected too.
         (0..6).find(|&i| ft[i].is_nan() || ft[i].abs() > self.ft_abs_max[i]).map(|i| {
             let (name, unit) = AXES[i];
@@ -213,7 +213,7 @@ impl SampleLimits {
     }
 
     /// Why a tunnel sample is not physical, or `None` if it is.
-    pub fn tunnel_reason(&self, s: &TunnelSample) -> Option<String> {
+    pub(crate) fn tunnel_reason(&self, s: &TunnelSample) -> Option<String> {
         let checks = [
             ("q", s.q_pa, "Pa", self.q_pa, "the tunnel's q range"),
             ("T", s.t_k, "K", self.t_k, "any tunnel air"),
@@ -268,7 +268,7 @@ impl<B> Binned<B> {
 
 /// The bin of time `t`; the small offset puts a sample stamped exactly on a
 /// boundary (0.3 s = 2.9999…·0.1 in binary) into the bin it starts.
-pub fn bin_index(t: f64, bin_s: f64) -> usize {
+pub(crate) fn bin_index(t: f64, bin_s: f64) -> usize {
     (t / bin_s + 1e-9).floor().max(0.0) as usize
 }
 
@@ -282,14 +282,9 @@ fn collect_warnings<B>(out: &mut Binned<B>, warnings: &[ReadWarning]) {
     out.lost = out.gaps.iter().map(|g| g.lost).sum();
 }
 
-/// Read a `loadcell.csv` into bins; `progress` is called with bytes read now and then.
-///
-/// A large file is parsed in parallel chunks (`read::read_loadcell_parallel`)
-/// and binned here in file order, so every bin sums its samples in the same
-/// order as a sequential read and the bins are bit-for-bit the same; a file
-/// the parallel reader declines (small, quoted, or with anything wrong in it)
-/// is read sequentially, which also gives the exact error.
-pub fn bin_loadcell(
+/// As [`bin_loadcell_checked`], keeping every sample (the unit tests' shorthand).
+#[cfg(test)]
+fn bin_loadcell(
     path: &Path,
     bin_s: f64,
     progress: &(dyn Fn(u64) + Sync),
@@ -297,8 +292,15 @@ pub fn bin_loadcell(
     bin_loadcell_chunked(path, bin_s, progress, read::PARALLEL_CHUNK_BYTES, None)
 }
 
-/// As [`bin_loadcell`], leaving out (and counting) the samples outside `limits`.
-pub fn bin_loadcell_checked(
+/// Read a `loadcell.csv` into bins, leaving out (and counting) the samples
+/// outside `limits`; `progress` is called with bytes read now and then.
+///
+/// A large file is parsed in parallel chunks (`read::read_loadcell_parallel`)
+/// and binned here in file order, so every bin sums its samples in the same
+/// order as a sequential read and the bins are bit-for-bit the same; a file
+/// the parallel reader declines (small, quoted, or with anything wrong in it)
+/// is read sequentially, which also gives the exact error.
+pub(crate) fn bin_loadcell_checked(
     path: &Path,
     bin_s: f64,
     limits: &SampleLimits,
@@ -372,13 +374,15 @@ fn bin_loadcell_chunked(
     Ok(out)
 }
 
-/// Read a `tunnel.csv` into bins.
-pub fn bin_tunnel(path: &Path, bin_s: f64) -> Result<Binned<TunnelBin>, RecordError> {
+/// Read a `tunnel.csv` into bins (the unit tests' shorthand: the reduction
+/// calls [`bin_tunnel_checked`]).
+#[cfg(test)]
+fn bin_tunnel(path: &Path, bin_s: f64) -> Result<Binned<TunnelBin>, RecordError> {
     bin_tunnel_checked(path, bin_s, &SampleLimits::FINITE)
 }
 
 /// Read a `tunnel.csv` into bins, leaving out (and counting) the samples outside `limits`.
-pub fn bin_tunnel_checked(
+pub(crate) fn bin_tunnel_checked(
     path: &Path,
     bin_s: f64,
     limits: &SampleLimits,
@@ -417,7 +421,7 @@ fn add_tunnel(out: &mut Binned<TunnelBin>, s: &TunnelSample) {
 /// Samples outside `limits` are left out and counted as on the CSV path;
 /// a rejected sample is named by the line it had in the CSV the archive was
 /// exported from (row + 2: the header is line 1).
-pub fn bin_loadcell_archive(
+pub(crate) fn bin_loadcell_archive(
     path: &Path,
     bin_s: f64,
     limits: &SampleLimits,
@@ -441,7 +445,7 @@ pub fn bin_loadcell_archive(
 }
 
 /// Read an archived tunnel stream into bins.
-pub fn bin_tunnel_archive(
+pub(crate) fn bin_tunnel_archive(
     path: &Path,
     bin_s: f64,
     limits: &SampleLimits,
@@ -462,7 +466,7 @@ pub fn bin_tunnel_archive(
 }
 
 /// The two stream files of a run folder, or of a run of an archive.
-pub fn stream_files(run_dir: &Path) -> [std::path::PathBuf; 2] {
+pub(crate) fn stream_files(run_dir: &Path) -> [std::path::PathBuf; 2] {
     match archive::ArchiveRun::of(run_dir) {
         Some(run) => [run.part("loadcell"), run.part("tunnel")],
         None => [run_dir.join(record::LOADCELL_CSV), run_dir.join(record::TUNNEL_CSV)],
@@ -470,12 +474,12 @@ pub fn stream_files(run_dir: &Path) -> [std::path::PathBuf; 2] {
 }
 
 /// What one run's files give: its `run.toml`, both streams binned, its events.
-pub type RunData = (RunMeta, Binned<LoadcellBin>, Binned<TunnelBin>, Vec<EventRow>);
+pub(crate) type RunData = (RunMeta, Binned<LoadcellBin>, Binned<TunnelBin>, Vec<EventRow>);
 
 /// Read a run: a run folder of CSV files, or `<archive>/<run_id>` naming a
 /// run of a Parquet archive ([`archive::ArchiveRun::of`]). Both streams are
 /// read at once.
-pub fn read_run(
+pub(crate) fn read_run(
     run_dir: &Path,
     bin_s: f64,
     limits_of: impl FnOnce(&RunMeta) -> SampleLimits,
@@ -509,7 +513,7 @@ pub fn read_run(
 }
 
 /// Sum of load-cell bins `a..b`: (n, Σt, Σch).
-pub fn sum_loadcell(bins: &[LoadcellBin], a: usize, b: usize) -> (u64, f64, [f64; 6]) {
+pub(crate) fn sum_loadcell(bins: &[LoadcellBin], a: usize, b: usize) -> (u64, f64, [f64; 6]) {
     let mut n = 0u64;
     let mut st = 0.0;
     let mut s = [0.0; 6];

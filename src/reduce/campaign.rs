@@ -22,12 +22,10 @@ use super::coefficients::PointResult;
 use super::tare_match::{self, Override};
 use super::warning::Warning;
 
-pub use super::inputs::{InputFile, sha256_file};
-pub use super::points::{PointGeometry, model_points, moment_centre_of};
-pub use super::run::{
-    ModelGeometry, ReadRun, RunContext, RunInventory, RunReduction, reduce_binned, reduce_run,
-};
-pub use super::runs::{campaign_config, find_runs, find_runs_explained};
+pub(crate) use super::inputs::InputFile;
+pub(crate) use super::points::{PointGeometry, model_points, moment_centre_of};
+pub(crate) use super::run::{ReadRun, RunContext, RunReduction, reduce_binned, reduce_run};
+pub(crate) use super::runs::{campaign_config, find_runs, find_runs_explained};
 
 /// How to reduce.
 #[derive(Debug, Clone, Default)]

@@ -29,7 +29,7 @@ use super::bins::{LoadcellBin, TunnelBin};
 use super::drift::DriftLine;
 use super::plateau::Plateau;
 use super::stats;
-pub use super::tare::TareStatus;
+pub(super) use super::tare::TareStatus;
 use super::tare::{TareCurve, TarePoint, TareValue};
 
 /// One row of `results.csv`, with the diagnostics behind it.
@@ -157,7 +157,7 @@ impl PointResult {
 }
 
 /// What a point is computed from.
-pub struct PointInputs<'a> {
+pub(super) struct PointInputs<'a> {
     /// The run's load-cell bins.
     pub loadcell: &'a [LoadcellBin],
     /// The run's tunnel bins.
@@ -188,7 +188,7 @@ pub struct PointInputs<'a> {
 
 /// Moments about a centre `h` metres along the load cell's z axis from its
 /// origin: M_c = M − r × F with r = (0, 0, h), in the body frame.
-pub fn transfer_moment(m: [f64; 3], f: [f64; 3], h: f64) -> [f64; 3] {
+pub(super) fn transfer_moment(m: [f64; 3], f: [f64; 3], h: f64) -> [f64; 3] {
     [m[0] + h * f[1], m[1] - h * f[0], m[2]]
 }
 
@@ -255,7 +255,7 @@ fn batch_series(win: &Window, m: usize) -> Vec<(f64, [f64; 6])> {
 }
 
 /// A tare run's point: drift-corrected body-frame means with their uncertainty.
-pub fn tare_point(
+pub(super) fn tare_point(
     lc: &[LoadcellBin],
     tn: &[TunnelBin],
     p: &Plateau,
@@ -292,7 +292,7 @@ pub fn tare_point(
 /// Reduce one plateau of a model run to a [`PointResult`] (model, run id and
 /// point index are filled in by the caller). `None` if the window holds no
 /// usable samples.
-pub fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
+pub(super) fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
     let win = window(inp.loadcell, inp.tunnel, inp.plateau, inp.drift);
     if win.n_lc == 0 || win.n_tn == 0 || win.w.len() < 3 {
         return None;

@@ -37,7 +37,7 @@ pub struct DriftLine {
 }
 
 /// The mean of load-cell bins over a window, with batch-means standard errors.
-pub fn zero_of(bins: &[LoadcellBin], w: &Plateau) -> Option<Zero> {
+pub(super) fn zero_of(bins: &[LoadcellBin], w: &Plateau) -> Option<Zero> {
     let a = w.bin_start.min(bins.len());
     let b = w.bin_end.min(bins.len());
     let slice = &bins[a..b];

@@ -41,15 +41,13 @@ mod tare_match;
 mod warning;
 
 pub use bins::{Binned, Gap, LoadcellBin, Rejected, TunnelBin};
-pub use campaign::{
-    CampaignResult, CampaignSource, InputFile, ReduceOptions, RunInventory, RunReduction, reduce_campaign,
-    reduce_campaigns, reduce_run, sha256_file,
-};
-pub use coefficients::{PointResult, TareStatus};
+pub use campaign::{CampaignResult, CampaignSource, ReduceOptions, reduce_campaign, reduce_campaigns};
+pub use coefficients::PointResult;
 pub use drift::{DriftLine, Zero};
+pub use inputs::{InputFile, sha256_file};
 pub use output::{RESULTS_COLUMNS, summary_table, write_all};
 pub use plateau::{GapCut, Plateau, PlateauKind, PlateauNote, PlateauSource};
 pub use points::PointGeometry;
-pub use run::ModelGeometry;
-pub use tare::{TareCurve, TarePoint, TareValue};
+pub use run::{ModelGeometry, RunInventory, RunReduction, reduce_run};
+pub use tare::{TareCurve, TarePoint, TareStatus, TareValue};
 pub use warning::{MissingZero, NotARun, RunRef, Stream, TareSource, Warning};

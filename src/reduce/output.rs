@@ -62,7 +62,7 @@ fn g(x: f64) -> String {
 }
 
 /// `x` with `digits` significant digits (at least to the units place).
-pub fn sig(x: f64, digits: usize) -> String {
+pub(crate) fn sig(x: f64, digits: usize) -> String {
     if x == 0.0 || !x.is_finite() {
         return format!("{x}");
     }
@@ -72,7 +72,7 @@ pub fn sig(x: f64, digits: usize) -> String {
 }
 
 /// One row of `results.csv`, as text, in [`RESULTS_COLUMNS`] order.
-pub fn result_row(p: &super::PointResult) -> Vec<String> {
+pub(crate) fn result_row(p: &super::PointResult) -> Vec<String> {
     vec![
         p.model.clone(),
         p.run_id.clone(),
@@ -115,7 +115,7 @@ pub fn result_row(p: &super::PointResult) -> Vec<String> {
 }
 
 /// Write `results.csv`.
-pub fn write_results(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
+pub(crate) fn write_results(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
     let mut w = csv::Writer::from_path(path).with_context(|| format!("{}: cannot create", path.display()))?;
     w.write_record(RESULTS_COLUMNS)?;
     for p in &res.points {
@@ -131,7 +131,7 @@ const TEXT_COLUMNS: [&str; 5] = ["model", "run_id", "tare", "tare_run", "campaig
 /// `results.json`: an array with one object per point, the same keys and
 /// values as `results.csv` (numbers as JSON numbers, `drift_corrected` as a
 /// boolean, an empty `tare_run` as null).
-pub fn results_json(res: &CampaignResult) -> serde_json::Value {
+pub(crate) fn results_json(res: &CampaignResult) -> serde_json::Value {
     let rows = res
         .points
         .iter()
@@ -157,7 +157,7 @@ pub fn results_json(res: &CampaignResult) -> serde_json::Value {
 }
 
 /// Write `results.json` (see [`results_json`]).
-pub fn write_results_json(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
+pub(crate) fn write_results_json(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
     let text = serde_json::to_string_pretty(&results_json(res))
         .with_context(|| format!("{}: cannot write the results as JSON", path.display()))?;
     std::fs::write(path, text + "\n").with_context(|| format!("{}: cannot write", path.display()))
@@ -201,7 +201,7 @@ const DIAGNOSTICS_COLUMNS: [&str; 33] = [
 ];
 
 /// Write `diagnostics.csv`: every plateau of every run, with what was done to it.
-pub fn write_diagnostics(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
+pub(crate) fn write_diagnostics(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
     let mut w = csv::Writer::from_path(path).with_context(|| format!("{}: cannot create", path.display()))?;
     w.write_record(DIAGNOSTICS_COLUMNS)?;
     for run in &res.runs {
@@ -288,7 +288,7 @@ fn point_diagnostics(res: &CampaignResult, r: &PointResult, gaps: usize) -> [Str
 }
 
 /// Write `runs.csv`: the inventory of every run.
-pub fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
+pub(crate) fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
     let mut w = csv::Writer::from_path(path).with_context(|| format!("{}: cannot create", path.display()))?;
     w.write_record([
         "run_id",

@@ -73,7 +73,7 @@ fn mean_q(bins: &[TunnelBin], a: usize, b: usize) -> f64 {
 }
 
 /// Centred running mean of q over `half` bins either side; NaN where no samples.
-pub fn running_mean_q(bins: &[TunnelBin], half: usize) -> Vec<f64> {
+pub(crate) fn running_mean_q(bins: &[TunnelBin], half: usize) -> Vec<f64> {
     let n = bins.len();
     let mut cn = vec![0u64; n + 1];
     let mut cs = vec![0.0; n + 1];
@@ -92,17 +92,14 @@ pub fn running_mean_q(bins: &[TunnelBin], half: usize) -> Vec<f64> {
 }
 
 /// The tolerance on q at level `q`, Pa.
-pub fn steady_tolerance(cfg: &TunnelConfig, q_pa: f64) -> f64 {
+pub(crate) fn steady_tolerance(cfg: &TunnelConfig, q_pa: f64) -> f64 {
     (cfg.steady_tol_frac * q_pa.abs()).max(cfg.steady_tol_pa)
 }
 
-/// Find the plateaus of a run's tunnel trace (and marks), in time order.
-pub fn find_plateaus(
-    bins: &[TunnelBin],
-    bin_s: f64,
-    cfg: &TunnelConfig,
-    events: &[EventRow],
-) -> Vec<Plateau> {
+/// The plateaus of [`find_plateaus_explained`] without its notes (the unit
+/// tests' shorthand).
+#[cfg(test)]
+fn find_plateaus(bins: &[TunnelBin], bin_s: f64, cfg: &TunnelConfig, events: &[EventRow]) -> Vec<Plateau> {
     find_plateaus_explained(bins, bin_s, cfg, events).0
 }
 
@@ -448,12 +445,13 @@ impl<'a> Trace<'a> {
     }
 }
 
-/// As [`find_plateaus`], and say why each steady stretch of q with the
+/// Find the plateaus of a run's tunnel trace (and marks), in time order,
+/// and say why each steady stretch of q with the
 /// wind on that made no plateau was dropped (too short after trimming, cut
 /// by a gap in the tunnel stream), and what is wrong with any `mark`
 /// events (a start with no end, an end with no start, an end before its
 /// start, a window outside the run).
-pub fn find_plateaus_explained(
+pub(crate) fn find_plateaus_explained(
     bins: &[TunnelBin],
     bin_s: f64,
     cfg: &TunnelConfig,
@@ -497,15 +495,10 @@ fn window_of(
 }
 
 /// Operator-marked windows: `mark` events whose detail starts with `start`
-/// (or `begin`) open a window, `end` (or `stop`) closes it.
-pub fn marked_windows(events: &[EventRow]) -> Vec<(f64, f64)> {
-    marked_windows_explained(events).0
-}
-
-/// As [`marked_windows`], with what is wrong with the marks: a start with
-/// no end (or followed by another start), an end with no start, an end at
+/// (or `begin`) open a window, `end` (or `stop`) closes it. With them, what
+/// is wrong with the marks: a start with no end (or followed by another start), an end with no start, an end at
 /// or before its start. Those marks make no window.
-pub fn marked_windows_explained(events: &[EventRow]) -> (Vec<(f64, f64)>, Vec<PlateauNote>) {
+pub(crate) fn marked_windows_explained(events: &[EventRow]) -> (Vec<(f64, f64)>, Vec<PlateauNote>) {
     let mut out = Vec::new();
     let mut notes = Vec::new();
     let mut open: Option<f64> = None;
@@ -531,7 +524,7 @@ pub fn marked_windows_explained(events: &[EventRow]) -> (Vec<(f64, f64)>, Vec<Pl
 }
 
 /// The opening and closing wind-off windows of a run, if it has them.
-pub fn zero_windows(plateaus: &[Plateau], n_bins: usize) -> (Option<Plateau>, Option<Plateau>) {
+pub(crate) fn zero_windows(plateaus: &[Plateau], n_bins: usize) -> (Option<Plateau>, Option<Plateau>) {
     let first = plateaus.first().filter(|p| p.kind == PlateauKind::WindOff && p.bin_start == 0).copied();
     let last = plateaus
         .last()

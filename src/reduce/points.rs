@@ -38,7 +38,7 @@ impl ModelGeometry {
 }
 
 /// The moment centre of a run (`moment_centre_m` in run.toml, default 0).
-pub fn moment_centre_of(run: &RunReduction) -> anyhow::Result<f64> {
+pub(crate) fn moment_centre_of(run: &RunReduction) -> anyhow::Result<f64> {
     match run.meta.extra.get("moment_centre_m") {
         None => Ok(0.0),
         Some(v) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
@@ -54,7 +54,7 @@ pub fn moment_centre_of(run: &RunReduction) -> anyhow::Result<f64> {
 /// The points of one model run: every `Point` plateau reduced (zero, tare,
 /// coefficients), numbered from 1, and a warning for every steady stretch
 /// that makes no point and why.
-pub fn model_points(
+pub(crate) fn model_points(
     run: &RunReduction,
     tare: Option<&TareCurve>,
     g: &PointGeometry,
@@ -112,7 +112,11 @@ pub fn model_points(
 /// The warnings of a schedule-driven run (docs/contracts.md §8): one per
 /// planned set-point without a reduced point, naming the run and the
 /// set-point. `points` may hold other runs' points too.
-pub fn schedule_warnings(run: &RunReduction, points: &[PointResult], tunnel: &TunnelConfig) -> Vec<Warning> {
+pub(crate) fn schedule_warnings(
+    run: &RunReduction,
+    points: &[PointResult],
+    tunnel: &TunnelConfig,
+) -> Vec<Warning> {
     let Some(file) = run.meta.extra.get("schedule").and_then(|v| v.as_str()) else { return Vec::new() };
     let id = &run.meta.run_id;
     let schedule = match crate::plan::load_schedule(&run.dir.join(file)) {

@@ -135,7 +135,7 @@ pub struct RunReduction {
 
 /// A run's recorded data, read and binned.
 #[derive(Debug, Clone)]
-pub struct ReadRun {
+pub(crate) struct ReadRun {
     /// Its `run.toml`.
     pub meta: RunMeta,
     /// Load-cell bins.
@@ -148,7 +148,7 @@ pub struct ReadRun {
 
 /// What a run is reduced against.
 #[derive(Debug, Clone, Copy)]
-pub struct RunContext<'a> {
+pub(crate) struct RunContext<'a> {
     /// The run's folder.
     pub run_dir: &'a Path,
     /// The tunnel.
@@ -165,7 +165,7 @@ pub struct RunContext<'a> {
 /// any axis (N, N·m): saturation, counted in the inventory and marked on
 /// the report's run charts. A strain-gauge amplifier clips at about its
 /// rated load, so a bin whose extreme |value| reaches it may be clipped.
-pub fn bin_saturated(b: &LoadcellBin, range6: &[f64; 6]) -> bool {
+pub(crate) fn bin_saturated(b: &LoadcellBin, range6: &[f64; 6]) -> bool {
     b.n > 0 && (0..6).any(|i| b.max[i].abs() >= range6[i] || b.min[i].abs() >= range6[i])
 }
 
@@ -214,7 +214,7 @@ pub fn reduce_run(
 /// A run already binned, reduced: plateaus, zeros, tare curve, geometry,
 /// inventory and warnings. [`reduce_run`] calls it after reading the files;
 /// the live console (docs/contracts.md §7) calls it on the bins recorded so far.
-pub fn reduce_binned(read: ReadRun, ctx: &RunContext) -> anyhow::Result<RunReduction> {
+pub(crate) fn reduce_binned(read: ReadRun, ctx: &RunContext) -> anyhow::Result<RunReduction> {
     let ReadRun { meta, loadcell: lc, tunnel: tn, events } = read;
     let at = RunRef::new(&meta.run_id);
     let mut warnings = Vec::new();

@@ -20,14 +20,14 @@ use super::campaign::ReduceOptions;
 use super::warning::{NotARun, Warning};
 
 /// The run folders of a campaign, sorted by name.
-pub fn find_runs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+pub(crate) fn find_runs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(find_runs_explained(dir)?.0)
 }
 
 /// The run folders of a campaign, sorted by name, and a warning for each
 /// other sub-folder (one without a `run.toml`, or whose `run.toml` is not a
 /// regular file), naming it: a run that is not reduced is never silent.
-pub fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<Warning>)> {
+pub(crate) fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<Warning>)> {
     if let Some(runs) = crate::archive::run_dirs(dir)? {
         return Ok((runs, Vec::new())); // a Parquet archive: `<archive>/<run_id>` per run
     }
@@ -66,7 +66,11 @@ pub fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<Warn
 /// calibration file (run.toml `calibration`, looked up as written, then
 /// beside the run and in the campaign folder) when it can be read, else the
 /// tunnel file's `loadcell_range_*`. The second value says which.
-pub fn loadcell_range(meta: &RunMeta, run_dir: &Path, tunnel: &TunnelConfig) -> ([f64; 6], Option<PathBuf>) {
+pub(super) fn loadcell_range(
+    meta: &RunMeta,
+    run_dir: &Path,
+    tunnel: &TunnelConfig,
+) -> ([f64; 6], Option<PathBuf>) {
     if let Some(cal) = &meta.calibration {
         let p = Path::new(cal);
         let mut candidates = vec![p.to_path_buf(), run_dir.join(p)];
@@ -88,7 +92,7 @@ pub fn loadcell_range(meta: &RunMeta, run_dir: &Path, tunnel: &TunnelConfig) -> 
 }
 
 /// Campaign-level configuration: tunnel, where it came from, and model catalogue.
-pub fn campaign_config(
+pub(crate) fn campaign_config(
     dir: &Path,
     opts: &ReduceOptions,
 ) -> anyhow::Result<(TunnelConfig, String, ModelCatalogue)> {

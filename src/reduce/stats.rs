@@ -19,15 +19,15 @@
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Batch lengths tried, in bins.
-pub const BATCH_CANDIDATES: [usize; 9] = [1, 2, 5, 10, 20, 30, 50, 70, 100];
+pub(crate) const BATCH_CANDIDATES: [usize; 9] = [1, 2, 5, 10, 20, 30, 50, 70, 100];
 /// Fewest batches a standard error is computed from.
-pub const MIN_BATCHES: usize = 10;
+pub(crate) const MIN_BATCHES: usize = 10;
 /// Largest lag-1 autocorrelation of batch means accepted.
-pub const MAX_LAG1: f64 = 0.2;
+pub(crate) const MAX_LAG1: f64 = 0.2;
 
 /// Group per-bin means (with their sample counts as weights) into batches of `m` bins.
 /// Empty bins (weight 0) contribute nothing; a batch with no samples is dropped.
-pub fn batches(values: &[f64], weights: &[f64], m: usize) -> Vec<(f64, f64)> {
+pub(crate) fn batches(values: &[f64], weights: &[f64], m: usize) -> Vec<(f64, f64)> {
     values
         .chunks(m)
         .zip(weights.chunks(m))
@@ -43,7 +43,7 @@ pub fn batches(values: &[f64], weights: &[f64], m: usize) -> Vec<(f64, f64)> {
 }
 
 /// Mean and sample variance of `x`.
-pub fn mean_var(x: &[f64]) -> (f64, f64) {
+pub(crate) fn mean_var(x: &[f64]) -> (f64, f64) {
     let n = x.len() as f64;
     let m = x.iter().sum::<f64>() / n;
     let v = if x.len() > 1 { x.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / (n - 1.0) } else { f64::NAN };
@@ -51,7 +51,7 @@ pub fn mean_var(x: &[f64]) -> (f64, f64) {
 }
 
 /// Lag-1 autocorrelation of `x` (0 for fewer than 3 values or no spread).
-pub fn lag1_autocorrelation(x: &[f64]) -> f64 {
+pub(crate) fn lag1_autocorrelation(x: &[f64]) -> f64 {
     if x.len() < 3 {
         return 0.0;
     }
@@ -66,7 +66,7 @@ pub fn lag1_autocorrelation(x: &[f64]) -> f64 {
 
 /// The standard error of a mean by batch means.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct BatchEstimate {
+pub(crate) struct BatchEstimate {
     /// Bins per batch.
     pub batch_bins: usize,
     /// Batches used.
@@ -80,7 +80,7 @@ pub struct BatchEstimate {
 }
 
 /// Standard error of the weighted mean of per-bin values by batches of `m` bins.
-pub fn batch_estimate(values: &[f64], weights: &[f64], m: usize) -> BatchEstimate {
+pub(crate) fn batch_estimate(values: &[f64], weights: &[f64], m: usize) -> BatchEstimate {
     let b = batches(values, weights, m);
     let x: Vec<f64> = b.iter().map(|(v, _)| *v).collect();
     let (_, var) = mean_var(&x);
@@ -97,7 +97,7 @@ pub fn batch_estimate(values: &[f64], weights: &[f64], m: usize) -> BatchEstimat
 /// means are nearly uncorrelated with at least [`MIN_BATCHES`] batches; failing
 /// that, the candidate with the least autocorrelation (the longest batches
 /// still giving 3 or more).
-pub fn choose_batch(values: &[f64], weights: &[f64]) -> usize {
+pub(crate) fn choose_batch(values: &[f64], weights: &[f64]) -> usize {
     choose_batch_by(|m| {
         let est = batch_estimate(values, weights, m);
         (est.n_batches, est.lag1)
@@ -111,7 +111,7 @@ pub fn choose_batch(values: &[f64], weights: &[f64]) -> usize {
 /// §9.5.3) for any series: `batches_of(m)` gives the number of batches of
 /// `m` bins and the lag-1 autocorrelation of their means. A point's
 /// coefficients use it on the coefficient formed batch by batch.
-pub fn choose_batch_by(mut batches_of: impl FnMut(usize) -> (usize, f64)) -> usize {
+pub(crate) fn choose_batch_by(mut batches_of: impl FnMut(usize) -> (usize, f64)) -> usize {
     let mut best: Option<(f64, usize)> = None;
     for &m in &BATCH_CANDIDATES {
         let (n_batches, lag1) = batches_of(m);
@@ -131,13 +131,13 @@ pub fn choose_batch_by(mut batches_of: impl FnMut(usize) -> (usize, f64)) -> usi
 /// Sample variance of `n` values from their sum and sum of squares, as a
 /// bin keeps them: s² = (Σx²/n − x̄²)·n/(n − 1) (GUM, JCGM 100:2008, eq. 4),
 /// never negative (rounding of the one-pass form).
-pub fn variance_from_sums(n: f64, sum: f64, sum_sq: f64) -> f64 {
+pub(crate) fn variance_from_sums(n: f64, sum: f64, sum_sq: f64) -> f64 {
     let m = sum / n;
     ((sum_sq / n - m * m) * n / (n - 1.0)).max(0.0)
 }
 
 /// Student's t for 95 % two-sided coverage at `dof` degrees of freedom (1.96 when infinite).
-pub fn t95(dof: f64) -> f64 {
+pub(crate) fn t95(dof: f64) -> f64 {
     if !dof.is_finite() || dof > 1e6 {
         return 1.959_963_984_540_054;
     }
@@ -146,7 +146,7 @@ pub fn t95(dof: f64) -> f64 {
 
 /// Welch–Satterthwaite effective degrees of freedom of a sum of independent
 /// standard uncertainties `u_i` with `dof_i` (∞ for Type B components).
-pub fn welch_satterthwaite(components: &[(f64, f64)]) -> f64 {
+pub(crate) fn welch_satterthwaite(components: &[(f64, f64)]) -> f64 {
     let uc2: f64 = components.iter().map(|(u, _)| u * u).sum();
     let den: f64 =
         components.iter().filter(|(_, d)| d.is_finite() && *d > 0.0).map(|(u, d)| u.powi(4) / d).sum();
@@ -156,7 +156,7 @@ pub fn welch_satterthwaite(components: &[(f64, f64)]) -> f64 {
 /// Standard uncertainty of a rectangular distribution of full width `r`
 /// (a digital resolution step): r / (2√3) = r/√12 (GUM, JCGM 100:2008,
 /// 4.3.7 and F.2.2.1). The one formula for the reduction and the planner.
-pub fn resolution_u(r: f64) -> f64 {
+pub(crate) fn resolution_u(r: f64) -> f64 {
     r / (2.0 * 3f64.sqrt())
 }
 
@@ -166,7 +166,7 @@ pub fn resolution_u(r: f64) -> f64 {
 /// (Widrow & Kollár, *Quantization Noise*, 2008, ch. 5, the first term of the
 /// characteristic-function series). With no noise it is the resolution's
 /// rectangular r/(2√3); with σ ≳ r/2 it vanishes.
-pub fn quantisation_u(r: f64, sigma: f64) -> f64 {
+pub(crate) fn quantisation_u(r: f64, sigma: f64) -> f64 {
     let x = sigma / r;
     resolution_u(r) * (-2.0 * std::f64::consts::PI.powi(2) * x * x).exp()
 }

@@ -13,7 +13,7 @@
 /// How far (relative) beyond the tare's end points a model point still counts
 /// as inside its range: set-points repeat to about this, so the model's and
 /// the tare's top point at the same set-point differ by this much either way.
-pub const RANGE_TOL: f64 = 0.01;
+pub(crate) const RANGE_TOL: f64 = 0.01;
 
 /// One reduced point of a tare run.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]

@@ -10,11 +10,11 @@ use crate::correlations::SphereCorrelation;
 use crate::reduce::PointResult;
 
 /// Characteristic length of the full-scale Mars Tumbleweed rover, m (thesis §1, Table 3.1).
-pub const MARS_ROVER_DIAMETER_M: f64 = 6.0;
+pub(super) const MARS_ROVER_DIAMETER_M: f64 = 6.0;
 
 /// The wind speed at which a body of diameter `length_m` in `atm` meets the
 /// Reynolds number `re`: eq. 3.1, Re = ρ v d / μ, solved for v.
-pub fn equivalent_speed_ms(re: f64, atm: &Atmosphere, length_m: f64) -> f64 {
+pub(super) fn equivalent_speed_ms(re: f64, atm: &Atmosphere, length_m: f64) -> f64 {
     re * atm.mu_pas / (atm.rho_kgm3 * length_m)
 }
 
@@ -71,14 +71,14 @@ pub fn deviation(points: &[&PointResult], corr: &SphereCorrelation) -> Option<De
 }
 
 /// `x` with an explicit sign and `dec` decimals, never "-0.0".
-pub fn signed(x: f64, dec: usize) -> String {
+pub(super) fn signed(x: f64, dec: usize) -> String {
     let k = 10f64.powi(dec as i32);
     let r = (x * k).round() / k + 0.0;
     format!("{r:+.dec$}")
 }
 
 /// A model's name as an engineer writes it in a caption.
-pub fn display_name(model: &str) -> String {
+pub(super) fn display_name(model: &str) -> String {
     match model {
         "sphere" => "Sphere".into(),
         "box-kite" => "Box Kite".into(),
@@ -91,7 +91,7 @@ pub fn display_name(model: &str) -> String {
 }
 
 /// A file-name-safe form of a name taken from a run (ids may be `.` or `..`).
-pub fn file_stem(name: &str) -> String {
+pub(super) fn file_stem(name: &str) -> String {
     let s: String = name
         .chars()
         .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })

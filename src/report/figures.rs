@@ -40,8 +40,7 @@ mod coefficients;
 mod runs;
 
 use chart::*;
-pub use chart::{MARKER_R_PX, attitude_text};
-pub use coefficients::dodge;
+pub(super) use chart::{MARKER_R_PX, attitude_text};
 use coefficients::*;
 use runs::*;
 
@@ -148,7 +147,7 @@ thread_local! {
 
 /// Half the width of an error bar's caps, px: wider than any marker, so a
 /// bar is visible however small its uncertainty.
-pub const CAP_HALF_PX: i32 = 12;
+pub(super) const CAP_HALF_PX: i32 = 12;
 
 /// A figure written to disk.
 #[derive(Debug, Clone)]

@@ -40,7 +40,7 @@ pub struct FullScaleChoice {
 }
 
 /// The axis a body in a schedule asks for (thesis Table 3.1 air of its planet).
-pub fn from_body(b: FullScaleBody) -> FullScale {
+pub(super) fn from_body(b: FullScaleBody) -> FullScale {
     FullScale::Body { planet: b.planet.key(), atm: b.planet.table_3_1(), diameter_m: b.length_m }
 }
 
@@ -57,7 +57,7 @@ fn schedule_path(run: &RunReduction) -> Option<PathBuf> {
 /// The full-scale body each run's schedule names, by `campaign/run`. A
 /// schedule that cannot be read names none (`wtdaq reduce` already warns
 /// about it).
-pub fn bodies_of_runs(runs: &[RunReduction]) -> Vec<(String, FullScaleBody)> {
+pub(super) fn bodies_of_runs(runs: &[RunReduction]) -> Vec<(String, FullScaleBody)> {
     runs.iter()
         .filter_map(|r| {
             let path = schedule_path(r)?;

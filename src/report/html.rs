@@ -55,16 +55,6 @@ fn inline_svg(f: &FigureFile) -> &str {
     s.find("<svg").map_or(s.as_str(), |i| &s[i..])
 }
 
-/// The report page.
-pub fn render(res: &CampaignResult, figs: &[FigureFile]) -> String {
-    render_with(res, figs, None)
-}
-
-/// The report page, naming a model catalogue given on the command line.
-pub fn render_with(res: &CampaignResult, figs: &[FigureFile], models_override: Option<&str>) -> String {
-    render_full(res, figs, models_override, &[], FullScale::default())
-}
-
 /// Shown path of an input file: relative to its campaign's folder, and
 /// prefixed with the campaign's name when there are several.
 fn shown_input(res: &CampaignResult, path: &std::path::Path) -> String {
@@ -142,7 +132,7 @@ fn provenance(res: &CampaignResult, models_override: Option<&str>, refs: &[Refer
 }
 
 /// The report page with published data and a full-scale axis.
-pub fn render_full(
+pub(super) fn render_full(
     res: &CampaignResult,
     figs: &[FigureFile],
     models_override: Option<&str>,

@@ -218,7 +218,7 @@ pub(crate) mod tests_support {
     use crate::reduce::{PointResult, TareStatus};
 
     /// A point with every field zero, for unit tests that set a few.
-    pub fn blank_point() -> PointResult {
+    pub(crate) fn blank_point() -> PointResult {
         PointResult {
             campaign: String::new(),
             model: String::new(),

@@ -66,7 +66,7 @@ impl Reference {
 /// The published data sets shipped in `calibration/reference/` (compiled
 /// in, so the demo needs no file beside the binary): Roos & Willmarth
 /// (1971), sphere and flat-disc drag, CC-BY-4.0.
-pub const BUILTIN: [(&str, &str); 2] = [
+pub(crate) const BUILTIN: [(&str, &str); 2] = [
     (
         "calibration/reference/roos-willmarth-1971-sphere.csv",
         include_str!("../../calibration/reference/roos-willmarth-1971-sphere.csv"),
@@ -78,7 +78,7 @@ pub const BUILTIN: [(&str, &str); 2] = [
 ];
 
 /// The shipped data sets, parsed.
-pub fn builtin() -> anyhow::Result<Vec<Reference>> {
+pub(crate) fn builtin() -> anyhow::Result<Vec<Reference>> {
     BUILTIN.iter().map(|(p, t)| parse(t.as_bytes(), Path::new(p))).collect()
 }
 
@@ -111,7 +111,7 @@ fn split_comments(text: &str) -> (Vec<&str>, String) {
 }
 
 /// Parse a reference file's bytes; `path` names it in errors.
-pub fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
+pub(crate) fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
     let shown = path.display();
     let Ok(text) = std::str::from_utf8(bytes) else {
         bail!("{shown}: not a text file (expected a UTF-8 CSV table with columns re and cd)");

@@ -13,31 +13,31 @@ use std::sync::Once;
 use plotters::style::{FontFamily, FontStyle, RGBColor, TextStyle};
 
 /// Figure width, px.
-pub const WIDTH: u32 = 1600;
+pub(super) const WIDTH: u32 = 1600;
 /// Figure height, px.
-pub const HEIGHT: u32 = 1000;
+pub(super) const HEIGHT: u32 = 1000;
 /// Height of a run diagnostic (two panels), px.
-pub const DIAG_HEIGHT: u32 = 1300;
+pub(super) const DIAG_HEIGHT: u32 = 1300;
 /// Title size, px.
-pub const TITLE_PX: f64 = 40.0;
+pub(super) const TITLE_PX: f64 = 40.0;
 /// Axis description size, px.
-pub const LABEL_PX: f64 = 32.0;
+pub(super) const LABEL_PX: f64 = 32.0;
 /// Tick label size, px.
-pub const TICK_PX: f64 = 28.0;
+pub(super) const TICK_PX: f64 = 28.0;
 /// Legend and annotation size, px.
-pub const LEGEND_PX: f64 = 28.0;
+pub(super) const LEGEND_PX: f64 = 28.0;
 /// Outer margin, px.
-pub const MARGIN: u32 = 24;
+pub(super) const MARGIN: u32 = 24;
 /// Marker radius, px.
-pub const MARKER: i32 = 10;
+pub(super) const MARKER: i32 = 10;
 /// Line width of data lines, px.
-pub const LINE_W: u32 = 3;
+pub(super) const LINE_W: u32 = 3;
 
 /// The font family every figure uses.
-pub const FAMILY: FontFamily<'static> = FontFamily::SansSerif;
+pub(super) const FAMILY: FontFamily<'static> = FontFamily::SansSerif;
 
 /// Series colours (Okabe–Ito, distinguishable by colour-blind readers and in grey).
-pub const PALETTE: [RGBColor; 7] = [
+pub(super) const PALETTE: [RGBColor; 7] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
     RGBColor(0, 158, 115),
@@ -48,29 +48,29 @@ pub const PALETTE: [RGBColor; 7] = [
 ];
 
 /// Colour of the i-th series.
-pub fn colour(i: usize) -> RGBColor {
+pub(super) fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
 /// Shading of a steady point window.
-pub const SHADE_POINT: RGBColor = RGBColor(0, 158, 115);
+pub(super) const SHADE_POINT: RGBColor = RGBColor(0, 158, 115);
 /// Shading of a wind-off (zero) window.
-pub const SHADE_ZERO: RGBColor = RGBColor(86, 180, 233);
+pub(super) const SHADE_ZERO: RGBColor = RGBColor(86, 180, 233);
 /// Shading of a steady hold below the minimum q.
-pub const SHADE_LOW: RGBColor = RGBColor(150, 150, 150);
+pub(super) const SHADE_LOW: RGBColor = RGBColor(150, 150, 150);
 /// Gaps in the recording.
-pub const GAP: RGBColor = RGBColor(200, 0, 0);
+pub(super) const GAP: RGBColor = RGBColor(200, 0, 0);
 /// Recorded events.
-pub const EVENT: RGBColor = RGBColor(110, 110, 110);
+pub(super) const EVENT: RGBColor = RGBColor(110, 110, 110);
 /// Published reference data (open markers): dark grey, then a dark red-purple.
-pub const REFERENCE: [RGBColor; 2] = [RGBColor(60, 60, 60), RGBColor(120, 40, 90)];
+pub(super) const REFERENCE: [RGBColor; 2] = [RGBColor(60, 60, 60), RGBColor(120, 40, 90)];
 /// Grid lines.
-pub const GRID: RGBColor = RGBColor(225, 225, 225);
+pub(super) const GRID: RGBColor = RGBColor(225, 225, 225);
 
 static FONTS: Once = Once::new();
 
 /// Register the embedded font with plotters (idempotent, thread-safe).
-pub fn register_fonts() {
+pub(super) fn register_fonts() {
     FONTS.call_once(|| {
         for (style, bytes) in [
             (FontStyle::Normal, dejavu::sans::regular()),
@@ -85,7 +85,7 @@ pub fn register_fonts() {
 }
 
 /// The font's bytes for a plotters style (for the SVG outlines).
-pub fn font_bytes(style: FontStyle) -> &'static [u8] {
+pub(super) fn font_bytes(style: FontStyle) -> &'static [u8] {
     match style {
         FontStyle::Bold => dejavu::sans::bold(),
         FontStyle::Oblique | FontStyle::Italic => dejavu::sans::oblique(),
@@ -94,11 +94,11 @@ pub fn font_bytes(style: FontStyle) -> &'static [u8] {
 }
 
 /// Text at `px`.
-pub fn text(px: f64) -> TextStyle<'static> {
+pub(super) fn text(px: f64) -> TextStyle<'static> {
     TextStyle::from((FAMILY, px))
 }
 
 /// Title text.
-pub fn title() -> TextStyle<'static> {
+pub(super) fn title() -> TextStyle<'static> {
     TextStyle::from((FAMILY, TITLE_PX, FontStyle::Bold))
 }

@@ -44,7 +44,7 @@ fn face_index(s: FontStyle) -> usize {
 
 /// The glyph definitions and placed text of one figure.
 #[derive(Debug, Default)]
-pub struct GlyphSink {
+pub(super) struct GlyphSink {
     prefix: String,
     ids: HashMap<(usize, GlyphId), String>,
     defs: String,
@@ -53,7 +53,7 @@ pub struct GlyphSink {
 
 impl GlyphSink {
     /// A sink whose element ids start with `prefix` (unique per figure).
-    pub fn new(prefix: &str) -> GlyphSink {
+    pub(super) fn new(prefix: &str) -> GlyphSink {
         GlyphSink { prefix: prefix.to_owned(), ..GlyphSink::default() }
     }
 
@@ -107,7 +107,7 @@ impl GlyphSink {
     }
 
     /// Put the definitions and text into a finished SVG document (before `</svg>`).
-    pub fn finish(self, mut svg: String) -> String {
+    pub(super) fn finish(self, mut svg: String) -> String {
         let tail = svg.rfind("</svg>").unwrap_or(svg.len());
         let insert = format!("<defs>\n{}</defs>\n{}", self.defs, self.body);
         svg.insert_str(tail, &insert);
@@ -120,7 +120,7 @@ fn svg_colour(c: BackendColor) -> String {
 }
 
 /// An SVG backend that writes text as outlines into a [`GlyphSink`].
-pub struct OutlineSvg<'a> {
+pub(super) struct OutlineSvg<'a> {
     inner: SVGBackend<'a>,
     sink: &'a std::cell::RefCell<GlyphSink>,
 }
@@ -128,7 +128,11 @@ pub struct OutlineSvg<'a> {
 impl<'a> OutlineSvg<'a> {
     /// Draw into `buf` (a complete SVG document once the backend is dropped);
     /// the text goes into `sink`, to be merged with [`GlyphSink::finish`].
-    pub fn new(buf: &'a mut String, size: (u32, u32), sink: &'a std::cell::RefCell<GlyphSink>) -> Self {
+    pub(super) fn new(
+        buf: &'a mut String,
+        size: (u32, u32),
+        sink: &'a std::cell::RefCell<GlyphSink>,
+    ) -> Self {
         OutlineSvg { inner: SVGBackend::with_string(buf, size), sink }
     }
 }

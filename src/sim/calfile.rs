@@ -14,9 +14,6 @@ use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, BytesText, Event};
 
 use super::loadcell::{RANGE, SimCal};
 
-/// Path of the committed calibration file, relative to the repository root.
-pub const COMMITTED_PATH: &str = "calibration/sim-gamma-si-130-10.cal";
-
 /// The `values` attribute of one axis row, ATI style: five decimals, padded.
 fn values_attr(row: &[f64; 6]) -> String {
     let mut s = String::from(" ");

@@ -56,7 +56,7 @@ impl Faults {
 
 /// The tally of one stream (shared with the handle; atomics, no locks).
 #[derive(Debug, Default)]
-pub struct FaultTally {
+pub(super) struct FaultTally {
     pub samples_sent: AtomicU64,
     pub samples_dropped: AtomicU64,
     pub units_dropped: AtomicU64,
@@ -94,7 +94,7 @@ impl FaultTally {
     }
 
     /// A snapshot.
-    pub fn counts(&self) -> FaultCounts {
+    pub(super) fn counts(&self) -> FaultCounts {
         let g = |a: &AtomicU64| a.load(Ordering::Relaxed);
         FaultCounts {
             samples_sent: g(&self.samples_sent),
@@ -111,7 +111,7 @@ impl FaultTally {
 
 /// The fate of one frame / line / record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Fate {
+pub(super) enum Fate {
     Send,
     Drop,
     Corrupt,
@@ -119,18 +119,18 @@ pub enum Fate {
 
 /// Decides fates with its own seeded generator and keeps the tally.
 #[derive(Debug)]
-pub struct Injector {
+pub(super) struct Injector {
     pub faults: Faults,
     rng: Rng,
 }
 
 impl Injector {
-    pub fn new(faults: Faults, seed: u64) -> Injector {
+    pub(super) fn new(faults: Faults, seed: u64) -> Injector {
         Injector { faults, rng: Rng::derive(seed, 0x6661_756c) }
     }
 
     /// The fate of the next unit of `samples` samples, tallied.
-    pub fn fate(&mut self, samples: u64, tally: &FaultTally) -> Fate {
+    pub(super) fn fate(&mut self, samples: u64, tally: &FaultTally) -> Fate {
         let u = self.rng.uniform();
         if u < self.faults.drop_rate {
             FaultTally::add(&tally.units_dropped, 1);

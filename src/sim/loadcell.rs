@@ -36,15 +36,17 @@ use crate::units;
 /// Nominal load-cell sample rate, Hz (thesis §3.1.8).
 pub const LOADCELL_RATE_HZ: f64 = 10_000.0;
 /// Full scale of the gauge converter, ±V (ATI DAQ `OutputRange="20"`, bipolar).
-pub const ADC_RANGE_V: f64 = 10.0;
+pub(super) const ADC_RANGE_V: f64 = 10.0;
 /// Converter step: 16 bits over ±10 V.
-pub const ADC_STEP_V: f64 = 2.0 * ADC_RANGE_V / 65_536.0;
-/// Resolution of the Gamma SI-130-10, N and N·m (thesis Table 3.2).
-pub const RESOLUTION: [f64; 6] = [1.0 / 40.0, 1.0 / 40.0, 1.0 / 20.0, 1.0 / 800.0, 1.0 / 800.0, 1.0 / 800.0];
+pub(super) const ADC_STEP_V: f64 = 2.0 * ADC_RANGE_V / 65_536.0;
+/// Resolution of the Gamma SI-130-10, N and N·m (thesis Table 3.2); the
+/// unit tests check the simulated noise against it.
+#[cfg(test)]
+const RESOLUTION: [f64; 6] = [1.0 / 40.0, 1.0 / 40.0, 1.0 / 20.0, 1.0 / 800.0, 1.0 / 800.0, 1.0 / 800.0];
 /// Sensing ranges of the SI-130-10, N and N·m (thesis Table 3.2).
-pub const RANGE: [f64; 6] = [130.0, 130.0, 400.0, 10.0, 10.0, 10.0];
+pub(super) const RANGE: [f64; 6] = [130.0, 130.0, 400.0, 10.0, 10.0, 10.0];
 /// Mains frequency at NCSU, Hz.
-pub const MAINS_HZ: f64 = 60.0;
+pub(super) const MAINS_HZ: f64 = 60.0;
 
 /// The synthetic calibration of an SI-130-10-like Gamma: ATI's `Axis values`
 /// (5 decimals, as ATI prints them) and `scale` per axis. The gauge-to-F/T
@@ -64,15 +66,15 @@ pub const MAINS_HZ: f64 = 60.0;
 /// With 1 mV of gauge noise this gives about one resolution step of F/T noise
 /// (21 mN in Fx, 46 mN in Fz, 1.1 mN·m in Tx), and full-scale loads stay
 /// inside the ±10 V converter (both tested).
-pub struct SimCal;
+pub(super) struct SimCal;
 
 impl SimCal {
     /// Serial number written to the file.
-    pub const SERIAL: &'static str = "SIM13010";
+    pub(super) const SERIAL: &'static str = "SIM13010";
     /// Axis names.
-    pub const AXES: [&'static str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
+    pub(super) const AXES: [&'static str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
     /// ATI `values` of each axis row (the recipe above; a test rebuilds them).
-    pub const VALUES: [[f64; 6]; 6] = [
+    pub(super) const VALUES: [[f64; 6]; 6] = [
         [0.82928, 0.38319, -0.82589, -66.20843, 0.82243, 66.21571],
         [0.59917, 75.31510, -0.60523, -37.32046, 0.61125, -38.67413],
         [37.75532, -0.38588, 38.24126, 0.38801, 37.76217, -0.39012],
@@ -81,22 +83,22 @@ impl SimCal {
         [0.42463, -36.86841, -0.42347, -37.13534, 0.42227, -36.86093],
     ];
     /// ATI `scale` of each axis.
-    pub const SCALE: [f64; 6] = [4.4, 4.4, 1.4, 85.0, 85.0, 82.0];
+    pub(super) const SCALE: [f64; 6] = [4.4, 4.4, 1.4, 85.0, 85.0, 82.0];
 
     /// The gauge-to-F/T matrix C (N, N·m per V): values / scale (docs/contracts.md §4,
     /// identity tool transform).
-    pub fn matrix() -> Matrix6<f64> {
+    pub(super) fn matrix() -> Matrix6<f64> {
         Matrix6::from_fn(|i, j| Self::VALUES[i][j] / Self::SCALE[i])
     }
 
     /// C⁻¹: F/T to gauge volts.
-    pub fn inverse() -> Matrix6<f64> {
+    pub(super) fn inverse() -> Matrix6<f64> {
         Self::matrix().try_inverse().expect("the synthetic calibration matrix is invertible")
     }
 }
 
 /// Round to the nearest multiple of `step`.
-pub fn quantise(x: f64, step: f64) -> f64 {
+pub(super) fn quantise(x: f64, step: f64) -> f64 {
     (x / step).round() * step
 }
 

@@ -22,7 +22,7 @@ use crate::units;
 
 use super::rng::Rng;
 /// The tunnel's reported channels (docs/contracts.md §2.4, thesis §3.1.8).
-pub use crate::protocol::tunnel_text::TunnelChannels;
+pub(super) use crate::protocol::tunnel_text::TunnelChannels;
 
 /// Nominal rate of the tunnel stream, Hz (thesis §3.1.8).
 pub const TUNNEL_RATE_HZ: f64 = 1000.0;
@@ -107,7 +107,7 @@ impl SimSchedule {
 
 /// First-order response of q to a step in its set-point (no overshoot):
 /// q(t) = s + (q₀ − s) e^(−t/τ).
-pub fn first_order(q0: f64, target: f64, dt_s: f64, tau_s: f64) -> f64 {
+pub(super) fn first_order(q0: f64, target: f64, dt_s: f64, tau_s: f64) -> f64 {
     target + (q0 - target) * (-dt_s / tau_s).exp()
 }
 

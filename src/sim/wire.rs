@@ -6,7 +6,7 @@
 //! line does in transit. The servers that send them are in [`super::rig`].
 
 /// F/T in N and N·m to counts.
-pub fn to_counts(ft: &[f64; 6], cpf: f64, cpt: f64) -> [i32; 6] {
+pub(super) fn to_counts(ft: &[f64; 6], cpf: f64, cpt: f64) -> [i32; 6] {
     std::array::from_fn(|i| {
         let c = if i < 3 { cpf } else { cpt };
         (ft[i] * c).round().clamp(i32::MIN as f64, i32::MAX as f64) as i32
@@ -15,7 +15,7 @@ pub fn to_counts(ft: &[f64; 6], cpf: f64, cpt: f64) -> [i32; 6] {
 
 /// Corrupt a text line in transit: one digit of the line's middle changes,
 /// so a checksum no longer matches. The line ending is kept.
-pub fn corrupt_digit(line: &str) -> String {
+pub(super) fn corrupt_digit(line: &str) -> String {
     let mut b = line.as_bytes().to_vec();
     let mid = b.len() / 2;
     if let Some(i) = (mid..b.len()).chain(0..mid).find(|&i| b[i].is_ascii_digit()) {
@@ -26,7 +26,7 @@ pub fn corrupt_digit(line: &str) -> String {
 
 /// Garble a text line that has no checksum so that it no longer parses: a
 /// field becomes `#?` (a burst of line noise).
-pub fn garble_line(line: &str) -> String {
+pub(super) fn garble_line(line: &str) -> String {
     let end = line.trim_end_matches(['\r', '\n']);
     let ending = &line[end.len()..];
     match end.rfind(',') {
@@ -36,7 +36,7 @@ pub fn garble_line(line: &str) -> String {
 }
 
 /// Corrupt a gauge frame in transit: flip one payload bit, CRC unchanged.
-pub fn corrupt_frame(frame: &mut [u8]) {
+pub(super) fn corrupt_frame(frame: &mut [u8]) {
     let i = 10 + (frame.len() - 12) / 2;
     frame[i] ^= 0x10;
 }

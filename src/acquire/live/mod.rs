@@ -51,8 +51,9 @@ use crate::reduce::campaign::{
 use crate::reduce::tare::TareCurve;
 use crate::units;
 
-pub use schedule::{at_setpoint, planned_vs_taken, schedule_warnings, setpoints_without_point};
-pub use server::{LiveServer, serve};
+pub use schedule::planned_vs_taken;
+pub(crate) use schedule::setpoints_without_point;
+pub(crate) use server::{LiveServer, serve};
 
 use schedule::{setpoints_without, steady_of};
 
@@ -60,27 +61,27 @@ use schedule::{setpoints_without, steady_of};
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8750";
 
 /// A stream that has delivered nothing for this long is shown disconnected.
-pub const STALE_S: f64 = 1.0;
+pub(crate) const STALE_S: f64 = 1.0;
 
 /// Events kept for the console's log tail.
-pub const EVENT_TAIL: usize = 50;
+pub(crate) const EVENT_TAIL: usize = 50;
 
 /// q must be steady this long before it counts as steady, s.
-pub const STEADY_MIN_S: f64 = 1.0;
+pub(crate) const STEADY_MIN_S: f64 = 1.0;
 
 /// Load as % of range that turns the bar amber.
-pub const WARN_PCT: f64 = 80.0;
+pub(crate) const WARN_PCT: f64 = 80.0;
 
 /// The run's own copy of its calibration file (docs/contracts.md §8).
-pub const CALIBRATION_COPY: &str = "calibration.cal";
+pub(crate) const CALIBRATION_COPY: &str = "calibration.cal";
 
 /// The run's own copy of its schedule (docs/contracts.md §8).
-pub const SCHEDULE_COPY: &str = "schedule.toml";
+pub(crate) const SCHEDULE_COPY: &str = "schedule.toml";
 
 /// Copy the calibration and the schedule a run was recorded with into its
 /// folder, so it can be reduced again without them (a `sim:` calibration
 /// is a temporary file). Refuses to overwrite anything.
-pub fn keep_inputs(
+pub(crate) fn keep_inputs(
     run_dir: &Path,
     calibration: Option<&Path>,
     schedule: Option<&Path>,
@@ -204,7 +205,7 @@ struct Inner {
 }
 
 /// The console's state: fed by the recorder, read by the HTTP side.
-pub struct Console {
+pub(crate) struct Console {
     setup: ConsoleSetup,
     run: Arc<RunClock>,
     stats: [Arc<StreamStats>; 2],
@@ -279,7 +280,7 @@ fn num(x: f64) -> Value {
 impl Console {
     /// A console for a run on `run`'s clock with these stream counters
     /// (load cell, tunnel).
-    pub fn new(setup: ConsoleSetup, run: Arc<RunClock>, stats: [Arc<StreamStats>; 2]) -> Arc<Console> {
+    pub(crate) fn new(setup: ConsoleSetup, run: Arc<RunClock>, stats: [Arc<StreamStats>; 2]) -> Arc<Console> {
         let spec = setup.models.get(&setup.meta.model);
         let diameter_m = setup.meta.diameter_m.or(spec.map(|s| s.diameter_m));
         let area_m2 = setup
@@ -330,7 +331,7 @@ impl Console {
     }
 
     /// Load-cell samples as recorded.
-    pub fn loadcell(&self, batch: &[LoadcellSample]) {
+    pub(crate) fn loadcell(&self, batch: &[LoadcellSample]) {
         let mut g = self.lock();
         for s in batch {
             // Binned at the time as written, so a sample falls in the bin the
@@ -350,7 +351,7 @@ impl Console {
     }
 
     /// Tunnel samples as recorded.
-    pub fn tunnel(&self, batch: &[TunnelSample]) {
+    pub(crate) fn tunnel(&self, batch: &[TunnelSample]) {
         let mut g = self.lock();
         for s in batch {
             // The values as `tunnel.csv` holds them (crate::record::PRECISION).
@@ -377,7 +378,7 @@ impl Console {
     }
 
     /// An event as recorded.
-    pub fn event(&self, t_s: f64, kind: &EventKind, detail: &str) {
+    pub(crate) fn event(&self, t_s: f64, kind: &EventKind, detail: &str) {
         let t_s = as_written(t_s, 6);
         let row = EventRow { t_s, kind: kind.clone(), detail: detail.to_owned() };
         let frame: Arc<str> = format!("event: event\ndata: {}\n\n", json!(row)).into();
@@ -392,13 +393,13 @@ impl Console {
     }
 
     /// Events the console wants written (marks, set-points), for the recorder.
-    pub fn take_pending(&self) -> Vec<(f64, EventKind, String)> {
+    pub(crate) fn take_pending(&self) -> Vec<(f64, EventKind, String)> {
         std::mem::take(&mut self.lock().pending)
     }
 
     /// An operator's mark (`start`, `end`, or empty to toggle) at the current
     /// run time; returns the event as it will be written.
-    pub fn mark(&self, kind: &str) -> Result<EventRow, String> {
+    pub(crate) fn mark(&self, kind: &str) -> Result<EventRow, String> {
         let mut g = self.lock();
         let t_s = self.now_s(&g);
         let detail = match kind.trim() {
@@ -420,12 +421,12 @@ impl Console {
     }
 
     /// The frames the SSE clients get (status objects and events, already framed).
-    pub fn subscribe(&self) -> broadcast::Receiver<Arc<str>> {
+    pub(crate) fn subscribe(&self) -> broadcast::Receiver<Arc<str>> {
         self.frames.subscribe()
     }
 
     /// Run the reduction on the bins so far and keep its points (about once a second).
-    pub fn recompute(&self) {
+    pub(crate) fn recompute(&self) {
         let (lc, tn, events) = {
             let g = self.lock();
             (g.lc.clone(), g.tn.clone(), g.events.clone())
@@ -476,7 +477,7 @@ impl Console {
     }
 
     /// The final points, after the last sample, and what became of the schedule.
-    pub fn finish(&self, url: Option<String>) -> ConsoleSummary {
+    pub(crate) fn finish(&self, url: Option<String>) -> ConsoleSummary {
         self.recompute();
         let g = self.lock();
         let without = self
@@ -494,7 +495,7 @@ impl Console {
     }
 
     /// The status object of docs/contracts.md §7; also moves the schedule on.
-    pub fn status(&self) -> Value {
+    pub(crate) fn status(&self) -> Value {
         let now = Instant::now();
         let mut g = self.lock();
         let bin_s = g.tn.bin_s;
@@ -585,7 +586,7 @@ impl Console {
 
     /// Decimated history for the whole-run charts: every `every`-th 0.1 s
     /// bin as `[t_s, q_pa, fx, fy, fz, tx, ty, tz]` (zero removed when known).
-    pub fn history(&self, every: usize) -> Value {
+    pub(crate) fn history(&self, every: usize) -> Value {
         let g = self.lock();
         let zero = g.zero.unwrap_or([0.0; 6]);
         let n = g.tn.bins.len().min(g.lc.bins.len()).saturating_sub(1);
@@ -603,7 +604,7 @@ impl Console {
     }
 
     /// Publish the status to the SSE clients.
-    pub fn publish(&self) {
+    pub(crate) fn publish(&self) {
         if self.frames.receiver_count() == 0 {
             // Still move the schedule on.
             let _ = self.status();

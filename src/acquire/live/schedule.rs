@@ -16,19 +16,19 @@ use super::{Console, ConsoleSummary, Inner, STEADY_MIN_S, num};
 use crate::config::TunnelConfig;
 use crate::plan::Schedule;
 use crate::record::EventKind;
+use crate::reduce::PointResult;
 use crate::reduce::bins::TunnelBin;
 use crate::reduce::plateau::steady_tolerance;
-use crate::reduce::{PointResult, RunReduction};
 use crate::units;
 
 /// Whether `q_pa` is at the set-point `sp_q_pa`: within the tunnel's steady
 /// tolerance, or 10 % (a tunnel is set by hand to about the planned q).
-pub fn at_setpoint(tunnel: &TunnelConfig, sp_q_pa: f64, q_pa: f64) -> bool {
+pub(crate) fn at_setpoint(tunnel: &TunnelConfig, sp_q_pa: f64, q_pa: f64) -> bool {
     (q_pa - sp_q_pa).abs() <= steady_tolerance(tunnel, sp_q_pa).max(0.1 * sp_q_pa.abs())
 }
 
 /// Which planned set-points have no point among `points` (1-based).
-pub fn setpoints_without_point(
+pub(crate) fn setpoints_without_point(
     schedule: &Schedule,
     points: &[PointResult],
     tunnel: &TunnelConfig,
@@ -45,13 +45,6 @@ pub(super) fn setpoints_without(schedule: &Schedule, q_pa: &[f64], tunnel: &Tunn
         .filter(|(_, sp)| !q_pa.iter().any(|&q| at_setpoint(tunnel, sp.q_pa, q)))
         .map(|(i, _)| i + 1)
         .collect()
-}
-
-/// `wtdaq reduce`'s warnings for a schedule-driven run (docs/contracts.md
-/// §8): one per planned set-point without a reduced point, naming the run
-/// and the set-point. `points` may hold other runs' points too.
-pub fn schedule_warnings(run: &RunReduction, points: &[PointResult], tunnel: &TunnelConfig) -> Vec<String> {
-    crate::reduce::points::schedule_warnings(run, points, tunnel).iter().map(ToString::to_string).collect()
 }
 
 /// The end-of-run comparison of a schedule-driven run: each planned

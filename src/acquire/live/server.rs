@@ -31,10 +31,10 @@ use tokio::sync::watch;
 use super::Console;
 
 /// The page, embedded in the binary.
-pub const PAGE_HTML: &str = include_str!("page.html");
+pub(super) const PAGE_HTML: &str = include_str!("page.html");
 
 /// How often the status goes to the SSE clients.
-pub const PUBLISH_EVERY: Duration = Duration::from_millis(200);
+pub(super) const PUBLISH_EVERY: Duration = Duration::from_millis(200);
 
 #[derive(Clone)]
 struct AppState {
@@ -44,11 +44,9 @@ struct AppState {
 }
 
 /// A running console server.
-pub struct LiveServer {
+pub(crate) struct LiveServer {
     /// `http://HOST:PORT/`.
     pub url: String,
-    /// The bound address.
-    pub addr: SocketAddr,
     /// The token marks need (`None` on loopback without `--live-token`).
     pub token: Option<String>,
     close: watch::Sender<bool>,
@@ -57,7 +55,7 @@ pub struct LiveServer {
 
 impl LiveServer {
     /// Stop serving: end the streams, close the listener.
-    pub async fn stop(self) {
+    pub(crate) async fn stop(self) {
         let _ = self.close.send(true);
         for t in self.tasks {
             let _ = tokio::time::timeout(Duration::from_secs(2), t).await;
@@ -71,7 +69,11 @@ fn random_token() -> String {
 
 /// Bind `addr` (`HOST:PORT`; a taken port falls back to a free one on the
 /// same host), start the publisher and serve until [`LiveServer::stop`].
-pub async fn serve(console: Arc<Console>, addr: &str, token: Option<String>) -> anyhow::Result<LiveServer> {
+pub(crate) async fn serve(
+    console: Arc<Console>,
+    addr: &str,
+    token: Option<String>,
+) -> anyhow::Result<LiveServer> {
     let want: SocketAddr = addr.parse().map_err(|_| {
         anyhow::anyhow!(
             "--live `{addr}`: expected HOST:PORT with a numeric address (e.g. 127.0.0.1:8750) or `off`"
@@ -134,7 +136,6 @@ pub async fn serve(console: Arc<Console>, addr: &str, token: Option<String>) -> 
     let host = if bound.is_ipv6() { format!("[{host}]") } else { host };
     Ok(LiveServer {
         url: format!("http://{host}:{}/", bound.port()),
-        addr: bound,
         token,
         close,
         tasks: vec![server, publisher],

@@ -42,16 +42,16 @@ mod limiter;
 mod run;
 mod sink;
 
-pub use super::uri::BiasMode;
+pub(super) use super::uri::BiasMode;
 pub use gauge::GaugeCal;
-pub use run::{StreamTask, connect_with_retry, run_stream};
-pub use sink::{BACKLOG, Sink};
+pub(super) use run::{StreamTask, connect_with_retry, run_stream};
+pub(super) use sink::Sink;
 
 use gauge::GaugeStage;
 use limiter::Limiter;
 
 /// At most this many events of one kind per second are logged one by one.
-pub const EVENTS_PER_SECOND: u32 = 20;
+pub(super) const EVENTS_PER_SECOND: u32 = 20;
 
 /// Which of the run's two streams.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -126,10 +126,10 @@ pub struct StreamCfg {
 }
 
 /// Seconds of wind-off data averaged for `bias=start`.
-pub const BIAS_SECONDS: f64 = 0.5;
+pub(super) const BIAS_SECONDS: f64 = 0.5;
 
 /// The first field of a reading that is NaN or infinite, if any.
-pub fn non_finite_field(r: &Reading) -> Option<&'static str> {
+pub(super) fn non_finite_field(r: &Reading) -> Option<&'static str> {
     const FT: [&str; 6] = ["fx", "fy", "fz", "tx", "ty", "tz"];
     const G: [&str; 6] = ["g0", "g1", "g2", "g3", "g4", "g5"];
     let bad = |v: &[f64], names: &[&'static str; 6]| v.iter().position(|x| !x.is_finite()).map(|i| names[i]);

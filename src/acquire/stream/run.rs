@@ -22,7 +22,7 @@ use crate::acquire::status::StreamStats;
 use crate::record::EventKind;
 
 /// Connect, retrying with backoff until `timeout`; the error says who did not answer and why.
-pub async fn connect_with_retry<S: Source>(
+pub(crate) async fn connect_with_retry<S: Source>(
     src: &mut S,
     timeout: Duration,
     shutdown: &mut Shutdown,
@@ -64,7 +64,7 @@ pub async fn connect_with_retry<S: Source>(
 }
 
 /// Everything one stream's task owns while it runs.
-pub struct StreamTask<S: Source> {
+pub(crate) struct StreamTask<S: Source> {
     /// The connected instrument.
     pub src: S,
     /// Its pipeline.
@@ -97,13 +97,13 @@ enum Reconnect {
 }
 
 /// Drive a connected source until shutdown or its end.
-pub async fn run_stream<S: Source>(task: StreamTask<S>) -> anyhow::Result<()> {
+pub(crate) async fn run_stream<S: Source>(task: StreamTask<S>) -> anyhow::Result<()> {
     task.run().await
 }
 
 impl<S: Source> StreamTask<S> {
     /// Read until shutdown, the end of a replay or a fatal error; then drain.
-    pub async fn run(mut self) -> anyhow::Result<()> {
+    pub(crate) async fn run(mut self) -> anyhow::Result<()> {
         let mut readings: Vec<Reading> = Vec::with_capacity(8192);
         let mut notes: Vec<Note> = Vec::new();
         let silence = Silence {

@@ -19,7 +19,7 @@ use crate::acquire::status::StreamStats;
 use crate::record::EventKind;
 
 /// The sending end of the recorder queue, with overrun accounting.
-pub struct Sink {
+pub(crate) struct Sink {
     tx: mpsc::Sender<Msg>,
     stats: Arc<StreamStats>,
     kind: StreamKind,
@@ -31,11 +31,16 @@ pub struct Sink {
 }
 
 /// Events held back while the queue is full, at most.
-pub const BACKLOG: usize = 10_000;
+pub(crate) const BACKLOG: usize = 10_000;
 
 impl Sink {
     /// A sink for one stream; `lossless` waits for room instead of dropping (replays).
-    pub fn new(tx: mpsc::Sender<Msg>, stats: Arc<StreamStats>, kind: StreamKind, lossless: bool) -> Sink {
+    pub(crate) fn new(
+        tx: mpsc::Sender<Msg>,
+        stats: Arc<StreamStats>,
+        kind: StreamKind,
+        lossless: bool,
+    ) -> Sink {
         Sink {
             tx,
             stats,
@@ -83,7 +88,7 @@ impl Sink {
     }
 
     /// Send what the pipeline has ready.
-    pub async fn send(&mut self, p: &mut Pipeline) {
+    pub(crate) async fn send(&mut self, p: &mut Pipeline) {
         for e in p.events.drain(..) {
             if self.backlog.len() >= BACKLOG {
                 self.events_lost += 1;
@@ -140,7 +145,7 @@ impl Sink {
     }
 
     /// At the end: wait until everything held back is in the queue.
-    pub async fn close(mut self) {
+    pub(crate) async fn close(mut self) {
         while let Some(m) = self.backlog.pop_front() {
             if self.tx.send(m).await.is_err() {
                 return;

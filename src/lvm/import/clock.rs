@@ -18,7 +18,7 @@ use crate::lvm::{FileHeader, Row, SegmentHeader};
 /// A LabVIEW `Date` (`YYYY/MM/DD`) and `Time` (`HH:MM:SS.fraction`, either
 /// decimal mark) as a time, reading the wall clock as UTC. Dates before 1970
 /// (LabVIEW writes 1903/12/31 for "none") give `None`.
-pub fn lv_datetime(date: &str, time: &str) -> Option<SystemTime> {
+pub(crate) fn lv_datetime(date: &str, time: &str) -> Option<SystemTime> {
     let d: Vec<u32> = date.trim().split(['/', '-']).map(|p| p.parse().ok()).collect::<Option<_>>()?;
     let [y, mo, da] = d.as_slice() else { return None };
     let time = time.trim().replace(',', ".");
@@ -88,7 +88,7 @@ pub(super) struct SegmentClock<'a> {
 
 impl<'a> SegmentClock<'a> {
     /// The clock of segment `seg` (number `this`), timed by channel `ch`.
-    pub fn new(seg: &'a SegmentHeader, this: usize, ch: usize) -> Self {
+    pub(super) fn new(seg: &'a SegmentHeader, this: usize, ch: usize) -> Self {
         SegmentClock { seg, this, ch, start_hdr: header_start(seg, ch), offset: None }
     }
 }
@@ -113,7 +113,7 @@ pub(super) struct TimeBase {
 impl TimeBase {
     /// The time base of a file with header `file`; `run_started_at` is the
     /// existing run's start (RFC 3339), used if the options align.
-    pub fn new(cx: &Cx, file: FileHeader, run_started_at: Option<&str>) -> TimeBase {
+    pub(super) fn new(cx: &Cx, file: FileHeader, run_started_at: Option<&str>) -> TimeBase {
         let run_start = run_started_at
             .filter(|_| cx.opts.align)
             .and_then(|s| Some((humantime::parse_rfc3339_weak(s).ok()?, s.to_owned())));
@@ -129,7 +129,7 @@ impl TimeBase {
     }
 
     /// `t_s` of `row` of the segment `sc` times.
-    pub fn t_s(&mut self, cx: &Cx, sc: &mut SegmentClock, row: &Row) -> Result<f64, ImportError> {
+    pub(super) fn t_s(&mut self, cx: &Cx, sc: &mut SegmentClock, row: &Row) -> Result<f64, ImportError> {
         let name = &sc.seg.channels[sc.ch].name;
         let Some(x) = sc.seg.x_of(sc.ch, row) else {
             return Err(cx.at(

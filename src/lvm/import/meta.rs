@@ -62,7 +62,7 @@ impl Stream {
 
 impl MetaSources<'_> {
     /// The run's meta, validated.
-    pub fn meta(mut self) -> Result<RunMeta, ImportError> {
+    pub(super) fn meta(mut self) -> Result<RunMeta, ImportError> {
         let stream = self.opts.stream;
         let mut meta = match (self.user.take(), self.prior.take()) {
             (Some(user), prior) => self.merged(user, prior)?,

@@ -47,7 +47,7 @@ pub(super) struct Lines<R> {
 
 impl<R> Lines<R> {
     /// Lines of `src`, named `path` in errors.
-    pub fn new(src: R, path: PathBuf) -> Self {
+    pub(super) fn new(src: R, path: PathBuf) -> Self {
         Lines {
             src,
             path,
@@ -60,12 +60,12 @@ impl<R> Lines<R> {
     }
 
     /// An error at `line` of this file.
-    pub fn bad(&self, line: u64, message: impl Into<String>) -> LvmError {
+    pub(super) fn bad(&self, line: u64, message: impl Into<String>) -> LvmError {
         LvmError::bad(&self.path, line, message)
     }
 
     /// Give back a line read ahead: the next [`Lines::next`] returns it.
-    pub fn push_back(&mut self, line: Line) {
+    pub(super) fn push_back(&mut self, line: Line) {
         self.pending = Some(line);
     }
 }
@@ -122,7 +122,7 @@ impl<R: BufRead> Lines<R> {
     }
 
     /// The next line outside special blocks.
-    pub fn next(&mut self) -> Result<Option<Line>, LvmError> {
+    pub(super) fn next(&mut self) -> Result<Option<Line>, LvmError> {
         loop {
             let Some(l) = self.raw_line()? else { return Ok(None) };
             if !trim(&l.text).starts_with(START_SPECIAL) {

@@ -40,7 +40,7 @@ pub(super) struct OpenSegment {
 
 impl OpenSegment {
     /// Open `seg` for its rows.
-    pub fn new(seg: SegmentHeader) -> OpenSegment {
+    pub(super) fn new(seg: SegmentHeader) -> OpenSegment {
         let counts = vec![0; seg.channels.len()];
         OpenSegment { seg, counts, rows: 0 }
     }
@@ -70,7 +70,7 @@ impl RowCx<'_> {
     }
 
     /// Read line `l` of the open segment into `row`.
-    pub fn read(&self, l: Line, open: &mut OpenSegment, row: &mut Row) -> Result<Step, LvmError> {
+    pub(super) fn read(&self, l: Line, open: &mut OpenSegment, row: &mut Row) -> Result<Step, LvmError> {
         let layout = open.seg.layout;
         let f = cells(&l.text, self.file.separator);
         let all_empty = f.iter().all(|c| trim(c).is_empty());

@@ -88,7 +88,7 @@ pub(super) struct Layout {
 
 impl Layout {
     /// The column of channel `i`'s value.
-    pub fn value_col(&self, i: usize) -> usize {
+    pub(super) fn value_col(&self, i: usize) -> usize {
         match (self.x, self.lead) {
             (XColumns::Multi, _) => 2 * i + 1,
             (_, true) => i + 1,
@@ -97,7 +97,7 @@ impl Layout {
     }
 
     /// The column of channel `i`'s X, if rows carry one.
-    pub fn x_col(&self, i: usize) -> Option<usize> {
+    pub(super) fn x_col(&self, i: usize) -> Option<usize> {
         match self.x {
             XColumns::Multi => Some(2 * i),
             XColumns::One => Some(0),
@@ -106,7 +106,7 @@ impl Layout {
     }
 
     /// The X columns of a row, in order: none, the one shared, or one per channel.
-    pub fn x_cols(&self) -> impl Iterator<Item = usize> {
+    pub(super) fn x_cols(&self) -> impl Iterator<Item = usize> {
         let (count, step) = match self.x {
             XColumns::No => (0, 0),
             XColumns::One => (1, 0),
@@ -116,7 +116,7 @@ impl Layout {
     }
 
     /// The column where the `Comment` cell begins.
-    pub fn comment_col(&self) -> usize {
+    pub(super) fn comment_col(&self) -> usize {
         if self.n == 0 { usize::from(self.lead) } else { self.value_col(self.n - 1) + 1 }
     }
 }
@@ -219,7 +219,7 @@ impl HeaderCx<'_> {
     }
 
     /// The segment header of `tags` (its heading row not yet read).
-    pub fn segment(&self, tags: Vec<Tag>) -> Result<SegmentHeader, LvmError> {
+    pub(super) fn segment(&self, tags: Vec<Tag>) -> Result<SegmentHeader, LvmError> {
         let x = self.file.x_columns;
         let n = self.channel_count(&tags)?;
         let mut channels: Vec<ChannelHeader> = (0..n).map(ChannelHeader::unnamed).collect();

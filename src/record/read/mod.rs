@@ -88,10 +88,10 @@ pub(crate) mod testfile {
     use std::path::PathBuf;
 
     /// A load-cell header in imperial units.
-    pub const HEAD: &str = "t_s,seq,fx_lbf,fy_lbf,fz_lbf,tx_lbfin,ty_lbfin,tz_lbfin\n";
+    pub(crate) const HEAD: &str = "t_s,seq,fx_lbf,fy_lbf,fz_lbf,tx_lbfin,ty_lbfin,tz_lbfin\n";
 
     /// `text` as `loadcell.csv` in a fresh temporary folder.
-    pub fn file(text: &str) -> (tempfile::TempDir, PathBuf) {
+    pub(crate) fn file(text: &str) -> (tempfile::TempDir, PathBuf) {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("loadcell.csv");
         std::fs::File::create(&p).unwrap().write_all(text.as_bytes()).unwrap();

@@ -73,7 +73,7 @@ pub(super) fn family_prefix(fams: &Families, fam: &str) -> String {
 }
 
 /// "α = 15°, β = 10°".
-pub fn attitude_text(a: f64, b: f64) -> String {
+pub(crate) fn attitude_text(a: f64, b: f64) -> String {
     format!("α = {a}°, β = {b}°")
 }
 
@@ -187,7 +187,7 @@ pub(super) fn mesh<'a, DB: DrawingBackend + 'a>(
 
 /// Marker radius of the coefficient figures, px: smaller than the error
 /// bars' caps ([`CAP_HALF_PX`]).
-pub const MARKER_R_PX: i32 = 7;
+pub(crate) const MARKER_R_PX: i32 = 7;
 
 /// Markers of shape `k` (circle, triangle, square, diamond, cross) with a
 /// legend entry; `open` draws outlines (published data), and `line` adds

@@ -90,7 +90,7 @@ pub(super) type RefDrawn = (String, Vec<(f64, f64, f64)>);
 
 /// How far series `i` of `n` is moved along x so that coincident series
 /// stand apart: a fraction of the axis span.
-pub fn dodge(i: usize, n: usize, span: f64) -> f64 {
+pub(crate) fn dodge(i: usize, n: usize, span: f64) -> f64 {
     if n <= 1 { 0.0 } else { (i as f64 - (n as f64 - 1.0) / 2.0) * 0.006 * span }
 }
 

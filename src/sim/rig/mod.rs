@@ -101,18 +101,18 @@ pub enum ClockStart {
 }
 
 /// Counts per unit of the virtual Net F/T (ATI's usual 10⁶ per N and per N·m).
-pub const NETFT_CPF: u32 = 1_000_000;
-pub const NETFT_CPT: u32 = 1_000_000;
+pub(super) const NETFT_CPF: u32 = 1_000_000;
+pub(super) const NETFT_CPT: u32 = 1_000_000;
 /// Counts per unit of the virtual F/T controller: 1 mN and 0.05 mN·m, fine
 /// enough not to bias means (see [`super::loadcell`] on double quantisation).
-pub const ATI_ASCII_CPF: u32 = 1_000;
-pub const ATI_ASCII_CPT: u32 = 20_000;
+pub(super) const ATI_ASCII_CPF: u32 = 1_000;
+pub(super) const ATI_ASCII_CPT: u32 = 20_000;
 /// Nominal baud rate named in serial URIs (a pty ignores it).
-pub const SERIAL_BAUD: u32 = 921_600;
+pub(super) const SERIAL_BAUD: u32 = 921_600;
 /// Samples per gauge frame (10 ms at 10 kHz).
-pub const FRAME_SAMPLES: u64 = 100;
+pub(super) const FRAME_SAMPLES: u64 = 100;
 /// Records per datagram in Net F/T buffered mode.
-pub const NETFT_BUFFERED_RECORDS: u64 = 40;
+pub(super) const NETFT_BUFFERED_RECORDS: u64 = 40;
 /// Host-time tick of the servers.
 const TICK: Duration = Duration::from_millis(2);
 
