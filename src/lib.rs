@@ -49,6 +49,7 @@
 // signature names can be named (so it is documented).
 #![warn(unnameable_types)]
 #![warn(unreachable_pub)]
+#![warn(missing_docs)]
 
 pub mod acquire;
 pub mod air;

@@ -5,19 +5,19 @@
 //!
 //! | file | concern |
 //! |---|---|
-//! | [`uri`] | instrument addresses (`serial://`, `tcp://`, `netft://`, `replay:`), parsed once into an [`Instrument`](uri::Instrument) |
-//! | [`netft`] | ATI Net F/T / Axia over UDP, READCALINFO over TCP |
-//! | [`bytes`] | TCP and serial transports with their decoders |
-//! | [`replay`] | a recorded run played back through the same pipeline |
-//! | [`source`] | the [`Source`](source::Source) trait every stream implements |
-//! | [`seq`] | wrap-safe sequence numbers and the reorder window |
-//! | [`clock`] | the run's one clock: time from sequence numbers |
-//! | [`stream`] | the per-stream pipeline (gauge stage, event limiter), the queue's sink, the task that reconnects |
-//! | [`live`] | the operator's live console over HTTP, schedule-driven runs |
-//! | [`recorder`] | the single writer of the run, flushes, live 20 Hz means |
-//! | [`status`] | counters and the status line |
-//! | [`shutdown`] | stopping cleanly on `--duration`, SIGINT, SIGTERM |
-//! | [`daemon`] | putting it together: [`acquire`] |
+//! | `uri` | instrument addresses (`serial://`, `tcp://`, `netft://`, `replay:`), parsed once into an [`Instrument`] ([`Uri`]) |
+//! | `netft` | ATI Net F/T / Axia over UDP, READCALINFO over TCP |
+//! | `bytes` | TCP and serial transports with their decoders |
+//! | `replay` | a recorded run played back through the same pipeline |
+//! | `source` | the `Source` trait every stream implements |
+//! | `seq` | wrap-safe sequence numbers and the reorder window |
+//! | `clock` | the run's one clock: time from sequence numbers |
+//! | `stream` | the per-stream pipeline (gauge stage, event limiter), the queue's sink, the task that reconnects |
+//! | `live` | the operator's live console over HTTP ([`ConsoleSetup`]), schedule-driven runs |
+//! | `recorder` | the single writer of the run, flushes, live 20 Hz means ([`Live`]) |
+//! | `status` | counters and the status line |
+//! | `shutdown` | stopping cleanly on `--duration`, SIGINT, SIGTERM |
+//! | `daemon` | putting it together: [`acquire`] |
 //!
 //! The daemon's diagnostics (connections, retries, reconnects, flushes, the
 //! shutdown steps) go through `tracing`, never per sample; the command line

@@ -29,7 +29,7 @@ pub(super) const FLUSH_EVERY: Duration = Duration::from_millis(500);
 /// Live-view frames, decimated to [`LIVE_HZ`].
 pub(super) const LIVE_HZ: f64 = 20.0;
 
-/// One decimated frame for a live view: the mean over 1/[`LIVE_HZ`] s.
+/// One decimated frame for a live view: the mean over 1/20 s (`LIVE_HZ`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub enum Live {
     /// Mean load-cell F/T (N, N·m) of the bin centred at `t_s`.

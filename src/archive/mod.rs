@@ -19,7 +19,7 @@
 //! floats share their high bytes), `seq` delta-encoded. The `run_id` is in
 //! the folder name only (Hive partitioning), not in the files.
 //!
-//! [`export`] writes an archive; [`read`] reads one back for `wtdaq reduce`
+//! `export` writes an archive ([`export_campaign`], [`export_run`]); `read` reads one back for `wtdaq reduce`
 //! and `wtdaq report`, which accept an archive folder as a campaign and give
 //! the same points, bit for bit, as from the CSV runs.
 

@@ -114,7 +114,7 @@ pub struct ImportOptions {
     pub align: bool,
     /// Replace the stream's file if the run already has one (otherwise refused).
     pub replace: bool,
-    /// Allow an alignment shift of more than [`MAX_ALIGN_SHIFT_S`] (otherwise refused).
+    /// Allow an alignment shift of more than one day (`MAX_ALIGN_SHIFT_S`; otherwise refused).
     pub allow_long_shift: bool,
     /// `run.toml` keys to set.
     pub meta: MetaOverrides,

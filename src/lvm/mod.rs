@@ -6,12 +6,12 @@
 //! `Decimal_Separator`, read too). This module lets years of such
 //! recordings be reprocessed with wtdaq:
 //!
-//! - [`read`]: a streaming reader ([`LvmReader`]) of the file header, every
+//! - `read`: a streaming reader ([`LvmReader`]) of the file header, every
 //!   segment header and every row, one row in memory at a time;
 //! - [`read_all`] / [`LvmFile::to_json`]: the whole file collected, for
 //!   `wtdaq import lvm FILE --channels-json`, so any tool can check what was
 //!   read (empty fields are `null`, never zero);
-//! - [`import`]: one stream of a run (`loadcell.csv` or `tunnel.csv`, the
+//! - `import` ([`import_lvm`]): one stream of a run (`loadcell.csv` or `tunnel.csv`, the
 //!   `wtdaq-run/1` format) written from mapped LVM channels through
 //!   [`crate::record::RunWriter`], so an old LabVIEW campaign reduces with
 //!   `wtdaq reduce` like a new one.

@@ -5,7 +5,7 @@
 //! `tunnel.csv` (q, temperature, density, speed) and optionally `events.csv`
 //! (start, stop, bias, gaps, marks, errors). Every writer in wtdaq (the
 //! acquisition recorder, the LabVIEW importer, the simulator) goes through
-//! [`RunWriter`]; every reader (reduce, replay, report) through [`read`].
+//! [`RunWriter`]; every reader (reduce, replay, report) through `read`.
 //!
 //! Files are CSV with their units in the column names; readers accept either
 //! unit set and hand out SI. Readers stream (a one-hour 10 kHz run is ~3 GB),

@@ -251,7 +251,8 @@ pub struct Binned<B> {
     pub partial_last_line: bool,
     /// Bytes read.
     pub bytes: u64,
-    /// Samples left out as non-physical ([`SampleLimits`]).
+    /// Samples left out as non-physical (outside the limits the load cell's
+    /// range and the tunnel's q_max set for the run).
     pub rejected: u64,
     /// The first few of them, with their lines.
     pub rejected_first: Vec<Rejected>,

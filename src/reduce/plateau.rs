@@ -112,8 +112,8 @@ pub enum GapCut {
     StartsAfterGap(f64),
 }
 
-/// What [`find_plateaus_explained`] says about a steady stretch that made
-/// no plateau, or about bad `mark` events.
+/// What the plateau finder says about a steady stretch that made no
+/// plateau, or about bad `mark` events.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PlateauNote {
     /// A steady stretch with the wind on, too short once trimmed.

@@ -9,11 +9,11 @@
 //! [`CampaignResult`] in one call, reproducibly: the same runs give the same
 //! bytes (no timestamps; provenance is the inputs' SHA-256).
 //!
-//! - [`figures`]: each figure drawn once for any plotters backend, written
-//!   as PNG and SVG ([`svgtext`] puts the glyphs into the SVG as outlines).
-//! - [`style`]: the embedded font, the palette, print sizes.
-//! - [`analysis`]: the Mars-equivalent wind speed and the sphere deviations.
-//! - [`html`]: the page, a maud template that escapes every string it prints.
+//! - `figures`: each figure drawn once for any plotters backend, written
+//!   as PNG and SVG (`svgtext` puts the glyphs into the SVG as outlines).
+//! - `style`: the embedded font, the palette, print sizes.
+//! - `analysis`: the Mars-equivalent wind speed and the sphere deviations.
+//! - `html`: the page, a maud template that escapes every string it prints.
 
 mod analysis;
 mod figures;

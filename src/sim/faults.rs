@@ -67,7 +67,7 @@ pub(super) struct FaultTally {
     pub connections: AtomicU64,
 }
 
-/// A snapshot of a [`FaultTally`].
+/// A snapshot of the rig's tally of the faults it did to one stream.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FaultCounts {
     /// Samples delivered intact or corrupted (everything put on the wire).

@@ -114,8 +114,9 @@ pub struct LoadcellModel {
     pub model: String,
     /// Reference diameter, m.
     pub diameter_m: f64,
-    /// Mounting angles, degrees.
+    /// Mounting angle α (about the tunnel x axis), degrees.
     pub alpha_deg: f64,
+    /// Mounting angle β (about the tunnel z axis), degrees.
     pub beta_deg: f64,
     /// Turbulence factor of the tunnel (thesis eq. 3.3).
     pub turbulence_factor: f64,

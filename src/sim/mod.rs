@@ -8,13 +8,13 @@
 //! reduction of its data can be checked against that truth.
 //!
 //! - [`truth`]: the coefficients of each model as functions of Re_eff, the sting's drag.
-//! - [`tunnel`]: q through a set-point schedule, temperature drift, density.
-//! - [`loadcell`]: forces to the sensor frame to gauge volts, with the ills of a real bridge.
-//! - [`calfile`]: the synthetic `.cal` file of the virtual Gamma.
-//! - [`wire`]: counts from forces and damage in transit; the encoders themselves
+//! - `tunnel`: q through a set-point schedule, temperature drift, density.
+//! - `loadcell`: forces to the sensor frame to gauge volts, with the ills of a real bridge.
+//! - `calfile`: the synthetic `.cal` file of the virtual Gamma.
+//! - `wire`: counts from forces and damage in transit; the encoders themselves
 //!   are the shared ones of [`crate::protocol`].
-//! - [`faults`]: lost samples, corrupted frames, disconnects, and their tally.
-//! - [`rig`]: the servers and the handle the demo and the tests drive.
+//! - `faults`: lost samples, corrupted frames, disconnects, and their tally.
+//! - `rig`: the servers and the handle the demo and the tests drive ([`Rig`], [`RigHandle`]).
 //!
 //! See docs/sim.md for a walk-through.
 

@@ -121,8 +121,9 @@ const TICK: Duration = Duration::from_millis(2);
 pub struct RigConfig {
     /// Catalogue name of what is on the sting (`sting` for a tare run).
     pub model: String,
-    /// Mounting angles, degrees (docs/contracts.md §3).
+    /// Mounting angle α (about the tunnel x axis), degrees (docs/contracts.md §3).
     pub alpha_deg: f64,
+    /// Mounting angle β (about the tunnel z axis), degrees (docs/contracts.md §3).
     pub beta_deg: f64,
     /// Model diameter, m; `None` takes the catalogue's.
     pub diameter_m: Option<f64>,
@@ -134,8 +135,9 @@ pub struct RigConfig {
     pub loadcell: LoadcellProtocol,
     /// Tunnel transport.
     pub tunnel: Transport,
-    /// Faults of each stream.
+    /// Faults of the load-cell stream.
     pub loadcell_faults: Faults,
+    /// Faults of the tunnel stream.
     pub tunnel_faults: Faults,
     /// Seed of all randomness.
     pub seed: u64,
@@ -204,7 +206,9 @@ struct Shared {
 /// A snapshot of what the rig did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct RigReport {
+    /// What the faults did to the load-cell stream.
     pub loadcell: FaultCounts,
+    /// What the faults did to the tunnel stream.
     pub tunnel: FaultCounts,
 }
 
