@@ -5,19 +5,19 @@
 //!
 //! | file | concern |
 //! |---|---|
-//! | [`uri`] | instrument addresses (`serial://`, `tcp://`, `netft://`, `replay:`), parsed once into an [`Instrument`](uri::Instrument) |
-//! | [`netft`] | ATI Net F/T / Axia over UDP, READCALINFO over TCP |
-//! | [`bytes`] | TCP and serial transports with their decoders |
-//! | [`replay`] | a recorded run played back through the same pipeline |
-//! | [`source`] | the [`Source`](source::Source) trait every stream implements |
-//! | [`seq`] | wrap-safe sequence numbers and the reorder window |
-//! | [`clock`] | the run's one clock: time from sequence numbers |
-//! | [`stream`] | the per-stream pipeline (gauge stage, event limiter), the queue's sink, the task that reconnects |
-//! | [`live`] | the operator's live console over HTTP, schedule-driven runs |
-//! | [`recorder`] | the single writer of the run, flushes, live 20 Hz means |
-//! | [`status`] | counters and the status line |
-//! | [`shutdown`] | stopping cleanly on `--duration`, SIGINT, SIGTERM |
-//! | [`daemon`] | putting it together: [`acquire`] |
+//! | `uri` | instrument addresses (`serial://`, `tcp://`, `netft://`, `replay:`), parsed once into an [`Instrument`] ([`Uri`]) |
+//! | `netft` | ATI Net F/T / Axia over UDP, READCALINFO over TCP |
+//! | `bytes` | TCP and serial transports with their decoders |
+//! | `replay` | a recorded run played back through the same pipeline |
+//! | `source` | the `Source` trait every stream implements |
+//! | `seq` | wrap-safe sequence numbers and the reorder window |
+//! | `clock` | the run's one clock: time from sequence numbers |
+//! | `stream` | the per-stream pipeline (gauge stage, event limiter), the queue's sink, the task that reconnects |
+//! | `live` | the operator's live console over HTTP ([`ConsoleSetup`]), schedule-driven runs |
+//! | `recorder` | the single writer of the run, flushes, live 20 Hz means ([`Live`]) |
+//! | `status` | counters and the status line |
+//! | `shutdown` | stopping cleanly on `--duration`, SIGINT, SIGTERM |
+//! | `daemon` | putting it together: [`acquire`] |
 //!
 //! The daemon's diagnostics (connections, retries, reconnects, flushes, the
 //! shutdown steps) go through `tracing`, never per sample; the command line
@@ -27,19 +27,39 @@
 //! functions and state machines with no I/O shared with the simulator; the
 //! transports here are tested against loopback peers in `tests/acquire_*.rs`.
 
-pub mod bytes;
-pub mod clock;
-pub mod daemon;
-pub mod live;
-pub mod netft;
-pub mod recorder;
-pub mod replay;
-pub mod seq;
-pub mod shutdown;
-pub mod source;
-pub mod status;
-pub mod stream;
-pub mod uri;
+mod bytes;
+mod clock;
+mod daemon;
+pub(crate) mod live;
+mod netft;
+mod recorder;
+mod replay;
+mod seq;
+mod shutdown;
+mod source;
+mod status;
+mod stream;
+mod uri;
 
-pub use daemon::{AcquireConfig, AcquireSummary, acquire};
-pub use recorder::Live;
+pub use daemon::{AcquireConfig, AcquireSummary, acquire, refuse_recorded};
+pub use live::{
+    ConsoleSetup, ConsoleSummary, DEFAULT_ADDR as DEFAULT_LIVE_ADDR, SetpointState, planned_vs_taken,
+    preflight,
+};
+pub use recorder::{Live, RecorderSummary};
+pub use status::StatsSnapshot;
+pub use uri::{BiasMode, Format, Instrument, NetftSetup, StreamSetup, Uri, sim_params};
+
+/// Not a stable API: the acquisition pipeline's pieces, for the benches
+/// (`benches/acquire.rs` drives the pipeline without sockets) and for the
+/// tests that exercise a decoder or a reading directly.
+#[doc(hidden)]
+pub mod bench_api {
+    pub use super::bytes::{
+        AtiAsciiDecoder, Decoder, GaugeFrameDecoder, GaugeTextDecoder, TunnelTextDecoder,
+    };
+    pub use super::clock::RunClock;
+    pub use super::source::{Note, Reading};
+    pub use super::status::StreamStats;
+    pub use super::stream::{Event, GaugeCal, Msg, Pipeline, StreamCfg, StreamKind};
+}

@@ -36,7 +36,6 @@ mod meta;
 mod sample;
 mod warning;
 
-pub use clock::lv_datetime;
 pub use map::parse_map;
 pub use warning::ImportWarning;
 
@@ -115,7 +114,7 @@ pub struct ImportOptions {
     pub align: bool,
     /// Replace the stream's file if the run already has one (otherwise refused).
     pub replace: bool,
-    /// Allow an alignment shift of more than [`MAX_ALIGN_SHIFT_S`] (otherwise refused).
+    /// Allow an alignment shift of more than one day (`MAX_ALIGN_SHIFT_S`; otherwise refused).
     pub allow_long_shift: bool,
     /// `run.toml` keys to set.
     pub meta: MetaOverrides,
@@ -180,7 +179,7 @@ pub enum ImportError {
 /// The largest shift onto a run's clock accepted without
 /// [`ImportOptions::allow_long_shift`]: one day. Streams of one run start
 /// seconds or minutes apart; days mean the wrong file or a wrong clock.
-pub const MAX_ALIGN_SHIFT_S: f64 = 86_400.0;
+pub(super) const MAX_ALIGN_SHIFT_S: f64 = 86_400.0;
 
 /// The scratch folder an import writes into before renaming into place.
 const SCRATCH: &str = ".lvm-import.tmp";

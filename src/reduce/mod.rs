@@ -3,47 +3,51 @@
 //! The method (docs/reduction.md) follows Shah (2019) §3.1.8 step by step,
 //! each step a small pure function in its own file:
 //!
-//! 1. [`bins`]: one streaming pass over each run's files into 0.1 s bins
+//! 1. `bins`: one streaming pass over each run's files into 0.1 s bins
 //!    (sums, extremes, counts): the sufficient statistics of everything
 //!    after, so memory is bounded whatever the run's length.
-//! 2. [`plateau`]: the steady holds of q, found on the tunnel trace (or
+//! 2. `plateau`: the steady holds of q, found on the tunnel trace (or
 //!    taken from `mark` events), transitions and settling left out; the
 //!    wind-off windows at both ends.
-//! 3. [`drift`]: the load-cell zero at each wind-off window, removed by
+//! 3. `drift`: the load-cell zero at each wind-off window, removed by
 //!    linear interpolation in time (thermal drift).
-//! 4. [`stats`]: per-plateau means with their standard errors by batch
+//! 4. `stats`: per-plateau means with their standard errors by batch
 //!    means (10 kHz samples are strongly autocorrelated).
-//! 5. [`tare`]: the sting-alone run reduced the same way and interpolated
+//! 5. `tare`: the sting-alone run reduced the same way and interpolated
 //!    linearly in q at each model point (eq. 3.10).
-//! 6. [`coefficients`]: rotation to the tunnel frame (eqs. 3.7–3.9), C = F/(qS)
+//! 6. `coefficients`: rotation to the tunnel frame (eqs. 3.7–3.9), C = F/(qS)
 //!    (eq. 3.11), Sutherland viscosity, Re_test and Re_eff = TF·Re_test
 //!    (eqs. 3.1, 3.4), and the GUM uncertainty of every coefficient.
 //!
-//! [`campaign`] ties these together over a campaign folder: [`runs`] finds
-//! the runs and the configuration, [`run`] reduces each run (in parallel),
-//! [`tare_match`] gives each model run its tare, [`points`] its points, and
-//! [`inputs`] lists the files for provenance. What is worth saying is a
-//! typed [`Warning`]. [`output`] writes `results.csv` and `diagnostics.csv`.
+//! `campaign` ties these together over a campaign folder ([`reduce_campaign`]): `runs` finds
+//! the runs and the configuration, `run` reduces each run (in parallel),
+//! `tare_match` gives each model run its tare, `points` its points, and
+//! `inputs` lists the files for provenance. What is worth saying is a
+//! typed [`Warning`]. `output` writes `results.csv` and `diagnostics.csv` ([`write_all`]).
 
-pub mod bins;
-pub mod campaign;
-pub mod coefficients;
-pub mod drift;
-pub mod inputs;
-pub mod output;
-pub mod plateau;
-pub mod points;
-pub mod run;
-pub mod runs;
-pub mod stats;
-pub mod tare;
-pub mod tare_match;
-pub mod warning;
+pub(crate) mod bins;
+pub(crate) mod campaign;
+mod coefficients;
+mod drift;
+mod inputs;
+pub(crate) mod output;
+pub(crate) mod plateau;
+pub(crate) mod points;
+pub(crate) mod run;
+mod runs;
+pub(crate) mod stats;
+pub(crate) mod tare;
+mod tare_match;
+mod warning;
 
-pub use campaign::{
-    CampaignResult, CampaignSource, InputFile, ReduceOptions, RunInventory, RunReduction, reduce_campaign,
-    reduce_campaigns, reduce_run,
-};
-pub use coefficients::{PointResult, TareStatus};
-pub use plateau::{Plateau, PlateauKind, PlateauNote, PlateauSource};
-pub use warning::{RunRef, Warning};
+pub use bins::{Binned, Gap, LoadcellBin, Rejected, TunnelBin};
+pub use campaign::{CampaignResult, CampaignSource, ReduceOptions, reduce_campaign, reduce_campaigns};
+pub use coefficients::PointResult;
+pub use drift::{DriftLine, Zero};
+pub use inputs::{InputFile, sha256_file};
+pub use output::{RESULTS_COLUMNS, summary_table, write_all};
+pub use plateau::{GapCut, Plateau, PlateauKind, PlateauNote, PlateauSource};
+pub use points::PointGeometry;
+pub use run::{ModelGeometry, RunInventory, RunReduction, reduce_run};
+pub use tare::{TareCurve, TarePoint, TareStatus, TareValue};
+pub use warning::{MissingZero, NotARun, RunRef, Stream, TareSource, Warning};

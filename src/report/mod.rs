@@ -9,19 +9,19 @@
 //! [`CampaignResult`] in one call, reproducibly: the same runs give the same
 //! bytes (no timestamps; provenance is the inputs' SHA-256).
 //!
-//! - [`figures`]: each figure drawn once for any plotters backend, written
-//!   as PNG and SVG ([`svgtext`] puts the glyphs into the SVG as outlines).
-//! - [`style`]: the embedded font, the palette, print sizes.
-//! - [`analysis`]: the Mars-equivalent wind speed and the sphere deviations.
-//! - [`html`]: the page, a maud template that escapes every string it prints.
+//! - `figures`: each figure drawn once for any plotters backend, written
+//!   as PNG and SVG (`svgtext` puts the glyphs into the SVG as outlines).
+//! - `style`: the embedded font, the palette, print sizes.
+//! - `analysis`: the Mars-equivalent wind speed and the sphere deviations.
+//! - `html`: the page, a maud template that escapes every string it prints.
 
-pub mod analysis;
-pub mod figures;
-pub mod full_scale;
-pub mod html;
-pub mod reference;
-pub mod style;
-pub mod svgtext;
+mod analysis;
+mod figures;
+mod full_scale;
+mod html;
+pub(crate) mod reference;
+mod style;
+mod svgtext;
 
 use std::path::{Path, PathBuf};
 
@@ -32,7 +32,10 @@ use crate::correlations::SPHERE_CORRELATIONS;
 use crate::record::RunKind;
 use crate::reduce::{CampaignResult, PointResult};
 
-pub use figures::{Figure, FigureFile};
+pub use analysis::{Deviation, FullScale, deviation, mars_speed_ms};
+pub use figures::{BarLog, Figure, FigureFile, RefSeries};
+pub use full_scale::{FullScaleChoice, FullScaleSource, choose as choose_full_scale};
+pub use reference::{RefPoint, Reference, load as load_reference};
 
 /// How to write a report.
 #[derive(Debug, Clone, Default)]
@@ -215,7 +218,7 @@ pub(crate) mod tests_support {
     use crate::reduce::{PointResult, TareStatus};
 
     /// A point with every field zero, for unit tests that set a few.
-    pub fn blank_point() -> PointResult {
+    pub(crate) fn blank_point() -> PointResult {
         PointResult {
             campaign: String::new(),
             model: String::new(),

@@ -8,28 +8,39 @@
 //! reduction of its data can be checked against that truth.
 //!
 //! - [`truth`]: the coefficients of each model as functions of Re_eff, the sting's drag.
-//! - [`tunnel`]: q through a set-point schedule, temperature drift, density.
-//! - [`loadcell`]: forces to the sensor frame to gauge volts, with the ills of a real bridge.
-//! - [`calfile`]: the synthetic `.cal` file of the virtual Gamma.
-//! - [`wire`]: counts from forces and damage in transit; the encoders themselves
+//! - `tunnel`: q through a set-point schedule, temperature drift, density.
+//! - `loadcell`: forces to the sensor frame to gauge volts, with the ills of a real bridge.
+//! - `calfile`: the synthetic `.cal` file of the virtual Gamma.
+//! - `wire`: counts from forces and damage in transit; the encoders themselves
 //!   are the shared ones of [`crate::protocol`].
-//! - [`faults`]: lost samples, corrupted frames, disconnects, and their tally.
-//! - [`rig`]: the servers and the handle the demo and the tests drive.
+//! - `faults`: lost samples, corrupted frames, disconnects, and their tally.
+//! - `rig`: the servers and the handle the demo and the tests drive ([`Rig`], [`RigHandle`]).
 //!
 //! See docs/sim.md for a walk-through.
 
-pub mod calfile;
-pub mod faults;
-pub mod loadcell;
-pub mod rig;
-pub mod rng;
+mod calfile;
+mod faults;
+mod loadcell;
+mod rig;
+pub(crate) mod rng;
 pub mod truth;
-pub mod tunnel;
-pub mod wire;
+mod tunnel;
+mod wire;
 
+pub use calfile::{sim_cal_xml, write_sim_cal};
 pub use faults::{FaultCounts, Faults};
+pub use loadcell::LOADCELL_RATE_HZ;
 pub use rig::{ClockStart, LoadcellProtocol, Rig, RigConfig, RigHandle, RigReport, Transport};
-pub use tunnel::SimSchedule;
+pub use tunnel::{AirModel, FlowState, SimSchedule, TUNNEL_RATE_HZ, TunnelModel, re_eff};
+
+/// Not a stable API: the simulator's sample generators, for the tests that
+/// make synthetic runs without the rig's sockets.
+#[doc(hidden)]
+pub mod bench_api {
+    pub use super::loadcell::{LoadcellGen, LoadcellModel, LoadcellOut};
+    pub use super::rng::Rng;
+    pub use super::tunnel::{TunnelNoise, report};
+}
 
 impl From<&crate::plan::Schedule> for SimSchedule {
     /// The simulator's form of a `wtdaq-schedule/1` file read by [`crate::plan::load_schedule`].
