@@ -412,6 +412,10 @@ fn the_top_axis_comes_from_the_runs_schedule() {
     assert!(err.contains("earth:2 (camp/sting0)") && err.contains("mars:2 (camp/sphere1)"), "{err}");
     assert!(svg_split == svg_mars, "disagreeing schedules give the default axis");
     assert!(html_split.contains("Mars v, 6 m body (m/s)"));
+    // The page lists the warning too, not only stderr.
+    assert!(!html_sched.contains("different full-scale bodies"));
+    let listed = html_split.split("id=\"warnings\"").nth(1).unwrap_or_default();
+    assert!(listed.contains("different full-scale bodies") && listed.contains("camp/sphere1"), "{listed}");
 }
 
 /// A schedule written before the full-scale keys existed names no body: the

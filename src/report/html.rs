@@ -138,6 +138,7 @@ pub(super) fn render_full(
     models_override: Option<&str>,
     refs: &[Reference],
     fs: FullScale,
+    report_warnings: &[String],
 ) -> String {
     let sphere = super::sphere_points(res);
     let devs: Vec<Option<Deviation>> =
@@ -161,14 +162,14 @@ pub(super) fn render_full(
                 }
                 (tables::campaigns(res))
                 nav { h2 { "Contents" } ul { @for (id, t) in SECTIONS { li { a href={ "#" (id) } { (t) } } } } }
-                (tables::summary(res, fs, &models, &devs))
+                (tables::summary(res, fs, &models, &devs, res.warnings.len() + report_warnings.len()))
                 (figures(res, figs, &devs, refs, fs))
                 (tables::sphere(&sphere, &devs))
                 (tables::references(refs))
                 (tables::points(res, fs))
                 (tables::runs(res))
                 (tables::blockage(res))
-                (tables::warnings(res))
+                (tables::warnings(res, report_warnings))
                 (provenance(res, models_override, refs))
                 p { "Units: SI throughout; q in Pa (" (sig(units::PA_PER_PSF, 6)) " Pa per psf)." }
             }

@@ -206,10 +206,11 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
         .collect::<anyhow::Result<Vec<_>>>()?;
     bar.finish();
     let models = opts.models_override.as_ref().map(|p| p.display().to_string());
-    let page = html::render_full(res, &files, models.as_deref(), &opts.references, choice.full_scale);
+    let warnings: Vec<String> = choice.warning.iter().cloned().collect();
+    let page =
+        html::render_full(res, &files, models.as_deref(), &opts.references, choice.full_scale, &warnings);
     let html_path = out.join("report.html");
     std::fs::write(&html_path, page).with_context(|| format!("{}: cannot write", html_path.display()))?;
-    let warnings = choice.warning.iter().cloned().collect();
     Ok(Report { html: html_path, tables, figures: files, full_scale: choice, warnings })
 }
 

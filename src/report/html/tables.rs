@@ -77,6 +77,7 @@ pub(super) fn summary(
     fs: FullScale,
     models: &[String],
     devs: &[Option<Deviation>],
+    n_warnings: usize,
 ) -> Markup {
     let n_model = res.runs.iter().filter(|r| r.meta.kind == RunKind::Model).count();
     let n_tare = res.runs.len() - n_model;
@@ -108,7 +109,7 @@ pub(super) fn summary(
                 res.points.len(),
                 res.tunnel.min_q_psf,
                 res.tunnel.min_q_pa(),
-                res.warnings.len(),
+                n_warnings,
                 res.tunnel.name,
                 res.tunnel.turbulence_factor
             ))
@@ -381,14 +382,18 @@ pub(super) fn blockage(res: &CampaignResult) -> Markup {
     }
 }
 
-/// The reduction's warnings.
-pub(super) fn warnings(res: &CampaignResult) -> Markup {
+/// The reduction's warnings, then the report's own (e.g. runs whose
+/// schedules name different full-scale bodies).
+pub(super) fn warnings(res: &CampaignResult, report_warnings: &[String]) -> Markup {
     html! {
         h2 id="warnings" { "Warnings" }
-        @if res.warnings.is_empty() {
+        @if res.warnings.is_empty() && report_warnings.is_empty() {
             p { "None." }
         } @else {
-            ul.warn { @for w in &res.warnings { li { (w) } } }
+            ul.warn {
+                @for w in &res.warnings { li { (w) } }
+                @for w in report_warnings { li { (w) } }
+            }
         }
     }
 }
