@@ -4,15 +4,12 @@
 
 mod acquire_support;
 
-use std::io::Write;
-use std::net::TcpListener;
 use std::time::Duration;
 
 use acquire_support::*;
 use sha2::Digest;
 use wtdaq::acquire::acquire;
 use wtdaq::calibration::Calibration;
-use wtdaq::protocol::gauge;
 
 /// A path holding a space and an `&`, written percent-encoded in the address,
 /// is the calibration recorded from: its rows are calibrated with it and the
@@ -26,22 +23,7 @@ fn a_cal_path_with_a_space_and_an_ampersand_is_recorded_from() {
     std::fs::copy(FT11712, &cal_path).unwrap();
     let cal = Calibration::load(&cal_path).unwrap();
     let bias = [0.1; 6];
-    let mut frames = Vec::new();
-    for f in 0..40u64 {
-        let mut v = Vec::new();
-        for k in f * 25..f * 25 + 25 {
-            let g = gauges_for(&cal, load_at(k, 500), bias);
-            v.extend(g.iter().map(|x| *x as f32));
-        }
-        frames.extend(gauge::encode_frame((f * 25) as u32, 6, &v));
-    }
-    let l = TcpListener::bind("127.0.0.1:0").unwrap();
-    let a = l.local_addr().unwrap();
-    let h = std::thread::spawn(move || {
-        let (mut s, _) = l.accept().unwrap();
-        s.write_all(&frames).unwrap();
-        std::thread::sleep(Duration::from_millis(900));
-    });
+    let (a, h) = gauge_frame_peer(&cal, bias, Duration::from_millis(900));
     let (lines, _) = tunnel_lines(800, &[]);
     let (taddr, tt) = tunnel_peer(lines, Duration::from_millis(900));
     let encoded = cal_path.to_str().unwrap().replace('%', "%25").replace(' ', "%20").replace('&', "%26");

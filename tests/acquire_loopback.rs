@@ -554,22 +554,7 @@ fn replay_plays_a_run_back_sample_for_sample() {
     let dir = tempfile::tempdir().unwrap();
     let src = dir.path().join("orig");
     {
-        let mut frames = Vec::new();
-        for f in 0..40u64 {
-            let mut v = Vec::new();
-            for k in f * 25..f * 25 + 25 {
-                let g = gauges_for(&cal, load_at(k, 500), [0.1; 6]);
-                v.extend(g.iter().map(|x| *x as f32));
-            }
-            frames.extend(gauge::encode_frame((f * 25) as u32, 6, &v));
-        }
-        let l = TcpListener::bind("127.0.0.1:0").unwrap();
-        let a = l.local_addr().unwrap();
-        let h = std::thread::spawn(move || {
-            let (mut s, _) = l.accept().unwrap();
-            s.write_all(&frames).unwrap();
-            std::thread::sleep(Duration::from_millis(900));
-        });
+        let (a, h) = gauge_frame_peer(&cal, [0.1; 6], Duration::from_millis(900));
         let (lines, _) = tunnel_lines(800, &[10]);
         let (taddr, tt) = tunnel_peer(lines, Duration::from_millis(900));
         let lc = format!("tcp://{a}?format=gauge-frames&cal={FT11712}&rate=1000");

@@ -12,6 +12,7 @@ use std::time::Duration;
 use nalgebra::{Matrix6, Vector6};
 use wtdaq::acquire::AcquireConfig;
 use wtdaq::calibration::Calibration;
+use wtdaq::protocol::gauge;
 use wtdaq::protocol::tunnel_text::{TunnelLine, format_line};
 use wtdaq::record::{
     EventRow, LoadcellReader, LoadcellSample, RunKind, RunMeta, TunnelReader, TunnelSample, read_events,
@@ -179,4 +180,31 @@ pub fn connect_retry(addr: &str) -> TcpStream {
         std::thread::sleep(Duration::from_millis(20));
     }
     panic!("cannot connect to {addr}");
+}
+
+/// A DAQ bridge on loopback TCP: 1000 samples of the loads of [`load_at`]
+/// turned into gauge volts through `cal` (plus `bias`), sent as 40 gauge
+/// frames of 25 samples, then the connection held open for `hold`.
+pub fn gauge_frame_peer(
+    cal: &Calibration,
+    bias: [f64; 6],
+    hold: Duration,
+) -> (String, std::thread::JoinHandle<()>) {
+    let mut frames = Vec::new();
+    for f in 0..40u64 {
+        let mut v = Vec::new();
+        for k in f * 25..f * 25 + 25 {
+            let g = gauges_for(cal, load_at(k, 500), bias);
+            v.extend(g.iter().map(|x| *x as f32));
+        }
+        frames.extend(gauge::encode_frame((f * 25) as u32, 6, &v));
+    }
+    let l = TcpListener::bind("127.0.0.1:0").unwrap();
+    let a = l.local_addr().unwrap().to_string();
+    let h = std::thread::spawn(move || {
+        let (mut s, _) = l.accept().unwrap();
+        s.write_all(&frames).unwrap();
+        std::thread::sleep(hold);
+    });
+    (a, h)
 }

@@ -407,7 +407,9 @@ mod tests {
     use super::*;
     use crate::acquire::source::Reading;
 
-    fn pipe(kind: StreamKind) -> (Pipeline, Arc<StreamStats>) {
+    /// A pipeline of `kind` at 1 kHz with a 64-sample window (also used by
+    /// the sink's tests).
+    pub(super) fn pipe(kind: StreamKind) -> (Pipeline, Arc<StreamStats>) {
         let stats = Arc::new(StreamStats::default());
         let cfg = StreamCfg {
             kind,
@@ -420,7 +422,8 @@ mod tests {
         (Pipeline::new(cfg, RunClock::new(), stats.clone()), stats)
     }
 
-    fn ft(seq: u64) -> Reading {
+    /// A load-cell reading numbered `seq` whose six loads are `seq`.
+    pub(super) fn ft(seq: u64) -> Reading {
         Reading::Ft { seq, ft_si: [seq as f64; 6], status: Some(0), gauges_v: None }
     }
 

@@ -173,27 +173,9 @@ impl Sink {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::acquire::clock::RunClock;
     use crate::acquire::source::Reading;
-    use crate::acquire::stream::StreamCfg;
-    use std::time::{Duration, Instant};
-
-    fn pipe(kind: StreamKind) -> (Pipeline, Arc<StreamStats>) {
-        let stats = Arc::new(StreamStats::default());
-        let cfg = StreamCfg {
-            kind,
-            rate_hz: 1000.0,
-            window: 64,
-            gauge: None,
-            connect_timeout: Duration::from_secs(1),
-            stall_timeout: Duration::from_secs(1),
-        };
-        (Pipeline::new(cfg, RunClock::new(), stats.clone()), stats)
-    }
-
-    fn ft(seq: u64) -> Reading {
-        Reading::Ft { seq, ft_si: [seq as f64; 6], status: Some(0), gauges_v: None }
-    }
+    use crate::acquire::stream::tests::{ft, pipe};
+    use std::time::Instant;
 
     #[tokio::test]
     async fn a_full_queue_drops_counts_and_reports() {

@@ -11,7 +11,7 @@
 use std::path::Path;
 
 use super::ReadWarning;
-use super::loadcell::LoadcellReader;
+use super::loadcell::{LoadcellColumns, LoadcellReader};
 use super::parallel::{AcceptFt, Chunk, MAX_REJECTED_KEPT, TimedFt};
 
 /// Most fields a line may have for the fast path.
@@ -133,27 +133,16 @@ enum Role {
 
 /// The columns a load-cell line is read for, for the fast path.
 pub(super) struct FastColumns {
+    /// Fields per line.
     pub(super) fields: usize,
-    pub(super) t: usize,
-    pub(super) seq: usize,
-    pub(super) ft: [usize; 6],
-    pub(super) scale: [f64; 6],
-    pub(super) status: Option<usize>,
-    pub(super) gauges: Option<[usize; 6]>,
+    /// The reader's columns.
+    pub(super) cols: LoadcellColumns,
 }
 
 impl FastColumns {
     pub(super) fn of(r: &LoadcellReader) -> Option<FastColumns> {
         let fields = r.s.headers.len();
-        (fields <= FAST_MAX_FIELDS).then_some(FastColumns {
-            fields,
-            t: r.t,
-            seq: r.seq,
-            ft: r.ft,
-            scale: r.scale,
-            status: r.status,
-            gauges: r.gauges,
-        })
+        (fields <= FAST_MAX_FIELDS).then_some(FastColumns { fields, cols: r.cols })
     }
 
     /// Parse a chunk of whole lines in one forward pass: each field is
@@ -173,15 +162,15 @@ impl FastColumns {
         mut samples: Vec<TimedFt>,
     ) -> Option<Chunk> {
         let mut role = [Role::Skip; FAST_MAX_FIELDS];
-        *role.get_mut(self.t)? = Role::Time;
-        *role.get_mut(self.seq)? = Role::Seq;
-        for (i, &c) in self.ft.iter().enumerate() {
+        *role.get_mut(self.cols.t)? = Role::Time;
+        *role.get_mut(self.cols.seq)? = Role::Seq;
+        for (i, &c) in self.cols.ft.iter().enumerate() {
             *role.get_mut(c)? = Role::Ft(i);
         }
-        if let Some(c) = self.status {
+        if let Some(c) = self.cols.status {
             *role.get_mut(c)? = Role::Status;
         }
-        for c in self.gauges.into_iter().flatten() {
+        for c in self.cols.gauges.into_iter().flatten() {
             *role.get_mut(c)? = Role::Gauge;
         }
         let role = role.get(..self.fields)?;
@@ -212,7 +201,7 @@ impl FastColumns {
                     }
                     Role::Ft(i) => {
                         let (x, end) = fixed_prefix(bytes, p)?;
-                        ft[i] = x * self.scale[i];
+                        ft[i] = x * self.cols.scale[i];
                         end
                     }
                     Role::Status if bytes.get(p) == Some(&term) => p,
@@ -366,12 +355,14 @@ mod tests {
     fn fast_chunks_decline_what_the_exact_reader_must_judge() {
         let cols = FastColumns {
             fields: 8,
-            t: 0,
-            seq: 1,
-            ft: [2, 3, 4, 5, 6, 7],
-            scale: [1.0; 6],
-            status: None,
-            gauges: None,
+            cols: LoadcellColumns {
+                t: 0,
+                seq: 1,
+                ft: [2, 3, 4, 5, 6, 7],
+                scale: [1.0; 6],
+                status: None,
+                gauges: None,
+            },
         };
         let p = Path::new("loadcell.csv");
         let good = "0.0,0,1,2,3,4,5,6\n0.1,1,1,2,3,4,5,6\n0.2,5,1,2,3,4,5,6\n";

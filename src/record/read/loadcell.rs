@@ -28,29 +28,34 @@ pub struct LoadcellSample {
     pub gauges_v: Option<[f64; 6]>,
 }
 
+/// Where a `loadcell.csv`'s fields are and how its units scale to SI: found
+/// once from the header, shared by the exact reader and the fast path.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LoadcellColumns {
+    /// Column of `t_s`.
+    pub(super) t: usize,
+    /// Column of `seq`.
+    pub(super) seq: usize,
+    /// Columns of Fx, Fy, Fz, Tx, Ty, Tz.
+    pub(super) ft: [usize; 6],
+    /// Factor to N or N·m of each of the six (1 for SI columns).
+    pub(super) scale: [f64; 6],
+    /// Column of `status`, where recorded.
+    pub(super) status: Option<usize>,
+    /// Columns of `g0_v`..`g5_v`, where recorded.
+    pub(super) gauges: Option<[usize; 6]>,
+}
+
 /// Streams the samples of a `loadcell.csv`.
 pub struct LoadcellReader {
     pub(super) s: CsvStream,
-    pub(super) t: usize,
-    pub(super) seq: usize,
-    pub(super) ft: [usize; 6],
-    pub(super) scale: [f64; 6],
-    pub(super) status: Option<usize>,
-    pub(super) gauges: Option<[usize; 6]>,
+    pub(super) cols: LoadcellColumns,
 }
 
 impl LoadcellReader {
     /// A reader of the same columns over `bytes`, whole lines from the middle of the file.
     pub(super) fn chunk(&self, bytes: Vec<u8>) -> LoadcellReader {
-        LoadcellReader {
-            s: self.s.chunk(bytes),
-            t: self.t,
-            seq: self.seq,
-            ft: self.ft,
-            scale: self.scale,
-            status: self.status,
-            gauges: self.gauges,
-        }
+        LoadcellReader { s: self.s.chunk(bytes), cols: self.cols }
     }
 
     /// Open a `loadcell.csv` and resolve its columns.
@@ -76,7 +81,7 @@ impl LoadcellReader {
             g.copy_from_slice(&v);
             g
         });
-        Ok(LoadcellReader { s, t, seq, ft, scale, status, gauges })
+        Ok(LoadcellReader { s, cols: LoadcellColumns { t, seq, ft, scale, status, gauges } })
     }
 
     /// The next sample, or `None` at the end of the file.
@@ -84,19 +89,19 @@ impl LoadcellReader {
         if !self.s.advance()? {
             return Ok(None);
         }
-        let t_s = self.s.check_time(self.t)?;
-        let seq = self.s.check_seq(self.seq, t_s)?;
+        let t_s = self.s.check_time(self.cols.t)?;
+        let seq = self.s.check_seq(self.cols.seq, t_s)?;
         let mut ft = [0.0; 6];
         for i in 0..6 {
-            ft[i] = self.s.value(self.ft[i])? * self.scale[i];
+            ft[i] = self.s.value(self.cols.ft[i])? * self.cols.scale[i];
         }
-        let status = match self.status {
+        let status = match self.cols.status {
             Some(c) if !self.s.field(c).is_empty() => {
                 Some(u32::try_from(self.s.u64(c)?).map_err(|_| self.s.bad(c, "a 32-bit status word"))?)
             }
             _ => None,
         };
-        let gauges_v = match self.gauges {
+        let gauges_v = match self.cols.gauges {
             Some(cols) => {
                 let mut g = [0.0; 6];
                 for i in 0..6 {
@@ -121,11 +126,11 @@ impl LoadcellReader {
 
     /// Whether the file records raw gauge volts.
     pub fn has_gauges(&self) -> bool {
-        self.gauges.is_some()
+        self.cols.gauges.is_some()
     }
     /// Whether the file records device status words.
     pub fn has_status(&self) -> bool {
-        self.status.is_some()
+        self.cols.status.is_some()
     }
 }
 
