@@ -195,6 +195,26 @@ fn load_avg() -> String {
         .unwrap_or_else(|| "?".into())
 }
 
+/// The machine's CPU time so far from /proc/stat, in ticks: (all, stolen).
+/// Stolen time is time this virtual machine wanted to run and the host
+/// gave to another: on a shared host it inflates every wall time here,
+/// unevenly, so the bench says how much there was.
+fn cpu_ticks() -> Option<(u64, u64)> {
+    let text = std::fs::read_to_string("/proc/stat").ok()?;
+    let v: Vec<u64> = text.lines().next()?.split_whitespace().skip(1).map_while(|x| x.parse().ok()).collect();
+    Some((v.iter().take(8).sum(), *v.get(7)?))
+}
+
+/// Percentage of the machine's time stolen by the host since `from`.
+fn steal_since(from: Option<(u64, u64)>) -> String {
+    match (from, cpu_ticks()) {
+        (Some((a0, s0)), Some((a1, s1))) if a1 > a0 => {
+            format!("{:.0} %", 100.0 * (s1 - s0) as f64 / (a1 - a0) as f64)
+        }
+        _ => "?".into(),
+    }
+}
+
 fn mb(bytes: u64) -> f64 {
     bytes as f64 / 1e6
 }
@@ -346,6 +366,7 @@ fn main() {
     assert_eq!(res.points.len(), res_pq.points.len());
     assert!(worst_pq <= 1e-9, "Parquet cd differs by {worst_pq}");
     let rss_reset = reset_peak_rss();
+    let ticks0 = cpu_ticks();
     let (mut csv_s, mut pq_s) = (Series::default(), Series::default());
     let mut scripts: Vec<(&str, &Path, &Path, bool, Series)> = vec![
         ("polars script, CSV", polars_py.as_path(), dir.as_path(), polars.is_ok(), Series::default()),
@@ -414,7 +435,11 @@ fn main() {
             println!("  {name:<28} wall s min {lo:.3}, max {hi:.3} over {} runs", wall.len());
         }
     }
-    println!("  load average {} at the end", load_avg());
+    println!(
+        "  load average {} at the end; CPU time stolen by the host during the timed runs: {}",
+        load_avg(),
+        steal_since(ticks0)
+    );
     for (name, _, _, _, series) in &scripts {
         if series.out.is_empty() {
             continue;

@@ -141,12 +141,27 @@ fn partitions_are_hive_style_and_read_back_with_the_parquet_crate() {
                 };
                 assert_eq!(c.physical_type(), want, "{part:?} {}", c.name());
             }
-            // zstd everywhere; floats byte-stream-split.
+            // zstd everywhere; `t_s` byte-stream-split; measurements
+            // dictionary-encoded, or byte-stream-split where a column
+            // chunk's values are too many to list.
             for rg in md.row_groups() {
                 for c in rg.columns() {
                     assert!(matches!(c.compression(), Compression::ZSTD(_)), "{part:?}");
-                    if c.column_type() == PhysicalType::DOUBLE {
-                        assert!(c.encodings().any(|e| e == Encoding::BYTE_STREAM_SPLIT), "{part:?}");
+                    let enc: Vec<Encoding> = c.encodings().collect();
+                    let name = c.column_descr().name();
+                    if name == "t_s" {
+                        assert!(enc.contains(&Encoding::BYTE_STREAM_SPLIT), "{part:?} {name}: {enc:?}");
+                        assert!(!enc.contains(&Encoding::RLE_DICTIONARY), "{part:?} {name}: {enc:?}");
+                    } else if c.column_type() == PhysicalType::DOUBLE {
+                        assert!(
+                            enc.contains(&Encoding::RLE_DICTIONARY)
+                                || enc.contains(&Encoding::BYTE_STREAM_SPLIT),
+                            "{part:?} {name}: {enc:?}"
+                        );
+                        if stream == "loadcell" {
+                            // Quantised by the load cell's counts: a short dictionary.
+                            assert!(enc.contains(&Encoding::RLE_DICTIONARY), "{part:?} {name}: {enc:?}");
+                        }
                     }
                 }
             }
@@ -338,4 +353,64 @@ fn acquire_exports_the_finished_run_beside_the_csv() {
 /// campaign and its archive) blanked.
 fn without_campaign(points: &[PointResult]) -> Vec<PointResult> {
     points.iter().map(|p| PointResult { campaign: String::new(), ..p.clone() }).collect()
+}
+
+#[test]
+fn non_finite_loads_are_rejected_and_counted_alike_from_csv_and_from_the_archive() {
+    use arrow_array::cast::AsArray;
+    use arrow_array::types::Float64Type;
+    use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch};
+    use parquet::arrow::ArrowWriter;
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+    let (_tmp, dir) = campaign_dir("nonfinite");
+    small_campaign(&dir);
+    let out = export(&dir);
+    // The same two loads made non-finite in the CSV (lines 1002 and 2002)
+    // and in the archive (rows 1000 and 2000), as a foreign writer might.
+    let csv = dir.join("sphere/loadcell.csv");
+    let mut lines: Vec<String> = std::fs::read_to_string(&csv).unwrap().lines().map(str::to_owned).collect();
+    for (line, bad) in [(1002, "NaN"), (2002, "inf")] {
+        let mut f: Vec<&str> = lines[line - 1].split(',').collect();
+        f[2] = bad;
+        lines[line - 1] = f.join(",");
+    }
+    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    let part = out.join("loadcell/run_id=sphere/part-0.parquet");
+    let reader = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(&part).unwrap())
+        .unwrap()
+        .with_batch_size(1 << 22)
+        .build()
+        .unwrap();
+    let batch: RecordBatch = reader.map(Result::unwrap).next().unwrap();
+    let fx = batch.schema().index_of("fx_lbf").unwrap();
+    let mut v = batch.column(fx).as_primitive::<Float64Type>().values().to_vec();
+    (v[1000], v[2000]) = (f64::NAN, f64::INFINITY);
+    let mut cols: Vec<ArrayRef> = batch.columns().to_vec();
+    cols[fx] = std::sync::Arc::new(Float64Array::from(v));
+    assert_eq!(cols[fx].len(), batch.num_rows());
+    let batch = RecordBatch::try_new(batch.schema(), cols).unwrap();
+    let mut w = ArrowWriter::try_new(std::fs::File::create(&part).unwrap(), batch.schema(), None).unwrap();
+    w.write(&batch).unwrap();
+    w.close().unwrap();
+
+    let rejected = |campaign: &Path| -> (u64, Vec<(u64, String)>) {
+        let r = reduce::reduce_campaign(campaign, &ReduceOptions::default()).unwrap();
+        r.warnings
+            .iter()
+            .find_map(|w| match w {
+                reduce::Warning::NonPhysicalSamples { file, count, first, .. }
+                    if file.contains("loadcell") =>
+                {
+                    Some((*count, first.iter().map(|x| (x.line, x.reason.clone())).collect()))
+                }
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("no rejected load-cell samples in {:?}", r.warnings))
+    };
+    let from_csv = rejected(&dir);
+    assert_eq!(from_csv.0, 2, "{from_csv:?}");
+    assert_eq!(from_csv.1.iter().map(|x| x.0).collect::<Vec<_>>(), [1002, 2002]);
+    assert!(from_csv.1[0].1.contains("Fx is NaN"), "{from_csv:?}");
+    assert_eq!(rejected(&out), from_csv);
 }

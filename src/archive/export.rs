@@ -34,6 +34,11 @@ const BATCH_ROWS: usize = 65_536;
 /// Rows per row group (about 16 MB of load-cell values before compression).
 const ROW_GROUP_ROWS: usize = 262_144;
 
+/// Largest dictionary of a column chunk, bytes (8192 distinct float64s):
+/// a column with more distinct values than that is not quantised, and
+/// the rest of its chunk is byte-stream-split instead.
+const DICTIONARY_PAGE_BYTES: usize = 64 << 10;
+
 /// How to export.
 #[derive(Debug, Clone)]
 pub struct ExportOptions {
@@ -140,12 +145,24 @@ impl Column {
     }
 }
 
-/// Writer settings: zstd; floats byte-stream-split and integers
-/// delta-encoded, without dictionaries (measurements rarely repeat).
+/// Writer settings: zstd; integers delta-encoded; `t_s` byte-stream-split
+/// (every value differs); measurements dictionary-encoded, falling back
+/// to byte-stream-split within a column chunk whose dictionary outgrows
+/// [`DICTIONARY_PAGE_BYTES`] (an analog reading such as q, which rarely
+/// repeats).
+///
+/// A measurement is quantised by the instrument (a load cell by its
+/// counts, 1/40 N on the Gamma's Fx), so a row group of 262 144 samples
+/// holds a few hundred distinct values per channel: indices of a few bits
+/// each, where byte-stream-split keeps eight bytes per value for zstd to
+/// squeeze and to expand again on every read. On the bench campaign this
+/// made the archive 3x smaller and its reduction 2x cheaper
+/// (docs/performance.md).
 fn properties(schema: &Schema, level: i32, source: &str) -> anyhow::Result<WriterProperties> {
     let mut b = WriterProperties::builder()
         .set_compression(Compression::ZSTD(ZstdLevel::try_new(level).context("zstd level")?))
         .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+        .set_dictionary_page_size_limit(DICTIONARY_PAGE_BYTES)
         .set_key_value_metadata(Some(vec![
             KeyValue::new(FORMAT_KEY.to_owned(), FORMAT.to_owned()),
             KeyValue::new("wtdaq.source".to_owned(), source.to_owned()),
@@ -155,7 +172,7 @@ fn properties(schema: &Schema, level: i32, source: &str) -> anyhow::Result<Write
         match f.data_type() {
             DataType::Float64 => {
                 b = b
-                    .set_column_dictionary_enabled(path.clone(), false)
+                    .set_column_dictionary_enabled(path.clone(), f.name() != "t_s")
                     .set_column_encoding(path, Encoding::BYTE_STREAM_SPLIT);
             }
             DataType::Int64 => {

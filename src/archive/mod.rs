@@ -15,9 +15,11 @@
 //!
 //! Column names (and so units) are those of the CSV; `t_s` and every
 //! measurement are float64, `seq` and `status` int64, event text utf8.
-//! Floats are stored byte-stream-split and zstd-compressed (slowly varying
-//! floats share their high bytes), `seq` delta-encoded. The `run_id` is in
-//! the folder name only (Hive partitioning), not in the files.
+//! Everything is zstd-compressed: `t_s` byte-stream-split (evenly stepping
+//! times share their high bytes), measurements dictionary-encoded (an
+//! instrument quantises what it reads; a column with too many distinct
+//! values falls back to byte-stream-split), `seq` delta-encoded. The
+//! `run_id` is in the folder name only (Hive partitioning), not in the files.
 //!
 //! `export` writes an archive ([`export_campaign`], [`export_run`]); `read` reads one back for `wtdaq reduce`
 //! and `wtdaq report`, which accept an archive folder as a campaign and give

@@ -24,7 +24,7 @@ use crate::record::{EventRow, ReadWarning, RecordError, RunMeta, TunnelSample};
 use crate::units;
 
 /// Rows per decoded batch.
-const BATCH_ROWS: usize = 65_536;
+const BATCH_ROWS: usize = 8_192;
 
 fn archive_err(path: &Path, message: impl Into<String>) -> RecordError {
     RecordError::Archive { path: path.to_owned(), message: message.into() }
@@ -83,15 +83,22 @@ impl ParquetStream {
         }
     }
 
-    /// Column `name` of `batch` as float64 values, every one finite.
-    fn f64s<'a>(&self, batch: &'a RecordBatch, name: &str) -> Result<&'a [f64], RecordError> {
+    /// Column `name` of `batch` as float64 values, none null.
+    fn f64s_any<'a>(&self, batch: &'a RecordBatch, name: &str) -> Result<&'a [f64], RecordError> {
         let a = column(&self.path, batch, name)?;
         let Some(p) = a.as_primitive_opt::<Float64Type>() else {
             return Err(wrong_type(&self.path, name, a.data_type(), "float64"));
         };
         self.no_nulls(p, name)?;
-        let v: &'a [f64] = p.values();
-        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        Ok(p.values())
+    }
+
+    /// Column `name` of `batch` as float64 values, every one finite.
+    fn f64s<'a>(&self, batch: &'a RecordBatch, name: &str) -> Result<&'a [f64], RecordError> {
+        let v = self.f64s_any(batch, name)?;
+        if !all_finite(v)
+            && let Some(i) = v.iter().position(|x| !x.is_finite())
+        {
             return Err(self.bad_row(i, name, "a finite number", &v[i].to_string()));
         }
         Ok(v)
@@ -105,7 +112,9 @@ impl ParquetStream {
         };
         self.no_nulls(p, name)?;
         let v: &'a [i64] = p.values();
-        if let Some(i) = v.iter().position(|x| *x < 0) {
+        if v.iter().fold(0, |acc, x| acc | x) < 0
+            && let Some(i) = v.iter().position(|x| *x < 0)
+        {
             return Err(self.bad_row(i, name, "a whole number >= 0", &v[i].to_string()));
         }
         Ok(v)
@@ -133,6 +142,14 @@ impl ParquetStream {
             found: found.to_owned(),
         }
     }
+}
+
+/// Whether every value is finite, tested without a branch per value (so
+/// the loop vectorises); the caller looks for the first bad one only when
+/// there is one.
+fn all_finite(v: &[f64]) -> bool {
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    v.chunks(1024).all(|c| c.iter().fold(true, |ok, x| ok & (x.to_bits() & EXP != EXP)))
 }
 
 fn column<'a>(path: &Path, batch: &'a RecordBatch, name: &str) -> Result<&'a dyn Array, RecordError> {
@@ -169,6 +186,35 @@ impl Order {
     fn new() -> Order {
         Order { last_t: f64::NEG_INFINITY, last_seq: None, warnings: Vec::new() }
     }
+    /// Check a whole batch: one pass that only compares, for the common
+    /// case of times in order and `seq` counting up by one; anything else
+    /// goes row by row through [`Order::check`], which names the row or
+    /// records the gap.
+    fn check_batch(&mut self, s: &ParquetStream, t: &[f64], seq: Option<&[i64]>) -> Result<(), RecordError> {
+        let (Some(&t0), Some(&t_end)) = (t.first(), t.last()) else {
+            return Ok(());
+        };
+        let t_ok = t0 >= self.last_t && t.windows(2).fold(true, |ok, w| ok & (w[0] <= w[1]));
+        let seq_ok = seq.is_none_or(|q| {
+            let first_ok = match (self.last_seq, q.first()) {
+                (Some(prev), Some(&q0)) => prev.checked_add(1) == Some(q0),
+                _ => true,
+            };
+            first_ok && q.windows(2).fold(true, |ok, w| ok & (w[0].wrapping_add(1) == w[1]))
+        });
+        if t_ok && seq_ok {
+            self.last_t = t_end;
+            if let Some(q) = seq {
+                self.last_seq = q.last().copied().or(self.last_seq);
+            }
+            return Ok(());
+        }
+        for i in 0..t.len() {
+            self.check(s, i, t[i], seq.map(|q| q[i]))?;
+        }
+        Ok(())
+    }
+
     fn check(&mut self, s: &ParquetStream, i: usize, t: f64, seq: Option<i64>) -> Result<(), RecordError> {
         if t < self.last_t {
             return Err(RecordError::BadRow {
@@ -212,18 +258,42 @@ pub(crate) struct StreamSummary {
     pub warnings: Vec<ReadWarning>,
 }
 
-/// A load-cell sample as binning needs it: `t_s` and Fx..Tz (N, N·m).
-pub(crate) type TimedFt = (f64, [f64; 6]);
+/// One decoded batch of a load-cell stream, column by column, as stored.
+///
+/// Channel `c` of row `i` in SI is `ft[c][i] * scale[c]`: the same
+/// multiplication as on the CSV path (×1 for a column already in N or
+/// N·m, which changes no bit), left to the one pass that bins the batch
+/// rather than a pass of its own. The loads may be non-finite: like a
+/// lenient CSV reader, the archive hands them on for the sample limits to
+/// reject and count.
+pub(crate) struct FtBatch<'a> {
+    /// CSV line of the batch's first row (row 1 of the file is line 2).
+    pub first_line: u64,
+    /// `t_s`, finite and never decreasing (checked).
+    pub t_s: &'a [f64],
+    /// Fx, Fy, Fz, Tx, Ty, Tz as stored (lbf, lbf·in, N or N·m), each as long as `t_s`.
+    pub ft: [&'a [f64]; 6],
+    /// To N and N·m, per channel.
+    pub scale: [f64; 6],
+}
 
-/// Read an archived load-cell stream, handing `sink` each batch of
-/// `(t_s, [Fx, Fy, Fz, Tx, Ty, Tz])` in N and N·m, in file order.
+impl FtBatch<'_> {
+    /// Row `i` as one sample's six channels, in N and N·m.
+    pub(crate) fn row(&self, i: usize) -> [f64; 6] {
+        [0, 1, 2, 3, 4, 5].map(|c| self.ft[c][i] * self.scale[c])
+    }
+}
+
+/// Read an archived load-cell stream, handing `sink` each decoded batch
+/// (`t_s` and Fx..Tz as Parquet stores them, with their factors to SI),
+/// in file order.
 pub(crate) fn read_loadcell(
     path: &Path,
-    sink: &mut dyn FnMut(&[TimedFt]),
+    sink: &mut dyn FnMut(&FtBatch<'_>),
 ) -> Result<StreamSummary, RecordError> {
     let (b, cols) = builder(path)?;
     let mut idx = vec![col_of(path, &cols, &["t_s"])?.0, col_of(path, &cols, &["seq"])?.0];
-    let mut scale = [0.0; 6];
+    let mut scale = [1.0; 6];
     for (i, (axis, si, other, k)) in [
         ("fx", "_n", "_lbf", units::N_PER_LBF),
         ("fy", "_n", "_lbf", units::N_PER_LBF),
@@ -237,26 +307,20 @@ pub(crate) fn read_loadcell(
     {
         let (c, which) = col_of(path, &cols, &[&format!("{axis}{si}"), &format!("{axis}{other}")])?;
         idx.push(c);
-        scale[i] = if which == 0 { 1.0 } else { k };
+        scale[i] = if which == 1 { k } else { 1.0 };
     }
     let names: Vec<String> = idx.iter().map(|&c| cols[c].clone()).collect();
     let mut s = ParquetStream::open(path, b, &idx)?;
     let mut order = Order::new();
-    let mut out: Vec<TimedFt> = Vec::with_capacity(BATCH_ROWS);
     while let Some(batch) = s.next_batch()? {
         let t = s.f64s(&batch, &names[0])?;
         let seq = s.i64s(&batch, &names[1])?;
-        let ch: Vec<&[f64]> = names[2..].iter().map(|n| s.f64s(&batch, n)).collect::<Result<_, _>>()?;
-        out.clear();
-        for i in 0..batch.num_rows() {
-            order.check(&s, i, t[i], Some(seq[i]))?;
-            let mut ft = [0.0; 6];
-            for k in 0..6 {
-                ft[k] = ch[k][i] * scale[k];
-            }
-            out.push((t[i], ft));
+        order.check_batch(&s, t, Some(seq))?;
+        let mut ft: [&[f64]; 6] = [&[]; 6];
+        for (c, name) in ft.iter_mut().zip(&names[2..]) {
+            *c = s.f64s_any(&batch, name)?;
         }
-        sink(&out);
+        sink(&FtBatch { first_line: s.line(0), t_s: t, ft, scale });
         s.rows += batch.num_rows() as u64;
     }
     Ok(StreamSummary { rows: s.rows, warnings: order.warnings })
@@ -286,8 +350,8 @@ pub(crate) fn read_tunnel(
         let temp = s.f64s(&batch, &cols[temp_c])?;
         let rho = s.f64s(&batch, &cols[rho_c])?;
         let v = v_c.map(|c| s.f64s(&batch, &cols[c])).transpose()?;
+        order.check_batch(&s, t, seq)?;
         for i in 0..batch.num_rows() {
-            order.check(&s, i, t[i], seq.map(|v| v[i]))?;
             let q_pa = q[i] * q_scale;
             let t_k = if tk == 1 { units::degf_to_k(temp[i]) } else { units::degc_to_k(temp[i]) };
             if t_k <= 0.0 {

@@ -15,8 +15,8 @@ one table, and `wtdaq reduce` / `wtdaq report` take the folder as a campaign:
   DIR/events/run_id=<id>/part-0.parquet     the columns of events.csv
   DIR/campaign.toml                         copied, with the files it names
 
-Column names and units are those of the CSV; floats are byte-stream-split and
-zstd-compressed. The CSV runs are left as they are; DIR must be new or empty.
+Column names and units are those of the CSV; everything is zstd-compressed,
+t_s byte-stream-split, measurements dictionary-encoded. The CSV runs are left as they are; DIR must be new or empty.
 
 Example:
   wtdaq demo --out runs/demo

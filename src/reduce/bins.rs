@@ -28,6 +28,23 @@ use crate::record::{
 /// Default bin width, s.
 pub(crate) const DEFAULT_BIN_S: f64 = 0.1;
 
+/// The smaller of a bin's `lo` and a new value `x`. A tie (−0 against +0)
+/// keeps `lo`, the earlier value: defined here rather than left to how the
+/// compiler lowers `f64::min` (which may return either zero), so that
+/// binning sample by sample and column by column agree bit for bit, and in
+/// one compare-and-select instead of `min`'s NaN handling (NaN never
+/// reaches a bin of the reduction; a NaN `x` leaves `lo`).
+#[inline]
+fn lower(lo: f64, x: f64) -> f64 {
+    if x < lo { x } else { lo }
+}
+
+/// The larger of a bin's `hi` and a new value `x`, ties keeping `hi` (as [`lower`]).
+#[inline]
+fn higher(hi: f64, x: f64) -> f64 {
+    if x > hi { x } else { hi }
+}
+
 /// Sufficient statistics of the load-cell samples in one bin.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LoadcellBin {
@@ -62,8 +79,8 @@ impl LoadcellBin {
             self.max = *ft;
         } else {
             for i in 0..6 {
-                self.min[i] = self.min[i].min(ft[i]);
-                self.max[i] = self.max[i].max(ft[i]);
+                self.min[i] = lower(self.min[i], ft[i]);
+                self.max[i] = higher(self.max[i], ft[i]);
             }
         }
         self.n += 1;
@@ -72,6 +89,47 @@ impl LoadcellBin {
             self.sum[i] += ft[i];
             self.sum_sq[i] += ft[i] * ft[i];
         }
+    }
+    /// Add a run of samples given column by column (`t` and each channel
+    /// as long as one another): the same sums, in the same order, as
+    /// [`LoadcellBin::add`] of each sample in turn, so the same bits.
+    ///
+    /// The rows are walked with all six channels in each step: each
+    /// channel's sums are still taken in sample order, but the running
+    /// values are independent of one another, so the processor overlaps
+    /// them (two channels to an SSE2 instruction) instead of waiting on one
+    /// addition at a time.
+    /// Channel `c` of row `i` is `ft[c][i] * scale[c]`.
+    pub(crate) fn add_columns(&mut self, t: &[f64], ft: [&[f64]; 6], scale: [f64; 6]) {
+        let n = t.len();
+        if n == 0 || ft.iter().any(|c| c.len() != n) {
+            return;
+        }
+        let (mut sum, mut sum_sq, mut lo, mut hi, mut sum_t) =
+            (self.sum, self.sum_sq, self.min, self.max, self.sum_t);
+        if self.n == 0 {
+            lo = [0, 1, 2, 3, 4, 5].map(|c| ft[c][0] * scale[c]);
+            hi = lo;
+        }
+        // Two passes, sums then extremes: each keeps its running values in
+        // registers (one pass with all 25 spills some of them to the stack).
+        for i in 0..n {
+            sum_t += t[i];
+            for c in 0..6 {
+                let x = ft[c][i] * scale[c];
+                sum[c] += x;
+                sum_sq[c] += x * x;
+            }
+        }
+        for i in 0..n {
+            for c in 0..6 {
+                let x = ft[c][i] * scale[c];
+                lo[c] = lower(lo[c], x);
+                hi[c] = higher(hi[c], x);
+            }
+        }
+        (self.sum, self.sum_sq, self.min, self.max, self.sum_t) = (sum, sum_sq, lo, hi, sum_t);
+        self.n += n as u32;
     }
 }
 
@@ -112,8 +170,8 @@ impl TunnelBin {
             self.min_q_pa = s.q_pa;
             self.max_q_pa = s.q_pa;
         } else {
-            self.min_q_pa = self.min_q_pa.min(s.q_pa);
-            self.max_q_pa = self.max_q_pa.max(s.q_pa);
+            self.min_q_pa = lower(self.min_q_pa, s.q_pa);
+            self.max_q_pa = higher(self.max_q_pa, s.q_pa);
         }
         self.n += 1;
         self.sum_t += s.t_s;
@@ -195,6 +253,25 @@ impl SampleLimits {
         }
     }
 
+    /// Whether every sample of the columns is physical ([`Self::loadcell_reason`]
+    /// finds nothing), checked without a branch per sample.
+    /// Channel `c` of row `i` is `ft[c][i] * scale[c]`.
+    pub(crate) fn loadcell_all_within(&self, ft: &[&[f64]; 6], scale: &[f64; 6]) -> bool {
+        (0..6).all(|c| {
+            let (max, k) = (self.ft_abs_max[c], scale[c]);
+            // `<=` is false for NaN and infinity, as `loadcell_reason` rejects them.
+            ft[c].chunks(1024).all(|ch| ch.iter().fold(true, |ok, x| ok & ((x * k).abs() <= max)))
+        })
+    }
+
+    /// Whether a load-cell sample is physical: [`Self::loadcell_reason`]
+    /// is `None`, tested without building the reason.
+    #[inline]
+    pub(crate) fn loadcell_ok(&self, ft: &[f64; 6]) -> bool {
+        // `<=` is false for NaN, as `loadcell_reason` rejects it.
+        (0..6).fold(true, |ok, i| ok & (ft[i].abs() <= self.ft_abs_max[i]))
+    }
+
     /// Why a load-cell sample is not physical, or `None` if it is.
     pub(crate) fn loadcell_reason(&self, ft: &[f64; 6]) -> Option<String> {
         // Written so that NaN (which compares false) is rejected too.
@@ -210,6 +287,17 @@ impl SampleLimits {
                 format!("{name} is {}, not a number", ft[i])
             }
         })
+    }
+
+    /// Whether a tunnel sample is physical: [`Self::tunnel_reason`] is
+    /// `None`, tested without building the reason.
+    #[inline]
+    pub(crate) fn tunnel_ok(&self, s: &TunnelSample) -> bool {
+        let within = |x: f64, (lo, hi): (f64, f64)| x >= lo && x <= hi; // false for NaN
+        within(s.q_pa, self.q_pa)
+            & within(s.t_k, self.t_k)
+            & within(s.rho_kgm3, self.rho_kgm3)
+            & within(s.v_ms, self.v_ms)
     }
 
     /// Why a tunnel sample is not physical, or `None` if it is.
@@ -330,7 +418,7 @@ fn bin_loadcell_chunked(
     limits: Option<&SampleLimits>,
 ) -> Result<Binned<LoadcellBin>, RecordError> {
     let mut out = Binned { bin_s, ..Default::default() };
-    let accept = |ft: &[f64; 6]| limits.is_none_or(|l| l.loadcell_reason(ft).is_none());
+    let accept = |ft: &[f64; 6]| limits.is_none_or(|l| l.loadcell_ok(ft));
     let accept: Option<&read::AcceptFt<'_>> = limits.map(|_| &accept as _);
     let parallel = read::read_loadcell_parallel_checked(path, chunk_bytes, accept, &mut |samples, bytes| {
         for (t, ft) in samples {
@@ -386,13 +474,31 @@ fn bin_tunnel(path: &Path, bin_s: f64) -> Result<Binned<TunnelBin>, RecordError>
 }
 
 /// Read a `tunnel.csv` into bins, leaving out (and counting) the samples outside `limits`.
+///
+/// Plain files go by the fast path (`read::read_tunnel_fast`); one it
+/// declines is read again, from the start, by the exact [`TunnelReader`],
+/// which gives the same samples or the located error.
 pub(crate) fn bin_tunnel_checked(
     path: &Path,
     bin_s: f64,
     limits: &SampleLimits,
 ) -> Result<Binned<TunnelBin>, RecordError> {
-    let mut r = TunnelReader::open(path)?;
     let checked = *limits != SampleLimits::FINITE;
+    let mut out = Binned { bin_s, ..Default::default() };
+    let fast = read::read_tunnel_fast(path, &mut |line, s| {
+        if !checked || limits.tunnel_ok(s) {
+            add_tunnel(&mut out, s);
+        } else if let Some(why) = limits.tunnel_reason(s) {
+            out.reject(line, s.t_s, why);
+        }
+    })?;
+    out.bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    if let Some(sum) = fast {
+        out.samples = sum.rows;
+        collect_warnings(&mut out, &sum.warnings);
+        return Ok(out);
+    }
+    let mut r = TunnelReader::open(path)?;
     if checked {
         r = r.lenient();
     }
@@ -419,8 +525,43 @@ fn add_tunnel(out: &mut Binned<TunnelBin>, s: &TunnelSample) {
     out.t_last_s = s.t_s;
 }
 
+/// Add samples given column by column, `t` never decreasing: each bin's
+/// run of samples is found by a galloping search (bins are monotone in
+/// `t`) and added with [`LoadcellBin::add_columns`], which sums them in
+/// the order [`add_loadcell`] would, so the bins are the same bit for bit.
+fn add_loadcell_columns(out: &mut Binned<LoadcellBin>, t: &[f64], ft: [&[f64]; 6], scale: [f64; 6]) {
+    let mut i = 0;
+    while i < t.len() {
+        let k = bin_index(t[i], out.bin_s);
+        let end = i + run_end(&t[i..], |x| bin_index(x, out.bin_s) == k);
+        if k >= out.bins.len() {
+            out.bins.resize(k + 1, LoadcellBin::default());
+        }
+        out.bins[k].add_columns(&t[i..end], ft.map(|c| &c[i..end]), scale);
+        i = end;
+    }
+    if let Some(&last) = t.last() {
+        out.t_last_s = last;
+    }
+}
+
+/// Length of the leading run of `v` where `same` holds, for a `same` that
+/// holds on a prefix of `v` and at least at `v[0]`: steps of 1, 2, 4, …
+/// then a binary search, so O(log run) calls of `same`.
+fn run_end(v: &[f64], same: impl Fn(f64) -> bool) -> usize {
+    let (mut lo, mut step) = (1, 1);
+    while lo + step <= v.len() && same(v[lo + step - 1]) {
+        lo += step;
+        step *= 2;
+    }
+    let hi = (lo + step).min(v.len());
+    lo + v[lo..hi].partition_point(|&x| same(x))
+}
+
 /// Read an archived load-cell stream (docs/archive.md) into bins: the same
 /// samples in the same order as from the CSV, so the same bins bit for bit.
+/// A batch with every sample within `limits` (the common case) is binned
+/// column by column; any other batch sample by sample.
 ///
 /// Samples outside `limits` are left out and counted as on the CSV path;
 /// a rejected sample is named by the line it had in the CSV the archive was
@@ -431,15 +572,17 @@ pub(crate) fn bin_loadcell_archive(
     limits: &SampleLimits,
 ) -> Result<Binned<LoadcellBin>, RecordError> {
     let mut out = Binned { bin_s, ..Default::default() };
-    let mut row = 0u64;
-    let sum = archive::read::read_loadcell(path, &mut |samples| {
-        for (t, ft) in samples {
-            row += 1;
-            if let Some(why) = limits.loadcell_reason(ft) {
-                out.reject(row + 1, *t, why);
-                continue;
+    let sum = archive::read::read_loadcell(path, &mut |b| {
+        if limits.loadcell_all_within(&b.ft, &b.scale) {
+            add_loadcell_columns(&mut out, b.t_s, b.ft, b.scale);
+            return;
+        }
+        for (i, &t) in b.t_s.iter().enumerate() {
+            let ft = b.row(i);
+            match limits.loadcell_reason(&ft) {
+                Some(why) => out.reject(b.first_line + i as u64, t, why),
+                None => add_loadcell(&mut out, t, &ft),
             }
-            add_loadcell(&mut out, *t, ft);
         }
     })?;
     out.samples = sum.rows;
@@ -458,7 +601,7 @@ pub(crate) fn bin_tunnel_archive(
     let mut row = 0u64;
     let sum = archive::read::read_tunnel(path, &mut |s| {
         row += 1;
-        match limits.tunnel_reason(s) {
+        match if limits.tunnel_ok(s) { None } else { limits.tunnel_reason(s) } {
             Some(why) => out.reject(row + 1, s.t_s, why),
             None => add_tunnel(&mut out, s),
         }
@@ -534,6 +677,91 @@ pub(crate) fn sum_loadcell(bins: &[LoadcellBin], a: usize, b: usize) -> (u64, f6
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One bin as bit patterns: n, Σt, Σ, Σ², min, max.
+    type BinBits = (u32, u64, [u64; 6], [u64; 6], [u64; 6], [u64; 6]);
+
+    /// Bins as bit patterns, to compare exactly (NaN-free, so `==` on bits is equality).
+    fn bits(b: &Binned<LoadcellBin>) -> Vec<BinBits> {
+        b.bins
+            .iter()
+            .map(|x| {
+                let f = |a: [f64; 6]| a.map(f64::to_bits);
+                (x.n, x.sum_t.to_bits(), f(x.sum), f(x.sum_sq), f(x.min), f(x.max))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn column_binning_gives_the_bits_of_sample_by_sample_binning() {
+        // Quantised loads with both zeros (the simulator writes -0.0000 and
+        // 0.0000), a gap of empty bins, runs of one sample per bin and of
+        // many, and batches that cut bins anywhere, with a factor to SI.
+        let mut rng = crate::sim::rng::Rng::new(5);
+        let (mut t, mut cols) = (Vec::new(), [(); 6].map(|_| Vec::new()));
+        let mut ts = 0.0;
+        for k in 0..20_000 {
+            ts += if k == 9_000 {
+                0.75
+            } else if k > 15_000 {
+                0.13
+            } else {
+                1e-3
+            };
+            t.push((ts * 1e6f64).round() / 1e6);
+            for (c, col) in cols.iter_mut().enumerate() {
+                let q = ((rng.uniform() - 0.5) * 6.0).round() * 0.0056202 * c as f64;
+                col.push(if q == 0.0 && rng.uniform() < 0.5 { -0.0 } else { q });
+            }
+        }
+        let scale =
+            [crate::units::N_PER_LBF, 1.0, crate::units::N_PER_LBF, crate::units::NM_PER_LBFIN, 1.0, 2.5];
+        let mut one = Binned { bin_s: 0.1, ..Default::default() };
+        for i in 0..t.len() {
+            let ft = [0, 1, 2, 3, 4, 5].map(|c| cols[c][i] * scale[c]);
+            add_loadcell(&mut one, t[i], &ft);
+        }
+        for batch in [1, 7, 100, 999, 1000, 4096, 20_000] {
+            let mut col = Binned { bin_s: 0.1, ..Default::default() };
+            for a in (0..t.len()).step_by(batch) {
+                let b = (a + batch).min(t.len());
+                add_loadcell_columns(&mut col, &t[a..b], [0, 1, 2, 3, 4, 5].map(|c| &cols[c][a..b]), scale);
+            }
+            assert_eq!(bits(&col), bits(&one), "batches of {batch}");
+            assert_eq!(col.t_last_s, one.t_last_s);
+        }
+        assert!(one.bins.iter().any(|b| b.n == 0) && one.bins.iter().any(|b| b.n == 1));
+        // Ties between zeros keep the first; the extremes are the sample values.
+        assert_eq!(lower(0.0, -0.0).to_bits(), 0.0f64.to_bits());
+        assert_eq!(lower(-0.0, 0.0).to_bits(), (-0.0f64).to_bits());
+        assert_eq!(higher(-0.0, 0.0).to_bits(), (-0.0f64).to_bits());
+        assert_eq!((lower(1.0, -2.0), higher(1.0, 3.0)), (-2.0, 3.0));
+    }
+
+    #[test]
+    fn runs_end_where_the_bin_changes_whatever_their_length() {
+        for len in 1..300usize {
+            for run in 1..=len {
+                let v: Vec<f64> = (0..len).map(|i| if i < run { 1.0 } else { 2.0 }).collect();
+                assert_eq!(run_end(&v, |x| x == 1.0), run, "len {len}");
+            }
+        }
+    }
+
+    #[test]
+    fn quick_limit_checks_agree_with_the_reasons() {
+        let l = SampleLimits::for_run([130.0, 130.0, 400.0, 10.0, 10.0, 10.0], &TunnelConfig::ncsu());
+        for x in [0.0, -0.0, 259.9, 260.0, 260.1, -300.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let ft = [1.0, x, 2.0, 0.5, 0.1, x / 40.0];
+            assert_eq!(l.loadcell_ok(&ft), l.loadcell_reason(&ft).is_none(), "{x}");
+            let cols: [&[f64]; 6] = [&[ft[0]], &[ft[1]], &[ft[2]], &[ft[3]], &[ft[4]], &[ft[5]]];
+            assert_eq!(l.loadcell_all_within(&cols, &[1.0; 6]), l.loadcell_ok(&ft), "{x}");
+            let s = TunnelSample { t_s: 0.0, seq: None, q_pa: x, t_k: 293.0, rho_kgm3: 1.2, v_ms: 20.0 };
+            assert_eq!(l.tunnel_ok(&s), l.tunnel_reason(&s).is_none(), "{x}");
+            let s = TunnelSample { v_ms: x, ..s };
+            assert_eq!(l.tunnel_ok(&s), l.tunnel_reason(&s).is_none(), "{x}");
+        }
+    }
 
     #[test]
     fn bin_index_is_the_floor_of_t_over_the_width_clamped_at_zero() {

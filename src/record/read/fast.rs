@@ -40,13 +40,18 @@ fn parse_fixed(field: &[u8]) -> Option<f64> {
 /// index of the first byte after it, or `None` if there is none there. The
 /// fast path reads a line with it in one pass: the byte after each field
 /// must be its `,` or `\n`.
-#[inline]
-fn fixed_prefix(b: &[u8], mut p: usize) -> Option<(f64, usize)> {
+#[inline(always)]
+pub(super) fn fixed_prefix(b: &[u8], mut p: usize) -> Option<(f64, usize)> {
     let neg = b.get(p) == Some(&b'-');
     if neg || b.get(p) == Some(&b'+') {
         p += 1;
     }
-    let (mut m, mut end) = digits_prefix(b, p, 0);
+    // One whole digit before the point (`0.0056202`, `-1.25`), the common
+    // case, without the eight-byte step; anything else takes it.
+    let (mut m, mut end) = match (b.get(p), b.get(p + 1)) {
+        (Some(&d @ b'0'..=b'9'), Some(&b'.')) => (u64::from(d - b'0'), p + 1),
+        _ => digits_prefix(b, p, 0),
+    };
     let int_digits = end - p;
     if int_digits == 0 {
         return None; // empty, `-`, `.5`
@@ -75,7 +80,7 @@ fn fixed_prefix(b: &[u8], mut p: usize) -> Option<(f64, usize)> {
 /// 64-bit load are found and combined with three multiplications), so a
 /// field costs a couple of steps instead of a loop trip per digit; the last
 /// few bytes of a buffer go one at a time.
-#[inline]
+#[inline(always)]
 fn digits_prefix(b: &[u8], mut p: usize, mut m: u64) -> (u64, usize) {
     const ONES: u64 = 0x0101_0101_0101_0101;
     while let Some(word) = b.get(p..p + 8).and_then(|w| <[u8; 8]>::try_from(w).ok()) {
@@ -115,7 +120,7 @@ fn digits_prefix(b: &[u8], mut p: usize, mut m: u64) -> (u64, usize) {
 const POW10_U64: [u64; 9] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
 
 /// The plain whole number (digits only, at most 19) starting at `b[p]`, and the index after it.
-fn whole_prefix(b: &[u8], p: usize) -> Option<(u64, usize)> {
+pub(super) fn whole_prefix(b: &[u8], p: usize) -> Option<(u64, usize)> {
     let (m, end) = digits_prefix(b, p, 0);
     (end > p && end - p <= 19).then_some((m, end))
 }
@@ -175,6 +180,9 @@ impl FastColumns {
         }
         let role = role.get(..self.fields)?;
         let last_col = self.fields.checked_sub(1)?;
+        // The byte that must end each field: `,`, the last `\n`.
+        let mut term = [b','; FAST_MAX_FIELDS];
+        term[last_col] = b'\n';
         samples.clear();
         samples.reserve(bytes.len() / 60);
         let (mut rejected, mut rejected_first) = (0u64, Vec::new());
@@ -186,8 +194,7 @@ impl FastColumns {
         while p < bytes.len() {
             line += 1;
             let (mut t, mut seq, mut ft) = (0.0, 0u64, [0.0; 6]);
-            for (c, r) in role.iter().enumerate() {
-                let term = if c == last_col { b'\n' } else { b',' };
+            for (r, &term) in role.iter().zip(&term) {
                 p = match *r {
                     Role::Time => {
                         let (x, end) = fixed_prefix(bytes, p)?;

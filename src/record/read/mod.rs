@@ -18,10 +18,12 @@
 //! - `loadcell`, `tunnel`, `events`: one reader per file of a run
 //!   ([`LoadcellReader`], [`TunnelReader`], [`read_events`]);
 //! - `parallel` and `fast`: the load-cell file read in parallel chunks,
-//!   plain lines on a fast path, for the reduction.
+//!   plain lines on a fast path, for the reduction;
+//! - `fast_tunnel`: the same fast path for `tunnel.csv`, read in blocks.
 
 mod events;
 mod fast;
+mod fast_tunnel;
 mod loadcell;
 mod parallel;
 mod stream;
@@ -30,6 +32,7 @@ mod tunnel;
 use std::path::PathBuf;
 
 pub use events::{EventRow, read_events};
+pub(crate) use fast_tunnel::read_tunnel_fast;
 pub use loadcell::{LoadcellReader, LoadcellSample};
 #[cfg_attr(not(test), allow(unused_imports))]
 pub(crate) use parallel::read_loadcell_parallel;

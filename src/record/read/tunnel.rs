@@ -32,15 +32,15 @@ pub struct TunnelSample {
 
 /// Streams the samples of a `tunnel.csv`.
 pub struct TunnelReader {
-    s: CsvStream,
-    t: usize,
-    seq: Option<usize>,
-    q: usize,
-    q_scale: f64,
-    temp: usize,
-    temp_is_f: bool,
-    rho: usize,
-    v: Option<usize>,
+    pub(super) s: CsvStream,
+    pub(super) t: usize,
+    pub(super) seq: Option<usize>,
+    pub(super) q: usize,
+    pub(super) q_scale: f64,
+    pub(super) temp: usize,
+    pub(super) temp_is_f: bool,
+    pub(super) rho: usize,
+    pub(super) v: Option<usize>,
 }
 
 impl TunnelReader {
