@@ -5,9 +5,14 @@
 //! Only the columns the reduction needs are decoded. A file that is not
 //! Parquet (truncated, overwritten, a footer that does not parse) is an
 //! error naming the file and saying what to do; so is a column of the wrong
-//! type, a null or non-finite value (naming its row), `t_s` going
-//! backwards or `seq` not increasing. Rows are counted so that "line N"
-//! in a message is the line the sample had in the CSV (row 1 = line 2).
+//! type, a null, a non-finite time or tunnel value (naming its row), `t_s`
+//! going backwards or `seq` not increasing. A non-finite load is handed on,
+//! as the reduction's lenient CSV reader hands it on, to be rejected and
+//! counted by the sample limits. Rows are counted so that "line N" in a
+//! message is the line the sample had in the CSV (row 1 = line 2).
+//!
+//! Load-cell batches go to the binning as columns ([`FtBatch`]), which
+//! bins them without building one record per sample.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
