@@ -904,6 +904,50 @@ mod tests {
     }
 
     #[test]
+    fn the_tunnel_fast_path_bins_and_rejects_what_the_exact_reader_does() {
+        // Plain decimals, with a gap in seq, samples beyond the limits (q far
+        // beyond the tunnel's range, T of 73 K) that only the limits reject,
+        // and the same file with one value written `1.2e0` at its end, which
+        // the fast path declines: the exact reader then reads all of it.
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = TunnelConfig::ncsu();
+        let limits = SampleLimits::for_run(cfg.range6(), &cfg);
+        let mut binned = Vec::new();
+        for last_rho in ["1.2", "1.2e0"] {
+            let p = dir.path().join(format!("tunnel-{last_rho}.csv"));
+            let mut text = String::from("t_s,seq,q_psf,q_pa,t_f,t_c,rho_kgm3,v_ms\n");
+            let mut seq = 0;
+            for k in 0..30_000 {
+                let q = match k {
+                    777 => 99_999.0,
+                    _ => 100.0 + (k % 17) as f64 * 0.25,
+                };
+                let tc = if k == 1234 { -200.0 } else { 20.0 + (k % 5) as f64 * 0.1 };
+                let rho =
+                    if k == 29_999 { last_rho.to_owned() } else { format!("{:.6}", 1.2 - k as f64 * 1e-7) };
+                text.push_str(&format!(
+                    "{:.6},{seq},{:.7},{q:.4},{:.4},{tc:.4},{rho},{:.5}\n",
+                    k as f64 * 1e-3,
+                    q / crate::units::PA_PER_PSF,
+                    tc * 1.8 + 32.0,
+                    (2.0 * q / 1.2f64).sqrt()
+                ));
+                seq += if k == 5000 { 3 } else { 1 };
+            }
+            std::fs::write(&p, text).unwrap();
+            let fast = read::read_tunnel_fast(&p, &mut |_, _| {}).unwrap();
+            assert_eq!(fast.is_some(), last_rho == "1.2", "the fast path takes only the plain file");
+            let b = bin_tunnel_checked(&p, 0.1, &limits).unwrap();
+            binned.push(Binned { bytes: 0, ..b });
+        }
+        let b = &binned[0];
+        assert_eq!((b.samples, b.rejected, b.lost), (30_000, 2, 2));
+        let lines: Vec<u64> = b.rejected_first.iter().map(|r| r.line).collect();
+        assert_eq!(lines, [779, 1236]);
+        assert_eq!(binned[0], binned[1]);
+    }
+
+    #[test]
     fn tunnel_samples_outside_the_limits_are_left_out() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("tunnel.csv");
