@@ -98,10 +98,10 @@ impl LoadcellBin {
     /// channel's sums are still taken in sample order, but the running
     /// values are independent of one another, so the processor overlaps
     /// them (two channels to an SSE2 instruction) instead of waiting on one
-    /// addition at a time.
-    /// Channel `c` of row `i` is `ft[c][i] * scale[c]`.
+    /// addition at a time. Channel `c` of row `i` is `ft[c][i] * scale[c]`.
     pub(crate) fn add_columns(&mut self, t: &[f64], ft: [&[f64]; 6], scale: [f64; 6]) {
         let n = t.len();
+        debug_assert!(ft.iter().all(|c| c.len() == n), "columns of one length");
         if n == 0 || ft.iter().any(|c| c.len() != n) {
             return;
         }
@@ -111,8 +111,8 @@ impl LoadcellBin {
             lo = [0, 1, 2, 3, 4, 5].map(|c| ft[c][0] * scale[c]);
             hi = lo;
         }
-        // Two passes, sums then extremes: each keeps its running values in
-        // registers (one pass with all 25 spills some of them to the stack).
+        // Two passes, sums then extremes, so that fewer running values are
+        // live at once (25 in one pass are more than the registers hold).
         for i in 0..n {
             sum_t += t[i];
             for c in 0..6 {
