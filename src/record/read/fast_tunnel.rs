@@ -87,8 +87,9 @@ pub(crate) fn read_tunnel_fast(
         if n == 0 && buf.is_empty() {
             break;
         }
-        // Whole lines only (the file is cut at its last `\n`): a line
-        // longer than half a block is the exact reader's to judge.
+        // Whole lines only (the file is cut at its last `\n`); a buffer
+        // with no line end in it (a line of megabytes) is the exact
+        // reader's to judge.
         let Some(end) = memchr::memrchr(b'\n', &buf).map(|i| i + 1) else { return Ok(None) };
         let mut start = 0;
         if !header_done {
