@@ -60,6 +60,7 @@ pub mod correlations;
 pub mod demo;
 pub mod digest;
 pub mod frames;
+pub mod import;
 pub mod lvm;
 pub mod plan;
 pub mod progress;

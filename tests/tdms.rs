@@ -1,0 +1,355 @@
+//! The TDMS reader against the reference reader, and against hostile files.
+//!
+//! Cross-check: every `tests/data/tdms/*.tdms` has beside it what npTDMS
+//! (the reference implementation) reads from it, `*.expected.json`, written
+//! by `tests/data/tdms/make_fixtures.py`. wtdaq's reader must give the same
+//! properties (file, group, channel), the same channels with the same
+//! number of values, and the same values (scaled DAQmx data included). Set
+//! `WTDAQ_TDMS_EXTERNAL=DIR` to check more files the same way (e.g. real
+//! LabVIEW files that may not be redistributed: run
+//! `make_fixtures.py --expect DIR` on them first).
+//!
+//! Hostile input: every fixture cut short at every byte, bytes flipped,
+//! bad tags, absurd length fields, arbitrary bytes (proptest). Nothing
+//! panics, nothing allocates what a length field claims, errors name the
+//! segment and the byte offset, and a file cut short reads what is whole.
+
+use std::path::{Path, PathBuf};
+
+use proptest::prelude::*;
+use serde_json::Value as J;
+use wtdaq::import::tdms::{DataType, Problem, TdmsError, TdmsFile, Value};
+
+fn data_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tdms")
+}
+
+fn fixture(name: &str) -> PathBuf {
+    data_dir().join(name)
+}
+
+fn close(a: f64, b: f64) -> bool {
+    a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-300) || (a - b).abs() < 1e-12
+}
+
+/// A property value against npTDMS's JSON of it.
+fn same_value(got: &Value, want: &J) -> bool {
+    match (got, want) {
+        (Value::Timestamp(t), J::Object(o)) => {
+            o.get("unix_s").and_then(J::as_f64).is_some_and(|w| (t.unix_seconds() - w).abs() < 1e-6)
+        }
+        (Value::String(s), J::String(w)) => s == w,
+        (Value::Bool(b), J::Bool(w)) => b == w,
+        (Value::Int(i), J::Number(w)) => w.as_i64() == Some(*i),
+        (Value::UInt(u), J::Number(w)) => w.as_u64() == Some(*u),
+        (Value::Float(f), J::Number(w)) => close(*f, w.as_f64().unwrap_or(f64::NAN)),
+        (Value::Float(f), J::Null) => f.is_nan(),
+        _ => false,
+    }
+}
+
+fn check_props(what: &str, got: &[(String, Value)], want: &J) {
+    let want = want.as_object().unwrap_or_else(|| panic!("{what}: properties not an object"));
+    assert_eq!(got.len(), want.len(), "{what}: property count; got {got:?}");
+    for (name, value) in got {
+        let w = want.get(name).unwrap_or_else(|| panic!("{what}: npTDMS has no property {name}"));
+        assert!(same_value(value, w), "{what}: property {name}: {value:?} vs npTDMS {w}");
+    }
+}
+
+fn all_values(file: &TdmsFile, group: &str, name: &str) -> Vec<Value> {
+    let id = file.find(group, name).unwrap();
+    let mut r = file.read_values(id, 7).unwrap();
+    let mut all = Vec::new();
+    let mut chunk = Vec::new();
+    while r.next_chunk(&mut chunk).unwrap() > 0 {
+        assert!(chunk.len() <= 7);
+        all.append(&mut chunk);
+    }
+    all
+}
+
+/// One file against its `*.expected.json`.
+fn cross_check(path: &Path) {
+    let want: J =
+        serde_json::from_str(&std::fs::read_to_string(path.with_extension("expected.json")).unwrap())
+            .unwrap();
+    let file = TdmsFile::open(path).unwrap_or_else(|e| panic!("{e}"));
+    let what = path.display().to_string();
+    check_props(&format!("{what}: file"), file.properties(), &want["properties"]);
+    let groups = want["groups"].as_array().unwrap();
+    assert_eq!(file.groups().len(), groups.len(), "{what}: groups");
+    for (g, w) in file.groups().iter().zip(groups) {
+        assert_eq!(g.name, w["name"], "{what}: group order");
+        check_props(&format!("{what}: group {}", g.name), &g.properties, &w["properties"]);
+    }
+    let chans = want["channels"].as_array().unwrap();
+    assert_eq!(file.channels().len(), chans.len(), "{what}: channels");
+    for w in chans {
+        let (g, n) = (w["group"].as_str().unwrap(), w["name"].as_str().unwrap());
+        let ch = file.channel(file.find(g, n).unwrap());
+        let label = format!("{what}: {g}/{n}");
+        check_props(&label, &ch.properties, &w["properties"]);
+        let values = all_values(&file, g, n);
+        let wv = w["values"].as_array().unwrap();
+        assert_eq!(ch.len, w["len"].as_u64().unwrap(), "{label}: len");
+        assert_eq!(values.len(), wv.len(), "{label}: number of values read");
+        for (i, (v, x)) in values.iter().zip(wv).enumerate() {
+            let ok = match (v, x) {
+                (Value::Float(f), J::Bool(b)) => *f == f64::from(u8::from(*b)),
+                (Value::Bool(f), J::Number(b)) => b.as_u64() == Some(u64::from(*f)),
+                (Value::Float(f), J::Number(b)) => close(*f, b.as_f64().unwrap()),
+                _ => same_value(v, x),
+            };
+            assert!(ok, "{label}[{i}]: {v:?} vs npTDMS {x}");
+        }
+        // Numbers read the same through the f64 path, in lockstep chunks.
+        if ch.data_type.is_real() {
+            let id = file.find(g, n).unwrap();
+            let mut r = file.read_f64(&[id, id], 5).unwrap();
+            let mut cols = vec![Vec::new(), Vec::new()];
+            let mut seen = 0usize;
+            while r.next_chunk(&mut cols).unwrap() > 0 {
+                assert_eq!(cols[0], cols[1]);
+                seen += cols[0].len();
+            }
+            assert_eq!(seen, wv.len(), "{label}: f64 path");
+        }
+    }
+}
+
+#[test]
+fn every_fixture_reads_as_nptdms_reads_it() {
+    let mut n = 0;
+    for e in std::fs::read_dir(data_dir()).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "tdms") {
+            cross_check(&p);
+            n += 1;
+        }
+    }
+    assert!(n >= 6, "fixtures missing: {n}");
+}
+
+#[test]
+fn external_files_read_as_nptdms_reads_them() {
+    let Ok(dir) = std::env::var("WTDAQ_TDMS_EXTERNAL") else { return };
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "tdms") && p.with_extension("expected.json").exists() {
+            cross_check(&p);
+        }
+    }
+}
+
+#[test]
+fn channel_list_has_types_units_and_timing() {
+    let f = TdmsFile::open(&fixture("basic.tdms")).unwrap();
+    let fx = f.channel(f.find("Measured", "fx").unwrap());
+    assert_eq!(fx.data_type, DataType::F64);
+    assert_eq!(fx.len, 75);
+    assert_eq!(fx.unit.as_deref(), Some("N"));
+    let t = fx.timing.unwrap();
+    assert_eq!(t.increment_s, 1e-4);
+    assert!((t.start.unwrap().unix_seconds() - 1_709_634_030.25).abs() < 1e-6);
+    assert_eq!(f.channel(f.find("Notes", "text").unwrap()).data_type, DataType::String);
+    assert_eq!(f.channel(f.find("Measured", "when").unwrap()).data_type, DataType::Timestamp);
+    assert!(f.warnings().is_empty(), "{:?}", f.warnings());
+    // Strings are not numbers; a missing channel lists what there is.
+    let text = f.find("Notes", "text").unwrap();
+    assert!(matches!(f.read_f64(&[text], 10), Err(TdmsError::WrongType { .. })));
+    let e = f.find("Measured", "nope").unwrap_err().to_string();
+    assert!(e.contains("Measured/fx") && e.contains("basic.tdms"), "{e}");
+}
+
+#[test]
+fn daqmx_is_scaled_to_units_and_digital_lines_are_bits() {
+    let f = TdmsFile::open(&fixture("daqmx.tdms")).unwrap();
+    let ai0 = f.channel(f.find("Dev1", "ai0").unwrap());
+    assert!(ai0.scaled);
+    assert_eq!(ai0.data_type, DataType::DaqmxRaw);
+    assert_eq!(ai0.unit.as_deref(), Some("V"));
+    // Truth from the generator: raw i16 1000·j + k − 3000, volts = raw · 10/32768 + 0.01.
+    let id = f.find("Dev1", "ai0").unwrap();
+    let mut r = f.read_f64(&[id], 100).unwrap();
+    let mut c = vec![Vec::new()];
+    r.next_chunk(&mut c).unwrap();
+    for (i, v) in c[0].iter().enumerate() {
+        let (k, j) = ((i / 4) as f64, (i % 4) as f64);
+        assert!((v - ((1000.0 * j + k - 3000.0) * 10.0 / 32768.0 + 0.01)).abs() < 1e-12);
+    }
+    let d = TdmsFile::open(&fixture("daqmx_digital.tdms")).unwrap();
+    let line1 = d.find("Dig", "line1").unwrap();
+    let mut r = d.read_f64(&[line1], 100).unwrap();
+    let mut c = vec![Vec::new()];
+    r.next_chunk(&mut c).unwrap();
+    assert_eq!(c[0], vec![0.0, 0.0, 1.0, 1.0, 0.0, 1.0]);
+}
+
+#[test]
+fn a_crash_cut_file_reads_what_is_whole_and_warns() {
+    let f = TdmsFile::open(&fixture("truncated.tdms")).unwrap();
+    assert_eq!(f.channel(f.find("Log", "v0").unwrap()).len, 12);
+    assert_eq!(f.channel(f.find("Log", "v1").unwrap()).len, 9);
+    let w = f.warnings();
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert_eq!(w[0].segment, Some(2));
+    assert!(w[0].to_string().contains("cut short"), "{}", w[0]);
+}
+
+fn fixtures() -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(data_dir()).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "tdms") {
+            out.push((p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()));
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Opens and reads every channel; panics are the failure, errors are fine.
+fn read_everything(name: &str, bytes: Vec<u8>) -> Result<usize, TdmsError> {
+    let f = TdmsFile::from_bytes(name, bytes)?;
+    let mut n = 0;
+    for (i, ch) in f.channels().iter().enumerate() {
+        let id = wtdaq::import::tdms::ChannelId(i);
+        let mut r = match f.read_values(id, 64) {
+            Ok(r) => r,
+            Err(TdmsError::WrongType { .. }) => continue,
+            Err(e) => return Err(e),
+        };
+        let mut v = Vec::new();
+        let mut got = 0u64;
+        while r.next_chunk(&mut v)? > 0 {
+            got += v.len() as u64;
+            n += v.len();
+        }
+        assert!(got <= ch.len, "{name}: {}/{} gave {got} of {}", ch.group, ch.name, ch.len);
+    }
+    Ok(n)
+}
+
+#[test]
+fn cut_short_at_every_byte_never_panics_and_names_the_place() {
+    for (name, bytes) in fixtures() {
+        let whole = read_everything(&name, bytes.clone()).unwrap();
+        for cut in 0..bytes.len() {
+            match read_everything(&name, bytes[..cut].to_vec()) {
+                // What is whole reads: never more than the whole file.
+                Ok(n) => assert!(n <= whole, "{name} cut at {cut}: {n} values of {whole}"),
+                Err(TdmsError::Format { file, segment, offset, .. }) => {
+                    assert_eq!(file, Path::new(&name));
+                    assert!(offset <= cut as u64, "{name} cut at {cut}: offset {offset} segment {segment}");
+                }
+                Err(e) => panic!("{name} cut at {cut}: {e}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn a_bad_tag_names_the_segment_and_offset() {
+    let mut bytes = std::fs::read(fixture("incremental.tdms")).unwrap();
+    // The second segment starts after the first: find its tag.
+    let second = bytes.windows(4).enumerate().skip(1).find(|(_, w)| w == b"TDSm").unwrap().0;
+    bytes[second] = b'X';
+    let e = TdmsFile::from_bytes("bad.tdms", bytes).unwrap_err();
+    match &e {
+        TdmsError::Format { segment: 1, offset, problem: Problem::BadTag { .. }, .. } => {
+            assert_eq!(*offset, second as u64)
+        }
+        other => panic!("{other}"),
+    }
+    let msg = e.to_string();
+    assert!(msg.contains("bad.tdms") && msg.contains("segment 1") && msg.contains("TDSm"), "{msg}");
+    let e = TdmsFile::from_bytes("x.tdms", b"PK\x03\x04 not a tdms file at all, but long enough".to_vec())
+        .unwrap_err();
+    assert!(e.to_string().contains("segment 0 at byte 0"), "{e}");
+}
+
+#[test]
+fn absurd_sizes_are_refused_without_allocating_them() {
+    let base = std::fs::read(fixture("incremental.tdms")).unwrap();
+    // The object count (first u32 of the metadata, at 28) set to 4 billion.
+    let mut b = base.clone();
+    b[28..32].copy_from_slice(&u32::MAX.to_le_bytes());
+    let e = TdmsFile::from_bytes("n.tdms", b).unwrap_err();
+    assert!(
+        matches!(e, TdmsError::Format { problem: Problem::ImplausibleSize { .. }, offset: 28, .. }),
+        "{e}"
+    );
+    // The first object's path length (at 32) set to 4 GB.
+    let mut b = base.clone();
+    b[32..36].copy_from_slice(&u32::MAX.to_le_bytes());
+    let e = TdmsFile::from_bytes("p.tdms", b).unwrap_err();
+    assert!(
+        matches!(e, TdmsError::Format { problem: Problem::ImplausibleSize { .. }, offset: 32, .. }),
+        "{e}"
+    );
+    // A raw data offset of 2⁶³ (past the next segment): a named contradiction.
+    let mut b = base.clone();
+    b[20..28].copy_from_slice(&(1u64 << 63).to_le_bytes());
+    let e = TdmsFile::from_bytes("o.tdms", b).unwrap_err();
+    assert!(matches!(e, TdmsError::Format { problem: Problem::BadOffsets { .. }, .. }), "{e}");
+    // A value count of 2⁶⁰ in a raw data index reads, as far as the data goes.
+    let mut b = base;
+    let at = b.windows(8).position(|w| w == b"/'G'/'a'").unwrap() + 8 + 4 + 8;
+    b[at..at + 8].copy_from_slice(&(1u64 << 60).to_le_bytes());
+    if let Ok(f) = TdmsFile::from_bytes("c.tdms", b.clone()) {
+        assert!(f.channels().iter().all(|c| c.len < 1 << 20));
+    }
+    let _ = read_everything("c.tdms", b);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn mutated_fixtures_never_panic(pick in 0usize..6, edits in prop::collection::vec((any::<usize>(), any::<u8>()), 1..8)) {
+        let all = fixtures();
+        let (name, mut bytes) = all[pick % all.len()].clone();
+        for (at, v) in edits {
+            let i = at % bytes.len();
+            bytes[i] = v;
+        }
+        let _ = read_everything(&name, bytes);
+    }
+
+    #[test]
+    fn arbitrary_bytes_never_panic(tail in prop::collection::vec(any::<u8>(), 0..400), toc in any::<u32>()) {
+        let mut bytes = b"TDSm".to_vec();
+        bytes.extend_from_slice(&toc.to_le_bytes());
+        bytes.extend_from_slice(&tail);
+        let _ = read_everything("arb.tdms", bytes);
+    }
+}
+
+#[test]
+fn many_segments_read_in_linear_time_and_fold() {
+    // 20 000 segments of one f64 each, no metadata after the first.
+    let first = std::fs::read(fixture("truncated.tdms")).unwrap();
+    let one = &first[..first.windows(4).enumerate().skip(1).find(|(_, w)| w == b"TDSm").unwrap().0];
+    let second_start = one.len();
+    let rest = &first[second_start..];
+    let seg2_len = 28 + 64; // the second fixture segment: no metadata, 8 f64
+    let mut bytes = one.to_vec();
+    for _ in 0..20_000 {
+        bytes.extend_from_slice(&rest[..seg2_len]);
+    }
+    let t = std::time::Instant::now();
+    let f = TdmsFile::from_bytes("many.tdms", bytes).unwrap();
+    assert_eq!(f.segment_count(), 20_001);
+    assert_eq!(f.channel(f.find("Log", "v0").unwrap()).len, 4 * 20_001);
+    let n = read_everything("many.tdms", {
+        let mut b = one.to_vec();
+        for _ in 0..20_000 {
+            b.extend_from_slice(&rest[..seg2_len]);
+        }
+        b
+    })
+    .unwrap();
+    assert_eq!(n, 8 * 20_001);
+    assert!(t.elapsed().as_secs() < 20, "{:?}", t.elapsed());
+}
