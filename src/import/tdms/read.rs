@@ -50,8 +50,7 @@ impl Cursor {
                 continue;
             }
             let size = u64::from(e.decode.ty.size().unwrap_or(1));
-            let by_bytes =
-                if e.stride == 0 { max } else { (MAX_READ_BYTES.saturating_sub(size) / e.stride + 1).max(1) };
+            let by_bytes = MAX_READ_BYTES.saturating_sub(size).checked_div(e.stride).map_or(max, |k| k + 1);
             let n = max.min(e.count - self.val).min(by_bytes);
             let offset = e.offset + self.chunk * e.chunk_bytes + self.val * e.stride;
             self.val += n;
