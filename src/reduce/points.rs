@@ -13,7 +13,7 @@ use crate::record;
 
 use super::coefficients::{self, PointInputs, PointResult};
 use super::plateau::PlateauKind;
-use super::run::{ModelGeometry, RunReduction};
+use super::run_reduction::{ModelGeometry, RunReduction};
 use super::tare::TareCurve;
 use super::warning::{RunRef, Warning};
 

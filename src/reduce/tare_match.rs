@@ -13,7 +13,7 @@ use anyhow::bail;
 use crate::record::{self, RunKind};
 
 use super::campaign::Loaded;
-use super::run::RunReduction;
+use super::run_reduction::RunReduction;
 use super::warning::{RunRef, TareSource, Warning};
 
 /// A `--tare MODEL_RUN=TARE_RUN` resolved to the campaign it applies in.

@@ -156,7 +156,7 @@ fn saturated_times(run: &RunReduction, range6: &[f64; 6]) -> Vec<f64> {
         .bins
         .iter()
         .enumerate()
-        .filter(|(_, b)| crate::reduce::run::bin_saturated(b, range6))
+        .filter(|(_, b)| crate::reduce::run_reduction::bin_saturated(b, range6))
         .map(|(k, _)| (k as f64 + 0.5) * bin_s)
         .collect()
 }

@@ -19,7 +19,7 @@ use super::bins::{self, Binned, LoadcellBin, SampleLimits, TunnelBin};
 use super::coefficients;
 use super::drift::{self, DriftLine};
 use super::plateau::{self, Plateau, PlateauKind};
-use super::runs::loadcell_range;
+use super::campaign_setup::loadcell_range;
 use super::tare::TareCurve;
 use super::warning::{MissingZero, RunRef, Stream, Warning};
 
