@@ -228,8 +228,8 @@ fn the_console_serves_a_schedule_driven_run() {
     assert_eq!(meta.extra["schedule"].as_str(), Some("schedule.toml"));
     assert_eq!(std::fs::read(run.join("schedule.toml")).unwrap(), std::fs::read(&plan).unwrap());
     assert_eq!(meta.calibration.as_deref(), Some("calibration.cal"));
-    let cal = wtdaq::reduce::sha256_file(&run.join("calibration.cal")).unwrap();
-    assert_eq!(meta.extra["calibration_sha256"].as_str(), Some(cal.sha256.as_str()));
+    let (cal_sha256, _) = wtdaq::digest::sha256_file(&run.join("calibration.cal")).unwrap();
+    assert_eq!(meta.extra["calibration_sha256"].as_str(), Some(cal_sha256.as_str()));
     wtdaq::calibration::Calibration::load(run.join("calibration.cal")).unwrap();
 
     // wtdaq reduce names the run and the planned set-point without a point.

@@ -21,10 +21,12 @@ pub struct InputFile {
     pub sha256: String,
 }
 
-/// Hash a file.
-pub fn sha256_file(path: &Path) -> anyhow::Result<InputFile> {
-    let (sha256, bytes) = crate::digest::sha256_file(path)?;
-    Ok(InputFile { path: path.to_owned(), bytes, sha256 })
+impl InputFile {
+    /// The file at `path`, hashed (with [`crate::digest::sha256_file`]).
+    pub(crate) fn hashed(path: &Path) -> anyhow::Result<InputFile> {
+        let (sha256, bytes) = crate::digest::sha256_file(path)?;
+        Ok(InputFile { path: path.to_owned(), bytes, sha256 })
+    }
 }
 
 /// The input files of the campaigns: the tunnel file given on the command
@@ -55,7 +57,7 @@ pub(super) fn input_files(
         }
     }
     if hash {
-        return files.par_iter().map(|p| sha256_file(p)).collect();
+        return files.par_iter().map(|p| InputFile::hashed(p)).collect();
     }
     Ok(files
         .into_iter()
