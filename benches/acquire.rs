@@ -21,10 +21,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use wtdaq::acquire::BiasMode;
-use wtdaq::acquire::bench_api::Reading;
-use wtdaq::acquire::bench_api::RunClock;
-use wtdaq::acquire::bench_api::StreamStats;
-use wtdaq::acquire::bench_api::{GaugeCal, Pipeline, StreamCfg, StreamKind};
+use wtdaq::acquire::pipeline_parts::Reading;
+use wtdaq::acquire::pipeline_parts::RunClock;
+use wtdaq::acquire::pipeline_parts::StreamStats;
+use wtdaq::acquire::pipeline_parts::{GaugeCal, Pipeline, StreamCfg, StreamKind};
 use wtdaq::acquire::{AcquireConfig, acquire};
 use wtdaq::calibration::Calibration;
 use wtdaq::protocol::gauge::{self, FrameDecoder, GaugeReading};

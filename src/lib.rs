@@ -28,7 +28,7 @@
 //!    ([`record::RunWriter`]): `run.toml`, `loadcell.csv`, `tunnel.csv`,
 //!    `events.csv`, flushed every second, so a killed recorder leaves a
 //!    readable run. The live console (`acquire::live`) watches the same
-//!    samples. [`sim`] plays the instruments on loopback; [`lvm`] imports
+//!    samples and reduces them as they come, through `reduce::live`. [`sim`] plays the instruments on loopback; [`lvm`] imports
 //!    LabVIEW files into the same format.
 //! 4. **Run folder → reduction.** [`reduce`] bins each run in one streaming
 //!    pass (from CSV, or from a Parquet export of [`archive`]), finds the
@@ -43,6 +43,35 @@
 //! Long offline work tells its progress through [`progress`]; the CLI
 //! draws it. Configuration (the tunnel file, the model catalogue) is
 //! [`config`]; published sphere curves are [`correlations`].
+//!
+//! # The layers
+//!
+//! Each module names only the modules on the layers below its own, so no
+//! two modules name each other and a change low down never needs one
+//! higher up. A unit test (`src/layers.rs`, the one place the table is
+//! kept) reads every source file and fails on a reference that points
+//! sideways or up.
+//!
+//! ```text
+//!  cli/ (the binary)  demo                      top: the commands
+//!  ─────────────────────────────────────────────────────────────────────
+//!  acquire            daemon, recorder, live console
+//!      │ (reaches reduce only through reduce::live, the live points)
+//!  report             figures, HTML page
+//!  reduce             bins, plateaus, tare, coefficients, uncertainty
+//!  plan  sim  lvm  archive
+//!                     planning, simulator, importers, Parquet export
+//!  record             the run format: write, read, run discovery, file names
+//!  config  calibration  protocol
+//!                     tunnel and model files, ATI .cal files, wire protocols
+//!  air  frames  correlations  digest  progress  rng
+//!                     leaves: physics, axes, curves, hashing, progress, randomness
+//!  units              units and their conversions
+//! ```
+//!
+//! One edge is pending: `reduce` reads Parquet archives through
+//! `archive` (allowed below it) until reading every stream moves into
+//! `record`.
 
 // The public surface is the re-exports of each concept module: an item no
 // outside user can reach is `pub(crate)` or narrower, and every type a public
@@ -67,5 +96,9 @@ pub mod protocol;
 pub mod record;
 pub mod reduce;
 pub mod report;
+mod rng;
 pub mod sim;
 pub mod units;
+
+#[cfg(test)]
+mod layers;

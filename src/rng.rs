@@ -1,4 +1,6 @@
-//! The simulator's seeded randomness.
+//! Seeded randomness: the simulator's, and that of the unit tests of the
+//! layers below it (the readers' fuzz-like tests), which is why it is a
+//! leaf of its own rather than part of `sim`.
 //!
 //! A thin wrapper over `rand_chacha`'s ChaCha8, which the rand project
 //! documents as portable and value-stable (the same seed gives the same

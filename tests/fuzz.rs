@@ -22,10 +22,10 @@ use wtdaq::record::EventKind;
 use proptest::prelude::*;
 use proptest::test_runner::Config as ProptestConfig;
 use wtdaq::acquire::Uri;
-use wtdaq::acquire::bench_api::{
+use wtdaq::acquire::pipeline_parts::{
     AtiAsciiDecoder, Decoder, GaugeFrameDecoder, GaugeTextDecoder, TunnelTextDecoder,
 };
-use wtdaq::acquire::bench_api::{Note, Reading};
+use wtdaq::acquire::pipeline_parts::{Note, Reading};
 use wtdaq::calibration::Calibration;
 use wtdaq::lvm::LvmReader;
 use wtdaq::plan::Schedule;
@@ -483,8 +483,8 @@ proptest! {
         };
         if let Err(e) = e {
             // The file and line are named; that the message is also a
-            // sentence (not the csv crate's Utf8 dump) is the reduction
-            // side's part of the same issue.
+            // sentence (not the csv crate's Utf8 dump) is checked on the
+            // reduction side.
             let e = e.to_string();
             prop_assert!(e.contains(name) && e.contains("line"), "{}", e);
         }

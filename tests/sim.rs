@@ -465,9 +465,9 @@ fn run_means(
     sched: &SimSchedule,
     windows: &[(f64, f64)],
 ) -> Vec<([f64; 6], [f64; 4])> {
-    use wtdaq::sim::bench_api::Rng;
-    use wtdaq::sim::bench_api::{LoadcellGen, LoadcellModel};
-    use wtdaq::sim::bench_api::{TunnelNoise, report};
+    use wtdaq::sim::generators::Rng;
+    use wtdaq::sim::generators::{LoadcellGen, LoadcellModel};
+    use wtdaq::sim::generators::{TunnelNoise, report};
     let tm = TunnelModel::new(sched, AirModel::default(), 0.004, 11);
     let mut g = LoadcellGen::new(LoadcellModel::new(model, d, a, b, 1.2515, 11), tm.clone(), 5);
     let mut rng = Rng::new(3);

@@ -11,9 +11,9 @@ use wtdaq::record::{
     LoadcellSample, LoadcellUnits, RunKind, RunMeta, RunWriter, TunnelSample, WriterOptions,
 };
 use wtdaq::sim::LOADCELL_RATE_HZ;
-use wtdaq::sim::bench_api::Rng;
-use wtdaq::sim::bench_api::{LoadcellGen, LoadcellModel};
-use wtdaq::sim::bench_api::{TunnelNoise, report};
+use wtdaq::sim::generators::Rng;
+use wtdaq::sim::generators::{LoadcellGen, LoadcellModel};
+use wtdaq::sim::generators::{TunnelNoise, report};
 use wtdaq::sim::truth;
 use wtdaq::sim::{AirModel, SimSchedule, TUNNEL_RATE_HZ, TunnelModel};
 

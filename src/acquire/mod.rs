@@ -50,11 +50,13 @@ pub use recorder::{Live, RecorderSummary};
 pub use status::StatsSnapshot;
 pub use uri::{BiasMode, Format, Instrument, NetftSetup, StreamSetup, Uri, sim_params};
 
-/// Not a stable API: the acquisition pipeline's pieces, for the benches
-/// (`benches/acquire.rs` drives the pipeline without sockets) and for the
-/// tests that exercise a decoder or a reading directly.
+/// The acquisition pipeline's pieces, without the sockets: the decoders,
+/// the readings and notes they yield, the run clock, the stream statistics
+/// and the pipeline itself. Public for the benches (`benches/acquire.rs`
+/// drives the pipeline without sockets) and the tests that exercise a
+/// decoder or a reading directly; not a stable API.
 #[doc(hidden)]
-pub mod bench_api {
+pub mod pipeline_parts {
     pub use super::bytes::{
         AtiAsciiDecoder, Decoder, GaugeFrameDecoder, GaugeTextDecoder, TunnelTextDecoder,
     };

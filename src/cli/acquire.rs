@@ -197,7 +197,7 @@ fn sim_config(
     meta: &RunMeta,
     schedule: Option<&wtdaq::plan::Schedule>,
 ) -> anyhow::Result<Option<wtdaq::sim::RigConfig>> {
-    use wtdaq::sim::{ClockStart, Faults, RigConfig, SimSchedule};
+    use wtdaq::sim::{ClockStart, Faults, RigConfig};
     let (l, t) = (a.loadcell.starts_with("sim:"), a.tunnel.starts_with("sim:"));
     if !l && !t {
         return Ok(None);
@@ -215,7 +215,7 @@ fn sim_config(
     };
     if let Some(s) = schedule {
         // --schedule drives the virtual tunnel too, unless the address names its own.
-        cfg.schedule = SimSchedule::from(s);
+        cfg.schedule = super::sim::sim_schedule(s);
     }
     let mut faults = Faults::none();
     let params = wtdaq::acquire::sim_params(&a.loadcell).map_err(|e| anyhow::anyhow!("--loadcell: {e}"))?;
@@ -235,7 +235,7 @@ fn sim_config(
                 })?
             }
             "schedule" => {
-                cfg.schedule = SimSchedule::from(&wtdaq::plan::load_schedule(std::path::Path::new(v))?)
+                cfg.schedule = super::sim::sim_schedule(&wtdaq::plan::load_schedule(std::path::Path::new(v))?)
             }
             "protocol" => {
                 cfg.loadcell = v.parse().map_err(|e: String| anyhow::anyhow!("--loadcell sim: {e}"))?

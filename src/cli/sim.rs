@@ -100,7 +100,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     num::positive("--disconnect-for", args.disconnect_for, num::MAX_SECONDS, "device seconds")?;
     let schedule = match &args.schedule {
-        Some(p) => SimSchedule::from(&wtdaq::plan::load_schedule(p)?),
+        Some(p) => sim_schedule(&wtdaq::plan::load_schedule(p)?),
         None => SimSchedule::default_thesis(),
     };
     let stream_faults =
@@ -162,4 +162,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.tunnel.units_corrupted,
     );
     Ok(())
+}
+
+/// The simulator's form of a `wtdaq-schedule/1` file read by
+/// [`wtdaq::plan::load_schedule`]. Made here, above both, because the
+/// simulator and the planner sit side by side in the library's layers and
+/// name neither the other.
+pub(crate) fn sim_schedule(s: &wtdaq::plan::Schedule) -> SimSchedule {
+    SimSchedule {
+        wind_off_s: s.wind_off_s,
+        transition_s: s.transition_s,
+        setpoints: s.setpoints.iter().map(|p| (p.q_pa, p.hold_s)).collect(),
+    }
 }

@@ -22,10 +22,13 @@ mod calfile;
 mod faults;
 mod loadcell;
 mod rig;
-pub(crate) mod rng;
 pub mod truth;
 mod tunnel;
 mod wire;
+
+/// The seeded generator, at the bottom layer so tests below the simulator
+/// can draw from it too.
+pub(crate) use crate::rng;
 
 pub use calfile::{sim_cal_xml, write_sim_cal};
 pub use faults::{FaultCounts, Faults};
@@ -33,22 +36,12 @@ pub use loadcell::LOADCELL_RATE_HZ;
 pub use rig::{ClockStart, LoadcellProtocol, Rig, RigConfig, RigHandle, RigReport, Transport};
 pub use tunnel::{AirModel, FlowState, SimSchedule, TUNNEL_RATE_HZ, TunnelModel, re_eff};
 
-/// Not a stable API: the simulator's sample generators, for the tests that
-/// make synthetic runs without the rig's sockets.
+/// The simulator's sample generators and its seeded generator, without the
+/// rig's sockets: public for the tests that make synthetic runs from them;
+/// not a stable API.
 #[doc(hidden)]
-pub mod bench_api {
+pub mod generators {
     pub use super::loadcell::{LoadcellGen, LoadcellModel, LoadcellOut};
     pub use super::rng::Rng;
     pub use super::tunnel::{TunnelNoise, report};
-}
-
-impl From<&crate::plan::Schedule> for SimSchedule {
-    /// The simulator's form of a `wtdaq-schedule/1` file read by [`crate::plan::load_schedule`].
-    fn from(s: &crate::plan::Schedule) -> SimSchedule {
-        SimSchedule {
-            wind_off_s: s.wind_off_s,
-            transition_s: s.transition_s,
-            setpoints: s.setpoints.iter().map(|p| (p.q_pa, p.hold_s)).collect(),
-        }
-    }
 }

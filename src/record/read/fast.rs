@@ -263,7 +263,7 @@ mod tests {
     fn fixed_decimals_parse_bit_for_bit_like_a_full_float_parser() {
         // The writer's formats ({:.6} times, {:.4}/{:.5}/{:.7} forces and
         // torques, f32 gauge volts) over values from the simulator's range.
-        let mut rng = crate::sim::rng::Rng::new(7);
+        let mut rng = crate::rng::Rng::new(7);
         let mut n = 0;
         for k in 0..200_000u32 {
             let x = (rng.uniform() - 0.5) * 10f64.powi((k % 9) as i32 - 3);
@@ -298,7 +298,7 @@ mod tests {
 
     #[test]
     fn digit_runs_of_every_length_end_at_the_first_non_digit() {
-        let mut rng = crate::sim::rng::Rng::new(11);
+        let mut rng = crate::rng::Rng::new(11);
         for len in 0..=24usize {
             for stop in [b',', b'\n', b'.', b'-', b'/', b':', b'x', b' ', 0x00, 0x7f, 0xb9, 0xff] {
                 for tail in [&b""[..], b"9", b"12345678901"] {

@@ -222,7 +222,7 @@ mod tests {
         // The recorder's layout, long enough for several blocks, with a gap,
         // a repeated time and a partial last line.
         let mut good = String::from("t_s,seq,q_psf,q_pa,t_f,t_c,rho_kgm3,v_ms\n");
-        let mut rng = crate::sim::rng::Rng::new(3);
+        let mut rng = crate::rng::Rng::new(3);
         let mut seq = 0u64;
         while good.len() < 3 * BLOCK_BYTES {
             let t = seq as f64 * 1e-3;
