@@ -1,7 +1,8 @@
 //! End to end: the virtual rig (`wtdaq::sim`) recorded by the real
 //! acquisition daemon (`wtdaq::acquire`) over loopback, reduced by
 //! `wtdaq::reduce`, and compared with the rig's ground truth
-//! (`wtdaq::sim::truth`) — the closed loop of issue 4.
+//! (`wtdaq::sim::truth`) — the closed loop: simulated
+//! truth in, reduced coefficients out, compared within stated bounds.
 //!
 //! Each run is a short schedule (12 s wind-off, set-points 1.5, 5 and
 //! 12 psf held 10 s, 5 s transitions: 74 device seconds) played at ×15, a
@@ -159,7 +160,7 @@ struct Worst {
     cz: f64,
 }
 
-/// Compare every point with the truth; assert the issue's tolerances.
+/// Compare every point with the truth; assert the closed loop's tolerances (docs/e2e.md).
 fn check_against_truth(res: &CampaignResult, specs: &[Spec], cd_tol: f64) -> Worst {
     let mut w = Worst::default();
     for p in &res.points {

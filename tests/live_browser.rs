@@ -1,4 +1,4 @@
-//! The live console in a real headless Chromium (issue 11): during a run on
+//! The live console in a real headless Chromium (what an operator sees): during a run on
 //! the virtual rig, the page's own scripts must fill the DOM with numbers
 //! that update and agree with `/api/status`; a screenshot is kept for a
 //! person to look at. Ignored by `cargo test` (a machine may have no

@@ -171,7 +171,7 @@ fn report_of_a_synthetic_campaign() {
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(out.join("results.csv").is_file());
 
-    // Every figure named in the issue, as PNG and SVG.
+    // Every figure the report promises (docs/report.md), as PNG and SVG.
     let mut stems: Vec<String> =
         vec!["cd_re_comparison".into(), "sphere_validation".into(), "tare_sting0".into()];
     for m in ["sphere", "box-kite", "ted1", "ted2", "ted3"] {

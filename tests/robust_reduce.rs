@@ -1,5 +1,5 @@
-//! The reduction against bad recorded data and bad files (issue 10 §2 and
-//! §4, reduce side): an absurd sample costs one sample, not the run; files
+//! The reduction against bad recorded data and bad files (the reduce side
+//! of "bad input gets a clear error, nothing is lost"): an absurd sample costs one sample, not the run; files
 //! that would hang or be guessed at are refused; every run, hold and mark
 //! that is left out is said.
 

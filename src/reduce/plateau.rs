@@ -1,9 +1,13 @@
 //! Steady holds of dynamic pressure, found on the tunnel trace.
 //!
 //! The operator steps q through set-points and holds each (the thesis held
-//! 30 s). A hold is where the tunnel is steady: the 1 s running mean of q
-//! stays within a tolerance, max(`steady_tol_frac`·q, `steady_tol_pa`), over
-//! a 3 s window. Each steady stretch is then trimmed: first while the
+//! 30 s). A hold is where the tunnel is steady, with no trend whatever the
+//! noise: at each 0.1 s bin, the mean of q over the 1.5 s before it and the
+//! mean over the 1.5 s after it differ by at most the tunnel's steadiness
+//! tolerance, max(`steady_tol_frac`·q, `steady_tol_pa`) at the 1 s running
+//! mean q there (near the ends of the run, the two halves of the side there
+//! is are compared). Interruptions shorter than 1 s between steady bins at
+//! the same level are closed. Each steady stretch is then trimmed: first while the
 //! running mean is still approaching the hold's level (the tail of the
 //! first-order response), then by `settle_s` at each end. Stretches shorter
 //! than `min_hold_s` are not points. The stretches with q below
@@ -89,11 +93,6 @@ pub(crate) fn running_mean_q(bins: &[TunnelBin], half: usize) -> Vec<f64> {
             if k == 0 { f64::NAN } else { (cs[b] - cs[a]) / k as f64 }
         })
         .collect()
-}
-
-/// The tolerance on q at level `q`, Pa.
-pub(crate) fn steady_tolerance(cfg: &TunnelConfig, q_pa: f64) -> f64 {
-    (cfg.steady_tol_frac * q_pa.abs()).max(cfg.steady_tol_pa)
 }
 
 /// The plateaus of [`find_plateaus_explained`] without its notes (the unit
@@ -271,7 +270,7 @@ impl<'a> Trace<'a> {
         let (n, half_w) = (self.n(), self.half_w);
         let a = i.saturating_sub(half_w);
         let b = (i + half_w).min(n);
-        let tol = steady_tolerance(self.cfg, self.smooth[i]);
+        let tol = self.cfg.steady_tolerance(self.smooth[i]);
         if b - i < half_w / 2 || i - a < half_w / 2 {
             // Too close to an end for a two-sided test: judge by the side there is.
             let (m1, m2) = if i - a < half_w / 2 {
@@ -305,7 +304,7 @@ impl<'a> Trace<'a> {
             if a > 0
                 && i < n
                 && i - a < self.per_s
-                && (smooth[a - 1] - smooth[i]).abs() <= steady_tolerance(self.cfg, smooth[i])
+                && (smooth[a - 1] - smooth[i]).abs() <= self.cfg.steady_tolerance(smooth[i])
             {
                 steady[a..i].iter_mut().for_each(|s| *s = true);
             }
@@ -328,7 +327,7 @@ impl<'a> Trace<'a> {
             v.sort_by(f64::total_cmp);
             v[v.len() / 2]
         };
-        let tol = steady_tolerance(cfg, level);
+        let tol = cfg.steady_tolerance(level);
         let (mut a, mut b) = (a0, b0);
         // Trim the tail of the approach to the level, then the settling margin.
         while a < b && (smooth[a] - level).abs() > tol / 2.0 {
