@@ -44,9 +44,30 @@ pub enum ConfigError {
     },
 }
 
+/// What a path that exists but is not a regular file is, in words; `None`
+/// for a regular file (or a symbolic link to one) or a path that does not
+/// exist (opening it then says so).
+pub fn special_file_kind(path: &std::path::Path) -> Option<&'static str> {
+    use std::os::unix::fs::FileTypeExt;
+    let t = std::fs::metadata(path).ok()?.file_type();
+    if t.is_file() {
+        None
+    } else if t.is_dir() {
+        Some("a folder")
+    } else if t.is_fifo() {
+        Some("a FIFO (named pipe)")
+    } else if t.is_socket() {
+        Some("a socket")
+    } else if t.is_char_device() || t.is_block_device() {
+        Some("a device")
+    } else {
+        Some("not a file")
+    }
+}
+
 /// Refuse a FIFO, device, socket or folder before reading it (a FIFO would block).
 pub(crate) fn check_regular(path: &Path) -> Result<(), ConfigError> {
-    match crate::record::special_file_kind(path) {
+    match special_file_kind(path) {
         Some(what) => Err(ConfigError::Invalid {
             path: path.to_owned(),
             message: format!("is {what}, not a regular file; refused rather than read"),
@@ -89,9 +110,9 @@ pub struct TunnelConfig {
     pub loadcell_range_n: [f64; 3],
     /// Load-cell sensing range Tx, Ty, Tz, N·m.
     pub loadcell_range_nm: [f64; 3],
-    /// Plateau detection: relative tolerance on the 1 s running mean of q.
+    /// Plateau detection: the steadiness tolerance, as a fraction of |q|.
     pub steady_tol_frac: f64,
-    /// Plateau detection: absolute tolerance floor, Pa.
+    /// Plateau detection: the steadiness tolerance's floor, Pa.
     pub steady_tol_pa: f64,
     /// Shortest hold that makes a point, s.
     pub min_hold_s: f64,
@@ -146,6 +167,13 @@ pub(crate) fn num(v: f64) -> String {
 }
 
 impl TunnelConfig {
+    /// The steadiness tolerance on q at level `q_pa`, Pa: the larger of
+    /// `steady_tol_frac` of |q| and `steady_tol_pa`. The reduction's plateau
+    /// finder and the live console's schedule tracker both judge q by it.
+    pub(crate) fn steady_tolerance(&self, q_pa: f64) -> f64 {
+        (self.steady_tol_frac * q_pa.abs()).max(self.steady_tol_pa)
+    }
+
     /// The NCSU subsonic tunnel of the thesis (built in).
     pub fn ncsu() -> TunnelConfig {
         Self::parse(NCSU_TUNNEL_TOML, Path::new("<built-in ncsu-subsonic.toml>"))

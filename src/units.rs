@@ -69,6 +69,14 @@ pub fn in_to_m(x_in: f64) -> f64 {
     x_in * M_PER_IN
 }
 
+/// Standard uncertainty of a rectangular distribution of full width `r`
+/// (a digital resolution step), in the step's own unit: r / (2√3) = r/√12
+/// (GUM, JCGM 100:2008, 4.3.7 and F.2.2.1). The one formula for the
+/// reduction and the planner, so it lives below both.
+pub(crate) fn resolution_u(r: f64) -> f64 {
+    r / (2.0 * 3f64.sqrt())
+}
+
 /// A force unit as it appears in column names, ATI files and Net F/T codes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum ForceUnit {

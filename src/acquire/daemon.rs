@@ -363,7 +363,7 @@ fn describe_streams(meta: &mut RunMeta, lc: &Planned, tun: &Planned, schedule: b
     meta.extra.insert("tunnel_uri".into(), toml::Value::String(tun.uri.to_string()));
     if let Some(c) = &lc.cal {
         // The run keeps its own copy (docs/contracts.md §8); the original path is noted.
-        meta.calibration = Some(super::live::CALIBRATION_COPY.into());
+        meta.calibration = Some(crate::record::CALIBRATION_COPY.into());
         let source = c.path.to_string_lossy().into_owned();
         meta.extra.insert("calibration_source".into(), toml::Value::String(source));
         meta.extra.insert("calibration_sha256".into(), toml::Value::String(c.sha256.clone()));
@@ -373,7 +373,7 @@ fn describe_streams(meta: &mut RunMeta, lc: &Planned, tun: &Planned, schedule: b
         }
     }
     if schedule {
-        meta.extra.insert("schedule".into(), toml::Value::String(super::live::SCHEDULE_COPY.into()));
+        meta.extra.insert("schedule".into(), toml::Value::String(crate::record::SCHEDULE_COPY.into()));
     }
 }
 

@@ -617,7 +617,7 @@ pub fn export_campaign(campaign: &Path, out: &Path, opts: &ExportOptions) -> any
     if super::is_archive(campaign) {
         bail!("{}: is already a Parquet archive (it holds runs.parquet)", campaign.display());
     }
-    let run_dirs = crate::reduce::campaign::find_runs(campaign)?;
+    let (run_dirs, _) = record::find_run_folders(campaign)?;
     check_out(out)?;
     let mut sum = export_runs(&run_dirs, out, opts)?;
     copy_campaign_config(campaign, out, &mut sum.files)?;

@@ -30,6 +30,7 @@ pub use loadcell::LoadCell;
 pub use schedule::{
     FullScaleBody, MAX_SCHEDULE_Q_PA, MAX_SCHEDULE_S, Schedule, ScheduleError, Setpoint, load_schedule,
 };
+pub(crate) use schedule::{at_setpoint, setpoints_without};
 
 use serde::{Deserialize, Serialize};
 
@@ -355,7 +356,7 @@ fn check_wind(lo: f64, hi: f64) -> Result<(), PlanError> {
 /// wind-on reading minus the wind-off bias, two independent readings, so
 /// u(F) = √2 · δ/√12.
 pub fn resolution_u_force(resolution: f64) -> f64 {
-    READINGS_PER_FORCE.sqrt() * crate::reduce::stats::resolution_u(resolution)
+    READINGS_PER_FORCE.sqrt() * units::resolution_u(resolution)
 }
 
 /// Maskell's blockage factor q_c/q = 1 + ε C_D S/C (Maskell 1963), with

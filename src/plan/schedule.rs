@@ -12,6 +12,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::TunnelConfig;
+
 use super::{DEFAULT_TRANSITION_S, DEFAULT_WIND_OFF_S, MAX_BODY_DIAMETER_M, Planet, SCHEDULE_FORMAT};
 
 /// The full-size body a schedule's set-points stand for: the planet whose
@@ -106,6 +108,23 @@ struct SerSchedule<'a> {
 pub const MAX_SCHEDULE_S: f64 = 86_400.0;
 /// The highest q a schedule may ask for, Pa (1 MPa: far beyond any subsonic tunnel).
 pub const MAX_SCHEDULE_Q_PA: f64 = 1e6;
+
+/// Whether `q_pa` is at the set-point `sp_q_pa`: within the tunnel's steady
+/// tolerance, or 10 % (a tunnel is set by hand to about the planned q).
+pub(crate) fn at_setpoint(tunnel: &TunnelConfig, sp_q_pa: f64, q_pa: f64) -> bool {
+    (q_pa - sp_q_pa).abs() <= tunnel.steady_tolerance(sp_q_pa).max(0.1 * sp_q_pa.abs())
+}
+
+/// Which planned set-points have no point at any of the q values `q_pa` (1-based).
+pub(crate) fn setpoints_without(schedule: &Schedule, q_pa: &[f64], tunnel: &TunnelConfig) -> Vec<usize> {
+    schedule
+        .setpoints
+        .iter()
+        .enumerate()
+        .filter(|(_, sp)| !q_pa.iter().any(|&q| at_setpoint(tunnel, sp.q_pa, q)))
+        .map(|(i, _)| i + 1)
+        .collect()
+}
 
 /// Read and parse a schedule file.
 pub fn load_schedule(path: &Path) -> Result<Schedule, ScheduleError> {
@@ -236,5 +255,19 @@ fn full_scale(
             }
             Ok(Some(FullScaleBody { planet, length_m }))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn setpoints_match_within_ten_percent_or_the_tolerance() {
+        let cfg = TunnelConfig::ncsu();
+        assert!(at_setpoint(&cfg, 300.0, 320.0));
+        assert!(!at_setpoint(&cfg, 300.0, 340.0));
+        // Near zero the absolute tolerance applies.
+        assert!(at_setpoint(&cfg, 0.0, cfg.steady_tolerance(0.0) * 0.5));
     }
 }

@@ -13,12 +13,14 @@
 //! writer was killed up to its last whole line, and report gaps in `seq`
 //! without ever shifting samples in time.
 
+mod discover;
 mod event;
 mod meta;
 pub(crate) mod read;
 mod run_id;
 mod write;
 
+pub(crate) use discover::find_run_folders;
 pub use event::EventKind;
 pub use meta::{FORMAT, RunKind, RunMeta, read_table};
 pub use read::{
@@ -26,6 +28,10 @@ pub use read::{
 };
 pub use run_id::{RunId, RunIdError, RunIdFault};
 pub use write::{LoadcellUnits, PRECISION, Precision, RunWriter, WriterOptions};
+
+/// Kept at its old path: the check lives in [`crate::config`], the lowest
+/// layer that refuses special files.
+pub use crate::config::special_file_kind;
 
 use std::path::PathBuf;
 
@@ -39,6 +45,10 @@ pub const TUNNEL_CSV: &str = "tunnel.csv";
 pub const EVENTS_CSV: &str = "events.csv";
 /// A campaign's defaults.
 pub const CAMPAIGN_TOML: &str = "campaign.toml";
+/// The run's own copy of its calibration file (docs/contracts.md §8).
+pub(crate) const CALIBRATION_COPY: &str = "calibration.cal";
+/// The run's own copy of its schedule (docs/contracts.md §8).
+pub(crate) const SCHEDULE_COPY: &str = "schedule.toml";
 
 /// An error reading or writing a run. Every variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -110,27 +120,6 @@ pub enum RecordError {
         /// What is wrong, naming the key.
         message: String,
     },
-}
-
-/// What a path that exists but is not a regular file is, in words; `None`
-/// for a regular file (or a symbolic link to one) or a path that does not
-/// exist (opening it then says so).
-pub fn special_file_kind(path: &std::path::Path) -> Option<&'static str> {
-    use std::os::unix::fs::FileTypeExt;
-    let t = std::fs::metadata(path).ok()?.file_type();
-    if t.is_file() {
-        None
-    } else if t.is_dir() {
-        Some("a folder")
-    } else if t.is_fifo() {
-        Some("a FIFO (named pipe)")
-    } else if t.is_socket() {
-        Some("a socket")
-    } else if t.is_char_device() || t.is_block_device() {
-        Some("a device")
-    } else {
-        Some("not a file")
-    }
 }
 
 /// Refuse a path that is a FIFO, a device, a socket or a folder, before

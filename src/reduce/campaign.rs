@@ -22,10 +22,10 @@ use super::coefficients::PointResult;
 use super::tare_match::{self, Override};
 use super::warning::Warning;
 
+pub(crate) use super::campaign_setup::{campaign_config, find_runs_explained};
 pub(crate) use super::inputs::InputFile;
 pub(crate) use super::points::{PointGeometry, model_points, moment_centre_of};
 pub(crate) use super::run_reduction::{ReadRun, RunContext, RunReduction, reduce_binned, reduce_run};
-pub(crate) use super::campaign_setup::{campaign_config, find_runs, find_runs_explained};
 
 /// How to reduce.
 #[derive(Debug, Clone, Default)]

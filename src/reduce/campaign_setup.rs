@@ -1,8 +1,9 @@
 //! Finding a campaign's runs and its configuration.
 //!
-//! Runs are the sub-folders of a campaign holding a `run.toml` (or the runs
-//! of a Parquet archive); every other sub-folder is named in a warning, so
-//! a run that is not reduced is never silent. The tunnel configuration
+//! Runs are the sub-folders of a campaign holding a `run.toml` (found by
+//! `record`'s run discovery), or the runs of a Parquet archive; every other
+//! sub-folder is named in a warning, so a run that is not reduced is never
+//! silent. The tunnel configuration
 //! comes from (first found) the command line, the campaign's
 //! `campaign.toml` key `tunnel`, or the built-in NCSU tunnel; the model
 //! catalogue from `campaign.toml`'s `models` or the built-in one. A run's
@@ -11,18 +12,13 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::record::{self, RunMeta};
 
 use super::campaign::ReduceOptions;
 use super::warning::{NotARun, Warning};
-
-/// The run folders of a campaign, sorted by name.
-pub(crate) fn find_runs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    Ok(find_runs_explained(dir)?.0)
-}
 
 /// The run folders of a campaign, sorted by name, and a warning for each
 /// other sub-folder (one without a `run.toml`, or whose `run.toml` is not a
@@ -31,34 +27,17 @@ pub(crate) fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, V
     if let Some(runs) = crate::archive::run_dirs(dir)? {
         return Ok((runs, Vec::new())); // a Parquet archive: `<archive>/<run_id>` per run
     }
-    if !dir.is_dir() {
-        bail!("{}: not a campaign folder (expected a folder of runs, each with a run.toml)", dir.display());
-    }
-    let mut runs = Vec::new();
-    let mut skipped = Vec::new();
-    for e in std::fs::read_dir(dir).with_context(|| format!("{}: cannot list", dir.display()))? {
-        let p = e.with_context(|| format!("{}: cannot list", dir.display()))?.path();
-        if !p.is_dir() {
-            continue;
-        }
-        let toml = p.join(record::RUN_TOML);
-        if toml.is_file() {
-            runs.push(p);
-        } else {
-            let reason = match record::special_file_kind(&toml) {
+    let (runs, skipped) = record::find_run_folders(dir)?;
+    let warnings = skipped
+        .into_iter()
+        .map(|(folder, what)| {
+            let reason = match what {
                 Some(what) => NotARun::SpecialRunToml(what.to_owned()),
                 None => NotARun::NoRunToml,
             };
-            skipped.push((p, reason));
-        }
-    }
-    runs.sort();
-    skipped.sort_by(|a, b| a.0.cmp(&b.0));
-    if runs.is_empty() {
-        bail!("{}: no runs found (expected sub-folders with a run.toml)", dir.display());
-    }
-    let warnings =
-        skipped.into_iter().map(|(folder, reason)| Warning::FolderNotReduced { folder, reason }).collect();
+            Warning::FolderNotReduced { folder, reason }
+        })
+        .collect();
     Ok((runs, warnings))
 }
 

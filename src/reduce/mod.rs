@@ -27,14 +27,15 @@
 
 pub(crate) mod bins;
 pub(crate) mod campaign;
+mod campaign_setup;
 mod coefficients;
 mod drift;
 mod inputs;
+pub(crate) mod live;
 pub(crate) mod output;
 pub(crate) mod plateau;
 pub(crate) mod points;
 pub(crate) mod run_reduction;
-mod campaign_setup;
 pub(crate) mod stats;
 pub(crate) mod tare;
 mod tare_match;
@@ -44,7 +45,7 @@ pub use bins::{Binned, Gap, LoadcellBin, Rejected, TunnelBin};
 pub use campaign::{CampaignResult, CampaignSource, ReduceOptions, reduce_campaign, reduce_campaigns};
 pub use coefficients::PointResult;
 pub use drift::{DriftLine, Zero};
-pub use inputs::{InputFile, sha256_file};
+pub use inputs::InputFile;
 pub use output::{RESULTS_COLUMNS, summary_table, write_all};
 pub use plateau::{GapCut, Plateau, PlateauKind, PlateauNote, PlateauSource};
 pub use points::PointGeometry;

@@ -123,8 +123,8 @@ pub(crate) fn schedule_warnings(
         Ok(s) => s,
         Err(e) => return vec![Warning::ScheduleUnreadable { run: RunRef::new(id), error: e.to_string() }],
     };
-    let mine: Vec<PointResult> = points.iter().filter(|p| &p.run_id == id).cloned().collect();
-    crate::acquire::live::setpoints_without_point(&schedule, &mine, tunnel)
+    let mine: Vec<f64> = points.iter().filter(|p| &p.run_id == id).map(|p| p.q_pa).collect();
+    crate::plan::setpoints_without(&schedule, &mine, tunnel)
         .into_iter()
         .map(|k| {
             let sp = &schedule.setpoints[k - 1];

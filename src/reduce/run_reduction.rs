@@ -16,10 +16,10 @@ use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::record::{self, EventRow, RunKind, RunMeta};
 
 use super::bins::{self, Binned, LoadcellBin, SampleLimits, TunnelBin};
+use super::campaign_setup::loadcell_range;
 use super::coefficients;
 use super::drift::{self, DriftLine};
 use super::plateau::{self, Plateau, PlateauKind};
-use super::campaign_setup::loadcell_range;
 use super::tare::TareCurve;
 use super::warning::{MissingZero, RunRef, Stream, Warning};
 

@@ -18,6 +18,8 @@
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
+use crate::units::resolution_u;
+
 /// Batch lengths tried, in bins.
 pub(crate) const BATCH_CANDIDATES: [usize; 9] = [1, 2, 5, 10, 20, 30, 50, 70, 100];
 /// Fewest batches a standard error is computed from.
@@ -151,13 +153,6 @@ pub(crate) fn welch_satterthwaite(components: &[(f64, f64)]) -> f64 {
     let den: f64 =
         components.iter().filter(|(_, d)| d.is_finite() && *d > 0.0).map(|(u, d)| u.powi(4) / d).sum();
     if den <= 0.0 { f64::INFINITY } else { uc2 * uc2 / den }
-}
-
-/// Standard uncertainty of a rectangular distribution of full width `r`
-/// (a digital resolution step): r / (2√3) = r/√12 (GUM, JCGM 100:2008,
-/// 4.3.7 and F.2.2.1). The one formula for the reduction and the planner.
-pub(crate) fn resolution_u(r: f64) -> f64 {
-    r / (2.0 * 3f64.sqrt())
 }
 
 /// Standard uncertainty a quantiser of step `r` leaves in the *mean* of

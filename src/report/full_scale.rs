@@ -50,7 +50,7 @@ fn schedule_path(run: &RunReduction) -> Option<PathBuf> {
     if let Some(file) = run.meta.extra.get("schedule").and_then(|v| v.as_str()) {
         return Some(run.dir.join(file));
     }
-    let copy = run.dir.join(crate::acquire::live::SCHEDULE_COPY);
+    let copy = run.dir.join(crate::record::SCHEDULE_COPY);
     copy.is_file().then_some(copy)
 }
 

@@ -42,20 +42,19 @@ use super::clock::RunClock;
 use super::status::StreamStats;
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::plan::Schedule;
-use crate::record::{EventKind, EventRow, LoadcellSample, RunKind, RunMeta, TunnelSample};
-use crate::reduce::PointResult;
-use crate::reduce::bins::{Binned, DEFAULT_BIN_S, LoadcellBin, TunnelBin, bin_index};
-use crate::reduce::campaign::{
-    PointGeometry, ReadRun, RunContext, model_points, moment_centre_of, reduce_binned,
+use crate::record::{
+    CALIBRATION_COPY, EventKind, EventRow, LoadcellSample, RunKind, RunMeta, SCHEDULE_COPY, TunnelSample,
 };
-use crate::reduce::tare::TareCurve;
+use crate::reduce::live::{
+    Binned, DEFAULT_BIN_S, LiveRun, LoadcellBin, PointResult, TareCurve, TunnelBin, bin_index, live_points,
+};
 use crate::units;
 
 pub use schedule::planned_vs_taken;
-pub(crate) use schedule::setpoints_without_point;
 pub(crate) use server::{LiveServer, serve};
 
-use schedule::{setpoints_without, steady_of};
+use crate::plan::setpoints_without;
+use schedule::steady_of;
 
 /// Default console address (docs/contracts.md §7).
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8750";
@@ -71,12 +70,6 @@ pub(crate) const STEADY_MIN_S: f64 = 1.0;
 
 /// Load as % of range that turns the bar amber.
 pub(crate) const WARN_PCT: f64 = 80.0;
-
-/// The run's own copy of its calibration file (docs/contracts.md §8).
-pub(crate) const CALIBRATION_COPY: &str = "calibration.cal";
-
-/// The run's own copy of its schedule (docs/contracts.md §8).
-pub(crate) const SCHEDULE_COPY: &str = "schedule.toml";
 
 /// Copy the calibration and the schedule a run was recorded with into its
 /// folder, so it can be reduced again without them (a `sim:` calibration
@@ -128,8 +121,7 @@ impl ConsoleSetup {
         schedule: Option<Schedule>,
     ) -> anyhow::Result<(ConsoleSetup, Vec<String>)> {
         let campaign = run_dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        let opts = crate::reduce::ReduceOptions::default();
-        let (tunnel, _, models) = crate::reduce::campaign::campaign_config(campaign, &opts)?;
+        let (tunnel, models) = crate::reduce::live::campaign_config(campaign)?;
         let mut notes = Vec::new();
         let mut tare = None;
         if meta.kind == RunKind::Model {
@@ -137,8 +129,7 @@ impl ConsoleSetup {
                 Some(id) => {
                     let dir = campaign.join(id);
                     if dir.join(crate::record::RUN_TOML).is_file() {
-                        let r = crate::reduce::reduce_run(&dir, &tunnel, &models, DEFAULT_BIN_S, &|_| {})?;
-                        tare = r.tare_curve;
+                        tare = crate::reduce::live::tare_curve_of(&dir, &tunnel, &models)?;
                         if tare.is_none() {
                             notes.push(format!(
                                 "tare run `{id}` in {} is not a tare run: live points are shown without tare",
@@ -445,35 +436,17 @@ impl Console {
         events: Vec<EventRow>,
     ) -> (Vec<PointResult>, Vec<f64>, Option<[f64; 6]>) {
         let s = &self.setup;
-        let ctx = RunContext {
-            run_dir: Path::new("."),
+        let run = LiveRun {
+            meta: &s.meta,
             tunnel: &s.tunnel,
             models: &s.models,
-            bin_s: DEFAULT_BIN_S,
             range: self.range,
-        };
-        let read = ReadRun { meta: s.meta.clone(), loadcell: lc, tunnel: tn, events };
-        let Ok(run) = reduce_binned(read, &ctx) else {
-            return (Vec::new(), Vec::new(), None);
-        };
-        let zero = run.drift.start.map(|z| z.mean);
-        if s.meta.kind != RunKind::Model {
-            // A tare run's points are its tare curve.
-            let q = run.tare_curve.iter().flat_map(|c| c.points.iter().map(|p| p.q_pa)).collect();
-            return (Vec::new(), q, zero);
-        }
-        let (Some(d), Some(a)) = (self.diameter_m, self.area_m2) else {
-            return (Vec::new(), Vec::new(), zero);
-        };
-        let g = PointGeometry {
-            d_m: d,
+            tare: s.tare.as_ref(),
+            diameter_m: self.diameter_m,
             u_d_m: self.u_d_m,
-            area_m2: a,
-            moment_centre_m: moment_centre_of(&run).unwrap_or(0.0),
+            area_m2: self.area_m2,
         };
-        let (points, _) = model_points(&run, s.tare.as_ref(), &g, &s.tunnel, DEFAULT_BIN_S);
-        let q = points.iter().map(|p| p.q_pa).collect();
-        (points, q, zero)
+        live_points(&run, lc, tn, events)
     }
 
     /// The final points, after the last sample, and what became of the schedule.

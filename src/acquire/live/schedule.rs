@@ -14,38 +14,10 @@ use serde_json::{Value, json};
 
 use super::{Console, ConsoleSummary, Inner, STEADY_MIN_S, num};
 use crate::config::TunnelConfig;
-use crate::plan::Schedule;
+use crate::plan::{Schedule, at_setpoint};
 use crate::record::EventKind;
-use crate::reduce::PointResult;
-use crate::reduce::bins::TunnelBin;
-use crate::reduce::plateau::steady_tolerance;
+use crate::reduce::live::TunnelBin;
 use crate::units;
-
-/// Whether `q_pa` is at the set-point `sp_q_pa`: within the tunnel's steady
-/// tolerance, or 10 % (a tunnel is set by hand to about the planned q).
-pub(crate) fn at_setpoint(tunnel: &TunnelConfig, sp_q_pa: f64, q_pa: f64) -> bool {
-    (q_pa - sp_q_pa).abs() <= steady_tolerance(tunnel, sp_q_pa).max(0.1 * sp_q_pa.abs())
-}
-
-/// Which planned set-points have no point among `points` (1-based).
-pub(crate) fn setpoints_without_point(
-    schedule: &Schedule,
-    points: &[PointResult],
-    tunnel: &TunnelConfig,
-) -> Vec<usize> {
-    setpoints_without(schedule, &points.iter().map(|p| p.q_pa).collect::<Vec<_>>(), tunnel)
-}
-
-/// Which planned set-points have no point at any of the q values `q_pa` (1-based).
-pub(super) fn setpoints_without(schedule: &Schedule, q_pa: &[f64], tunnel: &TunnelConfig) -> Vec<usize> {
-    schedule
-        .setpoints
-        .iter()
-        .enumerate()
-        .filter(|(_, sp)| !q_pa.iter().any(|&q| at_setpoint(tunnel, sp.q_pa, q)))
-        .map(|(i, _)| i + 1)
-        .collect()
-}
 
 /// The end-of-run comparison of a schedule-driven run: each planned
 /// set-point, whether its hold was complete, and whether it gave a point.
@@ -147,7 +119,7 @@ pub(super) fn steady_of(bins: &[TunnelBin], bin_s: f64, tunnel: &TunnelConfig) -
         return (false, 0.0);
     }
     let q_ref = last.iter().map(|b| b.q_pa()).sum::<f64>() / per_s as f64;
-    let tol = steady_tolerance(tunnel, q_ref);
+    let tol = tunnel.steady_tolerance(q_ref);
     let held = done.iter().rev().take_while(|b| b.n > 0 && (b.q_pa() - q_ref).abs() <= tol).count();
     let steady_s = held as f64 * bin_s;
     (held >= per_s, steady_s)
@@ -181,14 +153,5 @@ mod tests {
         // Still ramping: not steady.
         let ramp: Vec<f64> = (0..40).map(|k| 100.0 + 20.0 * k as f64).collect();
         assert!(!steady_of(&bins_of(&ramp), 0.1, &cfg).0);
-    }
-
-    #[test]
-    fn setpoints_match_within_ten_percent_or_the_tolerance() {
-        let cfg = TunnelConfig::ncsu();
-        assert!(at_setpoint(&cfg, 300.0, 320.0));
-        assert!(!at_setpoint(&cfg, 300.0, 340.0));
-        // Near zero the absolute tolerance applies.
-        assert!(at_setpoint(&cfg, 0.0, steady_tolerance(&cfg, 0.0) * 0.5));
     }
 }
