@@ -9,7 +9,7 @@
 //! reduce`) and the figures go in docs/performance.md, never asserted in CI.
 //!
 //! The campaign is written once by the physics-based synthesiser the
-//! closed-loop tests use (tests/common), into `target/bench-campaign/`, and
+//! closed-loop tests use (tests/it/support), into `target/bench-campaign/`, and
 //! reused while its `.complete` marker matches this file's spec version. It
 //! is a sting tare and five models at 10 kHz / 1 kHz, each with three 30 s
 //! holds, as in the thesis. The timed figure is MB/s = bytes of
@@ -38,14 +38,14 @@
 //! Peak memory is VmHWM of this process (reset through
 //! `/proc/self/clear_refs` before each measured phase).
 
-#[path = "../tests/common/mod.rs"]
-mod common;
+#[path = "../tests/it/support/mod.rs"]
+mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{BOX_KITE, RunSpec, SPHERE, write_run};
+use support::{BOX_KITE, RunSpec, SPHERE, write_run};
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{ReduceOptions, reduce_campaign};
 
@@ -556,7 +556,7 @@ fn check(root: &Path, bench_dir: &Path, bench_archive: &Path) {
     if !marker.is_file() {
         let _ = std::fs::remove_dir_all(&closed);
         std::fs::create_dir_all(&closed).expect("create closed-loop campaign");
-        common::standard_campaign(&closed);
+        support::standard_campaign(&closed);
         std::fs::write(&marker, "standard_campaign\n").expect("write marker");
     }
     for (name, dir) in

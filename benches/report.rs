@@ -1,4 +1,4 @@
-//! Report benchmark: the closed-loop tests' standard campaign (tests/common:
+//! Report benchmark: the closed-loop tests' standard campaign (tests/it/support:
 //! a sting tare and a model at two attitudes, 10 kHz load cell, 1 kHz tunnel,
 //! four runs) is synthesised, reduced, and its HTML report with every figure
 //! written; the reduction and the report are timed apart.
@@ -8,8 +8,8 @@
 //! report`) and the figures go in docs/report.md, never asserted.
 //! `WTDAQ_BENCH_REPORT_DIR=DIR` writes the report there, to look at it.
 
-#[path = "../tests/common/mod.rs"]
-mod common;
+#[path = "../tests/it/support/mod.rs"]
+mod support;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -18,8 +18,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if std::env::args().any(|a| a == "--list") {
         return Ok(());
     }
-    let (_tmp, dir) = common::campaign_dir("speed");
-    common::standard_campaign(&dir);
+    let (_tmp, dir) = support::campaign_dir("speed");
+    support::standard_campaign(&dir);
     let t0 = Instant::now();
     let res = wtdaq::reduce::reduce_campaign(&dir, &Default::default())?;
     let t1 = Instant::now();

@@ -5,7 +5,8 @@
 //! Chromium); `.ci/run` installs Chromium with `scripts/install-chromium.sh`
 //! and runs this with `cargo test --test live_browser -- --ignored`.
 
-mod common;
+#[path = "it/support/mod.rs"]
+mod support;
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -13,8 +14,8 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use common::live::{json_of, start_acquire};
 use serde_json::Value;
+use support::live::{json_of, start_acquire};
 
 /// Chromium on PATH, as Debian (`chromium`) or others (`chromium-browser`) name it.
 fn find_chromium() -> PathBuf {

@@ -2,11 +2,9 @@
 //! file it names, and malformed addresses are refused before anything is
 //! recorded, naming the parameter and what was expected.
 
-mod acquire_support;
-
 use std::time::Duration;
 
-use acquire_support::*;
+use crate::support::acquire::*;
 use sha2::Digest;
 use wtdaq::acquire::acquire;
 use wtdaq::calibration::Calibration;

@@ -5,13 +5,11 @@
 //! made while away, the load cell stays in step with the tunnel, and every
 //! event is stamped on the samples' clock.
 
-mod acquire_support;
-mod common;
-
+use crate::support;
 use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
-use acquire_support::*;
+use crate::support::acquire::*;
 use wtdaq::acquire::acquire;
 use wtdaq::record::{RunKind, RunMeta};
 use wtdaq::sim::{ClockStart, Faults, Rig, RigConfig, SimSchedule};
@@ -151,14 +149,14 @@ fn a_sped_up_rig_that_drops_the_load_cell_leaves_a_gap_in_step_with_the_tunnel()
 #[test]
 fn the_end_of_a_replay_is_stamped_at_its_last_sample() {
     let dir = tempfile::tempdir().unwrap();
-    let mut spec = common::RunSpec::new("src", RunKind::Model, "sphere", Some(common::SPHERE));
+    let mut spec = support::RunSpec::new("src", RunKind::Model, "sphere", Some(support::SPHERE));
     spec.loadcell_hz = 1000.0;
     spec.tunnel_hz = 100.0;
     spec.setpoints_pa = vec![250.0];
     spec.hold_s = 2.0;
     spec.wind_off_s = 1.0;
     spec.transition_s = 1.0;
-    common::write_run(&dir.path().join("c"), &spec);
+    support::write_run(&dir.path().join("c"), &spec);
     let uri = format!("replay:{}?speed=max", dir.path().join("c").join("src").display());
     let run = dir.path().join("replayed");
     let mut c = config(&uri, &uri, &run, 60.0);

@@ -6,14 +6,12 @@
 //! instrument that never answers, and a replay. Each checks the recording
 //! sample for sample against what was sent.
 
-mod acquire_support;
-
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::net::{TcpListener, UdpSocket};
 use std::time::{Duration, Instant};
 
-use acquire_support::*;
+use crate::support::acquire::*;
 use sha2::Digest;
 use wtdaq::acquire::{Live, acquire};
 use wtdaq::calibration::Calibration;

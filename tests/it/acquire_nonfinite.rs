@@ -5,13 +5,11 @@
 //! counted (`bad_records`, in `run.toml`'s `[recorded]` too) and logged, and
 //! no event copies the garbage whole.
 
-mod acquire_support;
-
 use std::io::Write;
 use std::net::TcpListener;
 use std::time::Duration;
 
-use acquire_support::*;
+use crate::support::acquire::*;
 use wtdaq::acquire::acquire;
 use wtdaq::protocol::gauge;
 use wtdaq::record::RunMeta;

@@ -2,9 +2,7 @@
 //! reads (whole lines up to the last flush, at most one partial line); stopped
 //! with SIGTERM, it shuts down cleanly; bad addresses are refused clearly.
 
-mod acquire_support;
-mod common;
-
+use crate::support;
 use std::io::Write;
 use std::net::TcpListener;
 use std::process::{Command, Stdio};
@@ -12,7 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use acquire_support::*;
+use crate::support::acquire::*;
 use wtdaq::calibration::Calibration;
 use wtdaq::protocol::gauge;
 use wtdaq::record::RunMeta;
@@ -67,7 +65,7 @@ fn streaming_peers(stop: Arc<AtomicBool>) -> (String, String, Vec<std::thread::J
 }
 
 fn spawn_acquire(ba: &str, ta: &str, out: &std::path::Path, extra: &[&str]) -> std::process::Child {
-    Command::new(common::cli::bin())
+    Command::new(support::cli::bin())
         .args([
             "acquire",
             "--loadcell",
@@ -176,7 +174,7 @@ fn sigterm_stops_cleanly_with_a_status_line() {
 #[test]
 fn the_cli_refuses_bad_addresses_and_explains_itself() {
     let run = |args: &[&str]| {
-        let o = common::cli::cmd().args(args).output().unwrap();
+        let o = support::cli::cmd().args(args).output().unwrap();
         (
             o.status.success(),
             String::from_utf8_lossy(&o.stdout).into_owned(),
@@ -228,7 +226,7 @@ fn run_toml_describes_the_run_and_duration_stops_it() {
     )
     .unwrap();
     let run = dir.path().join("kite-a15");
-    let out = common::cli::cmd()
+    let out = support::cli::cmd()
         .args([
             "acquire",
             "--loadcell",
@@ -274,7 +272,7 @@ fn acquire_from_the_built_in_rig() {
     )
     .unwrap();
     let run = dir.path().join("c").join("sphere-a0");
-    let o = common::cli::cmd()
+    let o = support::cli::cmd()
         .args(["acquire", "--loadcell", &format!("sim:?speed=30&seed=3&schedule={}", sched.display())])
         .args(["--tunnel", "sim:", "--out", run.to_str().unwrap(), "--quiet"])
         .args(["--kind", "model", "--model", "sphere", "--diameter", "0.08", "--alpha", "0", "--beta", "0"])
@@ -285,7 +283,7 @@ fn acquire_from_the_built_in_rig() {
     // Two holds above 1.2 psf, no tare (the sting's drag is in the coefficient).
     assert_eq!(res.points.len(), 2, "{:?}", res.warnings);
     assert!(res.points.iter().all(|p| p.drift_corrected && p.cd > 0.4), "{:?}", res.points);
-    let o = common::cli::cmd()
+    let o = support::cli::cmd()
         .args(["acquire", "--loadcell", "sim:", "--tunnel", "tcp://127.0.0.1:9?format=tunnel-text"])
         .args(["--out", dir.path().join("x").to_str().unwrap(), "--kind", "tare", "--model", "sting"])
         .output()

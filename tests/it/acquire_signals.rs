@@ -5,8 +5,7 @@
 //! names the signal and `[recorded]` in run.toml. SIGPIPE and a closed pipe
 //! never end it.
 
-mod common;
-
+use crate::support;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -15,7 +14,7 @@ use std::time::{Duration, Instant};
 use wtdaq::record::{RunMeta, read_events};
 
 fn acquire(out: &Path, extra: &[&str]) -> Command {
-    let mut c = Command::new(common::cli::bin());
+    let mut c = Command::new(support::cli::bin());
     c.args(["acquire", "--loadcell", "sim:?speed=4", "--tunnel", "sim:", "--out", out.to_str().unwrap()])
         .args(["--model", "sphere", "--diameter", "0.08"])
         .args(extra)

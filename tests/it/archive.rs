@@ -1,15 +1,13 @@
 //! The Parquet archive (docs/archive.md, docs/contracts.md §9): a campaign
-//! synthesised from physics (tests/common) is exported, read back with the
+//! synthesised from physics (tests/it/support) is exported, read back with the
 //! `parquet` crate as DuckDB or polars would see it, and reduced: the
 //! points must be those of the CSV campaign. Damaged files must give an
 //! error that names them.
 
-mod common;
-
-use common::cli::run as wtdaq;
+use crate::support::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
 
-use common::*;
+use crate::support::*;
 use parquet::basic::{Compression, Encoding, Type as PhysicalType};
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use parquet::record::RowAccessor;

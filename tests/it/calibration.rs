@@ -5,8 +5,7 @@
 //! other units, temperature compensation), broken files, and the `wtdaq cal`
 //! command line.
 
-mod common;
-
+use crate::support;
 use approx::{abs_diff_eq, assert_abs_diff_eq};
 use std::path::{Path, PathBuf};
 
@@ -387,7 +386,7 @@ fn broken_files_are_refused_with_the_reason() {
 }
 
 fn wtdaq(args: &[&str]) -> (bool, String, String) {
-    let out = common::cli::run(args);
+    let out = support::cli::run(args);
     (
         out.status.success(),
         String::from_utf8_lossy(&out.stdout).into_owned(),

@@ -5,13 +5,11 @@
 //! writes into a folder that holds a run file, and warns about an unknown
 //! model before it records.
 
-mod common;
-
-use common::cli::run as wtdaq;
+use crate::support::cli::run as wtdaq;
 use std::path::Path;
 use std::process::Output;
 
-use common::{RunSpec, SPHERE, write_run};
+use crate::support::{RunSpec, SPHERE, write_run};
 use wtdaq::record::{RunKind, RunMeta};
 
 const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calibration/sim-gamma-si-130-10.cal");

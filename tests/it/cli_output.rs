@@ -3,13 +3,12 @@
 //! outright (`wtdaq … >&- 2>&-`). None may panic (exit 101); the exit status
 //! is what it would have been with a terminal, and a recording is whole.
 
-mod common;
-
+use crate::support;
 use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Command, ExitStatus, Stdio};
 
-use common::{RunSpec, SPHERE, write_run};
+use crate::support::{RunSpec, SPHERE, write_run};
 use wtdaq::record::RunKind;
 
 const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calibration/sim-gamma-si-130-10.cal");
@@ -28,7 +27,7 @@ enum Gone {
 /// Run `wtdaq args` with one of its outputs gone; returns its status and
 /// whatever the other output said.
 fn run_with(args: &[String], gone: Gone) -> (ExitStatus, String) {
-    let mut cmd = Command::new(common::cli::bin());
+    let mut cmd = Command::new(support::cli::bin());
     cmd.args(args).stdin(Stdio::null()).current_dir(env!("CARGO_MANIFEST_DIR"));
     let broken = || {
         let (reader, writer) = std::io::pipe().unwrap();

@@ -2,18 +2,17 @@
 //! data, re-taring from the command line, a missing tare, and figures whose
 //! error bars and series a reviewer can see.
 //!
-//! Campaigns are tests/common's physics at report-test rates: a sting tare,
+//! Campaigns are tests/it/support's physics at report-test rates: a sting tare,
 //! the sphere (Clift, Grace & Weber's curve) and the Box Kite at two
 //! attitudes. The second campaign's Box Kite is given 5 % more drag, so the
 //! two families must differ by that in the tables.
 
-mod common;
-
-use common::cli::run as wtdaq;
+use crate::support;
+use crate::support::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{BOX_KITE, RunSpec, SPHERE, Truth};
+use crate::support::{BOX_KITE, RunSpec, SPHERE, Truth};
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{ReduceOptions, TareStatus, reduce_campaigns};
 use wtdaq::report::FullScale;
@@ -51,7 +50,7 @@ fn write_campaign(dir: &Path, kite: Truth, seed: u64, kite_tare: &str) {
     let specs = [tare, sphere, kite0, kite15];
     std::thread::scope(|s| {
         for sp in &specs {
-            s.spawn(move || common::write_run(dir, sp));
+            s.spawn(move || support::write_run(dir, sp));
         }
     });
 }

@@ -4,12 +4,10 @@
 //! `cal apply`, `plan`, `import lvm`) run, from the repository root, with
 //! their output folders moved into a temporary folder.
 
-mod common;
-
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use common::cli;
+use crate::support::cli;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 

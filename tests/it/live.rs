@@ -6,8 +6,6 @@
 //! `wtdaq reduce`'s warnings; and the final live points against `wtdaq
 //! reduce`'s for the same run.
 
-mod common;
-
 use approx::{abs_diff_eq, assert_abs_diff_eq};
 use std::io::{Read, Write};
 use std::net::TcpStream;
@@ -16,7 +14,7 @@ use std::process::{Child, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use common::live::{http, json_of, start_acquire};
+use crate::support::live::{http, json_of, start_acquire};
 use serde_json::Value;
 use wtdaq::record::{RunKind, RunMeta, read_events};
 

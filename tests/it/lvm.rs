@@ -5,8 +5,7 @@
 //! imports of a synthetic tunnel run (known forces at known q holds) that
 //! read back exactly through the run-format readers.
 
-mod common;
-
+use crate::support;
 use approx::abs_diff_eq;
 use std::path::{Path, PathBuf};
 
@@ -275,7 +274,7 @@ fn comma_separator() {
 
 #[test]
 fn channels_json_prints_null_for_empty_fields() {
-    let out = common::cli::cmd()
+    let out = support::cli::cmd()
         .args(["import", "lvm"])
         .arg(data("empty_fields.lvm"))
         .arg("--channels-json")
@@ -292,7 +291,7 @@ fn channels_json_prints_null_for_empty_fields() {
     assert_eq!(ch[1]["values"], serde_json::json!([10.0, null, 30.0, 40.0]));
     assert_eq!(ch[2]["dx"], serde_json::Value::Null);
 
-    let out = common::cli::cmd()
+    let out = support::cli::cmd()
         .args(["import", "lvm"])
         .arg(data("not_lvm.csv"))
         .arg("--channels-json")
@@ -561,7 +560,7 @@ fn import_through_the_command_line_with_a_run_toml() {
     )
     .unwrap();
     let run = dir.path().join("sting-a10");
-    let out = common::cli::cmd()
+    let out = support::cli::cmd()
         .args(["import", "lvm"])
         .arg(&tu)
         .arg("--out")
@@ -581,7 +580,7 @@ fn import_through_the_command_line_with_a_run_toml() {
     // The load cell into the same run, with the same --run-toml: the tunnel's rate is kept.
     let lc = dir.path().join("forces.lvm");
     std::fs::write(&lc, &syn.loadcell).unwrap();
-    let out = common::cli::cmd()
+    let out = support::cli::cmd()
         .args(["import", "lvm"])
         .arg(&lc)
         .arg("--out")
@@ -603,7 +602,7 @@ fn import_through_the_command_line_with_a_run_toml() {
         (vec!["--stream", "loadcell", "--map", "fx_kg=q"], "`fx_kg` is not a load-cell column"),
         (vec!["--stream", "tunnel"], "--map"),
     ] {
-        let out = common::cli::cmd()
+        let out = support::cli::cmd()
             .args(["import", "lvm"])
             .arg(&tu)
             .arg("--out")

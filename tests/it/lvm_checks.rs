@@ -3,8 +3,7 @@
 //! refused with its file and line (or the flag that allows it), and nothing
 //! already recorded changes. The files are written here by hand.
 
-mod common;
-
+use crate::support;
 use wtdaq::lvm::{self, ImportOptions, Stream, parse_map};
 use wtdaq::record::TunnelReader;
 
@@ -86,7 +85,7 @@ fn an_import_never_replaces_a_recorded_stream_unless_told_to() {
     let b = write(dir.path(), "b.lvm", &tunnel_lvm("2019/03/14", "10:02:00.25", "2.000000E-2", 10));
     let run = dir.path().join("sphere-a0");
     let import = |file: &std::path::Path, extra: &[&str]| {
-        common::cli::cmd()
+        support::cli::cmd()
             .args(["import", "lvm"])
             .arg(file)
             .arg("--out")

@@ -2,10 +2,8 @@
 //! the physics recomputed from first principles, flags, bad arguments, and the
 //! `wtdaq-schedule/1` file (writing, reading, malformed input).
 
-mod common;
-
+use crate::support::cli::run as wtdaq;
 use approx::{assert_relative_eq, relative_eq};
-use common::cli::run as wtdaq;
 use std::f64::consts::PI;
 use std::path::Path;
 

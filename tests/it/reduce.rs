@@ -1,11 +1,9 @@
 //! Closed-loop tests of the reduction: a campaign synthesised from physics
-//! (tests/common) is reduced and compared with its known truth.
+//! (tests/it/support) is reduced and compared with its known truth.
 
-mod common;
+use crate::support::cli::run as wtdaq;
 
-use common::cli::run as wtdaq;
-
-use common::*;
+use crate::support::*;
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{self, ReduceOptions, TareStatus};
 use wtdaq::reduce::{MissingZero, Stream, Warning};

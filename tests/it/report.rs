@@ -1,6 +1,6 @@
 //! `wtdaq report` on a synthetic campaign with known physics.
 //!
-//! The campaign (tests/common's physics: first-order tunnel, turbulence,
+//! The campaign (tests/it/support's physics: first-order tunnel, turbulence,
 //! shedding, hum, drift, quantisation): a sting tare run, the validation
 //! sphere (drag from Clift, Grace & Weber's curve), the Box Kite and
 //! TED I–III, each with a few steady q holds between wind-off windows, a gap
@@ -8,12 +8,11 @@
 //! must hold every figure as valid PNG and SVG, the HTML must inline them,
 //! escape everything from the run files and load nothing from anywhere.
 
-mod common;
-
+use crate::support;
 use std::path::{Path, PathBuf};
 use wtdaq::record::EventKind;
 
-use common::{BOX_KITE, RunSpec, SPHERE, Truth};
+use crate::support::{BOX_KITE, RunSpec, SPHERE, Truth};
 use wtdaq::record::{RunKind, RunMeta, RunWriter, TunnelSample, WriterOptions};
 
 const HOSTILE_NOTE: &str = "<script>alert(1)</script> & \"quoted\"";
@@ -29,7 +28,7 @@ fn ted3_cd(_: f64) -> f64 {
     0.75
 }
 
-/// The runs of the synthetic campaign (tests/common's physics, at report-test rates).
+/// The runs of the synthetic campaign (tests/it/support's physics, at report-test rates).
 fn specs() -> Vec<RunSpec> {
     let model_q = vec![40.0, 100.0, 180.0, 270.0];
     let mk = |id: &str, kind, model: &str, truth: Option<Truth>, seed| {
@@ -87,7 +86,7 @@ fn synth_campaign(root: &Path) -> PathBuf {
     std::thread::scope(|sc| {
         for s in &specs {
             let dir = &dir;
-            sc.spawn(move || common::write_run(dir, s));
+            sc.spawn(move || support::write_run(dir, s));
         }
         sc.spawn(|| write_hostile_run(&dir));
     });
@@ -160,7 +159,7 @@ fn report_of_a_synthetic_campaign() {
     let root = std::env::var_os("WTDAQ_TEST_REPORT_DIR").map_or_else(|| tmp.path().to_owned(), PathBuf::from);
     let campaign = synth_campaign(&root);
     let out = root.join("out");
-    let status = std::process::Command::new(common::cli::bin())
+    let status = std::process::Command::new(support::cli::bin())
         .args(["report", "--quiet", "--out"])
         .arg(&out)
         .arg(&campaign)
@@ -351,7 +350,7 @@ fn scheduled_campaign(dir: &Path, schedule_text: &str) {
         specs().into_iter().filter(|s| ["sting0", "sphere1"].contains(&s.run_id.as_str())).collect();
     std::fs::create_dir_all(dir).unwrap();
     for s in &specs {
-        common::write_run(dir, s);
+        support::write_run(dir, s);
         attach_schedule(&dir.join(&s.run_id), schedule_text);
     }
 }

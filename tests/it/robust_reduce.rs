@@ -3,14 +3,13 @@
 //! that would hang or be guessed at are refused; every run, hold and mark
 //! that is left out is said.
 
-mod common;
-
-use common::cli::run as wtdaq;
+use crate::support;
+use crate::support::cli::run as wtdaq;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::support::*;
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{self, PlateauNote, ReduceOptions, TareStatus};
 use wtdaq::reduce::{NotARun, Warning};
@@ -136,7 +135,7 @@ fn a_fifo_run_file_is_refused_not_waited_on() {
         let keep = std::fs::read(&p).unwrap();
         std::fs::remove_file(&p).unwrap();
         assert!(Command::new("mkfifo").arg(&p).status().unwrap().success());
-        let mut child = Command::new(common::cli::bin())
+        let mut child = Command::new(support::cli::bin())
             .args(["reduce", "-q", dir.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()])
             .stdout(Stdio::null())
             .stderr(Stdio::piped())

@@ -4,8 +4,7 @@
 //! that the physics arrive intact (the calibration path gives back the forces
 //! of the ground truth).
 
-mod common;
-
+use crate::support;
 use std::time::Duration;
 
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -407,7 +406,7 @@ fn cli_reads_a_plan_schedule_prints_uris_and_runs_to_the_end() {
          [[setpoint]]\nq_pa = 57.456\nhold_s = 1.0\n\n[[setpoint]]\nq_pa = 200.0\nhold_s = 1.0\n",
     )
     .unwrap();
-    let mut child = std::process::Command::new(common::cli::bin())
+    let mut child = std::process::Command::new(support::cli::bin())
         .args(["sim", "--model", "box-kite", "--speed", "10", "--wait-for-client", "--schedule"])
         .arg(&sched)
         .stdout(std::process::Stdio::piped())
@@ -442,17 +441,17 @@ fn cli_names_the_bad_schedule_file() {
     let dir = tempfile::tempdir().unwrap();
     let sched = dir.path().join("bad.toml");
     std::fs::write(&sched, "format = \"wtdaq-schedule/1\"\nwind_off_s = 1.0\n").unwrap();
-    let o = common::cli::cmd().args(["sim", "--schedule"]).arg(&sched).output().unwrap();
+    let o = support::cli::cmd().args(["sim", "--schedule"]).arg(&sched).output().unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.toml"), "{err}");
-    let o = common::cli::cmd().args(["sim", "--model", "teapot"]).output().unwrap();
+    let o = support::cli::cmd().args(["sim", "--model", "teapot"]).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("teapot"));
-    let o = common::cli::cmd().args(["sim", "--help"]).output().unwrap();
+    let o = support::cli::cmd().args(["sim", "--help"]).output().unwrap();
     let help = String::from_utf8_lossy(&o.stdout);
     assert!(help.contains("Examples:") && help.contains("wtdaq sim --model box-kite"), "{help}");
-    let o = common::cli::cmd().args(["sim", "--drop-rate", "1.5"]).output().unwrap();
+    let o = support::cli::cmd().args(["sim", "--drop-rate", "1.5"]).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("probability"));
 }
 
