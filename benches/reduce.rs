@@ -566,10 +566,8 @@ fn check(root: &Path, bench_dir: &Path, bench_archive: &Path) {
         let out = root.join("check").join(name);
         wtdaq::reduce::write_all(&res, &out).expect("write outputs");
         for r in &res.runs {
-            let fp = |s: String| -> String {
-                use sha2::Digest;
-                sha2::Sha256::digest(s.as_bytes()).iter().take(12).map(|b| format!("{b:02x}")).collect()
-            };
+            // The first 12 bytes of the SHA-256, as hex.
+            let fp = |s: String| -> String { wtdaq::digest::sha256_hex(s.as_bytes())[..24].to_owned() };
             println!(
                 "{name} {:<14} loadcell {} tunnel {} plateaus {} warnings {:?}",
                 r.meta.run_id,

@@ -15,7 +15,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use support::live::{json_of, start_acquire};
+use support::live::{Acquire, json_of, start_acquire};
 
 /// Chromium on PATH, as Debian (`chromium`) or others (`chromium-browser`) name it.
 fn find_chromium() -> PathBuf {
@@ -33,34 +33,15 @@ fn find_chromium() -> PathBuf {
     );
 }
 
-/// Run a child to its end, killing it if it takes longer than `limit`.
+/// Run a child to its end, killing it if it takes longer than `limit`
+/// (assert_cmd waits on the child's exit with that timeout).
 fn run_bounded(mut cmd: Command, limit: Duration) -> Output {
-    let mut child = cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-    let mut out = child.stdout.take().unwrap();
-    let mut err = child.stderr.take().unwrap();
-    let t_out = std::thread::spawn(move || {
-        let mut v = Vec::new();
-        let _ = out.read_to_end(&mut v);
-        v
-    });
-    let t_err = std::thread::spawn(move || {
-        let mut v = Vec::new();
-        let _ = err.read_to_end(&mut v);
-        v
-    });
+    cmd.stdin(Stdio::null());
+    let dbg = format!("{cmd:?}");
     let t0 = Instant::now();
-    let status = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break st;
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{cmd:?} did not finish within {limit:?} and was killed");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    Output { status, stdout: t_out.join().unwrap(), stderr: t_err.join().unwrap() }
+    let o = assert_cmd::Command::from_std(cmd).timeout(limit).output().unwrap();
+    assert!(t0.elapsed() < limit, "{dbg} did not finish within {limit:?} and was killed");
+    o
 }
 
 /// Headless Chromium on the console page, real time: the page's `?selftest`
@@ -102,13 +83,6 @@ fn updates_of(dom: &str) -> u64 {
     dom[at..at + end].parse().unwrap()
 }
 
-/// Start `wtdaq acquire` and wait for its `live:` line: the child, the
-/// console's URL without a trailing `/`, and the rest of stderr.
-fn start(args: &[&str]) -> (Child, String, mpsc::Receiver<String>) {
-    let a = start_acquire(args, Stdio::null());
-    (a.child, a.url.trim_end_matches('/').to_owned(), a.stderr)
-}
-
 #[test]
 #[ignore = "needs Chromium: run scripts/install-chromium.sh, then cargo test --test live_browser -- --ignored (.ci/run does both)"]
 fn the_console_in_headless_chromium_shows_the_live_numbers() {
@@ -122,19 +96,24 @@ fn the_console_in_headless_chromium_shows_the_live_numbers() {
     )
     .unwrap();
     let run = dir.path().join("c").join("sting-a0");
-    let (mut child, url, _rx) = start(&[
-        "--loadcell",
-        &format!("sim:?seed=3&schedule={}", schedule.display()),
-        "--tunnel",
-        "sim:",
-        "--out",
-        run.to_str().unwrap(),
-        "--kind",
-        "tare",
-        "--live",
-        "127.0.0.1:0",
-        "--quiet",
-    ]);
+    let Acquire { mut child, url, stderr: _rx, .. } = start_acquire(
+        &[
+            "--loadcell",
+            &format!("sim:?seed=3&schedule={}", schedule.display()),
+            "--tunnel",
+            "sim:",
+            "--out",
+            run.to_str().unwrap(),
+            "--kind",
+            "tare",
+            "--live",
+            "127.0.0.1:0",
+            "--quiet",
+        ],
+        Stdio::null(),
+    );
+    // The console's URL without a trailing `/`.
+    let url = url.trim_end_matches('/').to_owned();
     let result = std::panic::catch_unwind(|| {
         // Wait until q is steady at the set-point.
         let t0 = Instant::now();

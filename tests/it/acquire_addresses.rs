@@ -5,7 +5,6 @@
 use std::time::Duration;
 
 use crate::support::acquire::*;
-use sha2::Digest;
 use wtdaq::acquire::acquire;
 use wtdaq::calibration::Calibration;
 
@@ -51,8 +50,7 @@ fn a_cal_path_with_a_space_and_an_ampersand_is_recorded_from() {
     }
     let meta: toml::Table = std::fs::read_to_string(out.join("run.toml")).unwrap().parse().unwrap();
     assert_eq!(meta["calibration_source"].as_str(), Some(cal_path.to_str().unwrap()));
-    let sha: String =
-        sha2::Sha256::digest(std::fs::read(&cal_path).unwrap()).iter().map(|b| format!("{b:02x}")).collect();
+    let sha: String = wtdaq::digest::sha256_hex(&std::fs::read(&cal_path).unwrap());
     assert_eq!(meta["calibration_sha256"].as_str(), Some(sha.as_str()));
     assert_eq!(std::fs::read(out.join("calibration.cal")).unwrap(), std::fs::read(&cal_path).unwrap());
 }

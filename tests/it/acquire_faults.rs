@@ -28,6 +28,8 @@ fn silent_peer(hold: Duration) -> (String, std::thread::JoinHandle<()>) {
             if let Ok((s, _)) = l.accept() {
                 held.push(s);
             }
+            // The peer's silence for `hold` is the test's subject; it checks
+            // for new connections every 10 ms meanwhile.
             std::thread::sleep(Duration::from_millis(10));
         }
     });
@@ -149,15 +151,8 @@ fn a_sped_up_rig_that_drops_the_load_cell_leaves_a_gap_in_step_with_the_tunnel()
 #[test]
 fn the_end_of_a_replay_is_stamped_at_its_last_sample() {
     let dir = tempfile::tempdir().unwrap();
-    let mut spec = support::RunSpec::new("src", RunKind::Model, "sphere", Some(support::SPHERE));
-    spec.loadcell_hz = 1000.0;
-    spec.tunnel_hz = 100.0;
-    spec.setpoints_pa = vec![250.0];
-    spec.hold_s = 2.0;
-    spec.wind_off_s = 1.0;
-    spec.transition_s = 1.0;
-    support::write_run(&dir.path().join("c"), &spec);
-    let uri = format!("replay:{}?speed=max", dir.path().join("c").join("src").display());
+    let src = support::tiny_run(&dir.path().join("c"));
+    let uri = format!("replay:{}?speed=max", src.display());
     let run = dir.path().join("replayed");
     let mut c = config(&uri, &uri, &run, 60.0);
     c.duration = None;

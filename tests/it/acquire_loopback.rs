@@ -12,7 +12,6 @@ use std::net::{TcpListener, UdpSocket};
 use std::time::{Duration, Instant};
 
 use crate::support::acquire::*;
-use sha2::Digest;
 use wtdaq::acquire::{Live, acquire};
 use wtdaq::calibration::Calibration;
 use wtdaq::protocol::gauge;
@@ -66,6 +65,7 @@ fn gauge_frames_and_tunnel_text_over_tcp_sample_for_sample() {
         for c in all.chunks(997) {
             s.write_all(c).unwrap();
         }
+        // The bridge keeps its line open past the 1 s recording (the test's time).
         std::thread::sleep(Duration::from_millis(1500));
     });
     let (mut lines, good) = tunnel_lines(1500, &[100, 700, 701]);
@@ -139,8 +139,7 @@ fn gauge_frames_and_tunnel_text_over_tcp_sample_for_sample() {
     assert_eq!(meta.extra["calibration_source"].as_str(), Some(FT11712));
     assert_eq!(std::fs::read(run.join("calibration.cal")).unwrap(), std::fs::read(FT11712).unwrap());
     assert_eq!(meta.loadcell_rate_hz, 2000.0);
-    let sha: String =
-        sha2::Sha256::digest(std::fs::read(FT11712).unwrap()).iter().map(|b| format!("{b:02x}")).collect();
+    let sha: String = wtdaq::digest::sha256_hex(&std::fs::read(FT11712).unwrap());
     assert_eq!(meta.extra["calibration_sha256"].as_str(), Some(sha.as_str()));
     assert_eq!(meta.extra["loadcell_uri"].as_str(), Some(lc.as_str()));
     let bg: Vec<f64> =
@@ -186,6 +185,7 @@ fn netft_peer(
                 for d in &script {
                     let bytes: Vec<u8> = d.iter().flat_map(|r| r.encode()).collect();
                     peer.send_to(&bytes, from).unwrap();
+                    // Datagrams paced like a streaming sensor (the subject is the stream's timing).
                     std::thread::sleep(Duration::from_micros(200));
                 }
                 // A datagram that is not a whole number of records.
@@ -361,6 +361,7 @@ fn ati_controller_and_gauge_bridge_on_pseudo_terminals() {
     }
     let (tlines, good) = tunnel_lines(400, &[55]);
     let writer = std::thread::spawn(move || {
+        // The recorder opens and configures the port in its own time; nothing outside it says when, so the writer starts after 300 ms.
         std::thread::sleep(Duration::from_millis(300));
         let tun_text = tlines.concat();
         let (mut a, mut b) = (text.as_bytes().chunks(512), tun_text.as_bytes().chunks(512));
@@ -375,8 +376,10 @@ fn ati_controller_and_gauge_bridge_on_pseudo_terminals() {
             if let Some(y) = y {
                 tun_master.write_all(y).unwrap();
             }
+            // Paced like a serial line, not all at once.
             std::thread::sleep(Duration::from_millis(3));
         }
+        // Both instruments keep their lines open past the recording (the test's time).
         std::thread::sleep(Duration::from_millis(1200));
         drop((lc_master, tun_master));
     });
@@ -428,11 +431,14 @@ fn gauge_text_on_a_pseudo_terminal_without_bias() {
     let at = text[200..].find('\n').unwrap() + 201;
     text.insert_str(at, "1,2,3\r\n");
     let writer = std::thread::spawn(move || {
+        // The recorder opens and configures the port in its own time; nothing outside it says when, so the writer starts after 300 ms.
         std::thread::sleep(Duration::from_millis(300));
         for c in text.as_bytes().chunks(300) {
             master.write_all(c).unwrap();
+            // Paced like a serial line, not all at once.
             std::thread::sleep(Duration::from_millis(2));
         }
+        // The bridge keeps its line open past the recording (the test's time).
         std::thread::sleep(Duration::from_millis(1600));
     });
     let (lines, _) = tunnel_lines(200, &[]);
@@ -468,6 +474,8 @@ fn a_tunnel_that_goes_away_and_comes_back_is_reconnected() {
         for k in 0..300 {
             s.write_all(wtdaq::protocol::tunnel_text::format_line(&tunnel_sample(k)).as_bytes()).unwrap();
         }
+        // The reboot's timing is the test's subject: the line drops 50 ms
+        // after the last line, and the peer is back 300 ms later.
         std::thread::sleep(Duration::from_millis(50));
         drop(s);
         // Back after a while, counting afresh from 0.
@@ -642,6 +650,7 @@ fn a_silent_net_ft_is_restarted_and_keeps_its_numbers() {
             if s.write_all(l.as_bytes()).is_err() {
                 return;
             }
+            // Real-time pacing, 1 kHz (the test's time).
             std::thread::sleep(Duration::from_millis(1));
         }
     });

@@ -61,6 +61,7 @@ fn non_finite_gauge_volts_with_a_good_crc_never_reach_the_run_or_the_bias() {
                 return;
             }
         }
+        // The bridge keeps its line open past the recording (the test's time).
         std::thread::sleep(Duration::from_millis(1200));
     });
     let (mut lines, good) = tunnel_lines(1000, &[]);

@@ -58,6 +58,7 @@ fn streaming_peers(stop: Arc<AtomicBool>) -> (String, String, Vec<std::thread::J
             if s.write_all(text.as_bytes()).is_err() {
                 return;
             }
+            // Real-time pacing at 1 kHz (the test's time).
             std::thread::sleep(Duration::from_millis(5));
         }
     });
@@ -65,30 +66,35 @@ fn streaming_peers(stop: Arc<AtomicBool>) -> (String, String, Vec<std::thread::J
 }
 
 fn spawn_acquire(ba: &str, ta: &str, out: &std::path::Path, extra: &[&str]) -> std::process::Child {
-    Command::new(support::cli::bin())
-        .args([
-            "acquire",
-            "--loadcell",
-            &format!("tcp://{ba}?format=gauge-frames&cal={FT11712}&rate=10000"),
-            "--tunnel",
-            &format!("tcp://{ta}?format=tunnel-text&rate=1000"),
-            "--out",
-            out.to_str().unwrap(),
-            "--kind",
-            "model",
-            "--model",
-            "sphere",
-            "--diameter",
-            "0.08",
-        ])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+    acquire_command(ba, ta, out, extra).spawn().unwrap()
 }
 
-/// Wait until the run has flushed at least `rows` load-cell rows.
+/// `wtdaq acquire` from the streaming peers into `out`, stdout and stderr piped.
+fn acquire_command(ba: &str, ta: &str, out: &std::path::Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(support::cli::bin());
+    c.args([
+        "acquire",
+        "--loadcell",
+        &format!("tcp://{ba}?format=gauge-frames&cal={FT11712}&rate=10000"),
+        "--tunnel",
+        &format!("tcp://{ta}?format=tunnel-text&rate=1000"),
+        "--out",
+        out.to_str().unwrap(),
+        "--kind",
+        "model",
+        "--model",
+        "sphere",
+        "--diameter",
+        "0.08",
+    ])
+    .args(extra)
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    c
+}
+
+/// Wait until the run has flushed at least `rows` load-cell rows (a bounded
+/// poll on the file: the recorder says nothing about its flushes).
 fn wait_rows(path: &std::path::Path, bytes: u64, limit: Duration) {
     let t0 = Instant::now();
     while t0.elapsed() < limit {
@@ -106,10 +112,16 @@ fn a_recorder_killed_with_sigkill_leaves_a_readable_run() {
     let (ba, ta, peers) = streaming_peers(stop.clone());
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("killed");
-    let mut child = spawn_acquire(&ba, &ta, &run, &["--quiet"]);
-    // Let it record past the bias window and a few flushes.
+    let mut cmd = acquire_command(&ba, &ta, &run, &["--quiet"]);
+    let mut child = cmd.env("WTDAQ_LOG", "wtdaq=debug").spawn().unwrap();
+    let log = support::cli::stderr_lines(&mut child);
+    // Let it record past the bias window (its debug line says when run.toml
+    // holds the bias) and a few flushes.
+    let bias = support::cli::wait_for_line(&log, Duration::from_secs(10), &mut Vec::new(), |l| {
+        l.contains("gauge bias written to run.toml")
+    });
+    assert!(bias.is_some(), "the recorder never wrote the gauge bias");
     wait_rows(&run.join("loadcell.csv"), 1_000_000, Duration::from_secs(10));
-    std::thread::sleep(Duration::from_millis(700));
     child.kill().unwrap(); // SIGKILL
     let _ = child.wait();
     stop.store(true, Ordering::Relaxed);
@@ -146,16 +158,22 @@ fn sigterm_stops_cleanly_with_a_status_line() {
     let (ba, ta, peers) = streaming_peers(stop.clone());
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("termed");
-    let child = spawn_acquire(&ba, &ta, &run, &[]);
+    let mut child = spawn_acquire(&ba, &ta, &run, &[]);
+    let lines = support::cli::stderr_lines(&mut child);
     wait_rows(&run.join("loadcell.csv"), 100_000, Duration::from_secs(8));
-    std::thread::sleep(Duration::from_millis(1200));
+    // Stop once the first status line (a second into the run) is out.
+    let mut err = Vec::new();
+    let status_line =
+        support::cli::wait_for_line(&lines, Duration::from_secs(10), &mut err, |l| l.contains("S/s"));
+    err.extend(status_line);
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let out = child.wait_with_output().unwrap();
     stop.store(true, Ordering::Relaxed);
     for p in peers {
         p.join().unwrap();
     }
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    err.extend(lines.iter());
+    let stderr = err.join("\n");
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("loadcell") && stderr.contains("S/s") && stderr.contains("q "), "{stderr}");
     let ev = events(&run);
@@ -265,12 +283,7 @@ fn run_toml_describes_the_run_and_duration_stops_it() {
 fn acquire_from_the_built_in_rig() {
     let dir = tempfile::tempdir().unwrap();
     let sched = dir.path().join("schedule.toml");
-    std::fs::write(
-        &sched,
-        "format = \"wtdaq-schedule/1\"\nwind_off_s = 11.0\ntransition_s = 4.0\n\
-         [[setpoint]]\nq_pa = 120.0\nhold_s = 12.0\n[[setpoint]]\nq_pa = 400.0\nhold_s = 12.0\n",
-    )
-    .unwrap();
+    support::write_schedule(&sched, &[(120.0, 12.0), (400.0, 12.0)]);
     let run = dir.path().join("c").join("sphere-a0");
     let o = support::cli::cmd()
         .args(["acquire", "--loadcell", &format!("sim:?speed=30&seed=3&schedule={}", sched.display())])

@@ -83,7 +83,9 @@ fn sigpipe_and_a_closed_output_pipe_never_end_a_recording() {
                 acquire(&run, &["--quiet"]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
             wait_recording(&run, 200_000);
             kill(&child, libc::SIGPIPE);
-            std::thread::sleep(Duration::from_millis(800));
+            // It records on after the signal: the file grows by another 200 kB.
+            let after = std::fs::metadata(run.join("loadcell.csv")).unwrap().len();
+            wait_recording(&run, after + 200_000);
             assert!(child.try_wait().unwrap().is_none(), "SIGPIPE ended the recording");
             kill(&child, libc::SIGTERM);
             assert!(child.wait().unwrap().success());

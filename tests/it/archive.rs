@@ -4,6 +4,7 @@
 //! points must be those of the CSV campaign. Damaged files must give an
 //! error that names them.
 
+use crate::support;
 use crate::support::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
 
@@ -17,16 +18,10 @@ use wtdaq::reduce::{self, PointResult, ReduceOptions};
 
 /// A small campaign: a tare and a sphere with a gap (1 kHz load cell, to stay fast).
 fn small_campaign(dir: &Path) {
-    let mut tare = RunSpec::new("sting", RunKind::Tare, "sting", None);
-    tare.loadcell_hz = 1_000.0;
-    tare.seed = 3;
-    write_run(dir, &tare);
     let mut m = RunSpec::new("sphere", RunKind::Model, "sphere", Some(SPHERE));
-    m.tare_run = Some("sting".into());
-    m.loadcell_hz = 1_000.0;
     m.gap = Some((30.0, 40));
     m.seed = 4;
-    write_run(dir, &m);
+    tare_and_model(dir, 1_000.0, 3, m);
     std::fs::write(
         dir.join("sphere/events.csv"),
         "t_s,kind,detail\n0,start,\n30.04,gap,\"loadcell: 40 samples, seq 30000..30040\"\n",
@@ -309,12 +304,7 @@ fn bad_csv_is_named_by_line_and_column_and_leaves_no_final_file() {
 fn acquire_exports_the_finished_run_beside_the_csv() {
     let dir = tempfile::tempdir().unwrap();
     let sched = dir.path().join("schedule.toml");
-    std::fs::write(
-        &sched,
-        "format = \"wtdaq-schedule/1\"\nwind_off_s = 11.0\ntransition_s = 4.0\n\
-         [[setpoint]]\nq_pa = 120.0\nhold_s = 12.0\n[[setpoint]]\nq_pa = 400.0\nhold_s = 12.0\n",
-    )
-    .unwrap();
+    support::write_schedule(&sched, &[(120.0, 12.0), (400.0, 12.0)]);
     let run = dir.path().join("c").join("sphere-a0");
     let o = wtdaq(&[
         "acquire",

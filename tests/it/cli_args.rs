@@ -5,6 +5,7 @@
 //! writes into a folder that holds a run file, and warns about an unknown
 //! model before it records.
 
+use crate::support;
 use crate::support::cli::run as wtdaq;
 use std::path::Path;
 use std::process::Output;
@@ -198,22 +199,10 @@ fn acquire_never_writes_into_a_folder_holding_a_run_file() {
     }
 }
 
-fn tiny_run(campaign: &Path) -> std::path::PathBuf {
-    let mut s = RunSpec::new("src", RunKind::Model, "sphere", Some(SPHERE));
-    s.loadcell_hz = 1000.0;
-    s.tunnel_hz = 100.0;
-    s.setpoints_pa = vec![250.0];
-    s.hold_s = 2.0;
-    s.wind_off_s = 1.0;
-    s.transition_s = 1.0;
-    write_run(campaign, &s);
-    campaign.join("src")
-}
-
 #[test]
 fn an_unknown_model_is_warned_about_before_recording() {
     let tmp = tempfile::tempdir().unwrap();
-    let src = tiny_run(&tmp.path().join("c"));
+    let src = support::tiny_run(&tmp.path().join("c"));
     let replay = format!("replay:{}?speed=max", src.display());
     let run = tmp.path().join("spher-a0");
     let r = run.to_str().unwrap();

@@ -55,11 +55,6 @@ fn write_campaign(dir: &Path, kite: Truth, seed: u64, kite_tare: &str) {
     });
 }
 
-fn sha256_hex(b: &[u8]) -> String {
-    use sha2::Digest;
-    sha2::Sha256::digest(b).iter().map(|x| format!("{x:02x}")).collect()
-}
-
 /// The repository's own copy of Roos & Willmarth's sphere data.
 fn roos_sphere() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("calibration/reference/roos-willmarth-1971-sphere.csv")
@@ -154,13 +149,13 @@ fn two_campaigns_and_a_reference_in_one_report() {
     {
         assert!(html.contains(s), "report lacks {s}");
     }
-    assert!(html.contains(&sha256_hex(&std::fs::read(roos_sphere()).unwrap())));
-    assert!(html.contains(&sha256_hex(&std::fs::read(&kite_ref).unwrap())));
+    assert!(html.contains(&wtdaq::digest::sha256_hex(&std::fs::read(roos_sphere()).unwrap())));
+    assert!(html.contains(&wtdaq::digest::sha256_hex(&std::fs::read(&kite_ref).unwrap())));
     // Every input of both campaigns in the provenance, named by campaign.
     for c in ["lab-2025", "lab-2026"] {
         for r in ["sting0", "sphere1", "kite-a0", "kite-a15b10"] {
             let p = format!("{c}/{r}/loadcell.csv");
-            let sha = sha256_hex(&std::fs::read(tmp.path().join(&p)).unwrap());
+            let sha = wtdaq::digest::sha256_hex(&std::fs::read(tmp.path().join(&p)).unwrap());
             assert!(html.contains(&p) && html.contains(&sha), "provenance lacks {p}");
         }
     }

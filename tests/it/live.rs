@@ -14,16 +14,10 @@ use std::process::{Child, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use crate::support::live::{http, json_of, start_acquire};
+use crate::support::live::{Acquire, http, json_of, start_acquire};
+use crate::support::write_schedule;
 use serde_json::Value;
 use wtdaq::record::{RunKind, RunMeta, read_events};
-
-/// Start `wtdaq acquire` and wait for its `live:` line; returns the child,
-/// the URL (with any token), the rest of stderr as it comes, and the lines before.
-fn start(args: &[&str]) -> (Child, String, mpsc::Receiver<String>, Vec<String>) {
-    let a = start_acquire(args, Stdio::piped());
-    (a.child, a.url, a.stderr, a.before)
-}
 
 fn finish(mut child: Child, rx: mpsc::Receiver<String>) -> (String, String) {
     let mut out = String::new();
@@ -35,16 +29,9 @@ fn finish(mut child: Child, rx: mpsc::Receiver<String>) -> (String, String) {
     (out, err)
 }
 
-fn write_schedule(path: &Path, setpoints: &[(f64, f64)]) {
-    let mut s = String::from("format = \"wtdaq-schedule/1\"\nwind_off_s = 11.0\ntransition_s = 4.0\n");
-    for (q, hold) in setpoints {
-        s.push_str(&format!("[[setpoint]]\nq_pa = {q}\nhold_s = {hold}\n"));
-    }
-    std::fs::write(path, s).unwrap();
-}
-
 /// Read SSE from `/api/stream` for `secs`: the frames as (event, data).
-fn read_stream(url: &str, secs: f64) -> (String, Vec<(String, String)>) {
+/// `subscribed` hears once the first frame has come (the stream is live).
+fn read_stream(url: &str, secs: f64, subscribed: mpsc::Sender<()>) -> (String, Vec<(String, String)>) {
     let host = url.trim_start_matches("http://").trim_end_matches('/').to_owned();
     let mut s = TcpStream::connect(&host).unwrap();
     s.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
@@ -55,7 +42,12 @@ fn read_stream(url: &str, secs: f64) -> (String, Vec<(String, String)>) {
     while t0.elapsed().as_secs_f64() < secs {
         match s.read(&mut buf) {
             Ok(0) => break,
-            Ok(n) => raw.extend_from_slice(&buf[..n]),
+            Ok(n) => {
+                raw.extend_from_slice(&buf[..n]);
+                if raw.windows(7).any(|w| w == b"\ndata: ") {
+                    let _ = subscribed.send(());
+                }
+            }
             Err(_) => {}
         }
     }
@@ -89,21 +81,24 @@ fn the_console_serves_a_schedule_driven_run() {
     write_schedule(&tunnel, &[(400.0, 24.0)]);
     let campaign = dir.path().join("c");
     let run = campaign.join("sphere-a0");
-    let (child, url, rx, before) = start(&[
-        "--loadcell",
-        &format!("sim:?speed=8&seed=5&schedule={}", tunnel.display()),
-        "--tunnel",
-        "sim:",
-        "--out",
-        run.to_str().unwrap(),
-        "--model",
-        "sphere",
-        "--schedule",
-        plan.to_str().unwrap(),
-        "--live",
-        "127.0.0.1:0",
-        "--quiet",
-    ]);
+    let Acquire { child, url, stderr: rx, before } = start_acquire(
+        &[
+            "--loadcell",
+            &format!("sim:?speed=8&seed=5&schedule={}", tunnel.display()),
+            "--tunnel",
+            "sim:",
+            "--out",
+            run.to_str().unwrap(),
+            "--model",
+            "sphere",
+            "--schedule",
+            plan.to_str().unwrap(),
+            "--live",
+            "127.0.0.1:0",
+            "--quiet",
+        ],
+        Stdio::piped(),
+    );
     assert!(url.starts_with("http://127.0.0.1:"), "{url}");
 
     // The page: self-contained, updating from the stream.
@@ -121,6 +116,7 @@ fn the_console_serves_a_schedule_driven_run() {
     while t0.elapsed() < Duration::from_secs(15)
         && !(st["q_pa"].as_f64().unwrap_or(0.0) > 300.0 && st["steady"] == true)
     {
+        // A bounded poll of the endpoint under test; the rig's schedule is time.
         std::thread::sleep(Duration::from_millis(100));
         st = json_of(&url, "/api/status");
     }
@@ -174,8 +170,9 @@ fn the_console_serves_a_schedule_driven_run() {
     // SSE: the status at least 5 times a second, well framed, and each
     // event as it is recorded (a mark posted while listening).
     let u = url.clone();
-    let listener = std::thread::spawn(move || read_stream(&u, 1.2));
-    std::thread::sleep(Duration::from_millis(300));
+    let (subscribed, live) = mpsc::channel();
+    let listener = std::thread::spawn(move || read_stream(&u, 1.2, subscribed));
+    live.recv_timeout(Duration::from_secs(5)).expect("no SSE frame within 5 s");
     let (code, _, body) = http(&url, "POST", "/api/mark", &[], "start");
     assert_eq!(code, 200, "{body}");
     let m: Value = serde_json::from_str(&body).unwrap();
@@ -226,8 +223,8 @@ fn the_console_serves_a_schedule_driven_run() {
     assert_eq!(meta.extra["schedule"].as_str(), Some("schedule.toml"));
     assert_eq!(std::fs::read(run.join("schedule.toml")).unwrap(), std::fs::read(&plan).unwrap());
     assert_eq!(meta.calibration.as_deref(), Some("calibration.cal"));
-    let cal = wtdaq::reduce::sha256_file(&run.join("calibration.cal")).unwrap();
-    assert_eq!(meta.extra["calibration_sha256"].as_str(), Some(cal.sha256.as_str()));
+    let cal = wtdaq::digest::sha256_hex(&std::fs::read(run.join("calibration.cal")).unwrap());
+    assert_eq!(meta.extra["calibration_sha256"].as_str(), Some(cal.as_str()));
     wtdaq::calibration::Calibration::load(run.join("calibration.cal")).unwrap();
 
     // wtdaq reduce names the run and the planned set-point without a point.
@@ -262,7 +259,7 @@ fn the_token_rule_and_the_loopback_default() {
     let mut a = base("sting-a0");
     a.extend(["--live".into(), "0.0.0.0:0".into()]);
     let a: Vec<&str> = a.iter().map(String::as_str).collect();
-    let (child, url, rx, _) = start(&a);
+    let Acquire { child, url, stderr: rx, .. } = start_acquire(&a, Stdio::piped());
     let (url, token) = url.split_once("?token=").expect("a generated token is printed");
     assert!(token.len() >= 16, "{token}");
     assert_eq!(json_of(url, "/api/status")["kind"], "tare", "reading needs no token");
@@ -280,7 +277,7 @@ fn the_token_rule_and_the_loopback_default() {
     // No --live: the default address, on loopback (or a free loopback port if 8750 is taken).
     let b = base("sting-a1");
     let b: Vec<&str> = b.iter().map(String::as_str).collect();
-    let (child2, url2, rx2, _) = start(&b);
+    let Acquire { child: child2, url: url2, stderr: rx2, .. } = start_acquire(&b, Stdio::piped());
     assert!(url2.starts_with("http://127.0.0.1:") && !url2.contains("token"), "{url2}");
     let (code, _, _) = http(&url2, "POST", "/api/mark", &[], "start");
     assert_eq!(code, 200, "on loopback anyone on the machine may mark");

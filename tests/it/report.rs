@@ -9,6 +9,7 @@
 //! escape everything from the run files and load nothing from anywhere.
 
 use crate::support;
+use crate::support::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
 use wtdaq::record::EventKind;
 
@@ -221,17 +222,12 @@ fn report_of_a_synthetic_campaign() {
     for r in ["sting0", "sphere1", "boxkite1", "ted1-a", "ted2-a", "ted3-a", "zz-hostile"] {
         for f in ["run.toml", "loadcell.csv", "tunnel.csv", "events.csv"] {
             let p = campaign.join(r).join(f);
-            let sha = sha256_hex(&std::fs::read(&p).unwrap());
+            let sha = wtdaq::digest::sha256_hex(&std::fs::read(&p).unwrap());
             assert!(html.contains(&sha), "sha256 of {} in provenance", p.display());
         }
     }
     // The gap is in the inventory.
     assert!(html.contains("200 (1)"), "box-kite run lost 200 load-cell samples in one gap");
-}
-
-fn sha256_hex(b: &[u8]) -> String {
-    use sha2::Digest;
-    sha2::Sha256::digest(b).iter().map(|x| format!("{x:02x}")).collect()
 }
 
 /// The library path: the numbers the report states follow from the physics.
@@ -329,10 +325,6 @@ fn hostile_strings_from_run_and_reference_files_are_escaped() {
     ] {
         assert!(html.contains(escaped), "{escaped:?} not on the page");
     }
-}
-
-fn wtdaq(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap()
 }
 
 /// Give a run the schedule a `wtdaq acquire --schedule FILE` run keeps: the

@@ -21,15 +21,9 @@ fn text(warnings: &[Warning]) -> String {
 
 /// A tare and a model run at 2 kHz: small enough to write and reduce in a second or two.
 fn small_campaign(dir: &Path) -> Vec<PointTruth> {
-    let mut tare = RunSpec::new("sting", RunKind::Tare, "sting", None);
-    tare.loadcell_hz = 2_000.0;
-    tare.seed = 21;
-    write_run(dir, &tare);
     let mut m = RunSpec::new("kite", RunKind::Model, "box-kite", Some(BOX_KITE));
-    m.loadcell_hz = 2_000.0;
-    m.tare_run = Some("sting".into());
     m.seed = 22;
-    write_run(dir, &m)
+    tare_and_model(dir, 2_000.0, 21, m)
 }
 
 /// Replace line `line` (1-based, the header is line 1) of a file.
@@ -135,25 +129,16 @@ fn a_fifo_run_file_is_refused_not_waited_on() {
         let keep = std::fs::read(&p).unwrap();
         std::fs::remove_file(&p).unwrap();
         assert!(Command::new("mkfifo").arg(&p).status().unwrap().success());
-        let mut child = Command::new(support::cli::bin())
-            .args(["reduce", "-q", dir.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()])
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        // Waits on the child's exit (assert_cmd's timeout kills it after 20 s).
         let t0 = Instant::now();
-        let status = loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                break s;
-            }
-            if t0.elapsed() > Duration::from_secs(20) {
-                child.kill().unwrap();
-                panic!("reduce hangs on a FIFO {f}");
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        let mut err = String::new();
-        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+        let o = support::cli::cmd()
+            .args(["reduce", "-q", dir.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()])
+            .timeout(Duration::from_secs(20))
+            .output()
+            .unwrap();
+        let status = o.status;
+        assert!(t0.elapsed() < Duration::from_secs(20), "reduce hangs on a FIFO {f}");
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
         if f == "run.toml" {
             // The folder is not a run any more: said by name, and the campaign has no runs.
             assert!(!status.success() && err.contains("no runs found"), "{f}: {err}");

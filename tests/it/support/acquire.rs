@@ -70,8 +70,10 @@ pub fn tunnel_peer(lines: Vec<String>, hold: Duration) -> (String, std::thread::
             if s.write_all(text.as_bytes()).is_err() {
                 return;
             }
+            // Paced like an instrument's line, not all at once.
             std::thread::sleep(Duration::from_millis(2));
         }
+        // The instrument keeps its line open for `hold` (the test's time).
         std::thread::sleep(hold);
     });
     (addr, h)
@@ -155,23 +157,25 @@ pub fn check_clock(ts: &[(f64, u64)], rate: f64) {
 }
 
 /// Accept one connection within `limit` (so a peer never hangs a test whose
-/// recorder failed before connecting).
+/// recorder failed before connecting). Waits on the listener with poll(2),
+/// woken by the connection itself.
 pub fn accept_within(l: &TcpListener, limit: Duration) -> Option<TcpStream> {
-    l.set_nonblocking(true).unwrap();
-    let t0 = std::time::Instant::now();
-    while t0.elapsed() < limit {
-        match l.accept() {
-            Ok((s, _)) => {
-                s.set_nonblocking(false).unwrap();
-                return Some(s);
-            }
-            Err(_) => std::thread::sleep(Duration::from_millis(5)),
+    use std::os::fd::AsRawFd;
+    let deadline = std::time::Instant::now() + limit;
+    loop {
+        let left = deadline.checked_duration_since(std::time::Instant::now())?;
+        let mut fd = libc::pollfd { fd: l.as_raw_fd(), events: libc::POLLIN, revents: 0 };
+        let ms = left.as_millis().clamp(1, i32::MAX as u128) as i32;
+        // SAFETY: one valid pollfd for a listener this function borrows.
+        if unsafe { libc::poll(&mut fd, 1, ms) } > 0 {
+            return Some(l.accept().unwrap().0);
         }
     }
-    None
 }
 
-/// Connect to a TCP peer's listener, retrying briefly (for peers that restart).
+/// Connect to a TCP peer's listener, retrying briefly (for peers that
+/// restart: nothing says when the listener is back but a connection that
+/// succeeds, so this is a bounded retry).
 pub fn connect_retry(addr: &str) -> TcpStream {
     for _ in 0..100 {
         if let Ok(s) = TcpStream::connect(addr) {
@@ -204,6 +208,7 @@ pub fn gauge_frame_peer(
     let h = std::thread::spawn(move || {
         let (mut s, _) = l.accept().unwrap();
         s.write_all(&frames).unwrap();
+        // The bridge keeps its line open for `hold` (the test's time).
         std::thread::sleep(hold);
     });
     (a, h)

@@ -4,11 +4,11 @@
 //! connection per request. Written by hand on `std::net` so that the tests
 //! check the bytes the server sends, with no HTTP client in between.
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde_json::Value;
 
@@ -72,25 +72,17 @@ pub fn start_acquire(args: &[&str], stdout: Stdio) -> Acquire {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let err = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(err).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let t0 = Instant::now();
+    let rx = super::cli::stderr_lines(&mut child);
     let mut seen = Vec::new();
-    while t0.elapsed() < Duration::from_secs(20) {
-        if let Ok(l) = rx.recv_timeout(Duration::from_millis(100)) {
-            if let Some(u) = l.strip_prefix("live: ") {
-                let url = u.split_whitespace().next().unwrap().to_owned();
-                return Acquire { child, url, stderr: rx, before: seen };
-            }
-            seen.push(l);
+    match super::cli::wait_for_line(&rx, Duration::from_secs(20), &mut seen, |l| l.starts_with("live: ")) {
+        Some(l) => {
+            let url = l["live: ".len()..].split_whitespace().next().unwrap().to_owned();
+            Acquire { child, url, stderr: rx, before: seen }
+        }
+        None => {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("no `live:` line on stderr: {seen:?}");
         }
     }
-    let _ = child.kill();
-    let _ = child.wait();
-    panic!("no `live:` line on stderr: {seen:?}");
 }

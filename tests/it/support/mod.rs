@@ -299,6 +299,43 @@ pub fn standard_campaign(dir: &Path) -> Vec<(String, Vec<PointTruth>)> {
     out.into_iter().filter(|(s, _)| s.kind == RunKind::Model).map(|(s, t)| (s.run_id, t)).collect()
 }
 
+/// A small campaign: a tare `sting` (seed `tare_seed`) and the model run
+/// `model` tared by it, both with the load cell at `loadcell_hz` (low, to
+/// stay fast). Returns the model's set-points' truth.
+pub fn tare_and_model(dir: &Path, loadcell_hz: f64, tare_seed: u64, mut model: RunSpec) -> Vec<PointTruth> {
+    let mut tare = RunSpec::new("sting", RunKind::Tare, "sting", None);
+    tare.loadcell_hz = loadcell_hz;
+    tare.seed = tare_seed;
+    write_run(dir, &tare);
+    model.loadcell_hz = loadcell_hz;
+    model.tare_run = Some("sting".into());
+    write_run(dir, &model)
+}
+
+/// A one-set-point sphere run `src` of 6 s at 1 kHz in `campaign`: the
+/// smallest recorded run, for replaying or refusing. Returns its folder.
+pub fn tiny_run(campaign: &Path) -> PathBuf {
+    let mut s = RunSpec::new("src", RunKind::Model, "sphere", Some(SPHERE));
+    s.loadcell_hz = 1000.0;
+    s.tunnel_hz = 100.0;
+    s.setpoints_pa = vec![250.0];
+    s.hold_s = 2.0;
+    s.wind_off_s = 1.0;
+    s.transition_s = 1.0;
+    write_run(campaign, &s);
+    campaign.join("src")
+}
+
+/// Write a `wtdaq-schedule/1` file: 11 s wind-off, 4 s transitions, and the
+/// set-points as (q Pa, hold s).
+pub fn write_schedule(path: &Path, setpoints: &[(f64, f64)]) {
+    let mut s = String::from("format = \"wtdaq-schedule/1\"\nwind_off_s = 11.0\ntransition_s = 4.0\n");
+    for (q, hold) in setpoints {
+        s.push_str(&format!("[[setpoint]]\nq_pa = {q}\nhold_s = {hold}\n"));
+    }
+    std::fs::write(path, s).unwrap();
+}
+
 /// A fresh temporary campaign folder named `name`.
 pub fn campaign_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
     let tmp = tempfile::tempdir().unwrap();
