@@ -12,7 +12,7 @@
 //! checks that large hostile inputs are read in time linear in their size.
 //!
 //! Cases per target: 64 by default (the whole file runs in seconds);
-//! `PROPTEST_CASES=N cargo test --test fuzz` runs N per target.
+//! `PROPTEST_CASES=N cargo test --test it fuzz::` runs N per target.
 
 use std::io::Write;
 use std::path::Path;

@@ -2,7 +2,7 @@
 //! virtual runs written with `RunWriter` (no sockets, no daemon: the Net F/T
 //! path, F/T biased at wind-off) and reduced by `wtdaq::reduce`, compared
 //! with `wtdaq::sim::truth`. Ignored by default (≈ 30 s in the test profile):
-//! `cargo test --test sim_reduce -- --ignored --nocapture`. The moment test
+//! `cargo test --test it sim_reduce:: -- --ignored --nocapture`. The moment test
 //! is short (three set-points) and runs by default.
 
 use std::path::Path;
