@@ -1,17 +1,19 @@
-//! The live console in a real headless Chromium (issue 11): during a run on
+//! The live console in a real headless Chromium: during a run on
 //! the virtual rig, the page's own scripts must fill the DOM with numbers
 //! that update and agree with `/api/status`; a screenshot is kept for a
 //! person to look at. Ignored by `cargo test` (a machine may have no
 //! Chromium); `.ci/run` installs Chromium with `scripts/install-chromium.sh`
 //! and runs this with `cargo test --test live_browser -- --ignored`.
+//!
+//! A binary of its own, apart from `tests/it`, because it is the one test
+//! run alone: `--ignored` on `tests/it` would also run that binary's slow
+//! ignored tests, and CI runs this one only once Chromium is installed.
 
 #[path = "it/support/mod.rs"]
 mod support;
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
-use std::sync::mpsc;
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;

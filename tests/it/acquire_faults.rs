@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use crate::support::acquire::*;
 use wtdaq::acquire::acquire;
-use wtdaq::record::{RunKind, RunMeta};
+use wtdaq::record::RunMeta;
 use wtdaq::sim::{ClockStart, Faults, Rig, RigConfig, SimSchedule};
 
 const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calibration/sim-gamma-si-130-10.cal");

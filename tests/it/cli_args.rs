@@ -7,11 +7,9 @@
 
 use crate::support;
 use crate::support::cli::run as wtdaq;
-use std::path::Path;
 use std::process::Output;
 
-use crate::support::{RunSpec, SPHERE, write_run};
-use wtdaq::record::{RunKind, RunMeta};
+use wtdaq::record::RunMeta;
 
 const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calibration/sim-gamma-si-130-10.cal");
 const LVM: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/lvm/segments.lvm");

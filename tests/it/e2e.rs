@@ -1,7 +1,7 @@
 //! End to end: the virtual rig (`wtdaq::sim`) recorded by the real
 //! acquisition daemon (`wtdaq::acquire`) over loopback, reduced by
 //! `wtdaq::reduce`, and compared with the rig's ground truth
-//! (`wtdaq::sim::truth`) — the closed loop of issue 4.
+//! (`wtdaq::sim::truth`): the closed loop.
 //!
 //! Each run is a short schedule (12 s wind-off, set-points 1.5, 5 and
 //! 12 psf held 10 s, 5 s transitions: 74 device seconds) played at ×15, a

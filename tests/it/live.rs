@@ -9,7 +9,6 @@
 use approx::{abs_diff_eq, assert_abs_diff_eq};
 use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::path::Path;
 use std::process::{Child, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};

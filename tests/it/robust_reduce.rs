@@ -1,12 +1,12 @@
-//! The reduction against bad recorded data and bad files (issue 10 §2 and
-//! §4, reduce side): an absurd sample costs one sample, not the run; files
+//! The reduction against bad recorded data and bad files (the reduce side
+//! of docs/robustness.md): an absurd sample costs one sample, not the run; files
 //! that would hang or be guessed at are refused; every run, hold and mark
 //! that is left out is said.
 
 use crate::support;
 use crate::support::cli::run as wtdaq;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use crate::support::*;
