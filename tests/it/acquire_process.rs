@@ -283,7 +283,12 @@ fn run_toml_describes_the_run_and_duration_stops_it() {
 fn acquire_from_the_built_in_rig() {
     let dir = tempfile::tempdir().unwrap();
     let sched = dir.path().join("schedule.toml");
-    support::write_schedule(&sched, &[(120.0, 12.0), (400.0, 12.0)]);
+    std::fs::write(
+        &sched,
+        "format = \"wtdaq-schedule/1\"\nwind_off_s = 11.0\ntransition_s = 4.0\n\
+         [[setpoint]]\nq_pa = 120.0\nhold_s = 12.0\n[[setpoint]]\nq_pa = 400.0\nhold_s = 12.0\n",
+    )
+    .unwrap();
     let run = dir.path().join("c").join("sphere-a0");
     let o = support::cli::cmd()
         .args(["acquire", "--loadcell", &format!("sim:?speed=30&seed=3&schedule={}", sched.display())])

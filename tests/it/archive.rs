@@ -4,7 +4,6 @@
 //! points must be those of the CSV campaign. Damaged files must give an
 //! error that names them.
 
-use crate::support;
 use crate::support::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
 
@@ -304,7 +303,12 @@ fn bad_csv_is_named_by_line_and_column_and_leaves_no_final_file() {
 fn acquire_exports_the_finished_run_beside_the_csv() {
     let dir = tempfile::tempdir().unwrap();
     let sched = dir.path().join("schedule.toml");
-    support::write_schedule(&sched, &[(120.0, 12.0), (400.0, 12.0)]);
+    std::fs::write(
+        &sched,
+        "format = \"wtdaq-schedule/1\"\nwind_off_s = 11.0\ntransition_s = 4.0\n\
+         [[setpoint]]\nq_pa = 120.0\nhold_s = 12.0\n[[setpoint]]\nq_pa = 400.0\nhold_s = 12.0\n",
+    )
+    .unwrap();
     let run = dir.path().join("c").join("sphere-a0");
     let o = wtdaq(&[
         "acquire",
