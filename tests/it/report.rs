@@ -1,6 +1,6 @@
 //! `wtdaq report` on a synthetic campaign with known physics.
 //!
-//! The campaign (tests/common's physics: first-order tunnel, turbulence,
+//! The campaign (tests/it/support's physics: first-order tunnel, turbulence,
 //! shedding, hum, drift, quantisation): a sting tare run, the validation
 //! sphere (drag from Clift, Grace & Weber's curve), the Box Kite and
 //! TED I–III, each with a few steady q holds between wind-off windows, a gap
@@ -8,12 +8,12 @@
 //! must hold every figure as valid PNG and SVG, the HTML must inline them,
 //! escape everything from the run files and load nothing from anywhere.
 
-mod common;
-
+use crate::support;
+use crate::support::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
 use wtdaq::record::EventKind;
 
-use common::{BOX_KITE, RunSpec, SPHERE, Truth};
+use crate::support::{BOX_KITE, RunSpec, SPHERE, Truth};
 use wtdaq::record::{RunKind, RunMeta, RunWriter, TunnelSample, WriterOptions};
 
 const HOSTILE_NOTE: &str = "<script>alert(1)</script> & \"quoted\"";
@@ -29,7 +29,7 @@ fn ted3_cd(_: f64) -> f64 {
     0.75
 }
 
-/// The runs of the synthetic campaign (tests/common's physics, at report-test rates).
+/// The runs of the synthetic campaign (tests/it/support's physics, at report-test rates).
 fn specs() -> Vec<RunSpec> {
     let model_q = vec![40.0, 100.0, 180.0, 270.0];
     let mk = |id: &str, kind, model: &str, truth: Option<Truth>, seed| {
@@ -87,7 +87,7 @@ fn synth_campaign(root: &Path) -> PathBuf {
     std::thread::scope(|sc| {
         for s in &specs {
             let dir = &dir;
-            sc.spawn(move || common::write_run(dir, s));
+            sc.spawn(move || support::write_run(dir, s));
         }
         sc.spawn(|| write_hostile_run(&dir));
     });
@@ -160,7 +160,7 @@ fn report_of_a_synthetic_campaign() {
     let root = std::env::var_os("WTDAQ_TEST_REPORT_DIR").map_or_else(|| tmp.path().to_owned(), PathBuf::from);
     let campaign = synth_campaign(&root);
     let out = root.join("out");
-    let status = std::process::Command::new(common::cli::bin())
+    let status = std::process::Command::new(support::cli::bin())
         .args(["report", "--quiet", "--out"])
         .arg(&out)
         .arg(&campaign)
@@ -222,17 +222,12 @@ fn report_of_a_synthetic_campaign() {
     for r in ["sting0", "sphere1", "boxkite1", "ted1-a", "ted2-a", "ted3-a", "zz-hostile"] {
         for f in ["run.toml", "loadcell.csv", "tunnel.csv", "events.csv"] {
             let p = campaign.join(r).join(f);
-            let sha = sha256_hex(&std::fs::read(&p).unwrap());
+            let sha = wtdaq::digest::sha256_hex(&std::fs::read(&p).unwrap());
             assert!(html.contains(&sha), "sha256 of {} in provenance", p.display());
         }
     }
     // The gap is in the inventory.
     assert!(html.contains("200 (1)"), "box-kite run lost 200 load-cell samples in one gap");
-}
-
-fn sha256_hex(b: &[u8]) -> String {
-    use sha2::Digest;
-    sha2::Sha256::digest(b).iter().map(|x| format!("{x:02x}")).collect()
 }
 
 /// The library path: the numbers the report states follow from the physics.
@@ -332,10 +327,6 @@ fn hostile_strings_from_run_and_reference_files_are_escaped() {
     }
 }
 
-fn wtdaq(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_wtdaq")).args(args).output().unwrap()
-}
-
 /// Give a run the schedule a `wtdaq acquire --schedule FILE` run keeps: the
 /// file copied in as `schedule.toml` and named in `run.toml`.
 fn attach_schedule(run_dir: &Path, schedule_text: &str) {
@@ -351,7 +342,7 @@ fn scheduled_campaign(dir: &Path, schedule_text: &str) {
         specs().into_iter().filter(|s| ["sting0", "sphere1"].contains(&s.run_id.as_str())).collect();
     std::fs::create_dir_all(dir).unwrap();
     for s in &specs {
-        common::write_run(dir, s);
+        support::write_run(dir, s);
         attach_schedule(&dir.join(&s.run_id), schedule_text);
     }
 }

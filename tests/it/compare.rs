@@ -2,18 +2,17 @@
 //! data, re-taring from the command line, a missing tare, and figures whose
 //! error bars and series a reviewer can see.
 //!
-//! Campaigns are tests/common's physics at report-test rates: a sting tare,
+//! Campaigns are tests/it/support's physics at report-test rates: a sting tare,
 //! the sphere (Clift, Grace & Weber's curve) and the Box Kite at two
 //! attitudes. The second campaign's Box Kite is given 5 % more drag, so the
 //! two families must differ by that in the tables.
 
-mod common;
-
-use common::cli::run as wtdaq;
+use crate::support;
+use crate::support::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{BOX_KITE, RunSpec, SPHERE, Truth};
+use crate::support::{BOX_KITE, RunSpec, SPHERE, Truth};
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{ReduceOptions, TareStatus, reduce_campaigns};
 use wtdaq::report::FullScale;
@@ -51,14 +50,9 @@ fn write_campaign(dir: &Path, kite: Truth, seed: u64, kite_tare: &str) {
     let specs = [tare, sphere, kite0, kite15];
     std::thread::scope(|s| {
         for sp in &specs {
-            s.spawn(move || common::write_run(dir, sp));
+            s.spawn(move || support::write_run(dir, sp));
         }
     });
-}
-
-fn sha256_hex(b: &[u8]) -> String {
-    use sha2::Digest;
-    sha2::Sha256::digest(b).iter().map(|x| format!("{x:02x}")).collect()
 }
 
 /// The repository's own copy of Roos & Willmarth's sphere data.
@@ -155,13 +149,13 @@ fn two_campaigns_and_a_reference_in_one_report() {
     {
         assert!(html.contains(s), "report lacks {s}");
     }
-    assert!(html.contains(&sha256_hex(&std::fs::read(roos_sphere()).unwrap())));
-    assert!(html.contains(&sha256_hex(&std::fs::read(&kite_ref).unwrap())));
+    assert!(html.contains(&wtdaq::digest::sha256_hex(&std::fs::read(roos_sphere()).unwrap())));
+    assert!(html.contains(&wtdaq::digest::sha256_hex(&std::fs::read(&kite_ref).unwrap())));
     // Every input of both campaigns in the provenance, named by campaign.
     for c in ["lab-2025", "lab-2026"] {
         for r in ["sting0", "sphere1", "kite-a0", "kite-a15b10"] {
             let p = format!("{c}/{r}/loadcell.csv");
-            let sha = sha256_hex(&std::fs::read(tmp.path().join(&p)).unwrap());
+            let sha = wtdaq::digest::sha256_hex(&std::fs::read(tmp.path().join(&p)).unwrap());
             assert!(html.contains(&p) && html.contains(&sha), "provenance lacks {p}");
         }
     }

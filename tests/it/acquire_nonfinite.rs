@@ -5,13 +5,11 @@
 //! counted (`bad_records`, in `run.toml`'s `[recorded]` too) and logged, and
 //! no event copies the garbage whole.
 
-mod acquire_support;
-
 use std::io::Write;
 use std::net::TcpListener;
 use std::time::Duration;
 
-use acquire_support::*;
+use crate::support::acquire::*;
 use wtdaq::acquire::acquire;
 use wtdaq::protocol::gauge;
 use wtdaq::record::RunMeta;
@@ -63,6 +61,7 @@ fn non_finite_gauge_volts_with_a_good_crc_never_reach_the_run_or_the_bias() {
                 return;
             }
         }
+        // The bridge keeps its line open past the recording (the test's time).
         std::thread::sleep(Duration::from_millis(1200));
     });
     let (mut lines, good) = tunnel_lines(1000, &[]);

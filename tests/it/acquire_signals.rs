@@ -5,8 +5,7 @@
 //! names the signal and `[recorded]` in run.toml. SIGPIPE and a closed pipe
 //! never end it.
 
-mod common;
-
+use crate::support;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -15,7 +14,7 @@ use std::time::{Duration, Instant};
 use wtdaq::record::{RunMeta, read_events};
 
 fn acquire(out: &Path, extra: &[&str]) -> Command {
-    let mut c = Command::new(common::cli::bin());
+    let mut c = Command::new(support::cli::bin());
     c.args(["acquire", "--loadcell", "sim:?speed=4", "--tunnel", "sim:", "--out", out.to_str().unwrap()])
         .args(["--model", "sphere", "--diameter", "0.08"])
         .args(extra)
@@ -84,7 +83,9 @@ fn sigpipe_and_a_closed_output_pipe_never_end_a_recording() {
                 acquire(&run, &["--quiet"]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
             wait_recording(&run, 200_000);
             kill(&child, libc::SIGPIPE);
-            std::thread::sleep(Duration::from_millis(800));
+            // It records on after the signal: the file grows by another 200 kB.
+            let after = std::fs::metadata(run.join("loadcell.csv")).unwrap().len();
+            wait_recording(&run, after + 200_000);
             assert!(child.try_wait().unwrap().is_none(), "SIGPIPE ended the recording");
             kill(&child, libc::SIGTERM);
             assert!(child.wait().unwrap().success());

@@ -1,15 +1,13 @@
 //! The Parquet archive (docs/archive.md, docs/contracts.md §9): a campaign
-//! synthesised from physics (tests/common) is exported, read back with the
+//! synthesised from physics (tests/it/support) is exported, read back with the
 //! `parquet` crate as DuckDB or polars would see it, and reduced: the
 //! points must be those of the CSV campaign. Damaged files must give an
 //! error that names them.
 
-mod common;
-
-use common::cli::run as wtdaq;
+use crate::support::cli::run as wtdaq;
 use std::path::{Path, PathBuf};
 
-use common::*;
+use crate::support::*;
 use parquet::basic::{Compression, Encoding, Type as PhysicalType};
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use parquet::record::RowAccessor;
@@ -19,16 +17,10 @@ use wtdaq::reduce::{self, PointResult, ReduceOptions};
 
 /// A small campaign: a tare and a sphere with a gap (1 kHz load cell, to stay fast).
 fn small_campaign(dir: &Path) {
-    let mut tare = RunSpec::new("sting", RunKind::Tare, "sting", None);
-    tare.loadcell_hz = 1_000.0;
-    tare.seed = 3;
-    write_run(dir, &tare);
     let mut m = RunSpec::new("sphere", RunKind::Model, "sphere", Some(SPHERE));
-    m.tare_run = Some("sting".into());
-    m.loadcell_hz = 1_000.0;
     m.gap = Some((30.0, 40));
     m.seed = 4;
-    write_run(dir, &m);
+    tare_and_model(dir, 1_000.0, 3, m);
     std::fs::write(
         dir.join("sphere/events.csv"),
         "t_s,kind,detail\n0,start,\n30.04,gap,\"loadcell: 40 samples, seq 30000..30040\"\n",
