@@ -12,7 +12,7 @@ use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
-use wtdaq::lvm::{self, ImportOptions, LvmReader, Stream, parse_map};
+use wtdaq::import::lvm::{self, ImportOptions, LvmReader, Stream, parse_map};
 
 /// Channels of the file, as the thesis VI names them, and their units.
 const CHANNELS: [(&str, &str); 6] =

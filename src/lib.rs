@@ -28,8 +28,8 @@
 //!    ([`record::RunWriter`]): `run.toml`, `loadcell.csv`, `tunnel.csv`,
 //!    `events.csv`, flushed every second, so a killed recorder leaves a
 //!    readable run. The live console (`acquire::live`) watches the same
-//!    samples. [`sim`] plays the instruments on loopback; [`lvm`] imports
-//!    LabVIEW files into the same format.
+//!    samples. [`sim`] plays the instruments on loopback; [`import`] brings
+//!    recordings made by other tools (LabVIEW, CSV tables) into the same format.
 //! 4. **Run folder → reduction.** [`reduce`] bins each run in one streaming
 //!    pass (from CSV, or from a Parquet export of [`archive`]), finds the
 //!    steady holds, removes drift and the sting tare, rotates by the DCMs of
@@ -60,7 +60,7 @@ pub mod correlations;
 pub mod demo;
 pub mod digest;
 pub mod frames;
-pub mod lvm;
+pub mod import;
 pub mod plan;
 pub mod progress;
 pub mod protocol;

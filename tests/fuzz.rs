@@ -27,7 +27,7 @@ use wtdaq::acquire::bench_api::{
 };
 use wtdaq::acquire::bench_api::{Note, Reading};
 use wtdaq::calibration::Calibration;
-use wtdaq::lvm::LvmReader;
+use wtdaq::import::lvm::LvmReader;
 use wtdaq::plan::Schedule;
 use wtdaq::protocol::lines::{Line, LineSplitter, MAX_LINE};
 use wtdaq::protocol::netft::{self, CalInfo, CountsPerUnit, RdtRecord};
@@ -519,7 +519,7 @@ proptest! {
                     assert!(row.line >= 1);
                 }
             }
-            Ok::<_, wtdaq::lvm::LvmError>(())
+            Ok::<_, wtdaq::import::lvm::LvmError>(())
         })();
         if let Err(e) = r {
             let e = e.to_string();

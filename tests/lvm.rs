@@ -10,7 +10,7 @@ mod common;
 use approx::abs_diff_eq;
 use std::path::{Path, PathBuf};
 
-use wtdaq::lvm::{
+use wtdaq::import::lvm::{
     self, ImportOptions, ImportWarning, LvmError, LvmReader, LvmWarning, Stream, XColumns, parse_map,
 };
 use wtdaq::record::{LoadcellReader, RunKind, RunMeta, TunnelReader, read_events};

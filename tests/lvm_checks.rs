@@ -5,7 +5,7 @@
 
 mod common;
 
-use wtdaq::lvm::{self, ImportOptions, Stream, parse_map};
+use wtdaq::import::lvm::{self, ImportOptions, Stream, parse_map};
 use wtdaq::record::TunnelReader;
 
 /// A one-segment tunnel recording: q (psf), T (°F), ρ at `dx` s per row, starting at `date time`.

@@ -1,7 +1,7 @@
 //! `wtdaq import`: bring recordings made by other tools into wtdaq.
 //!
 //! One subcommand per source format; today `lvm` (LabVIEW Measurement
-//! files). The library ([`wtdaq::lvm`]) does the reading and writing; this
+//! files). The library ([`wtdaq::import::lvm`]) does the reading and writing; this
 //! file parses arguments and prints.
 
 use super::out::{errln, outln};
@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::num;
-use wtdaq::lvm::{ImportOptions, MetaOverrides, Stream, parse_map};
+use wtdaq::import::lvm::{ImportOptions, MetaOverrides, Stream, parse_map};
 use wtdaq::record::RunKind;
 
 /// `wtdaq import` subcommands.
@@ -130,7 +130,7 @@ pub fn run(c: Command) -> anyhow::Result<()> {
 
 fn lvm(a: LvmArgs) -> anyhow::Result<()> {
     if a.channels_json {
-        let f = wtdaq::lvm::read_all(&a.file)?;
+        let f = wtdaq::import::lvm::read_all(&a.file)?;
         for w in &f.warnings {
             errln!("warning: {}: {w}", a.file.display());
         }
@@ -172,7 +172,7 @@ fn lvm(a: LvmArgs) -> anyhow::Result<()> {
         beta_deg: a.beta_deg,
         tare_run: a.tare_run,
     };
-    let s = wtdaq::lvm::import_lvm(&a.file, &out, &opts)
+    let s = wtdaq::import::lvm::import_lvm(&a.file, &out, &opts)
         .with_context(|| format!("importing {} into {}", a.file.display(), out.display()))?;
     for w in &s.warnings {
         errln!("warning: {w}");

@@ -13,7 +13,7 @@
 use std::time::{Duration, SystemTime};
 
 use super::{Cx, ImportError, MAX_ALIGN_SHIFT_S};
-use crate::lvm::{FileHeader, Row, SegmentHeader};
+use crate::import::lvm::{FileHeader, Row, SegmentHeader};
 
 /// A LabVIEW `Date` (`YYYY/MM/DD`) and `Time` (`HH:MM:SS.fraction`, either
 /// decimal mark) as a time, reading the wall clock as UTC. Dates before 1970

@@ -7,7 +7,7 @@
 
 use super::map::{Plan, Target};
 use super::{Cx, ImportError, Stream};
-use crate::lvm::{Row, SegmentHeader};
+use crate::import::lvm::{Row, SegmentHeader};
 use crate::record::{LoadcellSample, RunWriter, TunnelSample};
 use crate::units;
 

@@ -15,7 +15,7 @@ use std::path::Path;
 
 use super::lines::trim;
 use super::{FileHeader, Row, Tag, XColumns};
-use crate::lvm::LvmError;
+use crate::import::lvm::LvmError;
 
 /// Tags that may begin a segment header (or appear in one).
 pub(super) const SEGMENT_TAGS: [&str; 15] = [

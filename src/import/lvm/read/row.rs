@@ -11,7 +11,7 @@ use std::path::Path;
 use super::lines::{Line, cells, trim};
 use super::segment::SEGMENT_TAGS;
 use super::{FileHeader, SegmentHeader};
-use crate::lvm::LvmError;
+use crate::import::lvm::LvmError;
 
 /// One data row.
 #[derive(Debug, Clone, PartialEq, Default)]

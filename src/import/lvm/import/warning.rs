@@ -8,7 +8,7 @@
 
 use std::path::PathBuf;
 
-use crate::lvm::LvmWarning;
+use crate::import::lvm::LvmWarning;
 
 /// Something an import noticed; printed as `FILE: …`.
 #[derive(Debug, Clone, PartialEq)]

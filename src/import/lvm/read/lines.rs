@@ -11,7 +11,7 @@ use std::io::{BufRead, Read};
 use std::path::PathBuf;
 
 use super::{LvmWarning, Tag};
-use crate::lvm::LvmError;
+use crate::import::lvm::LvmError;
 
 const START_SPECIAL: &str = "***Start_Special***";
 const END_SPECIAL: &str = "***End_Special***";

@@ -8,7 +8,7 @@
 //! contradicts its column, and refuses channels that do not share one time base.
 
 use super::{Cx, ImportError, ImportWarning, Stream};
-use crate::lvm::SegmentHeader;
+use crate::import::lvm::SegmentHeader;
 use crate::units;
 
 /// Parse `COLUMN=CHANNEL,COLUMN=CHANNEL,…`. A piece without `=` belongs to

@@ -12,7 +12,7 @@ use std::io::BufRead;
 
 use super::lines::{Line, Lines, is_blank, separator_char, tag_of, trim};
 use super::{END_OF_HEADER, LvmWarning};
-use crate::lvm::LvmError;
+use crate::import::lvm::LvmError;
 
 const MAGIC: &str = "LabVIEW Measurement";
 
