@@ -28,7 +28,10 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
 
+mod bias;
 mod xml;
+
+pub use bias::{BIAS_SECONDS, WindOffBias, bias_samples};
 
 use xml::{Attrs, Found, Raw, RawAxis, read_raw};
 

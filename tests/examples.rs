@@ -1,7 +1,7 @@
 //! The examples stand alone: every example in `wtdaq … --help`, README.md and
 //! docs/*.md names files that exist in a clone of the repository (or that an
 //! earlier example of the same text writes), and the cheap ones (`cal show`,
-//! `cal apply`, `plan`, `import lvm`) run, from the repository root, with
+//! `cal apply`, `plan`, `import lvm`, `import csv`) run, from the repository root, with
 //! their output folders moved into a temporary folder.
 
 mod common;
@@ -16,7 +16,7 @@ const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 /// Extensions of the data files examples read and write.
 const DATA_EXT: [&str; 6] = [".cal", ".toml", ".lvm", ".csv", ".json", ".parquet"];
 /// Options whose value is a file or folder the command writes.
-const OUTPUT_FLAGS: [&str; 3] = ["--out", "--write-cal", "-o"];
+const OUTPUT_FLAGS: [&str; 4] = ["--out", "--write-cal", "-o", "--campaign"];
 
 /// The `--help` text of `wtdaq ARGS…`.
 fn help(args: &[String]) -> String {
@@ -317,7 +317,7 @@ fn every_fixture_path_in_the_docs_exists() {
 /// Whether an example is cheap enough to run here (no instruments, no rig).
 fn is_cheap(words: &[String]) -> bool {
     let w: Vec<&str> = words.iter().map(String::as_str).collect();
-    matches!(w.get(1..3), Some(["cal", "show" | "apply"]) | Some(["import", "lvm"]))
+    matches!(w.get(1..3), Some(["cal", "show" | "apply"]) | Some(["import", "lvm" | "csv"]))
         || w.get(1) == Some(&"plan")
 }
 

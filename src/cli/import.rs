@@ -1,8 +1,8 @@
 //! `wtdaq import`: bring recordings made by other tools into wtdaq.
 //!
-//! One subcommand per source format; today `lvm` (LabVIEW Measurement
-//! files). The library ([`wtdaq::import::lvm`]) does the reading and writing; this
-//! file parses arguments and prints.
+//! One subcommand per source format: `lvm` (LabVIEW Measurement files) and
+//! `csv` (text tables). The library ([`wtdaq::import`]) does the reading and
+//! writing; this file parses arguments, draws the campaign's progress and prints.
 
 use super::out::{errln, outln};
 use std::path::PathBuf;
@@ -10,7 +10,11 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::num;
-use wtdaq::import::lvm::{ImportOptions, MetaOverrides, Stream, parse_map};
+use wtdaq::import::campaign::{CampaignDefaults, import_campaign};
+use wtdaq::import::csv::{CsvOptions, parse_delimiter};
+use wtdaq::import::{
+    BiasChoice, Format, GaugeOptions, ImportOptions, ImportSummary, MetaOverrides, Stream, parse_map,
+};
 use wtdaq::record::RunKind;
 
 /// `wtdaq import` subcommands.
@@ -19,6 +23,9 @@ pub enum Command {
     /// Read a LabVIEW Measurement (.lvm) file: show its channels or import it as a run stream.
     #[command(long_about = LVM_ABOUT, after_help = LVM_EXAMPLES)]
     Lvm(Box<LvmArgs>),
+    /// Import a text table (CSV, TSV, semicolon-separated) from MATLAB, Excel, pandas or LabVIEW as a run stream.
+    #[command(long_about = CSV_ABOUT, after_help = CSV_EXAMPLES)]
+    Csv(Box<CsvArgs>),
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -52,7 +59,12 @@ tunnel into the same folder: each import writes only its own stream file, keeps 
 --replace; a stream that would be shifted more than a day onto the run's clock is refused
 unless --allow-long-shift. run.toml comes from --run-toml (missing keys are
 derived), an existing run.toml, or the LVM header (started_at from Date/Time, rate from
-Delta_X), with the --kind/--model/… options on top.";
+Delta_X), with the --kind/--model/… options on top.
+
+Gauge volts: map g0_v … g5_v and pass --cal FILE.cal; fx … tz are computed as acquisition
+does (bias: the mean of the opening 0.5 s wind-off window, or --bias V,V,V,V,V,V), the volts
+are kept, and the .cal is copied into the run. A whole campaign: --campaign DIR --runs runs.csv
+(see docs/import.md).";
 
 const LVM_EXAMPLES: &str = "\
 Examples:
@@ -63,20 +75,35 @@ Examples:
   wtdaq import lvm tests/data/lvm/example_tunnel.lvm --out runs/2019/sphere-a0 --stream tunnel \\
       --map q_psf=q,t_f=T,rho_kgm3=rho --utc-offset -5";
 
-/// `wtdaq import lvm`.
+const CSV_ABOUT: &str = "\
+Import a text table as one stream of a wtdaq-run/1 run folder: CSV, TSV or semicolon-separated
+(--delimiter, detected by default), with a decimal comma (--decimal-comma), a UTF-8 BOM, CR LF
+line ends, quoted header cells, exponent notation; a header row or none (columns #0, #1, …).
+
+--map says which column feeds which run column (COLUMN=HEADER or COLUMN=#k). Without --map,
+header names that carry their unit map themselves: fx_n, `Fx (N)`, `fx [lbf]`, `Tz (N·m)`,
+q_psf, `T (°C)`, `rho (kg/m^3)`, `g0 (V)`. A table that cannot be matched is refused with the
+columns found and a --map that would work. The time is a time column (t_s, time, `Time (s)`,
+`t [ms]`, RFC 3339 timestamps, or --time-column NAME) or a rate (--rate HZ).
+
+Gauge volts (g0_v … g5_v) take --cal FILE.cal [--bias start|V,…] as for lvm. The run.toml
+options, --run-toml, --replace and the alignment onto an existing run's clock are as for lvm.
+A whole campaign: --campaign DIR --runs runs.csv (one row per file; see docs/import.md).";
+
+const CSV_EXAMPLES: &str = "\
+Examples:
+  wtdaq import csv tests/data/csv/pandas_forces.csv --out runs/csv/sphere-a0 --stream loadcell --model sphere
+  wtdaq import csv tests/data/csv/excel_semicolon.csv --out runs/csv/sphere-a0 --stream tunnel \\
+      --decimal-comma --map q_pa=q,t_c=T,rho_kgm3=rho
+  wtdaq import csv tests/data/csv/daq_volts.tsv --out runs/csv/volts-a0 --stream loadcell \\
+      --cal tests/data/ati/synthetic-gamma-si-65-5.cal --rate 1000
+  wtdaq import csv --campaign runs/csv-campaign --runs tests/data/csv/campaign/runs.csv";
+
+/// What every import writes, and how (shared by `lvm` and `csv`).
 #[derive(Debug, clap::Args)]
-pub struct LvmArgs {
-    /// The .lvm file.
-    pub file: PathBuf,
-    /// Print the channels read, as JSON, and stop.
-    #[arg(
-        long,
-        conflicts_with_all = ["out", "stream", "map", "run_toml", "segment", "no_align", "replace", "allow_long_shift", "kind", "model",
-            "diameter_m", "alpha_deg", "beta_deg", "tare_run"]
-    )]
-    pub channels_json: bool,
+pub struct RunArgs {
     /// Run folder to write (its name is the run_id).
-    #[arg(long, value_name = "RUN_DIR", required_unless_present = "channels_json", requires_all = ["stream", "map"])]
+    #[arg(long, value_name = "RUN_DIR", required_unless_present_any = ["channels_json", "runs"], requires = "stream", conflicts_with = "runs")]
     pub out: Option<PathBuf>,
     /// Which stream of the run the file feeds.
     #[arg(long, value_enum)]
@@ -87,12 +114,6 @@ pub struct LvmArgs {
     /// A run.toml to start from; keys it lacks are derived from the file.
     #[arg(long, value_name = "FILE")]
     pub run_toml: Option<PathBuf>,
-    /// Import only this segment (0-based, as in --channels-json); default: all, joined.
-    #[arg(long)]
-    pub segment: Option<usize>,
-    /// Hours the LVM's Date/Time (local time of the lab) is ahead of UTC, e.g. -5 for EST.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub utc_offset: f64,
     /// Do not shift t_s onto an existing run's clock by the difference of start times.
     #[arg(long)]
     pub no_align: bool,
@@ -120,65 +141,138 @@ pub struct LvmArgs {
     /// run.toml `tare_run`.
     #[arg(long)]
     pub tare_run: Option<String>,
+    /// Gauge volts g0_v … g5_v to forces through this ATI calibration file (copied into the run).
+    #[arg(long, value_name = "FILE.cal")]
+    pub cal: Option<PathBuf>,
+    /// The gauge bias: `start` (the mean of the opening 0.5 s, wind off) or six volts V,V,V,V,V,V.
+    #[arg(long, requires = "cal", value_name = "start|V,…", allow_hyphen_values = true)]
+    pub bias: Option<String>,
+    /// Import many files into run folders under DIR, as the --runs manifest names them.
+    #[arg(long, value_name = "DIR", requires = "runs")]
+    pub campaign: Option<PathBuf>,
+    /// The campaign's manifest: a CSV table, one row per file (file, run_id, stream, kind, model, alpha_deg, …).
+    #[arg(long, value_name = "runs.csv", requires = "campaign")]
+    pub runs: Option<PathBuf>,
+    /// No progress bar (campaigns).
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// `wtdaq import lvm`.
+#[derive(Debug, clap::Args)]
+pub struct LvmArgs {
+    /// The .lvm file.
+    #[arg(required_unless_present = "runs")]
+    pub file: Option<PathBuf>,
+    /// Print the channels read, as JSON, and stop.
+    #[arg(
+        long,
+        conflicts_with_all = ["out", "stream", "map", "run_toml", "segment", "no_align", "replace", "allow_long_shift", "kind", "model",
+            "diameter_m", "alpha_deg", "beta_deg", "tare_run", "cal", "campaign"]
+    )]
+    pub channels_json: bool,
+    /// Import only this segment (0-based, as in --channels-json); default: all, joined.
+    #[arg(long)]
+    pub segment: Option<usize>,
+    /// Hours the LVM's Date/Time (local time of the lab) is ahead of UTC, e.g. -5 for EST.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub utc_offset: f64,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+/// `wtdaq import csv`.
+#[derive(Debug, clap::Args)]
+pub struct CsvArgs {
+    /// The table (.csv, .tsv, .txt).
+    #[arg(required_unless_present = "runs")]
+    pub file: Option<PathBuf>,
+    /// Print the table's delimiter, header and columns (with the run column each name maps to), as JSON, and stop.
+    #[arg(
+        long,
+        conflicts_with_all = ["out", "stream", "map", "run_toml", "no_align", "replace", "allow_long_shift", "kind", "model",
+            "diameter_m", "alpha_deg", "beta_deg", "tare_run", "cal", "campaign"]
+    )]
+    pub channels_json: bool,
+    /// The field delimiter: `,`, `;`, `tab`, `|` (default: detected from the first line).
+    #[arg(long, value_name = "DELIM")]
+    pub delimiter: Option<String>,
+    /// Numbers use a decimal comma (1,5).
+    #[arg(long)]
+    pub decimal_comma: bool,
+    /// The time column (header name or #k), in s (or the unit its name gives, `t [ms]`) or RFC 3339 timestamps.
+    #[arg(long, value_name = "NAME", conflicts_with = "rate")]
+    pub time_column: Option<String>,
+    /// Samples per second, for a table without a time column (row i at i/rate s).
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
+    /// Hours the time column's timestamps without a zone are ahead of UTC (e.g. -5 for EST).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub utc_offset: f64,
+    #[command(flatten)]
+    pub run: RunArgs,
 }
 
 pub fn run(c: Command) -> anyhow::Result<()> {
     match c {
         Command::Lvm(a) => lvm(*a),
+        Command::Csv(a) => csv(*a),
     }
 }
 
-fn lvm(a: LvmArgs) -> anyhow::Result<()> {
-    if a.channels_json {
-        let f = wtdaq::import::lvm::read_all(&a.file)?;
-        for w in &f.warnings {
-            errln!("warning: {}: {w}", a.file.display());
-        }
-        outln!("{}", serde_json::to_string_pretty(&f.to_json())?);
-        return Ok(());
-    }
-    let (Some(out), Some(stream), Some(map)) = (a.out, a.stream, a.map) else {
-        anyhow::bail!("--out needs --stream and --map");
+/// The import options the shared arguments give.
+fn options(r: &RunArgs, utc_offset: f64) -> anyhow::Result<ImportOptions> {
+    let map = match &r.map {
+        Some(m) => parse_map(m).map_err(|e| anyhow::anyhow!("--map: {e}"))?,
+        None => Vec::new(),
     };
-    let map = parse_map(&map).map_err(|e| anyhow::anyhow!("--map: {e}"))?;
-    let stream = match stream {
-        StreamArg::Loadcell => Stream::Loadcell,
-        StreamArg::Tunnel => Stream::Tunnel,
+    let stream = match r.stream {
+        Some(StreamArg::Tunnel) => Stream::Tunnel,
+        _ => Stream::Loadcell,
     };
-    num::within("--utc-offset", a.utc_offset, -14.0, 14.0, "hours")?;
-    if let Some(d) = a.diameter_m {
+    num::within("--utc-offset", utc_offset, -14.0, 14.0, "hours")?;
+    if let Some(d) = r.diameter_m {
         num::diameter("--diameter-m", d)?;
     }
-    for (name, v) in [("--alpha-deg", a.alpha_deg), ("--beta-deg", a.beta_deg)] {
+    for (name, v) in [("--alpha-deg", r.alpha_deg), ("--beta-deg", r.beta_deg)] {
         if let Some(v) = v {
             num::angle(name, v)?;
         }
     }
     let mut opts = ImportOptions::new(stream, map);
-    opts.run_toml = a.run_toml;
-    opts.segment = a.segment;
-    opts.utc_offset_h = a.utc_offset;
-    opts.align = !a.no_align;
-    opts.replace = a.replace;
-    opts.allow_long_shift = a.allow_long_shift;
+    opts.run_toml = r.run_toml.clone();
+    opts.utc_offset_h = utc_offset;
+    opts.align = !r.no_align;
+    opts.replace = r.replace;
+    opts.allow_long_shift = r.allow_long_shift;
     opts.meta = MetaOverrides {
-        kind: a.kind.map(|k| match k {
+        kind: r.kind.map(|k| match k {
             KindArg::Model => RunKind::Model,
             KindArg::Tare => RunKind::Tare,
         }),
-        model: a.model,
-        diameter_m: a.diameter_m,
-        alpha_deg: a.alpha_deg,
-        beta_deg: a.beta_deg,
-        tare_run: a.tare_run,
+        model: r.model.clone(),
+        diameter_m: r.diameter_m,
+        alpha_deg: r.alpha_deg,
+        beta_deg: r.beta_deg,
+        tare_run: r.tare_run.clone(),
     };
-    let s = wtdaq::import::lvm::import_lvm(&a.file, &out, &opts)
-        .with_context(|| format!("importing {} into {}", a.file.display(), out.display()))?;
+    if let Some(cal) = &r.cal {
+        let bias = match &r.bias {
+            Some(b) => b.parse::<BiasChoice>()?,
+            None => BiasChoice::Start,
+        };
+        opts.gauge = Some(GaugeOptions { cal: cal.clone(), bias });
+    }
+    Ok(opts)
+}
+
+/// Print what one import did.
+fn print_summary(s: &ImportSummary) -> anyhow::Result<()> {
     for w in &s.warnings {
         errln!("warning: {w}");
     }
     outln!(
-        "{}: {} samples from {} segment(s), t_s {:.6} … {:.6} s, {:.6} Hz, started_at {}{}{}",
+        "{}: {} samples from {} segment(s), t_s {:.6} … {:.6} s, {:.6} Hz, started_at {}{}{}{}",
         s.written.display(),
         s.samples,
         s.segments,
@@ -192,6 +286,93 @@ fn lvm(a: LvmArgs) -> anyhow::Result<()> {
             String::new()
         },
         if s.marks > 0 { format!(", {} comment marks", s.marks) } else { String::new() },
+        s.bias.as_ref().map_or(String::new(), |b| format!(", gauge bias {b}")),
     );
     Ok(())
+}
+
+/// `--campaign DIR --runs runs.csv`: every row, a named error for each that failed.
+fn campaign(r: &RunArgs, defaults: CampaignDefaults) -> anyhow::Result<()> {
+    let (Some(dir), Some(runs)) = (&r.campaign, &r.runs) else {
+        anyhow::bail!("--campaign needs --runs");
+    };
+    let outcomes = import_campaign(runs, dir, &defaults, &super::progress::bars(!r.quiet))
+        .with_context(|| format!("importing the campaign {} into {}", runs.display(), dir.display()))?;
+    let mut failed = 0;
+    for o in &outcomes {
+        match &o.result {
+            Ok(s) => print_summary(s)?,
+            Err(e) => {
+                failed += 1;
+                errln!(
+                    "error: {} (run {}, {}): {e}",
+                    o.row.file.display(),
+                    o.row.run_id,
+                    o.row.stream.as_str()
+                );
+            }
+        }
+    }
+    let ok = outcomes.len() - failed;
+    outln!("{}: {ok} of {} files imported into {}", runs.display(), outcomes.len(), dir.display());
+    if failed > 0 {
+        anyhow::bail!(
+            "{failed} of {} files of {} could not be imported (named above)",
+            outcomes.len(),
+            runs.display()
+        );
+    }
+    Ok(())
+}
+
+fn lvm(a: LvmArgs) -> anyhow::Result<()> {
+    if a.channels_json {
+        let Some(file) = &a.file else { anyhow::bail!("--channels-json needs a FILE") };
+        let f = wtdaq::import::lvm::read_all(file)?;
+        for w in &f.warnings {
+            errln!("warning: {}: {w}", file.display());
+        }
+        outln!("{}", serde_json::to_string_pretty(&f.to_json())?);
+        return Ok(());
+    }
+    let mut opts = options(&a.run, a.utc_offset)?;
+    opts.segment = a.segment;
+    if a.run.campaign.is_some() {
+        return campaign(&a.run, CampaignDefaults { format: Format::Lvm, opts, csv: CsvOptions::default() });
+    }
+    let (Some(file), Some(out)) = (a.file, a.run.out) else {
+        anyhow::bail!("give FILE and --out RUN_DIR, or --campaign DIR --runs runs.csv");
+    };
+    let s = wtdaq::import::lvm::import_lvm(&file, &out, &opts)
+        .with_context(|| format!("importing {} into {}", file.display(), out.display()))?;
+    print_summary(&s)
+}
+
+fn csv(a: CsvArgs) -> anyhow::Result<()> {
+    let opts = options(&a.run, a.utc_offset)?;
+    let rate_hz = match a.rate {
+        Some(r) => Some(num::positive("--rate", r, 1e9, "samples per second")?),
+        None => None,
+    };
+    let csv_opts = CsvOptions {
+        delimiter: a.delimiter.as_deref().map(parse_delimiter).transpose()?,
+        decimal_comma: a.decimal_comma,
+        time_column: a.time_column,
+        rate_hz,
+    };
+    if a.channels_json {
+        let Some(file) = &a.file else { anyhow::bail!("--channels-json needs a FILE") };
+        let t = wtdaq::import::csv::inspect(file, &csv_opts)?;
+        outln!("{}", serde_json::to_string_pretty(&t.to_json())?);
+        return Ok(());
+    }
+    if a.run.campaign.is_some() {
+        return campaign(&a.run, CampaignDefaults { format: Format::Csv, opts, csv: csv_opts });
+    }
+    let (Some(file), Some(out)) = (a.file, a.run.out) else {
+        anyhow::bail!("give FILE and --out RUN_DIR, or --campaign DIR --runs runs.csv");
+    };
+    let s = wtdaq::import::csv::import_csv(&file, &out, &opts, &csv_opts)
+        .with_context(|| format!("importing {} into {}", file.display(), out.display()))?;
+    print_summary(&s)
 }

@@ -37,6 +37,8 @@ pub const LOADCELL_CSV: &str = "loadcell.csv";
 pub const TUNNEL_CSV: &str = "tunnel.csv";
 /// The event log.
 pub const EVENTS_CSV: &str = "events.csv";
+/// The run's own copy of the calibration file it was recorded or imported with.
+pub const CALIBRATION_CAL: &str = "calibration.cal";
 /// A campaign's defaults.
 pub const CAMPAIGN_TOML: &str = "campaign.toml";
 

@@ -73,7 +73,7 @@ pub(crate) const STEADY_MIN_S: f64 = 1.0;
 pub(crate) const WARN_PCT: f64 = 80.0;
 
 /// The run's own copy of its calibration file (docs/contracts.md §8).
-pub(crate) const CALIBRATION_COPY: &str = "calibration.cal";
+pub(crate) const CALIBRATION_COPY: &str = crate::record::CALIBRATION_CAL;
 
 /// The run's own copy of its schedule (docs/contracts.md §8).
 pub(crate) const SCHEDULE_COPY: &str = "schedule.toml";

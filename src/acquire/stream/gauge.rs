@@ -6,8 +6,8 @@
 //! no calibration to look up and find missing.
 //!
 //! The bias state machine: with `bias=start` the first
-//! [`BIAS_SECONDS`](super::BIAS_SECONDS) of samples are held, their mean
-//! becomes the bias (a `bias` event, and `run.toml` through
+//! [`BIAS_SECONDS`](crate::calibration::BIAS_SECONDS) of samples are held, their mean
+//! ([`WindOffBias`], shared with the importers) becomes the bias (a `bias` event, and `run.toml` through
 //! [`Msg::Bias`]), and the held samples are then calibrated with it; with
 //! `bias=none` the bias is zero from the start. Each axis is watched for
 //! loads at or beyond its rating: one `saturation` event per episode, with
@@ -15,10 +15,10 @@
 
 use std::sync::Arc;
 
-use super::{BIAS_SECONDS, Event, Msg, Pipeline};
+use super::{Event, Msg, Pipeline};
 use crate::acquire::status::StreamStats;
 use crate::acquire::uri::BiasMode;
-use crate::calibration::{AXES, Bias, Calibration};
+use crate::calibration::{AXES, Bias, Calibration, WindOffBias, bias_samples};
 use crate::protocol::gauge::GaugeReading;
 use crate::record::{EventKind, LoadcellSample};
 
@@ -49,7 +49,7 @@ pub(super) struct GaugeStage {
 
 impl GaugeStage {
     pub(super) fn new(g: GaugeCal, rate_hz: f64) -> GaugeStage {
-        let need = ((BIAS_SECONDS * rate_hz).round() as usize).max(1);
+        let need = bias_samples(rate_hz);
         let bias = match g.bias {
             BiasMode::Start => BiasState::Collecting { need, held: Vec::new() },
             BiasMode::None => BiasState::Ready(Bias::zero()),
@@ -93,29 +93,15 @@ impl Pipeline {
         let BiasState::Collecting { held, .. } = &mut stage.bias else { return };
         let held = std::mem::take(held);
         let (cal, need) = (stage.cal.clone(), stage.need);
-        let n = held.len().max(1) as f64;
-        let mut mean = [0.0; 6];
-        for (_, _, g) in &held {
-            for i in 0..6 {
-                mean[i] += g.gauges_v[i] / n;
-            }
-        }
-        let therms: Option<Vec<f64>> = held.iter().map(|(_, _, g)| g.thermistor_v).collect();
-        let therm = therms.filter(|t| !t.is_empty()).map(|t| t.iter().sum::<f64>() / n);
-        let b = cal.bias_from(mean, therm);
+        let Some(w) = WindOffBias::of(&cal, held.iter().map(|(_, _, g)| (&g.gauges_v, g.thermistor_v)))
+        else {
+            return;
+        };
+        let b = w.bias;
         let t0 = held.first().map_or(self.last_t, |h| h.1);
-        let short = if held.len() < need { " (the run ended before 0.5 s of data)" } else { "" };
-        self.event(
-            t0,
-            EventKind::Bias,
-            format!(
-                "gauge bias, mean of {} samples at wind-off{short}: [{}] V{}",
-                held.len(),
-                mean.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(", "),
-                therm.map_or(String::new(), |t| format!(", thermistor {t:.6} V"))
-            ),
-        );
-        self.bias_msg = Some(Msg::Bias { gauges_v: mean, thermistor_v: therm, samples: held.len() });
+        self.event(t0, EventKind::Bias, w.describe(held.len() < need));
+        self.bias_msg =
+            Some(Msg::Bias { gauges_v: w.mean_v, thermistor_v: w.thermistor_v, samples: w.samples });
         if let Some(stage) = self.gauge.as_mut() {
             stage.bias = BiasState::Ready(b);
         }

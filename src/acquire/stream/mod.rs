@@ -125,9 +125,6 @@ pub struct StreamCfg {
     pub stall_timeout: Duration,
 }
 
-/// Seconds of wind-off data averaged for `bias=start`.
-pub(super) const BIAS_SECONDS: f64 = 0.5;
-
 /// The first field of a reading that is NaN or infinite, if any.
 pub(super) fn non_finite_field(r: &Reading) -> Option<&'static str> {
     const FT: [&str; 6] = ["fx", "fy", "fz", "tx", "ty", "tz"];

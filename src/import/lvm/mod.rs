@@ -12,18 +12,19 @@
 //!   `wtdaq import lvm FILE --channels-json`, so any tool can check what was
 //!   read (empty fields are `null`, never zero);
 //! - `import` ([`import_lvm`]): one stream of a run (`loadcell.csv` or `tunnel.csv`, the
-//!   `wtdaq-run/1` format) written from mapped LVM channels through
-//!   [`crate::record::RunWriter`], so an old LabVIEW campaign reduces with
-//!   `wtdaq reduce` like a new one.
+//!   `wtdaq-run/1` format) written from mapped LVM channels through the
+//!   import core ([`crate::import::RunImport`]), so an old LabVIEW campaign
+//!   reduces with `wtdaq reduce` like a new one.
 
 mod import;
 mod read;
 
 use std::path::{Path, PathBuf};
 
-pub use import::{
-    ImportError, ImportOptions, ImportSummary, ImportWarning, MetaOverrides, Stream, import_lvm, parse_map,
+pub use crate::import::{
+    ImportError, ImportOptions, ImportSummary, ImportWarning, MetaOverrides, Stream, parse_map,
 };
+pub use import::import_lvm;
 pub use read::{
     ChannelHeader, FileHeader, LvmReader, LvmWarning, MAX_LINE_BYTES, Row, SegmentHeader, Tag, XColumns,
 };

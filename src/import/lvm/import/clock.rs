@@ -5,14 +5,13 @@
 //! is placed by its header `Date`/`Time` against the first segment's. `t_s`
 //! counts from the first sample. The first sample also gives the run's
 //! start (an absolute X, else the channel's or file's `Date`/`Time` in the
-//! lab's local time); when the run already has a start, `t_s` is shifted by
-//! the difference so both streams share one clock (refused if the stream
-//! would start before the run, or more than [`MAX_ALIGN_SHIFT_S`] after it
-//! unless the options allow it).
+//! lab's local time), handed to the import core, which shifts `t_s` onto an
+//! existing run's clock ([`RunImport::align`]).
 
 use std::time::{Duration, SystemTime};
 
-use super::{Cx, ImportError, MAX_ALIGN_SHIFT_S};
+use super::{Cx, ImportError};
+use crate::import::RunImport;
 use crate::import::lvm::{FileHeader, Row, SegmentHeader};
 
 /// A LabVIEW `Date` (`YYYY/MM/DD`) and `Time` (`HH:MM:SS.fraction`, either
@@ -96,8 +95,6 @@ impl<'a> SegmentClock<'a> {
 /// The time base of the whole import.
 pub(super) struct TimeBase {
     file: FileHeader,
-    /// The existing run's start and its `started_at` as written, if the stream is to be aligned to it.
-    run_start: Option<(SystemTime, String)>,
     /// X of the first sample (after placing).
     t0_abs: Option<f64>,
     /// The last sample's placed X.
@@ -105,21 +102,16 @@ pub(super) struct TimeBase {
     /// The first segment's header `Date`/`Time`.
     first_seg_start: Option<SystemTime>,
     /// The absolute time of the first sample, if the file gives one.
-    pub started: Option<SystemTime>,
+    started: Option<SystemTime>,
     /// Shift onto the run's clock, s.
-    pub offset_s: f64,
+    offset_s: f64,
 }
 
 impl TimeBase {
-    /// The time base of a file with header `file`; `run_started_at` is the
-    /// existing run's start (RFC 3339), used if the options align.
-    pub(super) fn new(cx: &Cx, file: FileHeader, run_started_at: Option<&str>) -> TimeBase {
-        let run_start = run_started_at
-            .filter(|_| cx.opts.align)
-            .and_then(|s| Some((humantime::parse_rfc3339_weak(s).ok()?, s.to_owned())));
+    /// The time base of a file with header `file`.
+    pub(super) fn new(file: FileHeader) -> TimeBase {
         TimeBase {
             file,
-            run_start,
             t0_abs: None,
             last_abs: f64::NEG_INFINITY,
             first_seg_start: None,
@@ -129,7 +121,13 @@ impl TimeBase {
     }
 
     /// `t_s` of `row` of the segment `sc` times.
-    pub(super) fn t_s(&mut self, cx: &Cx, sc: &mut SegmentClock, row: &Row) -> Result<f64, ImportError> {
+    pub(super) fn t_s(
+        &mut self,
+        cx: &Cx,
+        run: &mut RunImport,
+        sc: &mut SegmentClock,
+        row: &Row,
+    ) -> Result<f64, ImportError> {
         let name = &sc.seg.channels[sc.ch].name;
         let Some(x) = sc.seg.x_of(sc.ch, row) else {
             return Err(cx.at(
@@ -155,7 +153,8 @@ impl TimeBase {
             self.t0_abs = Some(abs);
             self.first_seg_start = sc.start_hdr;
             self.started = start_time(&self.file, sc.seg, sc.ch, x, cx.opts.utc_offset_h);
-            self.align(cx)?;
+            run.align(self.started)?;
+            self.offset_s = run.offset_s();
         }
         Ok(abs - self.t0_abs.unwrap_or(abs) + self.offset_s)
     }
@@ -178,30 +177,6 @@ impl TimeBase {
                 ))
             }
         }
-    }
-
-    /// Shift onto the existing run's clock, once the first sample's time is known.
-    fn align(&mut self, cx: &Cx) -> Result<(), ImportError> {
-        let (Some(s), Some((run_start, run_started_at))) = (self.started, &self.run_start) else {
-            return Ok(());
-        };
-        let offset_s = diff_s(s, *run_start);
-        if offset_s < -1e-3 {
-            return Err(cx.usage(format!(
-                "this recording starts {:.3} s before the run's started_at ({run_started_at}); import the earlier stream first, or pass --no-align",
-                -offset_s,
-            )));
-        }
-        // started_at keeps microseconds: a hair early is the same start.
-        let offset_s = offset_s.max(0.0);
-        if offset_s > MAX_ALIGN_SHIFT_S && !cx.opts.allow_long_shift {
-            return Err(cx.usage(format!(
-                "this recording starts {offset_s:.0} s ({:.1} days) after the run's started_at ({run_started_at}); that is not one run. Check the file and --utc-offset, pass --no-align to start it at 0, or --allow-long-shift to shift it anyway",
-                offset_s / 86_400.0,
-            )));
-        }
-        self.offset_s = offset_s;
-        Ok(())
     }
 }
 

@@ -30,8 +30,10 @@ pub(super) struct MetaSources<'a> {
     pub rate_hz: f64,
     /// The start the file gives.
     pub started_at: Option<String>,
-    /// The `.lvm` file's name.
+    /// The source file's name.
     pub source: &'a str,
+    /// Its format.
+    pub format: super::Format,
 }
 
 impl Stream {
@@ -80,7 +82,7 @@ impl MetaSources<'_> {
             }
         };
         apply_overrides(&mut meta, &self.opts.meta);
-        meta.extra.insert(format!("lvm_{}", stream.as_str()), self.source.into());
+        meta.extra.insert(format!("{}_{}", self.format.key(), stream.as_str()), self.source.into());
         // Validate what will be written as the reader will.
         Ok(RunMeta::from_table(&meta.to_table(), &self.run_dir.join(RUN_TOML))?)
     }
@@ -139,25 +141,24 @@ fn apply_overrides(meta: &mut RunMeta, o: &MetaOverrides) {
 }
 
 /// The run's event log after the import: its existing events, `start`/`stop`
-/// (at `t_first_s`/`t_last_s`) if it had none, and `marks`; sorted, repeated events dropped.
+/// (at `t_first_s`/`t_last_s`) if it had none, and `more` (marks, the bias, …);
+/// sorted, repeated events dropped. `origin` is `LabVIEW file x.lvm` or the like.
 pub(super) fn events(
     run_dir: &Path,
-    source: &str,
+    origin: &str,
     (t_first_s, t_last_s): (f64, f64),
-    marks: Vec<(f64, String)>,
+    more: Vec<EventRow>,
 ) -> Result<Vec<EventRow>, ImportError> {
     let (mut events, _) = read_events(&run_dir.join(EVENTS_CSV))?;
     if events.is_empty() {
         events.push(EventRow {
             t_s: t_first_s,
             kind: EventKind::Start,
-            detail: format!("imported from LabVIEW file {source}"),
+            detail: format!("imported from {origin}"),
         });
         events.push(EventRow { t_s: t_last_s, kind: EventKind::Stop, detail: String::new() });
     }
-    for (t, c) in marks {
-        events.push(EventRow { t_s: t, kind: EventKind::Mark, detail: c });
-    }
+    events.extend(more);
     events.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     events.dedup();
     Ok(events)
