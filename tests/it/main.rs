@@ -25,6 +25,7 @@ mod compare;
 mod e2e;
 mod examples;
 mod fuzz;
+mod import_csv;
 mod live;
 mod lvm;
 mod lvm_checks;
