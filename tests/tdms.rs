@@ -353,3 +353,30 @@ fn many_segments_read_in_linear_time_and_fold() {
     assert_eq!(n, 8 * 20_001);
     assert!(t.elapsed().as_secs() < 20, "{:?}", t.elapsed());
 }
+
+#[test]
+fn a_daqmx_load_cell_log_imports_as_a_run_stream() {
+    use wtdaq::import::tdms::import_tdms;
+    use wtdaq::import::{ImportOptions, Stream, parse_map};
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("t1");
+    let map = parse_map(
+        "fx_n=Load cell/Fx,fy_n=Load cell/Fy,fz_n=Load cell/Fz,tx_nm=Load cell/Tx,ty_nm=Load cell/Ty,tz_nm=Load cell/Tz",
+    )
+    .unwrap();
+    let s = import_tdms(&fixture("loadcell.tdms"), &run, &ImportOptions::new(Stream::Loadcell, map)).unwrap();
+    assert_eq!(s.samples, 50);
+    let mut r = wtdaq::record::LoadcellReader::open(&run.join("loadcell.csv")).unwrap();
+    let mut i = 0usize;
+    while let Some(got) = r.next_sample().unwrap() {
+        // Truth from the generator: raw i16 i·(k+1) − 40k, scaled by 0.01(k+1) and 0.5k.
+        assert!((got.t_s - i as f64 * 0.001).abs() < 1e-9, "{i}: t_s {}", got.t_s);
+        for k in 0..6 {
+            let raw = (i * (k + 1)) as f64 - 40.0 * k as f64;
+            let want = raw * 0.01 * (k + 1) as f64 + 0.5 * k as f64;
+            assert!((got.ft[k] - want).abs() < 1e-9, "{i}/{k}: {} vs {want}", got.ft[k]);
+        }
+        i += 1;
+    }
+    assert_eq!(i, 50);
+}

@@ -214,6 +214,9 @@ pub enum ImportError {
     /// The `.lvm` file is unreadable or malformed (names file and line).
     #[error(transparent)]
     Lvm(#[from] lvm::LvmError),
+    /// The `.tdms` file is unreadable or malformed (names file, segment and byte offset).
+    #[error(transparent)]
+    Tdms(#[from] tdms::TdmsError),
     /// The CSV table is unreadable or malformed (names file, line and column).
     #[error(transparent)]
     Csv(#[from] csv::CsvError),

@@ -46,7 +46,12 @@
 //!
 //! Every format error ([`TdmsError::Format`]) names the file, the segment
 //! and the byte offset, and what was expected there.
+//!
+//! [`import_tdms`] is the adapter onto the import core: mapped channels
+//! (`--map COLUMN=GROUP/CHANNEL`) become one stream of a run, timed by the
+//! first mapped channel's waveform timing.
 
+mod adapter;
 mod error;
 mod meta;
 mod read;
@@ -57,6 +62,7 @@ mod types;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
+pub use adapter::import_tdms;
 pub use error::{Problem, TdmsError, TdmsWarning};
 pub use types::{DataType, LABVIEW_EPOCH_TO_UNIX_S, Timestamp, Value};
 

@@ -303,6 +303,29 @@ def truncated():
     write("truncated.tdms", out)
 
 
+def loadcell():
+    """A load-cell log as a DAQmx task writes it: six i16 channels in one raw
+    buffer, linear scaling to N and N·m, 1 kHz waveform timing, two segments."""
+    s = Seg()
+    n = 25
+    names = [("Fx", "N"), ("Fy", "N"), ("Fz", "N"), ("Tx", "N·m"), ("Ty", "N·m"), ("Tz", "N·m")]
+    g = "/'Load cell'"
+    objs = [s.obj("/", None, [("name", T_STR, "loadcell fixture")]), s.obj(g, None)]
+    for k, (name, unit) in enumerate(names):
+        objs.append(s.obj(g + "/'" + name + "'", s.daqmx_index(n, [(3, 0, 2 * k, 0)], [12]), [
+            ("unit_string", T_STR, unit), ("wf_increment", T_F64, 0.001), ("wf_start_time", T_TS, 1700000000.0),
+            ("NI_Scaling_Status", T_STR, "unscaled"), ("NI_Number_Of_Scales", T_U32, 2),
+            ("NI_Scale[1]_Scale_Type", T_STR, "Linear"), ("NI_Scale[1]_Linear_Slope", T_F64, 0.01 * (k + 1)),
+            ("NI_Scale[1]_Linear_Y_Intercept", T_F64, 0.5 * k), ("NI_Scale[1]_Linear_Input_Source", T_U32, 0)]))
+
+    def rows(seg):
+        return b"".join(s.values(T_I16, [(seg * n + i) * (k + 1) - 40 * k for k in range(6)]) for i in range(n))
+
+    out = s.build(TOC_NEW_LIST | TOC_DAQMX, objs, rows(0))
+    out += s.build(TOC_DAQMX, None, rows(1))
+    write("loadcell.tdms", out)
+
+
 def to_json_value(v):
     from nptdms.timestamp import TdmsTimestamp
     if isinstance(v, TdmsTimestamp):
@@ -367,6 +390,7 @@ def main():
     daqmx()
     daqmx_digital()
     truncated()
+    loadcell()
     for name in sorted(os.listdir(HERE)):
         if name.endswith(".tdms"):
             expect(os.path.join(HERE, name))
