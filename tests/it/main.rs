@@ -35,3 +35,4 @@ mod report;
 mod robust_reduce;
 mod sim;
 mod sim_reduce;
+mod tdms;
