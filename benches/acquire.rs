@@ -12,6 +12,11 @@
 //!    the 1 kHz tunnel for 10 s; user+system CPU over wall time.
 //! 4. The same with the live console served and two SSE clients connected
 //!    (the rig in its own `wtdaq sim` process): CPU, losses, frames sent.
+//! 5. `daqmx:` against the NI-DAQmx stand-in (tests/daqmx_stub): CPU of
+//!    10 kHz × 8 channels on one device (six gauges, the tunnel's q and T as
+//!    block means), alone and with the live console and two SSE clients, and
+//!    the highest rate per channel recorded without loss.
+//!    `cargo bench --bench acquire -- daqmx` runs this part alone.
 
 use std::io::Write;
 use std::net::TcpListener;
@@ -362,8 +367,117 @@ fn live_cpu() {
     );
 }
 
+#[path = "../tests/daqmx_support/mod.rs"]
+mod daqmx_support;
+
+/// One `wtdaq acquire` of `daqmx:` streams from the stand-in for `secs` at
+/// `rate` per channel (the tunnel at rate / 10), optionally with the live
+/// console and two SSE clients. Returns (CPU s, wall s, lost + overrun, load-cell rows).
+fn run_daqmx(rate: f64, secs: f64, live: bool) -> (f64, f64, u64, u64) {
+    use std::io::{BufRead, BufReader, Read};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c").join("daqmx");
+    let cpu0 = children_cpu_s();
+    let t = Instant::now();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_wtdaq"));
+    cmd.env("WTDAQ_NIDAQMX_LIB", daqmx_support::stub_lib())
+        .args(["acquire", "--loadcell"])
+        .arg(format!("daqmx:Dev1/ai0:5?rate={rate}&cal={CAL}"))
+        .arg("--tunnel")
+        .arg(format!("daqmx:Dev1/ai6:7?rate={}&q_pa_per_v=250&t_c_per_v=10&p_pa=101325", rate / 10.0))
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--model",
+            "sphere",
+            "--diameter",
+            "0.08",
+            "--quiet",
+            "--json",
+            "--duration",
+            &secs.to_string(),
+        ])
+        .args(["--live", if live { "127.0.0.1:0" } else { "off" }])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let mut acq = cmd.spawn().unwrap();
+    let mut err = BufReader::new(acq.stderr.take().unwrap()).lines().map_while(Result::ok);
+    let mut clients = Vec::new();
+    if live {
+        let url = err.by_ref().find_map(|l| l.strip_prefix("live: ").map(|u| u.trim().to_owned())).unwrap();
+        let host = url.trim_start_matches("http://").trim_end_matches('/').to_owned();
+        for _ in 0..2 {
+            let host = host.clone();
+            clients.push(std::thread::spawn(move || {
+                let mut s = std::net::TcpStream::connect(&host).unwrap();
+                write!(s, "GET /api/stream HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+                let mut text = Vec::new();
+                let _ = s.read_to_end(&mut text);
+            }));
+        }
+    }
+    let errs = std::thread::spawn(move || err.collect::<Vec<_>>().join("\n"));
+    let mut text = String::new();
+    acq.stdout.take().unwrap().read_to_string(&mut text).unwrap();
+    let ok = acq.wait().unwrap().success();
+    let wall = t.elapsed().as_secs_f64();
+    let cpu = children_cpu_s() - cpu0;
+    let errs = errs.join().unwrap();
+    assert!(ok, "{errs}");
+    for c in clients {
+        c.join().unwrap();
+    }
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let lost = ["loadcell", "tunnel"]
+        .iter()
+        .map(|k| v[k]["lost"].as_u64().unwrap() + v[k]["overrun"].as_u64().unwrap())
+        .sum();
+    (cpu, wall, lost, v["loadcell_rows"].as_u64().unwrap_or(0))
+}
+
+fn daqmx() {
+    for live in [false, true] {
+        let (c2, w2, _, _) = run_daqmx(10_000.0, 2.0, live);
+        let (c, w, lost, rows) = run_daqmx(10_000.0, 12.0, live);
+        println!(
+            "daqmx: 10 kHz x 8 channels on one device (6 gauges + q, T block-averaged to 1 kHz){}: 12 s run {c:.2} s CPU \
+             over {w:.2} s wall = {:.1} % of one core; steady state (12 s minus 2 s run) {:.1} %; lost + overrun {lost}; {rows} load-cell rows",
+            if live { ", live console + two SSE clients" } else { "" },
+            100.0 * c / w,
+            100.0 * (c - c2) / (w - w2)
+        );
+    }
+    let mut best = 0.0;
+    for rate in [50_000.0, 100_000.0, 200_000.0, 400_000.0] {
+        let secs = 3.0;
+        let (c, w, lost, rows) = run_daqmx(rate, secs, false);
+        let ok = lost == 0 && rows as f64 >= 0.9 * rate * secs;
+        println!(
+            "daqmx at {rate:>7.0} S/s per channel x 8: {rows} load-cell rows in {secs} s, lost + overrun {lost}, \
+             {:.0} % of one core: {}",
+            100.0 * c / w,
+            if ok { "ok" } else { "falls behind" }
+        );
+        if !ok {
+            break;
+        }
+        best = rate;
+    }
+    println!("daqmx: loss-free up to at least {best:.0} S/s per channel (8 channels) against the stand-in");
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    if std::env::args().skip(1).any(|a| a == "daqmx") {
+        let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+        println!(
+            "machine: {} CPUs, load average {}",
+            std::thread::available_parallelism().map_or(0, |n| n.get()),
+            load.trim()
+        );
+        daqmx();
         return;
     }
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
@@ -391,4 +505,5 @@ fn main() {
     println!("sustained loss-free rate: at least {best:.0} gauge samples/s");
     cpu_of_binary();
     live_cpu();
+    daqmx();
 }

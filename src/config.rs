@@ -103,6 +103,35 @@ pub struct TunnelConfig {
     /// reduction rejects tunnel samples beyond twice this as non-physical.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_q_psf: Option<f64>,
+    /// The tunnel's transducers as wired to a DAQ device (`[transducers]`,
+    /// optional): what a `daqmx:` tunnel address takes when it does not say.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transducers: Option<Transducers>,
+}
+
+/// The constants of the tunnel's transducers (docs/contracts.md §10): q_pa =
+/// `q_pa_per_v`·(V − `q_offset_v`), T_c = `t_offset_c` + `t_c_per_v`·V,
+/// p_pa = `p_pa_per_v`·(V − `p_offset_v`); `t_c` and `p_pa` are fixed values
+/// for a quantity with no channel. Every key is optional.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Transducers {
+    /// q, Pa per volt.
+    pub q_pa_per_v: Option<f64>,
+    /// q's zero, V.
+    pub q_offset_v: Option<f64>,
+    /// Temperature, °C per volt.
+    pub t_c_per_v: Option<f64>,
+    /// Temperature at 0 V, °C.
+    pub t_offset_c: Option<f64>,
+    /// Static pressure, Pa per volt.
+    pub p_pa_per_v: Option<f64>,
+    /// Static pressure's zero, V.
+    pub p_offset_v: Option<f64>,
+    /// A fixed temperature, °C.
+    pub t_c: Option<f64>,
+    /// A fixed static pressure, Pa.
+    pub p_pa: Option<f64>,
 }
 
 /// The highest q of a tunnel whose file does not say, psf: 100 psf (4.8 kPa,

@@ -24,6 +24,7 @@ use tokio::sync::{broadcast, mpsc};
 
 use super::bytes::{ByteSource, Decoder, decoder_for};
 use super::clock::RunClock;
+use super::daqmx::{DaqmxRole, DaqmxSource};
 use super::live::{Console, ConsoleSummary, LiveServer};
 use super::netft::NetftSource;
 use super::recorder::{Live, RecorderCtx, RecorderSummary, run_recorder};
@@ -107,6 +108,8 @@ pub(super) enum AnySource {
     Bytes(Box<ByteSource<Box<dyn Decoder>>>),
     /// A recorded run.
     Replay(Box<ReplaySource>),
+    /// Analog inputs through NI-DAQmx.
+    Daqmx(Box<DaqmxSource>),
 }
 
 impl Source for AnySource {
@@ -115,6 +118,7 @@ impl Source for AnySource {
             AnySource::Netft(s) => s.describe(),
             AnySource::Bytes(s) => s.describe(),
             AnySource::Replay(s) => s.describe(),
+            AnySource::Daqmx(s) => s.describe(),
         }
     }
     async fn connect(&mut self, notes: &mut Vec<Note>) -> Result<(), SourceError> {
@@ -122,6 +126,7 @@ impl Source for AnySource {
             AnySource::Netft(s) => s.connect(notes).await,
             AnySource::Bytes(s) => s.connect(notes).await,
             AnySource::Replay(s) => s.connect(notes).await,
+            AnySource::Daqmx(s) => s.connect(notes).await,
         }
     }
     async fn read(&mut self, out: &mut Vec<Reading>, notes: &mut Vec<Note>) -> Result<bool, SourceError> {
@@ -129,6 +134,7 @@ impl Source for AnySource {
             AnySource::Netft(s) => s.read(out, notes).await,
             AnySource::Bytes(s) => s.read(out, notes).await,
             AnySource::Replay(s) => s.read(out, notes).await,
+            AnySource::Daqmx(s) => s.read(out, notes).await,
         }
     }
     async fn stop(&mut self) {
@@ -136,6 +142,7 @@ impl Source for AnySource {
             AnySource::Netft(s) => s.stop().await,
             AnySource::Bytes(s) => s.stop().await,
             AnySource::Replay(s) => s.stop().await,
+            AnySource::Daqmx(s) => s.stop().await,
         }
     }
     fn is_replay(&self) -> bool {
@@ -166,11 +173,13 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
     match kind {
         StreamKind::Loadcell if !uri.is_loadcell() => {
             anyhow::bail!(
-                "--loadcell `{uri}`: not a load-cell stream (expected netft://, format=ati-ascii, gauge-text, gauge-frames, or replay:)"
+                "--loadcell `{uri}`: not a load-cell stream (expected netft://, format=ati-ascii, gauge-text, gauge-frames, daqmx: with cal=, or replay:)"
             )
         }
         StreamKind::Tunnel if !uri.is_tunnel() => {
-            anyhow::bail!("--tunnel `{uri}`: not a tunnel stream (expected format=tunnel-text or replay:)")
+            anyhow::bail!(
+                "--tunnel `{uri}`: not a tunnel stream (expected format=tunnel-text, daqmx: with q_pa_per_v= or config=, or replay:)"
+            )
         }
         _ => {}
     }
@@ -183,11 +192,19 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
             "--{role} `{uri}`: `rate={default_rate}`: expected a sample rate above 0 and at most {MAX_RATE_HZ} Hz"
         );
     }
-    let cal = match uri.stream() {
-        Some(StreamSetup::Gauge { cal, bias, tool, .. }) => {
-            Some(load_cal(cal, *bias, *tool).with_context(|| format!("--{role} `{uri}`: calibration"))?)
-        }
+    let gauge = match (&uri.instrument, uri.stream()) {
+        (_, Some(StreamSetup::Gauge { cal, bias, tool, .. })) => Some((cal, *bias, *tool)),
+        (Instrument::Daqmx(a), _) => match &a.role {
+            DaqmxRole::Loadcell { cal, bias, tool } => Some((cal, *bias, *tool)),
+            DaqmxRole::Tunnel { .. } => None,
+        },
         _ => None,
+    };
+    let cal = match gauge {
+        Some((cal, bias, tool)) => {
+            Some(load_cal(cal, bias, tool).with_context(|| format!("--{role} `{uri}`: calibration"))?)
+        }
+        None => None,
     };
     let per_try = cfg.connect_timeout.min(Duration::from_secs(2));
     let source =
@@ -200,6 +217,43 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
     let window = uri.window.unwrap_or(cfg.window);
     tracing::debug!(stream = role, address = %uri, rate_hz, window, "planned");
     Ok(Planned { uri, kind, source, rate_hz, window, cal })
+}
+
+/// Attach `daqmx:` streams to their device(s): one task when both name the same one.
+fn bind_daqmx(lc: &mut Planned, tun: &mut Planned, read_timeout: Duration) -> anyhow::Result<()> {
+    let (lc_hz, tn_hz) = (lc.rate_hz, tun.rate_hz);
+    let pair = super::daqmx::Pair {
+        loadcell: match &mut lc.source {
+            AnySource::Daqmx(s) => Some((&mut **s, lc_hz)),
+            _ => None,
+        },
+        tunnel: match &mut tun.source {
+            AnySource::Daqmx(s) => Some((&mut **s, tn_hz)),
+            _ => None,
+        },
+        read_timeout,
+    };
+    super::daqmx::bind(pair)?;
+    Ok(())
+}
+
+/// A `daqmx:` stream's device, channels, wiring and clock, for run.toml.
+fn daqmx_table(i: &super::daqmx::DaqmxInfo) -> toml::Value {
+    let mut t = toml::Table::new();
+    t.insert("device".into(), toml::Value::String(i.device.clone()));
+    t.insert(
+        "channels".into(),
+        toml::Value::Array(i.channels.iter().map(|c| toml::Value::String(c.clone())).collect()),
+    );
+    t.insert("terminal".into(), toml::Value::String(i.terminal.name().into()));
+    t.insert("range_v".into(), toml::Value::Float(i.range_v));
+    if let Some(hz) = i.clock_hz {
+        t.insert("clock_hz".into(), toml::Value::Float(hz));
+    }
+    t.insert("samples_averaged".into(), toml::Value::Integer(i.decimation as i64));
+    t.insert("shared_clock".into(), toml::Value::Boolean(i.shared_clock));
+    t.insert("library".into(), toml::Value::String(i.library.clone()));
+    toml::Value::Table(t)
 }
 
 /// Load a gauge stream's `.cal` file (with its tool transform) and hash it.
@@ -223,6 +277,7 @@ async fn open_source(uri: &Uri, kind: StreamKind, per_try: Duration) -> Result<A
         Instrument::Netft { addr, setup } => {
             AnySource::Netft(Box::new(NetftSource::new(addr, *setup, describe, per_try).await?))
         }
+        Instrument::Daqmx(a) => AnySource::Daqmx(Box::new(DaqmxSource::new(a, describe))),
         Instrument::Replay { dir, speed } => {
             AnySource::Replay(Box::new(ReplaySource::new(dir, *speed, kind, describe)?))
         }
@@ -247,6 +302,10 @@ fn units_of(p: &Planned) -> (LoadcellUnits, bool, bool) {
     match (&p.source, &p.cal, p.uri.stream()) {
         (AnySource::Netft(s), _, _) => (of_counts(s.counts()), true, false),
         (AnySource::Replay(r), _, _) => (LoadcellUnits::Si, r.has_status, r.has_gauges),
+        (AnySource::Daqmx(_), Some(c), _) => {
+            (imperial(c.gauge.cal.force_unit, c.gauge.cal.torque_unit), false, true)
+        }
+        (AnySource::Daqmx(_), None, _) => (LoadcellUnits::Si, false, false),
         (AnySource::Bytes(_), Some(c), _) => {
             (imperial(c.gauge.cal.force_unit, c.gauge.cal.torque_unit), false, true)
         }
@@ -281,6 +340,7 @@ pub async fn acquire(
 
     let mut lc = plan(&cfg.loadcell, StreamKind::Loadcell, &meta, &cfg).await?;
     let mut tun = plan(&cfg.tunnel, StreamKind::Tunnel, &meta, &cfg).await?;
+    bind_daqmx(&mut lc, &mut tun, cfg.stall_timeout)?;
 
     let trigger = Trigger::new();
     if cfg.signals {
@@ -295,6 +355,14 @@ pub async fn acquire(
     );
     let n1 = n1.context("load cell")?;
     let n2 = n2.context("tunnel")?;
+    for p in [&mut lc, &mut tun] {
+        // The device's coerced clock is the stream's rate.
+        if let AnySource::Daqmx(s) = &p.source
+            && let Some(hz) = s.rate_hz()
+        {
+            p.rate_hz = hz;
+        }
+    }
 
     describe_streams(&mut meta, &lc, &tun, cfg.schedule_file.is_some());
     let writer = create_run(&cfg, &meta, &lc, &tun)?;
@@ -302,7 +370,15 @@ pub async fn acquire(
     let run = RunClock::new();
     let stats = [Arc::new(StreamStats::default()), Arc::new(StreamStats::default())];
     let (tx, rx) = mpsc::channel::<Msg>(cfg.queue.max(4));
-    let console = cfg.console.clone().map(|c| Console::new(c, run.clone(), stats.clone()));
+    let console = cfg.console.clone().map(|mut c| {
+        // The console shows the NI DAQ devices, if any (the keys describe_streams wrote).
+        for k in ["loadcell_daqmx", "tunnel_daqmx"] {
+            if let Some(v) = meta.extra.get(k) {
+                c.meta.extra.insert(k.into(), v.clone());
+            }
+        }
+        Console::new(c, run.clone(), stats.clone())
+    });
     let server = start_server(console.as_ref(), cfg.live.as_ref()).await?;
     let ctx = RecorderCtx {
         meta: meta.clone(),
@@ -370,6 +446,11 @@ fn describe_streams(meta: &mut RunMeta, lc: &Planned, tun: &Planned, schedule: b
         meta.extra.insert("bias".into(), toml::Value::String(c.gauge.bias.name().into()));
         if c.gauge.bias == BiasMode::None {
             meta.extra.insert("bias_gauges_v".into(), toml::Value::Array(vec![toml::Value::Float(0.0); 6]));
+        }
+    }
+    for p in [lc, tun] {
+        if let AnySource::Daqmx(s) = &p.source {
+            meta.extra.insert(format!("{}_daqmx", p.kind.name()), daqmx_table(&s.info));
         }
     }
     if schedule {
@@ -582,7 +663,18 @@ fn spawn_signal_handler(trigger: Trigger) {
                 _ = quit.recv() => trigger.stop("SIGQUIT"),
             }
         }
-        #[cfg(not(unix))]
+        #[cfg(windows)]
+        {
+            // The console's Ctrl-C and Ctrl-Break finalise the run as SIGINT does.
+            use tokio::signal::windows::ctrl_break;
+            let Ok(mut brk) = ctrl_break() else { return };
+            tokio::select! {
+                _ = sd.recv() => {}
+                _ = tokio::signal::ctrl_c() => trigger.stop("Ctrl-C"),
+                _ = brk.recv() => trigger.stop("Ctrl-Break"),
+            }
+        }
+        #[cfg(not(any(unix, windows)))]
         tokio::select! {
             _ = sd.recv() => {}
             _ = tokio::signal::ctrl_c() => trigger.stop("Ctrl-C"),

@@ -9,6 +9,7 @@
 //! | `netft` | ATI Net F/T / Axia over UDP, READCALINFO over TCP |
 //! | `bytes` | TCP and serial transports with their decoders |
 //! | `replay` | a recorded run played back through the same pipeline |
+//! | `daqmx` | an NI DAQ device's analog inputs through NI-DAQmx, loaded at run time |
 //! | `source` | the `Source` trait every stream implements |
 //! | `seq` | wrap-safe sequence numbers and the reorder window |
 //! | `clock` | the run's one clock: time from sequence numbers |
@@ -30,6 +31,7 @@
 mod bytes;
 mod clock;
 mod daemon;
+mod daqmx;
 pub(crate) mod live;
 mod netft;
 mod recorder;
@@ -42,6 +44,10 @@ mod stream;
 mod uri;
 
 pub use daemon::{AcquireConfig, AcquireSummary, acquire, refuse_recorded};
+pub use daqmx::{
+    DaqmxAddress, DaqmxError, DaqmxRole, LoadError as DaqmxLoadError, Scaled, SetupError as DaqmxSetupError,
+    Terminal, TunnelScale,
+};
 pub use live::{
     ConsoleSetup, ConsoleSummary, DEFAULT_ADDR as DEFAULT_LIVE_ADDR, SetpointState, planned_vs_taken,
     preflight,

@@ -61,6 +61,8 @@ pub enum Note {
     Status(u32),
     /// Worth recording, not a fault (READCALINFO values, a bias command).
     Info(String),
+    /// An instrument's own error report (an `error` event).
+    Error(String),
 }
 
 /// Why a source stopped delivering.

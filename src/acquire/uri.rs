@@ -167,6 +167,8 @@ pub enum Instrument {
         /// The request and counts.
         setup: NetftSetup,
     },
+    /// Analog inputs of an NI DAQ device, read through NI-DAQmx (§10).
+    Daqmx(Box<super::daqmx::DaqmxAddress>),
     /// A recorded run folder played back.
     Replay {
         /// The run folder.
@@ -264,7 +266,7 @@ impl Uri {
     }
 
     fn parse_inner(s: &str) -> Result<Uri, String> {
-        const SCHEMES: &str = "expected serial://, tcp://, netft://, replay: or sim:";
+        const SCHEMES: &str = "expected serial://, tcp://, netft://, daqmx:, replay: or sim:";
         if s.starts_with("sim:") {
             return Err("sim: is the built-in virtual rig: the `wtdaq acquire` command line starts it when \
                         both --loadcell and --tunnel are sim:, and `wtdaq sim` or `wtdaq demo` run it on \
@@ -272,6 +274,9 @@ impl Uri {
                 .into());
         }
         let scheme = s.split_once(':').map_or("", |(h, _)| h);
+        if scheme == "daqmx" {
+            return daqmx(s);
+        }
         if !["serial", "tcp", "netft", "replay"].contains(&scheme) {
             return Err(format!("unknown scheme ({SCHEMES})"));
         }
@@ -286,34 +291,59 @@ impl Uri {
             "netft" => netft(&url, &params)?,
             _ => replay(&url, &params)?,
         };
-        let rate_hz = params.positive("rate", "samples per second")?;
-        if let Some(hz) = rate_hz
-            && hz > MAX_RATE_HZ
-        {
-            return Err(format!(
-                "`rate={}`: expected a sample rate above 0 and at most {MAX_RATE_HZ} Hz",
-                params.get("rate").unwrap_or_default()
-            ));
-        }
-        let window = match params.get("window") {
-            None => None,
-            Some(w) => match w.parse::<usize>() {
-                Ok(n) if (64..=MAX_WINDOW).contains(&n) => Some(n),
-                _ => {
-                    return Err(format!(
-                        "`window={}`: expected a reorder window of 64 to {MAX_WINDOW} samples",
-                        shorten(w)
-                    ));
-                }
-            },
-        };
+        let (rate_hz, window) = common(&params)?;
         Ok(Uri { text: s.to_owned(), instrument, rate_hz, window })
     }
+}
 
+/// `rate=` and `window=`, checked.
+fn common(params: &Params) -> Result<(Option<f64>, Option<usize>), String> {
+    let rate_hz = params.positive("rate", "samples per second")?;
+    if let Some(hz) = rate_hz
+        && hz > MAX_RATE_HZ
+    {
+        return Err(format!(
+            "`rate={}`: expected a sample rate above 0 and at most {MAX_RATE_HZ} Hz",
+            params.get("rate").unwrap_or_default()
+        ));
+    }
+    let window = match params.get("window") {
+        None => None,
+        Some(w) => match w.parse::<usize>() {
+            Ok(n) if (64..=MAX_WINDOW).contains(&n) => Some(n),
+            _ => {
+                return Err(format!(
+                    "`window={}`: expected a reorder window of 64 to {MAX_WINDOW} samples",
+                    shorten(w)
+                ));
+            }
+        },
+    };
+    Ok((rate_hz, window))
+}
+
+/// A `daqmx:` address: the device and channels before `?`, the parameters after.
+fn daqmx(s: &str) -> Result<Uri, String> {
+    let rest = &s["daqmx:".len()..];
+    let (path, query) = rest.split_once('?').map_or((rest, None), |(p, q)| (p, Some(q)));
+    let path = percent_decode(path).map_err(|e| format!("the channels: {e}"))?;
+    let params = Params::parse(query)?;
+    let mut allowed: Vec<&str> = COMMON.to_vec();
+    let keys: &[&str] =
+        if params.get("cal").is_some() { &super::daqmx::LOADCELL_KEYS } else { &super::daqmx::TUNNEL_KEYS };
+    allowed.extend(keys);
+    params.only(&allowed)?;
+    let addr = super::daqmx::parse_address(&path, &|k| params.get(k).map(str::to_owned))?;
+    let (rate_hz, window) = common(&params)?;
+    Ok(Uri { text: s.to_owned(), instrument: Instrument::Daqmx(Box::new(addr)), rate_hz, window })
+}
+
+impl Uri {
     /// Whether this address can be a load-cell stream.
     pub fn is_loadcell(&self) -> bool {
         match &self.instrument {
             Instrument::Netft { .. } | Instrument::Replay { .. } => true,
+            Instrument::Daqmx(a) => a.is_loadcell(),
             Instrument::Serial { stream, .. } | Instrument::Tcp { stream, .. } => {
                 !matches!(stream, StreamSetup::Tunnel)
             }
@@ -324,6 +354,7 @@ impl Uri {
     pub fn is_tunnel(&self) -> bool {
         match &self.instrument {
             Instrument::Replay { .. } => true,
+            Instrument::Daqmx(a) => !a.is_loadcell(),
             Instrument::Serial { stream, .. } | Instrument::Tcp { stream, .. } => {
                 matches!(stream, StreamSetup::Tunnel)
             }
@@ -588,6 +619,28 @@ mod tests {
         assert_eq!(sim_params("sim:").unwrap(), vec![]);
         assert!(sim_params("sim:?seed=1&seed=2").unwrap_err().contains("`seed` is given twice"));
         assert!(sim_params("sim:?speed").unwrap_err().contains("`speed` has no `=value`"));
+    }
+
+    #[test]
+    fn daqmx_addresses_are_load_cells_or_tunnels() {
+        let u = Uri::parse("daqmx:Dev1/ai0:5?rate=10000&cal=my%20cals/x.cal&terminal=pseudodiff").unwrap();
+        assert!(u.is_loadcell() && !u.is_tunnel() && u.rate_hz == Some(10000.0));
+        let Instrument::Daqmx(a) = &u.instrument else { panic!("{u:?}") };
+        assert_eq!(a.channels.len(), 6);
+        assert!(
+            matches!(&a.role, super::super::daqmx::DaqmxRole::Loadcell { cal, .. } if cal == &PathBuf::from("my cals/x.cal"))
+        );
+        let u = Uri::parse("daqmx:Dev1/ai6:7?q_pa_per_v=250&t_c_per_v=10&p_pa=101325&window=128").unwrap();
+        assert!(u.is_tunnel() && !u.is_loadcell() && u.window == Some(128));
+        for (s, want) in [
+            ("daqmx:Dev1/ai0:5?cal=x.cal&q_pa_per_v=1", "`q_pa_per_v` does not apply"),
+            ("daqmx:Dev1/ai0?q_pa_per_v=1&t_c=20&p_pa=1e5&bias=none", "`bias` does not apply"),
+            ("daqmx:Dev1/ai0:5?cal=x.cal&rate=0", "`rate=0`"),
+            ("daqmx:Dev1?cal=x.cal", "no channels"),
+        ] {
+            let e = Uri::parse(s).unwrap_err();
+            assert!(e.contains(want) && e.contains(s), "{s}: {e}");
+        }
     }
 
     #[test]

@@ -25,6 +25,13 @@ Addresses (docs/contracts.md §2.5):
         raw gauge volts, calibrated with the .cal file, biased on the first 0.5 s (wind off)
   tcp://HOST:PORT?format=tunnel-text   serial:///dev/ttyS1?baud=115200&format=tunnel-text
         the tunnel's q, T, rho, v lines with *HH checksums
+  daqmx:DEV/aiA:B?cal=FILE.cal[&terminal=diff|rse|nrse|pseudodiff][&range_v=10]
+        an NI DAQ device's six gauge inputs, read through NI-DAQmx, calibrated as gauge frames
+  daqmx:DEV/aiC[:D[:E]]?q_pa_per_v=K[&q_offset_v=V0][&t_c_per_v=K&t_offset_c=T0|&t_c=C][&p_pa=PA]
+        the tunnel's transducers on an NI device: q, then temperature, then static pressure;
+        config=TUNNEL.toml takes the constants from its [transducers]; both streams on one device
+        share one task and its clock (the tunnel is block means). NI-DAQmx is loaded at run time
+        from WTDAQ_NIDAQMX_LIB, else libnidaqmx.so / nicaiu.dll
   replay:runs/c1/sphere-a0?speed=1|4|max
         a recorded run played back through the same pipeline
   sim:[?speed=X&seed=N&schedule=SCHEDULE.toml&protocol=gauge-frames|netft|gauge-text&drop=P&corrupt=P]
@@ -39,6 +46,11 @@ Examples:
       --tunnel 'serial:///dev/ttyUSB1?baud=115200&format=tunnel-text' \\
       --out runs/c1/sphere-a0 --kind model --model sphere --diameter 0.08 --alpha 0 --beta 0 \\
       --tare-run sting-a0 --duration 120
+  wtdaq acquire --loadcell 'daqmx:Dev1/ai0:5?rate=10000&cal=calibration/FT12345.cal&terminal=diff' \\
+      --tunnel 'daqmx:Dev1/ai6:7?rate=1000&q_pa_per_v=248.84&t_c_per_v=100&p_pa=101325' \\
+      --out runs/c1/sphere-a0 --model sphere --diameter 0.08
+        (bench: ATI SG0..SG5 differential on ai0..ai5, q transducer on ai6, T amplifier on ai7;
+        docs/acquisition.md has the wiring table)
   wtdaq acquire --loadcell 'sim:?speed=10' --tunnel sim: --out runs/try/sphere-a0 \\
       --kind model --model sphere --diameter 0.08 --alpha 0 --beta 0
   wtdaq acquire --loadcell 'tcp://127.0.0.1:7001?format=gauge-frames&cal=calibration/sim-gamma-si-130-10.cal' \\
@@ -63,10 +75,10 @@ is reconnected with backoff. A one-line status is printed every second.",
     after_help = AFTER_HELP
 )]
 pub struct Args {
-    /// Load-cell address (netft://, serial://, tcp://, replay:).
+    /// Load-cell address (netft://, serial://, tcp://, daqmx:, replay:).
     #[arg(long)]
     loadcell: String,
-    /// Tunnel address (serial:// or tcp:// with format=tunnel-text, or replay:).
+    /// Tunnel address (serial:// or tcp:// with format=tunnel-text, daqmx:, or replay:).
     #[arg(long)]
     tunnel: String,
     /// The run folder to create; its name is the run_id.

@@ -116,13 +116,24 @@ pub enum RecordError {
 /// for a regular file (or a symbolic link to one) or a path that does not
 /// exist (opening it then says so).
 pub fn special_file_kind(path: &std::path::Path) -> Option<&'static str> {
-    use std::os::unix::fs::FileTypeExt;
     let t = std::fs::metadata(path).ok()?.file_type();
     if t.is_file() {
-        None
-    } else if t.is_dir() {
-        Some("a folder")
-    } else if t.is_fifo() {
+        return None;
+    }
+    if t.is_dir() {
+        return Some("a folder");
+    }
+    #[cfg(not(unix))]
+    return Some("not a file");
+    #[cfg(unix)]
+    special_unix(t)
+}
+
+/// The Unix kinds of file that are not regular files.
+#[cfg(unix)]
+fn special_unix(t: std::fs::FileType) -> Option<&'static str> {
+    use std::os::unix::fs::FileTypeExt;
+    if t.is_fifo() {
         Some("a FIFO (named pipe)")
     } else if t.is_socket() {
         Some("a socket")

@@ -268,6 +268,31 @@ pub fn preflight(
     out
 }
 
+/// The NI DAQ device behind stream `i` (0 load cell, 1 tunnel), from the
+/// run's `loadcell_daqmx` / `tunnel_daqmx` keys; `null` for other sources.
+fn device_text(meta: &RunMeta, i: usize) -> Value {
+    let key = if i == 0 { "loadcell_daqmx" } else { "tunnel_daqmx" };
+    let Some(t) = meta.extra.get(key).and_then(|v| v.as_table()) else { return Value::Null };
+    let s = |k: &str| t.get(k).and_then(|v| v.as_str()).unwrap_or("?").to_owned();
+    let chans: Vec<&str> = t
+        .get("channels")
+        .and_then(|v| v.as_array())
+        .map_or(Vec::new(), |a| a.iter().filter_map(|c| c.as_str()).collect());
+    let clock = t.get("clock_hz").and_then(|v| v.as_float()).map_or("?".into(), |hz| format!("{hz}"));
+    let range = t.get("range_v").and_then(|v| v.as_float()).unwrap_or(f64::NAN);
+    let shared = if t.get("shared_clock").and_then(|v| v.as_bool()) == Some(true) {
+        ", one clock for both"
+    } else {
+        ""
+    };
+    json!(format!(
+        "NI-DAQmx {} ({}), {}, ±{range} V, clock {clock} Hz{shared}",
+        s("device"),
+        chans.join(" "),
+        s("terminal")
+    ))
+}
+
 /// `x` as the run's files hold it: printed with `decimals` and read back.
 fn as_written(x: f64, decimals: usize) -> f64 {
     format!("{x:.decimals$}").parse().unwrap_or(x)
@@ -520,6 +545,7 @@ impl Console {
                 "overrun": s.overrun,
                 "bad": s.bad_lines + s.crc_errors + s.bad_records,
                 "saturations": s.saturations,
+                "device": device_text(&self.setup.meta, i),
             })
         };
         let tun = last_tn.filter(|_| connected[1]);

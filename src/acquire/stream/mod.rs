@@ -368,6 +368,7 @@ impl Pipeline {
                 self.event(t, EventKind::Status, format!("{name}: status word {w:#010x} ({what})"));
             }
             Note::Info(s) => self.event(t, EventKind::Info, format!("{name}: {s}")),
+            Note::Error(s) => self.event(t, EventKind::Error, format!("{name}: {s}")),
         }
     }
 

@@ -10,7 +10,6 @@
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
-use std::os::unix::fs::FileExt;
 use std::path::Path;
 
 use super::ReadWarning;
@@ -33,6 +32,31 @@ pub(crate) struct LoadcellSummary {
     pub rejected: u64,
     /// The first [`MAX_REJECTED_KEPT`] of them: (line, t_s, ft), in file order.
     pub rejected_first: Vec<(u64, f64, [f64; 6])>,
+}
+
+/// Fill `buf` from byte `at` of `file` without moving a shared cursor
+/// (`pread` on Unix, `seek_read` in a loop on Windows).
+fn read_exact_at(file: &File, buf: &mut [u8], at: u64) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::FileExt::read_exact_at(file, buf, at)
+    }
+    #[cfg(windows)]
+    {
+        let (mut done, mut buf) = (0u64, buf);
+        while !buf.is_empty() {
+            match std::os::windows::fs::FileExt::seek_read(file, buf, at + done) {
+                Ok(0) => return Err(std::io::ErrorKind::UnexpectedEof.into()),
+                Ok(n) => {
+                    buf = &mut buf[n..];
+                    done += n as u64;
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A test of one sample's loads: false rejects it.
@@ -158,7 +182,7 @@ fn chunk_bounds(file: &File, path: &Path, chunk_bytes: u64) -> Result<Option<Vec
     // The first line where the next `\n` at or after `at` ends, or None.
     let next_line_start = |at: u64, probe: &mut Vec<u8>| -> Result<Option<u64>, RecordError> {
         let n = ((whole - at) as usize).min(PROBE);
-        file.read_exact_at(&mut probe[..n], at).map_err(|e| RecordError::io(path, e))?;
+        read_exact_at(file, &mut probe[..n], at).map_err(|e| RecordError::io(path, e))?;
         Ok(memchr::memchr(b'\n', &probe[..n]).map(|i| at + i as u64 + 1))
     };
     // The header must be the whole first line (no blank line before it).
