@@ -319,7 +319,7 @@ fn feed_chunked(d: &mut impl Decoder, bytes: &[u8], chunk: usize) -> (Vec<Readin
 
 fn note_text(n: &Note) -> String {
     match n {
-        Note::BadLine(s) | Note::Crc(s) | Note::BadRecord(s) | Note::Info(s) => s.clone(),
+        Note::BadLine(s) | Note::Crc(s) | Note::BadRecord(s) | Note::Info(s) | Note::Error(s) => s.clone(),
         Note::Status(w) => format!("{w}"),
     }
 }

@@ -304,12 +304,6 @@ impl Task {
         self.check("DAQmxStartTask", code)
     }
 
-    /// `DAQmxStopTask` (best effort).
-    pub(crate) fn stop(&self) {
-        // SAFETY: a plain call on our handle.
-        unsafe { (self.api.stop_task)(self.handle) };
-    }
-
     /// `DAQmxReadAnalogF64(samps_per_chan, timeout, GroupByScanNumber, buf)`:
     /// the status code and the samples per channel read (which the
     /// function reports also when it times out).
