@@ -11,14 +11,14 @@
 //! codes, a missing library, a wrong channel count, a reserved device and an
 //! unknown channel, and the coerced rate in run.toml.
 
-mod acquire_support;
-mod common;
+#[path = "it/support/mod.rs"]
+mod support;
 mod daqmx_support;
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use acquire_support::{count, events, read_loadcell, read_tunnel};
+use support::acquire::{count, events, read_loadcell, read_tunnel};
 use daqmx_support::{stub_lib, write_feed};
 
 const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ati/synthetic-gamma-si-65-5-v1.1.cal");
@@ -38,7 +38,7 @@ fn user_axes(path: &str) -> [[f64; 6]; 6] {
 
 /// `wtdaq acquire` with the stand-in and these extra environment variables.
 fn acquire(lc: &str, tn: &str, out: &Path, duration_s: f64, env: &[(&str, &str)], extra: &[&str]) -> Output {
-    let mut c = common::cli::cmd();
+    let mut c = support::cli::cmd();
     c.env("WTDAQ_NIDAQMX_LIB", stub_lib());
     for (k, v) in env {
         c.env(k, v);
@@ -314,7 +314,7 @@ fn byte_peer(bytes: Vec<u8>, hold: std::time::Duration) -> (String, std::thread:
     let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let a = l.local_addr().unwrap().to_string();
     let h = std::thread::spawn(move || {
-        let Some(mut s) = acquire_support::accept_within(&l, std::time::Duration::from_secs(20)) else {
+        let Some(mut s) = support::acquire::accept_within(&l, std::time::Duration::from_secs(20)) else {
             return;
         };
         for chunk in bytes.chunks(1 << 16) {
@@ -332,7 +332,7 @@ fn cds(campaign: &Path, extra: &[&str]) -> Vec<(String, f64, f64)> {
     let out = campaign.join("reduced");
     let mut args = vec!["reduce", campaign.to_str().unwrap(), "--out", out.to_str().unwrap()];
     args.extend(extra);
-    let o = common::cli::run(&args);
+    let o = support::cli::run(&args);
     assert!(o.status.success(), "{}", text(&o));
     let t = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let mut lines = t.lines();
