@@ -52,16 +52,15 @@ fn acquire(lc: &str, tn: &str, out: &Path, duration_s: f64, env: &[(&str, &str)]
         tn,
         "--out",
         out.to_str().unwrap(),
-        "--model",
-        "sphere",
-        "--diameter",
-        "0.08",
         "--live",
         "off",
         "--quiet",
         "--duration",
         &d,
     ];
+    if !extra.contains(&"--model") {
+        args.extend(["--model", "sphere", "--diameter", "0.08"]);
+    }
     args.extend(extra);
     c.args(&args).output().unwrap()
 }
