@@ -22,6 +22,7 @@ mod calibration;
 mod cli_args;
 mod cli_output;
 mod compare;
+mod daqmx;
 mod e2e;
 mod examples;
 mod fuzz;

@@ -12,7 +12,7 @@ segments, incremental metadata, DAQmx raw data with scalers and digital
 lines, a last segment cut short by a crash. For each FILE.tdms,
 FILE.expected.json holds what npTDMS (the reference reader) reads: file,
 group and channel properties, every channel's values and length, waveform
-timing. The Rust test `tests/tdms.rs` checks that wtdaq reads the same.
+timing. The Rust test `tests/it/tdms.rs` checks that wtdaq reads the same.
 
 Values in the JSON: numbers as numbers, NaN as null, timestamps as
 {"unix_s": seconds since 1970}, strings as strings.

@@ -11,6 +11,7 @@
 
 #![allow(dead_code)]
 
+pub mod daqmx;
 pub mod acquire;
 pub mod cli;
 pub mod live;

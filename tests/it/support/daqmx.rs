@@ -14,7 +14,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-const SOURCE: &str = include_str!("../daqmx_stub/nidaqmx_stub.c");
+const SOURCE: &str = include_str!("../../daqmx_stub/nidaqmx_stub.c");
 
 /// The platform's host triple, for `cc` outside a build script.
 fn triple() -> String {

@@ -11,9 +11,8 @@
 //! codes, a missing library, a wrong channel count, a reserved device and an
 //! unknown channel, and the coerced rate in run.toml.
 
-mod daqmx_support;
-#[path = "it/support/mod.rs"]
-mod support;
+use crate::support::daqmx as daqmx_support;
+use crate::support;
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
