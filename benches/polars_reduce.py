@@ -19,6 +19,7 @@ the pandas script, and compares the cd values it prints
 Usage: python3 benches/polars_reduce.py CAMPAIGN_DIR
 """
 
+import csv
 import math
 import resource
 import sys
@@ -40,8 +41,9 @@ BIN_S = 0.1
 def header(path):
     if path.suffix == ".parquet":
         return pl.read_parquet_schema(path).keys()
-    with open(path) as f:
-        return f.readline().strip().split(",")
+    # The csv module reads a quoted header; utf-8-sig drops a BOM.
+    with open(path, encoding="utf-8-sig", newline="") as f:
+        return next(csv.reader(f))
 
 
 def si_columns(cols):

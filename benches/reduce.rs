@@ -25,12 +25,20 @@
 //!   (several GB, written once) reduced once from CSV, exported, and reduced
 //!   once from Parquet, to measure peak memory on each path.
 //!
-//! - `--check`: instead, reduce the bench campaign, its Parquet export and
-//!   the closed-loop tests' standard campaign once each, write their outputs
-//!   to `target/bench-campaign/check/` and print a SHA-256 fingerprint of
+//! - `--check`: instead, reduce the bench campaign, its Parquet export,
+//!   the closed-loop tests' standard campaign and the bench campaign in
+//!   each CSV style once each, write their outputs to
+//!   `target/bench-campaign/check/` and print a SHA-256 fingerprint of
 //!   every run's bins (not counting the bytes read), to show that a speed
-//!   change left the results identical and that the export reduces to the
-//!   same bins as the CSV.
+//!   change left the results identical and that the export and every style
+//!   reduce to the same bins as the CSV.
+//!
+//! CSV styles: the campaign is also rewritten (once, into
+//! `target/bench-campaign/style-*`) the ways other tools write CSV: a
+//! quoted header, CR LF line ends, a UTF-8 BOM, and pandas' `to_csv` (SI,
+//! shortest round trip: up to 17 significant digits, `1.5e-05`). Each
+//! style is timed beside polars and pandas on the same files, and beside
+//! the time `cat` takes to read the files from the page cache.
 //!
 //! Run as a test (`cargo test --benches`), it does nothing: only `cargo
 //! bench` (which passes `--bench`) runs it.
@@ -40,17 +48,22 @@
 
 #[path = "../tests/common/mod.rs"]
 mod common;
+#[path = "../tests/common/styles.rs"]
+mod styles;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::{BOX_KITE, RunSpec, SPHERE, write_run};
+use styles::{STYLES, Style, restyle};
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{ReduceOptions, reduce_campaign};
 
 /// Bumped whenever the campaign's specification changes, to regenerate it.
 const SPEC_VERSION: &str = "wtdaq-bench-campaign/1";
+/// Bumped whenever how a style is written changes.
+const STYLE_VERSION: &str = "styles/1";
 
 struct Opts {
     runs: usize,
@@ -301,6 +314,65 @@ fn tree_bytes(dir: &Path) -> u64 {
         .unwrap_or(0)
 }
 
+/// The standard campaign rewritten in `style` beside it (once, kept while
+/// its marker matches), or the standard campaign itself for the recorder's style.
+fn styled_campaign(root: &Path, standard: &Path, style: &Style) -> PathBuf {
+    if style.name == "recorder" {
+        return standard.to_owned();
+    }
+    let dir = root.join(format!("style-{}", style.name));
+    let marker = dir.join(".complete");
+    let want = format!("{SPEC_VERSION} style {} {STYLE_VERSION}\n", style.name);
+    if std::fs::read_to_string(&marker).is_ok_and(|m| m == want) {
+        return dir;
+    }
+    eprintln!("writing the campaign in the {} style into {} (once) ...", style.name, dir.display());
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create styled campaign");
+    let entries: Vec<PathBuf> =
+        std::fs::read_dir(standard).expect("list campaign").flatten().map(|e| e.path()).collect();
+    std::thread::scope(|s| {
+        for from in &entries {
+            let to = dir.join(from.file_name().expect("name"));
+            s.spawn(move || {
+                if from.is_dir() {
+                    std::fs::create_dir_all(&to).expect("create run folder");
+                    for e in std::fs::read_dir(from).expect("list run").flatten() {
+                        let (f, t) = (e.path(), to.join(e.file_name()));
+                        match e.file_name().to_str() {
+                            Some("loadcell.csv" | "tunnel.csv") => restyle(&f, &t, style),
+                            _ => {
+                                std::fs::copy(&f, &t).expect("copy run file");
+                            }
+                        }
+                    }
+                } else if from.file_name().is_some_and(|n| n != ".complete") {
+                    std::fs::copy(from, &to).expect("copy campaign file");
+                }
+            });
+        }
+    });
+    std::fs::write(&marker, want).expect("write marker");
+    dir
+}
+
+/// Wall seconds to read every stream file of `dir` from the page cache (`cat` to /dev/null).
+fn cat_time(dir: &Path) -> f64 {
+    let files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .expect("list campaign")
+        .flatten()
+        .flat_map(|e| ["loadcell.csv", "tunnel.csv"].map(|f| e.path().join(f)))
+        .filter(|p| p.is_file())
+        .collect();
+    let t0 = Instant::now();
+    let ok = Command::new("cat")
+        .args(&files)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok { secs(t0.elapsed()) } else { f64::NAN }
+}
+
 fn main() {
     // `cargo bench` passes `--bench`; `cargo test --benches` (or
     // `--all-targets`) does not, and must not write a gigabyte of CSV.
@@ -320,7 +392,11 @@ fn main() {
         if !wtdaq::archive::is_archive(&archive) {
             export_archive(&dir, &archive);
         }
-        return check(&root, &dir, &archive);
+        let styled: Vec<(String, PathBuf)> = STYLES[1..]
+            .iter()
+            .map(|st| (format!("style-{}", st.name), styled_campaign(&root, &dir, st)))
+            .collect();
+        return check(&root, &dir, &archive, &styled);
     }
     let bytes = stream_bytes(&dir);
     println!("campaign: {} ({} runs, {:.0} MB of stream CSV)", dir.display(), 6, mb(bytes));
@@ -350,11 +426,32 @@ fn main() {
         }
     }
 
+    // The same campaign in every style (written once), each checked to
+    // reduce to the recorder style's points bit for bit.
+    let styled: Vec<(Style, PathBuf, u64)> = STYLES
+        .iter()
+        .map(|st| {
+            let d = styled_campaign(&root, &dir, st);
+            let b = stream_bytes(&d);
+            (*st, d, b)
+        })
+        .collect();
+    let unnamed = |r: &wtdaq::reduce::CampaignResult| {
+        let mut v = r.points.clone();
+        v.iter_mut().for_each(|p| p.campaign.clear());
+        v
+    };
+
     // Warm-up (fills the page cache), then timed repetitions, interleaved:
-    // wtdaq on the CSV, wtdaq on the Parquet, and the scripts (up to 3
-    // times each), so every contender sees the same load.
+    // each style by wtdaq, `cat`, polars (3 times) and pandas (once), then
+    // the Parquet archive by wtdaq and polars, so every contender sees the
+    // same load.
     let t0 = Instant::now();
     let res = reduce_campaign(&dir, &ReduceOptions::default()).expect("reduce bench campaign");
+    for (st, d, _) in &styled[1..] {
+        let r = reduce_campaign(d, &ReduceOptions::default()).expect("reduce styled campaign");
+        assert!(unnamed(&r) == unnamed(&res), "the {} style reduces to other points", st.name);
+    }
     let res_pq = reduce_campaign(&archive, &ReduceOptions::default()).expect("reduce bench archive");
     let first = t0.elapsed();
     let worst_pq = res
@@ -367,38 +464,54 @@ fn main() {
     assert!(worst_pq <= 1e-9, "Parquet cd differs by {worst_pq}");
     let rss_reset = reset_peak_rss();
     let ticks0 = cpu_ticks();
-    let (mut csv_s, mut pq_s) = (Series::default(), Series::default());
-    let mut scripts: Vec<(&str, &Path, &Path, bool, Series)> = vec![
-        ("polars script, CSV", polars_py.as_path(), dir.as_path(), polars.is_ok(), Series::default()),
-        ("polars script, Parquet", polars_py.as_path(), archive.as_path(), polars.is_ok(), Series::default()),
-        ("pandas script, CSV", pandas_py.as_path(), dir.as_path(), pandas.is_ok(), Series::default()),
-    ];
+    let load0 = load_avg();
+    let n = styled.len();
+    let (mut ours, mut cat) = ((0..n).map(|_| Series::default()).collect::<Vec<_>>(), vec![Vec::new(); n]);
+    let (mut pol, mut pan) = (
+        (0..n).map(|_| Series::default()).collect::<Vec<_>>(),
+        (0..n).map(|_| Series::default()).collect::<Vec<_>>(),
+    );
+    let (mut pq_s, mut pol_pq) = (Series::default(), Series::default());
+    let (mut polars_ok, mut pandas_ok) = (polars.is_ok(), pandas.is_ok());
+    let script = |py: &Path, on: &Path, series: &mut Series, ok: &mut bool, name: &str| {
+        if !*ok {
+            return;
+        }
+        match run_pandas(py, on) {
+            Ok((w, c, out)) => {
+                series.wall.push(w);
+                series.cpu.push(c);
+                series.out = out;
+            }
+            Err(e) => {
+                println!("{name} failed:\n{e}");
+                *ok = false;
+            }
+        }
+    };
     for i in 0..o.runs {
-        let r = timed(&mut csv_s, || reduce_campaign(&dir, &ReduceOptions::default()).expect("reduce csv"));
-        assert_eq!(r.points.len(), res.points.len());
+        for (k, (st, d, _)) in styled.iter().enumerate() {
+            cat[k].push(cat_time(d));
+            let r =
+                timed(&mut ours[k], || reduce_campaign(d, &ReduceOptions::default()).expect("reduce csv"));
+            assert_eq!(r.points.len(), res.points.len());
+            if i < 3 {
+                script(&polars_py, d, &mut pol[k], &mut polars_ok, &format!("polars, {}", st.name));
+            }
+            if i == 0 {
+                script(&pandas_py, d, &mut pan[k], &mut pandas_ok, &format!("pandas, {}", st.name));
+            }
+        }
         let r = timed(&mut pq_s, || reduce_campaign(&archive, &ReduceOptions::default()).expect("reduce pq"));
         assert_eq!(r.points.len(), res.points.len());
-        for (name, script, on, ok, series) in scripts.iter_mut() {
-            if !*ok || i >= 3 {
-                continue;
-            }
-            match run_pandas(script, on) {
-                Ok((w, c, out)) => {
-                    series.wall.push(w);
-                    series.cpu.push(c);
-                    series.out = out;
-                }
-                Err(e) => {
-                    println!("{name} failed:\n{e}");
-                    *ok = false;
-                }
-            }
+        if i < 3 {
+            script(&polars_py, &archive, &mut pol_pq, &mut polars_ok, "polars, Parquet");
         }
     }
     let rss = peak_rss_mb();
     println!("wtdaq reduce_campaign: {} points from {} runs", res.points.len(), res.runs.len());
     println!(
-        "  warm-up (CSV then Parquet): {:.3} s; {} timed runs of each, interleaved; Parquet cd within {worst_pq:.1e} of CSV",
+        "  warm-up (every style, then Parquet): {:.3} s; {} timed runs of wtdaq and cat, 3 of polars, 1 of pandas, interleaved; every style gives the recorder style's points bit for bit; Parquet cd within {worst_pq:.1e} of CSV",
         secs(first),
         o.runs
     );
@@ -407,40 +520,62 @@ fn main() {
         (Some(r), false) => println!("  peak RSS of the process (could not reset): {r:.0} MB"),
         _ => println!("  peak RSS: not available"),
     }
-    let (cw, cc) = csv_s.medians();
-    let (pw, pc) = pq_s.medians();
-    println!("  MB/s below = MB of stream CSV ({:.0} MB) / wall seconds, whatever was read", mb(bytes));
-    println!("  {:<28} {:>9} {:>9} {:>7}  {:>9}", "median of runs", "wall s", "CPU s", "MB/s", "vs polars");
-    let mut polars_wall = scripts[0].4.wall.clone();
-    let pol = if polars_wall.is_empty() { None } else { Some(median(&mut polars_wall)) };
-    let vs = |w: f64| pol.map_or_else(|| "-".to_owned(), |p| format!("{:.2}x", p / w));
-    println!("  {:<28} {cw:>9.3} {cc:>9.3} {:>7.0}  {:>9}", "wtdaq reduce, CSV", mb(bytes) / cw, vs(cw));
-    println!("  {:<28} {pw:>9.3} {pc:>9.3} {:>7.0}  {:>9}", "wtdaq reduce, Parquet", mb(bytes) / pw, vs(pw));
-    for (name, _, _, _, series) in scripts.iter_mut() {
-        if series.wall.is_empty() {
-            continue;
-        }
-        let (w, c) = series.medians();
-        println!("  {name:<28} {w:>9.3} {c:>9.3} {:>7.0}  {:>9}", mb(bytes) / w, vs(w));
+    let med = |v: &[f64]| if v.is_empty() { f64::NAN } else { median(&mut v.to_vec()) };
+    println!(
+        "  medians; wall s (CPU s); x polars = polars s / wtdaq s, wall (CPU); x cat = wtdaq wall / cat wall"
+    );
+    println!(
+        "  {:<9} {:>7} {:>7} {:>15} {:>15} {:>15} {:>14} {:>6}",
+        "style", "MB", "cat s", "wtdaq", "polars", "pandas", "x polars", "x cat"
+    );
+    for (k, (st, _, b)) in styled.iter().enumerate() {
+        let (w, c) = ours[k].medians();
+        let (pw, pc) = (med(&pol[k].wall), med(&pol[k].cpu));
+        let (aw, ac) = (med(&pan[k].wall), med(&pan[k].cpu));
+        let ct = med(&cat[k]);
+        println!(
+            "  {:<9} {:>7.0} {ct:>7.3} {:>15} {:>15} {:>15} {:>14} {:>6.2}",
+            st.name,
+            mb(*b),
+            format!("{w:.2} ({c:.2})"),
+            format!("{pw:.2} ({pc:.2})"),
+            format!("{aw:.2} ({ac:.2})"),
+            format!("{:.2}x ({:.2}x)", pw / w, pc / c),
+            w / ct
+        );
     }
-    println!("  Parquet vs CSV, wtdaq: {:.2}x faster in wall time, {:.2}x less CPU", cw / pw, cc / pc);
+    let (w, c) = pq_s.medians();
+    let (pw, pc) = (med(&pol_pq.wall), med(&pol_pq.cpu));
+    println!(
+        "  {:<9} {:>7.0} {:>7} {:>15} {:>15} {:>15} {:>14}",
+        "Parquet",
+        mb(tree_bytes(&archive)),
+        "-",
+        format!("{w:.2} ({c:.2})"),
+        format!("{pw:.2} ({pc:.2})"),
+        "-",
+        format!("{:.2}x ({:.2}x)", pw / w, pc / c)
+    );
+    for (st, _, _) in &styled {
+        println!("  {:<9} {}", st.name, st.what);
+    }
     let range =
         |v: &[f64]| v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-    for (name, wall) in [("wtdaq reduce, CSV", &csv_s.wall), ("wtdaq reduce, Parquet", &pq_s.wall)]
-        .into_iter()
-        .chain(scripts.iter().map(|s| (s.0, &s.4.wall)))
-    {
-        if !wall.is_empty() {
-            let (lo, hi) = range(wall);
-            println!("  {name:<28} wall s min {lo:.3}, max {hi:.3} over {} runs", wall.len());
-        }
+    for (k, (st, _, _)) in styled.iter().enumerate() {
+        let (lo, hi) = range(&ours[k].wall);
+        println!("  wtdaq {:<9} wall s min {lo:.3}, max {hi:.3} over {} runs", st.name, ours[k].wall.len());
     }
     println!(
-        "  load average {} at the end; CPU time stolen by the host during the timed runs: {}",
+        "  load average {load0} at the start of the timed runs, {} at the end; CPU time stolen by the host during them: {}",
         load_avg(),
         steal_since(ticks0)
     );
-    for (name, _, _, _, series) in &scripts {
+    for (name, series) in [
+        ("polars, recorder", &pol[0]),
+        ("pandas, recorder", &pan[0]),
+        ("polars, repr", &pol[n - 1]),
+        ("polars, Parquet", &pol_pq),
+    ] {
         if series.out.is_empty() {
             continue;
         }
@@ -448,12 +583,6 @@ fn main() {
             println!("  {name}: {l}");
         }
         compare_points(name, &series.out, &res);
-    }
-    if scripts.iter().all(|s| s.4.out.is_empty()) {
-        println!("  a few points (run, q_pa, cd, re_eff):");
-        for p in res.points.iter().step_by(3) {
-            println!("    {:<12} q {:7.2} cd {:.5} re_eff {:.0}", p.run_id, p.q_pa, p.cd, p.re_eff);
-        }
     }
 }
 
@@ -550,7 +679,7 @@ fn hour(root: &Path) {
 }
 
 /// Reduce once, write the outputs and fingerprint the bins.
-fn check(root: &Path, bench_dir: &Path, bench_archive: &Path) {
+fn check(root: &Path, bench_dir: &Path, bench_archive: &Path, styled: &[(String, PathBuf)]) {
     let closed = root.join("closed-loop");
     let marker = closed.join(".complete");
     if !marker.is_file() {
@@ -559,9 +688,14 @@ fn check(root: &Path, bench_dir: &Path, bench_archive: &Path) {
         common::standard_campaign(&closed);
         std::fs::write(&marker, "standard_campaign\n").expect("write marker");
     }
-    for (name, dir) in
-        [("closed-loop", closed.as_path()), ("standard", bench_dir), ("standard-parquet", bench_archive)]
-    {
+    let mut all = vec![
+        ("closed-loop".to_owned(), closed.clone()),
+        ("standard".to_owned(), bench_dir.to_owned()),
+        ("standard-parquet".to_owned(), bench_archive.to_owned()),
+    ];
+    all.extend(styled.iter().cloned());
+    for (name, dir) in &all {
+        let dir = dir.as_path();
         let res = reduce_campaign(dir, &ReduceOptions::default()).expect("reduce");
         let out = root.join("check").join(name);
         wtdaq::reduce::write_all(&res, &out).expect("write outputs");

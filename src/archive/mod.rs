@@ -21,67 +21,26 @@
 //! values falls back to byte-stream-split), `seq` delta-encoded. The
 //! `run_id` is in the folder name only (Hive partitioning), not in the files.
 //!
-//! `export` writes an archive ([`export_campaign`], [`export_run`]); `read` reads one back for `wtdaq reduce`
+//! `export` writes an archive ([`export_campaign`], [`export_run`]); the record layer's
+//! reader (`crate::record::read`) reads one back for `wtdaq reduce`
 //! and `wtdaq report`, which accept an archive folder as a campaign and give
 //! the same points, bit for bit, as from the CSV runs.
 
 mod export;
-pub(crate) mod read;
 
 use std::path::{Path, PathBuf};
 
 pub use export::{ExportOptions, ExportSummary, export_campaign, export_run};
+// The layout is read by the record layer (reading a run from an archive);
+// the export writes it.
+pub use crate::record::read::parquet::{ArchiveRun, PART, RUNS_PARQUET, STREAMS, is_archive, part_path};
 
 use crate::record::RunId;
 
-/// The run table of an archive.
-pub const RUNS_PARQUET: &str = "runs.parquet";
-/// The streams of an archive, each a folder of `run_id=<id>` partitions.
-pub const STREAMS: [&str; 3] = ["loadcell", "tunnel", "events"];
-/// The one file of each partition.
-pub const PART: &str = "part-0.parquet";
 /// Key of the file metadata naming the layout.
 pub const FORMAT_KEY: &str = "wtdaq.format";
 /// The layout's version.
 pub const FORMAT: &str = "wtdaq-archive/1";
-
-/// Whether `dir` is an archive (it holds a `runs.parquet`).
-pub fn is_archive(dir: &Path) -> bool {
-    dir.join(RUNS_PARQUET).is_file()
-}
-
-/// The partition file of `stream` for run `run_id` in archive `root`.
-pub fn part_path(root: &Path, stream: &str, run_id: &RunId) -> PathBuf {
-    root.join(stream).join(format!("run_id={run_id}")).join(PART)
-}
-
-/// A run of an archive, named the way the reduction names run folders:
-/// `<archive>/<run_id>` (a path that need not exist on disk).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ArchiveRun {
-    /// The archive folder.
-    pub root: PathBuf,
-    /// The run.
-    pub run_id: RunId,
-}
-
-impl ArchiveRun {
-    /// The archive run that `run_dir` names, if its parent folder is an
-    /// archive, `run_dir` itself is not a run folder on disk and its name is
-    /// a valid run id.
-    pub fn of(run_dir: &Path) -> Option<ArchiveRun> {
-        let root = run_dir.parent()?;
-        if run_dir.join(crate::record::RUN_TOML).is_file() || !is_archive(root) {
-            return None;
-        }
-        let run_id = run_dir.file_name()?.to_str()?.parse().ok()?;
-        Some(ArchiveRun { root: root.to_owned(), run_id })
-    }
-    /// The partition file of `stream`.
-    pub fn part(&self, stream: &str) -> PathBuf {
-        part_path(&self.root, stream, &self.run_id)
-    }
-}
 
 /// The runs of an archive as the reduction's run "folders" (`<archive>/<run_id>`),
 /// sorted by run_id; `None` if `dir` is not an archive.
@@ -89,7 +48,8 @@ pub fn run_dirs(dir: &Path) -> anyhow::Result<Option<Vec<PathBuf>>> {
     if !is_archive(dir) {
         return Ok(None);
     }
-    let mut ids: Vec<RunId> = read::read_runs(dir)?.into_iter().map(|m| m.run_id).collect();
+    let mut ids: Vec<RunId> =
+        crate::record::read::parquet::read_runs(dir)?.into_iter().map(|m| m.run_id).collect();
     ids.sort();
     if ids.is_empty() {
         anyhow::bail!("{}: holds no runs", dir.join(RUNS_PARQUET).display());

@@ -191,7 +191,7 @@ pub fn reduce_run(
     let (mut range, mut range_from) = (tunnel.range6(), None);
     let (meta, lc, tn, events) = bins::read_run(
         run_dir,
-        bin_s,
+        &bins::ReadOptions::binned(bin_s),
         |meta| {
             (range, range_from) = loadcell_range(meta, run_dir, tunnel);
             SampleLimits::for_run(range, tunnel)

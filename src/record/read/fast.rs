@@ -1,18 +1,26 @@
-//! The fast path of the parallel load-cell reader: plain lines, plain decimals.
+//! The fast path of the parallel load-cell reader: well-formed lines parsed
+//! in one forward pass.
 //!
-//! What the recorder writes (fixed decimals, no quotes, no whitespace, one
-//! `\n` per line) is read here without the csv crate, in one forward pass
-//! per chunk: each field is converted where it starts (digits eight at a
-//! time), only the needed fields are converted, each decimal exactly
-//! ([`fixed_prefix`]). Anything else makes a chunk decline (`None`), and the
-//! exact reader of [`super::parallel`] reads it instead, so the fast path
-//! only ever changes how fast a file is read, never what is read from it.
+//! A well-formed file (no quotes in its data rows, no whitespace around
+//! fields, every line with the header's field count, numbers in plain or
+//! exponent notation, `\n` or `\r\n` line ends) is read here without the
+//! csv crate, in one forward pass per chunk: each field is converted where
+//! it starts, only the needed fields are converted. A plain decimal of up
+//! to 19 digits whose digits fit a double's mantissa (what the recorder and
+//! most tools write) is converted exactly by [`fixed_prefix`], digits eight
+//! at a time; anything else that is a number (an exponent, `1.5e-05`; 17
+//! significant digits; more than 19 digits) by `fast_float2`, the very
+//! parser the exact reader calls on the same bytes, so the bits are the
+//! same by construction ([`number_prefix`]). Anything else makes a chunk
+//! decline (`None`), and the exact reader (the csv crate, in `parallel`)
+//! reads it instead, so the fast path only ever changes how fast a file is
+//! read, never what is read from it.
 
 use std::path::Path;
 
 use super::ReadWarning;
+use super::chunk::{AcceptFt, Chunk, MAX_REJECTED_KEPT, TimedFt};
 use super::loadcell::{LoadcellColumns, LoadcellReader};
-use super::parallel::{AcceptFt, Chunk, MAX_REJECTED_KEPT, TimedFt};
 
 /// Most fields a line may have for the fast path.
 pub(super) const FAST_MAX_FIELDS: usize = 32;
@@ -23,23 +31,26 @@ const POW10: [f64; 23] = [
     1e19, 1e20, 1e21, 1e22,
 ];
 
-/// A plain fixed-decimal field (`-12.3456`, `7`, `0.5`) as the double
-/// nearest its value, or `None` for anything else (whitespace, exponent,
-/// `inf`, a leading or trailing `.`, more than 19 digits, an empty field).
+/// A plain decimal field (`-12.3456`, `7`, `+0.5`, `1.5e-05`) as the
+/// double nearest its value, or `None` for anything else (whitespace,
+/// `inf`, a leading or trailing `.`, more than 19 digits, digits beyond
+/// 2^53, a power of ten beyond 10^±22, an empty field).
 ///
-/// The digits are read as an integer m < 2^53 and divided by 10^k (k <= 22):
-/// both are exact doubles, and IEEE division rounds the exact quotient
-/// correctly, so the result is the correctly rounded value of the decimal,
-/// bit for bit what a full float parser (fast-float) gives.
+/// The digits are read as an integer m < 2^53 and multiplied or divided by
+/// 10^j (j <= 22, from the point and the exponent): both are exact doubles,
+/// and an IEEE multiplication or division rounds the exact result
+/// correctly, so the result is the correctly rounded value of the decimal
+/// (Clinger's fast path), bit for bit what a full float parser
+/// (fast-float) gives.
 #[cfg(test)]
 fn parse_fixed(field: &[u8]) -> Option<f64> {
     fixed_prefix(field, 0).and_then(|(x, end)| (end == field.len()).then_some(x))
 }
 
-/// The plain fixed decimal starting at `b[p]` (as [`parse_fixed`]) and the
+/// The plain decimal starting at `b[p]` (as [`parse_fixed`]) and the
 /// index of the first byte after it, or `None` if there is none there. The
 /// fast path reads a line with it in one pass: the byte after each field
-/// must be its `,` or `\n`.
+/// must be its `,` or line end.
 #[inline(always)]
 pub(super) fn fixed_prefix(b: &[u8], mut p: usize) -> Option<(f64, usize)> {
     let neg = b.get(p) == Some(&b'-');
@@ -69,7 +80,26 @@ pub(super) fn fixed_prefix(b: &[u8], mut p: usize) -> Option<(f64, usize)> {
     if int_digits + k > 19 || m >= 1 << 53 {
         return None;
     }
-    let x = m as f64 / POW10[k];
+    // The power of ten: -k from the point, plus the exponent if any.
+    let mut pow = -(k as i64);
+    if let Some(b'e' | b'E') = b.get(end) {
+        let mut q = end + 1;
+        let e_neg = b.get(q) == Some(&b'-');
+        if e_neg || b.get(q) == Some(&b'+') {
+            q += 1;
+        }
+        let (e, e_end) = digits_prefix(b, q, 0);
+        if e_end == q || e_end - q > 4 {
+            return None; // `1e`, or an exponent fast-float must judge
+        }
+        pow += if e_neg { -(e as i64) } else { e as i64 };
+        end = e_end;
+    }
+    let x = match pow {
+        0..=22 => m as f64 * POW10[pow as usize],
+        -22..=-1 => m as f64 / POW10[(-pow) as usize],
+        _ => return None,
+    };
     Some((if neg { -x } else { x }, end))
 }
 
@@ -116,11 +146,72 @@ fn digits_prefix(b: &[u8], mut p: usize, mut m: u64) -> (u64, usize) {
     (m, p)
 }
 
+/// The number starting at `b[p]` that the exact reader would read from
+/// the same bytes (`fast_float2::parse` of the field), and the index of the
+/// first byte after it; `None` for what is not a finite number there.
+///
+/// The common case, a plain decimal whose digits fit a double's mantissa,
+/// goes by [`fixed_prefix`] (exactly rounded, so the same bits as
+/// `fast_float2`); a field it declines or does not end at a field's end
+/// (an exponent follows, or too many digits) is handed to `fast_float2`
+/// itself. The caller checks that the byte after is the field's end, so
+/// the bytes parsed are the whole field, as the exact reader parses it.
+#[inline(always)]
+pub(super) fn number_prefix(b: &[u8], p: usize) -> Option<(f64, usize)> {
+    if let Some((x, end)) = fixed_prefix(b, p)
+        && matches!(b.get(end), Some(b',' | b'\n' | b'\r'))
+    {
+        return Some((x, end));
+    }
+    float_prefix(b, p)
+}
+
+/// The number at `b[p]` by `fast_float2` (exponents, long mantissas), if finite.
+#[inline(never)]
+fn float_prefix(b: &[u8], p: usize) -> Option<(f64, usize)> {
+    let (x, n) = fast_float2::parse_partial::<f64, _>(b.get(p..)?).ok()?;
+    (n > 0 && x.is_finite()).then_some((x, p + n))
+}
+
+/// Where the field ending at `b[p]` is followed: the next field's start,
+/// or after the last field of a line the next line's start (after `\n` or
+/// `\r\n`); `None` if `b[p]` is not the end a well-formed line has there.
+#[inline(always)]
+pub(super) fn after_field(b: &[u8], p: usize, last: bool) -> Option<usize> {
+    match (b.get(p), last) {
+        (Some(b','), false) | (Some(b'\n'), true) => Some(p + 1),
+        (Some(b'\r'), true) if b.get(p + 1) == Some(&b'\n') => Some(p + 2),
+        _ => None,
+    }
+}
+
+/// The end of a field the reader does not convert (the next `,`, `\r` or
+/// `\n`), or `None` if it holds a quote (the exact reader would unquote it,
+/// and a quoted field may hold a comma or a line end).
+#[inline(always)]
+pub(super) fn skip_field(b: &[u8], p: usize) -> Option<usize> {
+    let rest = b.get(p..)?;
+    let n = memchr::memchr3(b',', b'\n', b'\r', rest)?;
+    memchr::memchr(b'"', &rest[..n]).is_none().then_some(p + n)
+}
+
+/// Whether `line` (the header, up to and with its `\n`) is one CSV record
+/// the fast path can step over: its quotes pair up (so no quoted name holds
+/// the line end) and a `\r`, if any, is the one of a `\r\n` end (the csv
+/// crate ends a record at a lone `\r`). A UTF-8 BOM before it is fine.
+pub(super) fn header_is_one_line(line: &[u8]) -> bool {
+    let body = line.strip_suffix(b"\n").unwrap_or(line);
+    let body = body.strip_suffix(b"\r").unwrap_or(body);
+    memchr::memchr_iter(b'"', body).count().is_multiple_of(2) && memchr::memchr2(b'\r', b'\n', body).is_none()
+}
+
 /// 10^n, n = 0..=8, as integers.
 const POW10_U64: [u64; 9] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
 
-/// The plain whole number (digits only, at most 19) starting at `b[p]`, and the index after it.
+/// The plain whole number (digits only, at most 19, a leading `+` allowed
+/// as Rust's integer parser allows it) starting at `b[p]`, and the index after it.
 pub(super) fn whole_prefix(b: &[u8], p: usize) -> Option<(u64, usize)> {
+    let p = if b.get(p) == Some(&b'+') { p + 1 } else { p };
     let (m, end) = digits_prefix(b, p, 0);
     (end > p && end - p <= 19).then_some((m, end))
 }
@@ -180,9 +271,6 @@ impl FastColumns {
         }
         let role = role.get(..self.fields)?;
         let last_col = self.fields.checked_sub(1)?;
-        // The byte that must end each field: `,`, the last `\n`.
-        let mut term = [b','; FAST_MAX_FIELDS];
-        term[last_col] = b'\n';
         samples.clear();
         samples.reserve(bytes.len() / 60);
         let (mut rejected, mut rejected_first) = (0u64, Vec::new());
@@ -194,10 +282,10 @@ impl FastColumns {
         while p < bytes.len() {
             line += 1;
             let (mut t, mut seq, mut ft) = (0.0, 0u64, [0.0; 6]);
-            for (r, &term) in role.iter().zip(&term) {
+            for (c, r) in role.iter().enumerate() {
                 p = match *r {
                     Role::Time => {
-                        let (x, end) = fixed_prefix(bytes, p)?;
+                        let (x, end) = number_prefix(bytes, p)?;
                         t = x;
                         end
                     }
@@ -207,20 +295,17 @@ impl FastColumns {
                         end
                     }
                     Role::Ft(i) => {
-                        let (x, end) = fixed_prefix(bytes, p)?;
+                        let (x, end) = number_prefix(bytes, p)?;
                         ft[i] = x * self.cols.scale[i];
                         end
                     }
-                    Role::Status if bytes.get(p) == Some(&term) => p,
+                    Role::Status if matches!(bytes.get(p), Some(b',' | b'\n' | b'\r')) => p,
                     Role::Status => whole_prefix(bytes, p).filter(|&(x, _)| x <= u64::from(u32::MAX))?.1,
-                    Role::Gauge => fixed_prefix(bytes, p)?.1,
-                    Role::Skip => p + memchr::memchr2(b',', b'\n', bytes.get(p..)?)?,
+                    Role::Gauge => number_prefix(bytes, p)?.1,
+                    Role::Skip => skip_field(bytes, p)?,
                 };
-                // A blank line, a field count the exact reader reports, whitespace, CR, ...
-                if bytes.get(p) != Some(&term) {
-                    return None;
-                }
-                p += 1;
+                // A blank line, a field count the exact reader reports, whitespace, a lone CR, ...
+                p = after_field(bytes, p, c == last_col)?;
             }
             if t < last_t {
                 return None;
@@ -263,7 +348,7 @@ mod tests {
     fn fixed_decimals_parse_bit_for_bit_like_a_full_float_parser() {
         // The writer's formats ({:.6} times, {:.4}/{:.5}/{:.7} forces and
         // torques, f32 gauge volts) over values from the simulator's range.
-        let mut rng = crate::sim::rng::Rng::new(7);
+        let mut rng = crate::record::read::testfile::Uniform::new(7);
         let mut n = 0;
         for k in 0..200_000u32 {
             let x = (rng.uniform() - 0.5) * 10f64.powi((k % 9) as i32 - 3);
@@ -284,21 +369,49 @@ mod tests {
         }
         assert!(n > 500_000, "the fast path took only {n} fields");
         // Exact edge cases: the largest mantissa, 22 decimals, negative zero.
-        for text in ["9007199254740991", "0.0000000000000001", "-0.000", "123456789.0123456", "+1.5"] {
+        for text in [
+            "9007199254740991",
+            "0.0000000000000001",
+            "-0.000",
+            "123456789.0123456",
+            "+1.5",
+            "1.5e-05",
+            "-2E+3",
+            "7e0",
+            "1e22",
+            "9.007199254740991e-7",
+            "-0e-5",
+        ] {
             let want: f64 = fast_float2::parse(text.as_bytes()).unwrap();
             assert_eq!(parse_fixed(text.as_bytes()).map(f64::to_bits), Some(want.to_bits()), "{text}");
         }
         // What it declines (the exact reader then decides): never a wrong value.
-        for text in
-            ["", "-", ".5", "5.", "1e3", " 1", "1 ", "inf", "NaN", "1.2.3", "--1", "9007199254740993", "0x10"]
-        {
+        for text in [
+            "",
+            "-",
+            ".5",
+            "5.",
+            "1e",
+            "1e+",
+            " 1",
+            "1 ",
+            "inf",
+            "NaN",
+            "1.2.3",
+            "--1",
+            "9007199254740993",
+            "0x10",
+            "1e23",
+            "1.5e-30",
+            "1e00001",
+        ] {
             assert_eq!(parse_fixed(text.as_bytes()), None, "{text:?}");
         }
     }
 
     #[test]
     fn digit_runs_of_every_length_end_at_the_first_non_digit() {
-        let mut rng = crate::sim::rng::Rng::new(11);
+        let mut rng = crate::record::read::testfile::Uniform::new(11);
         for len in 0..=24usize {
             for stop in [b',', b'\n', b'.', b'-', b'/', b':', b'x', b' ', 0x00, 0x7f, 0xb9, 0xff] {
                 for tail in [&b""[..], b"9", b"12345678901"] {
@@ -358,6 +471,57 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        /// Decimals with an exponent, `1.5e-05` as pandas writes or
+        /// `1.234e2`: where the fast path takes one, the bits are those of
+        /// the full parser the exact reader uses.
+        #[test]
+        fn exponents_are_bit_identical_to_fast_float(
+            neg in proptest::prelude::any::<bool>(),
+            digits in proptest::collection::vec(0u8..10, 1..19),
+            point in 0usize..18,
+            e in -40i32..40,
+            big_e in proptest::prelude::any::<bool>(),
+        ) {
+            let mut text: String = digits.iter().map(|d| char::from(b'0' + d)).collect();
+            if point > 0 && point < digits.len() {
+                text.insert(point, '.');
+            }
+            let text = format!("{}{text}{}{e:+03}", if neg { "-" } else { "" }, if big_e { 'E' } else { 'e' });
+            let want: f64 = fast_float2::parse(text.as_bytes()).unwrap();
+            if let Some(got) = parse_fixed(text.as_bytes()) {
+                proptest::prop_assert_eq!(got.to_bits(), want.to_bits(), "{}", text);
+            }
+            let line = format!("{text},7\n");
+            let (got, end) = number_prefix(line.as_bytes(), 0).unwrap();
+            proptest::prop_assert_eq!((got.to_bits(), end), (want.to_bits(), text.len()));
+        }
+    }
+
+    #[test]
+    fn well_formed_variants_are_read_by_the_fast_path() {
+        let cols = FastColumns {
+            fields: 8,
+            cols: LoadcellColumns {
+                t: 0,
+                seq: 1,
+                ft: [2, 3, 4, 5, 6, 7],
+                scale: [1.0; 6],
+                status: None,
+                gauges: None,
+            },
+        };
+        let p = Path::new("loadcell.csv");
+        // CR LF and LF mixed, exponents, 17 significant digits, `+`, `-0`, integers.
+        let text = "0,+0,1.5e-05,-0,+2,3E2,0.12345678901234567,-1.7976931348623157e308\r\n\
+                    1e-3,1,1,2,3,4,5,6\n";
+        let c = cols.parse_chunk(text.as_bytes(), p, None, Vec::new()).unwrap();
+        assert_eq!((c.rows, c.newlines), (2, 2));
+        let want = [1.5e-05, -0.0, 2.0, 300.0, 0.12345678901234567, -1.7976931348623157e308];
+        assert_eq!(c.samples[0].1.map(f64::to_bits), want.map(f64::to_bits));
+        assert_eq!(c.samples[1].0, 1e-3);
+    }
+
     #[test]
     fn fast_chunks_decline_what_the_exact_reader_must_judge() {
         let cols = FastColumns {
@@ -383,12 +547,15 @@ mod tests {
             "0.0,0,1,2,3,4,5,6,7\n",                  // 9 fields
             "0.0,0,1,2,x,4,5,6\n",                    // not a number
             "0.0,0,1,2, 3,4,5,6\n",                   // whitespace (the exact reader trims it)
-            "0.0,0,1,2,3e1,4,5,6\n",                  // exponent
             "0.1,0,1,2,3,4,5,6\n0.0,1,1,2,3,4,5,6\n", // t_s backwards
             "0.0,1,1,2,3,4,5,6\n0.1,1,1,2,3,4,5,6\n", // seq repeated
             "0.0,-1,1,2,3,4,5,6\n",                   // negative seq
             "0.0,0,\"1\",2,3,4,5,6\n",                // quoted
-            "0.0,0,1,2,3,4,5,6\r\n",                  // CR LF
+            "0.0,0,1,2,3,4,5,6\r",                    // a lone CR (the csv crate ends a record there)
+            "0.0,0,1,2,3\r,4,5,6\n",                  // a CR inside a line
+            "0.0,0,1,2,3,4,5,NaN\n",                  // not finite
+            "0.0,0,1,2,3,4,5,1e999\n",                // beyond a double
+            "0.0,0,1,2,3,4,5,1e\n",                   // an exponent without digits
         ] {
             assert!(cols.parse_chunk(bad.as_bytes(), p, None, vec![(9.0, [9.0; 6])]).is_none(), "{bad:?}");
         }

@@ -1,22 +1,25 @@
-//! The fast path of the tunnel reader: `tunnel.csv` in large blocks, plain
-//! lines of plain decimals parsed in one forward pass ([`super::fast`]'s
-//! field parsers), for the reduction.
+//! The fast path of the tunnel reader: `tunnel.csv` in large blocks,
+//! well-formed lines parsed in one forward pass ([`super::fast`]'s field
+//! parsers), for the reduction.
 //!
 //! A 1 kHz tunnel file has a tenth of the load cell's rows but more digits
 //! per row; read through the csv crate it was a sixth of a CSV reduction's
-//! instructions. As for the load cell, anything the fast path does not
-//! take (quotes, whitespace, exponents, `NaN`, CR LF, a blank line, a field
-//! count off, `t_s` backwards, `seq` not increasing, T at or below 0 K,
-//! ρ at or below 0) makes it decline, and the caller reads the file again
-//! with the exact [`TunnelReader`], which gives the same samples or the
-//! located error. So the fast path changes how fast a file is read, never
-//! what is read from it.
+//! instructions. As for the load cell, the fast path takes every
+//! well-formed file (a quoted header, a BOM, `\n` or `\r\n` line ends,
+//! plain or exponent notation) and declines the rest (quoted or
+//! whitespace-padded data fields, `NaN`, a blank line, a field count off,
+//! `t_s` backwards, `seq` not increasing, T at or below 0 K, ρ at or below
+//! 0); the caller then reads the file again with the exact
+//! [`TunnelReader`], which gives the same samples or the located error. So
+//! the fast path changes how fast a file is read, never what is read from it.
 
 use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 
-use super::fast::{FAST_MAX_FIELDS, fixed_prefix, whole_prefix};
+use super::fast::{
+    FAST_MAX_FIELDS, after_field, header_is_one_line, number_prefix, skip_field, whole_prefix,
+};
 use super::stream::whole_lines_len;
 use super::{ReadWarning, TunnelReader, TunnelSample};
 use crate::record::RecordError;
@@ -94,7 +97,7 @@ pub(crate) fn read_tunnel_fast(
         let mut start = 0;
         if !header_done {
             let h = memchr::memchr(b'\n', &buf).map_or(0, |i| i + 1);
-            if buf[..h].iter().any(|&c| c == b'"' || c == b'\r') {
+            if !header_is_one_line(&buf[..h]) {
                 return Ok(None);
             }
             (start, header_done) = (h, true);
@@ -131,16 +134,15 @@ impl Lines<'_> {
             self.line += 1;
             let (mut t, mut seq, mut q, mut temp, mut rho, mut v) = (0.0, 0u64, 0.0, 0.0, 0.0, None);
             for (c, r) in self.role.iter().enumerate() {
-                let term = if c == last_col { b'\n' } else { b',' };
                 p = match *r {
                     Role::Seq => {
                         let (x, end) = whole_prefix(bytes, p)?;
                         seq = x;
                         end
                     }
-                    Role::Skip => p + memchr::memchr2(b',', b'\n', bytes.get(p..)?)?,
+                    Role::Skip => skip_field(bytes, p)?,
                     value => {
-                        let (x, end) = fixed_prefix(bytes, p)?;
+                        let (x, end) = number_prefix(bytes, p)?;
                         match value {
                             Role::Time => t = x,
                             Role::Q => q = x,
@@ -151,10 +153,7 @@ impl Lines<'_> {
                         end
                     }
                 };
-                if bytes.get(p) != Some(&term) {
-                    return None;
-                }
-                p += 1;
+                p = after_field(bytes, p, c == last_col)?;
             }
             if t < self.last_t {
                 return None;
@@ -222,7 +221,7 @@ mod tests {
         // The recorder's layout, long enough for several blocks, with a gap,
         // a repeated time and a partial last line.
         let mut good = String::from("t_s,seq,q_psf,q_pa,t_f,t_c,rho_kgm3,v_ms\n");
-        let mut rng = crate::sim::rng::Rng::new(3);
+        let mut rng = crate::record::read::testfile::Uniform::new(3);
         let mut seq = 0u64;
         while good.len() < 3 * BLOCK_BYTES {
             let t = seq as f64 * 1e-3;
@@ -248,13 +247,23 @@ mod tests {
         let want = exact(&p).unwrap();
         assert_eq!(fast(&p).unwrap(), Some(want));
 
+        // Well-formed variants it reads: a BOM and a quoted header, CR LF,
+        // exponents, 17 significant digits.
+        std::fs::write(
+            &p,
+            "\u{feff}\"t_s\",\"seq\",\"q_pa\",\"t_c\",\"rho_kgm3\"\r\n0,0,1e1,2,1.2\r\n1.5e-3,+1,12.345678901234567,20,1.1999999999999999\r\n",
+        )
+        .unwrap();
+        let want = exact(&p).unwrap();
+        assert_eq!(want.0.len(), 2);
+        assert_eq!(fast(&p).unwrap(), Some(want));
+
         // What it declines: the exact reader then gives the samples or the error.
         let head = "t_s,seq,q_pa,t_c,rho_kgm3\n";
         for body in [
             "0,0,1, 2,1.2\n",               // whitespace
-            "0,0,1e1,2,1.2\n",              // exponent
             "0,0,NaN,2,1.2\n",              // not a number
-            "0,0,1,2,1.2\r\n",              // CR LF
+            "0,0,1,2,1.2\r0,1,1,2,1.2\n",   // a lone CR
             "0,0,1,2,1.2\n\n",              // blank line
             "0,0,1,2\n",                    // a field missing
             "0,0,1,2,1.2,3\n",              // a field too many

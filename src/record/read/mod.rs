@@ -17,28 +17,33 @@
 //!   located field errors, order checks);
 //! - `loadcell`, `tunnel`, `events`: one reader per file of a run
 //!   ([`LoadcellReader`], [`TunnelReader`], [`read_events`]);
-//! - `parallel` and `fast`: the load-cell file read in parallel chunks,
-//!   plain lines on a fast path, for the reduction;
-//! - `fast_tunnel`: the same fast path for `tunnel.csv`, read in blocks.
+//! - `run`: the one entry point that reads a whole run, from CSV (exact
+//!   or fast) or from a Parquet archive, into the bins of `bins`;
+//! - `parallel`, `fast` and `fast_tunnel`: the fast CSV path, private to
+//!   `run` (the load-cell file in parallel chunks, the tunnel file in
+//!   blocks, plain lines parsed in one pass), with the types they share in
+//!   `chunk`, so that nothing imports in a circle;
+//! - `parquet`: an archive's layout and its streams read back.
+//!
+//! The arrows inside point one way: `run` → `parallel` → `fast` →
+//! `chunk`; `run` → `fast_tunnel` → `fast`; all → `stream`, `bins`.
 
+pub(crate) mod bins;
+mod chunk;
 mod events;
 mod fast;
 mod fast_tunnel;
 mod loadcell;
 mod parallel;
+pub(crate) mod parquet;
+pub(crate) mod run;
 mod stream;
 mod tunnel;
 
 use std::path::PathBuf;
 
 pub use events::{EventRow, read_events};
-pub(crate) use fast_tunnel::read_tunnel_fast;
 pub use loadcell::{LoadcellReader, LoadcellSample};
-#[cfg_attr(not(test), allow(unused_imports))]
-pub(crate) use parallel::read_loadcell_parallel;
-pub(crate) use parallel::{
-    AcceptFt, MAX_REJECTED_KEPT, PARALLEL_CHUNK_BYTES, read_loadcell_parallel_checked,
-};
 pub(crate) use stream::whole_lines_len;
 pub use tunnel::{TunnelReader, TunnelSample};
 
@@ -99,5 +104,20 @@ pub(crate) mod testfile {
         let p = dir.path().join("loadcell.csv");
         std::fs::File::create(&p).unwrap().write_all(text.as_bytes()).unwrap();
         (dir, p)
+    }
+
+    /// Seeded uniform numbers for the readers' tests (the record layer
+    /// does not reach up to the simulator's generator for them).
+    pub(crate) struct Uniform(rand_chacha::ChaCha8Rng);
+
+    impl Uniform {
+        /// A generator with this seed.
+        pub(crate) fn new(seed: u64) -> Uniform {
+            Uniform(rand::SeedableRng::seed_from_u64(seed))
+        }
+        /// Uniform in [0, 1).
+        pub(crate) fn uniform(&mut self) -> f64 {
+            rand::RngExt::random(&mut self.0)
+        }
     }
 }

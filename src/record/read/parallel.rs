@@ -14,7 +14,8 @@ use std::os::unix::fs::FileExt;
 use std::path::Path;
 
 use super::ReadWarning;
-use super::fast::FastColumns;
+use super::chunk::{AcceptFt, Chunk, MAX_REJECTED_KEPT, TimedFt};
+use super::fast::{FastColumns, header_is_one_line};
 use super::loadcell::LoadcellReader;
 use super::stream::whole_lines_len;
 use crate::record::RecordError;
@@ -33,17 +34,9 @@ pub(crate) struct LoadcellSummary {
     pub rejected: u64,
     /// The first [`MAX_REJECTED_KEPT`] of them: (line, t_s, ft), in file order.
     pub rejected_first: Vec<(u64, f64, [f64; 6])>,
+    /// Chunks the fast path declined and the exact reader read instead.
+    pub exact_chunks: u64,
 }
-
-/// A test of one sample's loads: false rejects it.
-pub(crate) type AcceptFt<'a> = dyn Fn(&[f64; 6]) -> bool + Sync + 'a;
-
-/// How many rejected samples a read keeps to name in its warning (the
-/// rest are only counted, so memory stays bounded whatever the file holds).
-pub(crate) const MAX_REJECTED_KEPT: usize = 16;
-
-/// One load-cell sample as binning needs it: `t_s` and Fx..Tz (N, N·m).
-pub(crate) type TimedFt = (f64, [f64; 6]);
 
 /// Default chunk for [`read_loadcell_parallel`], bytes.
 pub(crate) const PARALLEL_CHUNK_BYTES: u64 = 8 << 20;
@@ -60,9 +53,10 @@ pub(crate) const PARALLEL_CHUNK_BYTES: u64 = 8 << 20;
 /// at once (their text while parsing, then their samples, ~56 bytes a row).
 ///
 /// `Ok(None)` means "read it sequentially instead": the file is too small
-/// to split, has a quote or a carriage return anywhere (a quoted field may
-/// hold a newline; `\r` line ends count lines differently), a line longer
-/// than 64 KiB, or anything wrong at all. Errors are then reported by the
+/// to split, its header is not one line ([`header_is_one_line`]), a chunk
+/// the fast path declines holds a quote or a carriage return (a quoted
+/// field may hold a newline; the csv crate ends a record at a lone `\r`),
+/// a line is longer than 64 KiB, or anything is wrong at all. Errors are then reported by the
 /// sequential [`LoadcellReader`], exactly as before, at their exact line.
 /// The caller must discard what `sink` was given before `Ok(None)`.
 #[cfg_attr(not(test), allow(dead_code))]
@@ -98,6 +92,7 @@ pub(crate) fn read_loadcell_parallel_checked(
     // per chunk costs the kernel a page fault per 4 KiB, a fifth of the time.
     let text_pool: std::sync::Mutex<Vec<Vec<u8>>> = Default::default();
     let sample_pool: std::sync::Mutex<Vec<Vec<TimedFt>>> = Default::default();
+    let exact_chunks = std::sync::atomic::AtomicU64::new(0);
     let parse = |a: u64, b: u64| -> Option<Chunk> {
         // Read into capacity, uninitialised or reused (no zeroing pass).
         let mut bytes = text_pool.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
@@ -109,9 +104,9 @@ pub(crate) fn read_loadcell_parallel_checked(
         if bytes.len() as u64 != b - a {
             return None;
         }
-        // The fast path takes plain lines of plain decimals; anything else
-        // (whitespace, exponents, quotes, CR, blank lines, an error) goes
-        // to the exact reader below, which gives the same samples or declines.
+        // The fast path takes well-formed lines; anything else (whitespace,
+        // quotes, `NaN`, blank lines, an error) goes to the exact reader
+        // below, which gives the same samples or declines.
         let samples = sample_pool.lock().ok().and_then(|mut v| v.pop()).unwrap_or_default();
         if let Some(c) = fast.as_ref().and_then(|f| f.parse_chunk(&bytes, path, accept, samples)) {
             if let Ok(mut pool) = text_pool.lock() {
@@ -119,6 +114,7 @@ pub(crate) fn read_loadcell_parallel_checked(
             }
             return Some(c);
         }
+        exact_chunks.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         parse_exact(&proto, bytes, accept)
     };
 
@@ -135,14 +131,16 @@ pub(crate) fn read_loadcell_parallel_checked(
             }
         }
     }
-    Ok(Some(stitch.finish()))
+    let mut summary = stitch.finish();
+    summary.exact_chunks = exact_chunks.into_inner();
+    Ok(Some(summary))
 }
 
 /// Where the chunks of a parallel read start: the first data line, then the
 /// first line start at or after each multiple of `chunk_bytes`, then the end
 /// of the last whole line. `None` (read sequentially) for a file under two
-/// chunks, a header that is not the whole first line or holds a quote or a
-/// CR, or a line longer than the probe.
+/// chunks, a header that is not the whole first line or not one record
+/// ([`header_is_one_line`]), or a line longer than the probe.
 fn chunk_bounds(file: &File, path: &Path, chunk_bytes: u64) -> Result<Option<Vec<u64>>, RecordError> {
     let len = file.metadata().map_err(|e| RecordError::io(path, e))?.len();
     let chunk_bytes = chunk_bytes.max(1);
@@ -163,7 +161,7 @@ fn chunk_bounds(file: &File, path: &Path, chunk_bytes: u64) -> Result<Option<Vec
     };
     // The header must be the whole first line (no blank line before it).
     let Some(data_start) = next_line_start(0, &mut probe)? else { return Ok(None) };
-    if data_start == 1 || memchr::memchr2(b'"', b'\r', &probe[..data_start as usize]).is_some() {
+    if data_start == 1 || !header_is_one_line(&probe[..data_start as usize]) {
         return Ok(None);
     }
     // Line boundaries: data_start, then the first line start at or after each multiple of chunk_bytes.
@@ -290,21 +288,9 @@ impl<'p> Stitch<'p> {
             warnings: self.warnings,
             rejected: self.rejected,
             rejected_first: self.rejected_first,
+            exact_chunks: 0,
         }
     }
-}
-
-/// One chunk of [`read_loadcell_parallel`], parsed.
-pub(super) struct Chunk {
-    pub(super) samples: Vec<TimedFt>,
-    pub(super) newlines: u64,
-    pub(super) first: Option<(u64, f64, u64)>, // (line in chunk, t_s, seq)
-    pub(super) last: Option<(f64, u64)>,
-    pub(super) rows: u64,
-    pub(super) warnings: Vec<ReadWarning>,
-    /// Samples the caller's `accept` refused (non-physical), and the first few: (line in chunk, t_s, ft).
-    pub(super) rejected: u64,
-    pub(super) rejected_first: Vec<(u64, f64, [f64; 6])>,
 }
 
 #[cfg(test)]
@@ -364,7 +350,6 @@ mod tests {
             (format!("{HEAD}{body}"), 1 << 20), // small: one chunk
             (format!("\n{HEAD}{body}"), 100),   // blank line before the header
             (format!("{HEAD}{}", body.replacen("5.0,5,1", "5.0,5,\"1\"", 1)), 100), // a quoted field
-            (format!("{HEAD}{}", body.replace('\n', "\r\n")), 100), // CR LF
             (format!("{HEAD}{}", body.replacen("150.0", "15.0", 1)), 100), // an error
         ];
         for (text, chunk) in cases {
@@ -372,5 +357,9 @@ mod tests {
             let r = read_loadcell_parallel(&p, chunk, &mut |_, _| {}).unwrap();
             assert!(r.is_none(), "{:?}", &text[..20]);
         }
+        // A header whose quoted name holds the line end is not one line.
+        let text = format!("\"t_s\n\",seq,fx_lbf,fy_lbf,fz_lbf,tx_lbfin,ty_lbfin,tz_lbfin\n{body}");
+        let (_d, p) = file(&text);
+        assert!(read_loadcell_parallel(&p, 100, &mut |_, _| {}).unwrap().is_none());
     }
 }

@@ -61,6 +61,21 @@ pub(crate) fn whole_lines_len(file: &mut File) -> std::io::Result<u64> {
     Ok(0)
 }
 
+/// The csv reader every stream uses: records end at `\n`, so that a
+/// record's line is the count of `\n` before it whether lines end in `\n`
+/// or `\r\n` (with the csv crate's default, which also ends a record at a
+/// lone `\r`, every line after a `\r\n` was counted one short). The `\r`
+/// of a `\r\n` is left at the end of a line's last field, where the
+/// trimming of every field ([`CsvStream::field`]) and of the header's names
+/// removes it; a line holding only `\r` is a blank line ([`CsvStream::advance`]).
+/// A file with lone `\r` line ends and no `\n` was never read: it is one
+/// partial line ([`whole_lines_len`]).
+fn builder() -> csv::ReaderBuilder {
+    let mut b = csv::ReaderBuilder::new();
+    b.terminator(csv::Terminator::Any(b'\n')).buffer_capacity(1 << 17);
+    b
+}
+
 impl CsvStream {
     pub(super) fn open(path: &Path) -> Result<CsvStream, RecordError> {
         crate::record::check_regular_file(path)?;
@@ -71,9 +86,8 @@ impl CsvStream {
         if whole < len {
             warnings.push(ReadWarning::PartialLastLine { path: path.to_owned(), bytes: len - whole });
         }
-        let mut rdr = csv::ReaderBuilder::new()
+        let mut rdr = builder()
             .has_headers(true)
-            .buffer_capacity(1 << 17)
             .from_reader(Box::new(file.take(whole)) as Box<dyn Read + Send + Sync>);
         let headers = rdr
             .headers()
@@ -120,10 +134,9 @@ impl CsvStream {
     /// file (no header row): the same columns, with line numbers counted
     /// from 1 at the first byte.
     pub(super) fn chunk(&self, bytes: Vec<u8>) -> CsvStream {
-        let rdr = csv::ReaderBuilder::new()
+        let rdr = builder()
             .has_headers(false)
             .flexible(true)
-            .buffer_capacity(1 << 17)
             .from_reader(Box::new(std::io::Cursor::new(bytes)) as Box<dyn Read + Send + Sync>);
         CsvStream {
             path: self.path.clone(),
@@ -156,9 +169,13 @@ impl CsvStream {
         })
     }
 
-    /// Read the next row; false at the end.
+    /// Read the next row; false at the end. A blank line is skipped,
+    /// whichever its line end.
     pub(super) fn advance(&mut self) -> Result<bool, RecordError> {
-        let more = self.rdr.read_byte_record(&mut self.rec).map_err(|e| csv_err(&self.path, e))?;
+        let mut more = self.rdr.read_byte_record(&mut self.rec).map_err(|e| csv_err(&self.path, e))?;
+        while more && self.rec.len() == 1 && self.rec[0] == *b"\r" {
+            more = self.rdr.read_byte_record(&mut self.rec).map_err(|e| csv_err(&self.path, e))?;
+        }
         if more {
             self.line = self.rec.position().map_or(self.line + 1, |p| p.line());
             if self.rec.len() != self.headers.len() {

@@ -1,6 +1,9 @@
-//! Reading an archive back: the run table and each run's streams, with the
-//! checks and unit conversions of the CSV readers ([`crate::record::read`]),
-//! so that a run reduces to the same bins, bit for bit, from either.
+//! Reading a Parquet archive of a campaign (docs/archive.md): its layout
+//! (where each run's streams are), the run table and each run's streams,
+//! with the checks and unit conversions of the CSV readers, so that a run
+//! reduces to the same bins, bit for bit, from either. Writing an archive
+//! is the export's (`crate::archive`); reading one is the record layer's,
+//! like reading the CSV it was exported from.
 //!
 //! Only the columns the reduction needs are decoded. A file that is not
 //! Parquet (truncated, overwritten, a footer that does not parse) is an
@@ -24,9 +27,53 @@ use arrow_schema::DataType;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 
-use super::{ArchiveRun, RUNS_PARQUET};
-use crate::record::{EventRow, ReadWarning, RecordError, RunMeta, TunnelSample};
+use crate::record::{EventRow, ReadWarning, RecordError, RunId, RunMeta, TunnelSample};
 use crate::units;
+
+/// The run table of an archive.
+pub const RUNS_PARQUET: &str = "runs.parquet";
+/// The streams of an archive, each a folder of `run_id=<id>` partitions.
+pub const STREAMS: [&str; 3] = ["loadcell", "tunnel", "events"];
+/// The one file of each partition.
+pub const PART: &str = "part-0.parquet";
+
+/// Whether `dir` is an archive (it holds a `runs.parquet`).
+pub fn is_archive(dir: &Path) -> bool {
+    dir.join(RUNS_PARQUET).is_file()
+}
+
+/// The partition file of `stream` for run `run_id` in archive `root`.
+pub fn part_path(root: &Path, stream: &str, run_id: &RunId) -> PathBuf {
+    root.join(stream).join(format!("run_id={run_id}")).join(PART)
+}
+
+/// A run of an archive, named the way the reduction names run folders:
+/// `<archive>/<run_id>` (a path that need not exist on disk).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArchiveRun {
+    /// The archive folder.
+    pub root: PathBuf,
+    /// The run.
+    pub run_id: RunId,
+}
+
+impl ArchiveRun {
+    /// The archive run that `run_dir` names, if its parent folder is an
+    /// archive, `run_dir` itself is not a run folder on disk and its name is
+    /// a valid run id.
+    pub fn of(run_dir: &Path) -> Option<ArchiveRun> {
+        let root = run_dir.parent()?;
+        if run_dir.join(crate::record::RUN_TOML).is_file() || !is_archive(root) {
+            return None;
+        }
+        let run_id = run_dir.file_name()?.to_str()?.parse().ok()?;
+        Some(ArchiveRun { root: root.to_owned(), run_id })
+    }
+    /// The partition file of `stream`.
+    pub fn part(&self, stream: &str) -> PathBuf {
+        part_path(&self.root, stream, &self.run_id)
+    }
+}
 
 /// Rows per decoded batch.
 const BATCH_ROWS: usize = 8_192;
