@@ -7,12 +7,13 @@
 //! (a property test inside `record::read::run`); this checks the whole
 //! reduction end to end.
 
-mod common;
-#[path = "common/styles.rs"]
+#[path = "it/support/styles.rs"]
 mod styles;
+#[path = "it/support/mod.rs"]
+mod support;
 
-use common::{RunSpec, SPHERE, campaign_dir, write_run};
 use styles::{STYLES, restyle};
+use support::{RunSpec, SPHERE, campaign_dir, write_run};
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{CampaignResult, ReduceOptions, reduce_campaign};
 

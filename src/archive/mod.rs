@@ -28,45 +28,14 @@
 
 mod export;
 
-use std::path::{Path, PathBuf};
-
 pub use export::{ExportOptions, ExportSummary, export_campaign, export_run};
 // The layout is read by the record layer (reading a run from an archive);
 // the export writes it.
-pub use crate::record::read::parquet::{ArchiveRun, PART, RUNS_PARQUET, STREAMS, is_archive, part_path};
-
-use crate::record::RunId;
+pub use crate::record::read::parquet::{
+    ArchiveRun, PART, RUNS_PARQUET, STREAMS, input_files, is_archive, part_path, run_dirs,
+};
 
 /// Key of the file metadata naming the layout.
 pub const FORMAT_KEY: &str = "wtdaq.format";
 /// The layout's version.
 pub const FORMAT: &str = "wtdaq-archive/1";
-
-/// The runs of an archive as the reduction's run "folders" (`<archive>/<run_id>`),
-/// sorted by run_id; `None` if `dir` is not an archive.
-pub fn run_dirs(dir: &Path) -> anyhow::Result<Option<Vec<PathBuf>>> {
-    if !is_archive(dir) {
-        return Ok(None);
-    }
-    let mut ids: Vec<RunId> =
-        crate::record::read::parquet::read_runs(dir)?.into_iter().map(|m| m.run_id).collect();
-    ids.sort();
-    if ids.is_empty() {
-        anyhow::bail!("{}: holds no runs", dir.join(RUNS_PARQUET).display());
-    }
-    Ok(Some(ids.into_iter().map(|id| dir.join(id)).collect()))
-}
-
-/// Every file of an archive that results depend on, for provenance.
-pub fn input_files(dir: &Path, run_ids: &[&RunId]) -> Vec<PathBuf> {
-    let mut files = vec![dir.join(RUNS_PARQUET)];
-    for id in run_ids {
-        for s in STREAMS {
-            let p = part_path(dir, s, id);
-            if p.is_file() {
-                files.push(p);
-            }
-        }
-    }
-    files
-}

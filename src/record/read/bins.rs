@@ -462,7 +462,7 @@ mod tests {
         // Quantised loads with both zeros (the simulator writes -0.0000 and
         // 0.0000), a gap of empty bins, runs of one sample per bin and of
         // many, and batches that cut bins anywhere, with a factor to SI.
-        let mut rng = crate::record::read::testfile::Uniform::new(5);
+        let mut rng = crate::rng::Rng::new(5);
         let (mut t, mut cols) = (Vec::new(), [(); 6].map(|_| Vec::new()));
         let mut ts = 0.0;
         for k in 0..20_000 {

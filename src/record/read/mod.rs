@@ -105,19 +105,4 @@ pub(crate) mod testfile {
         std::fs::File::create(&p).unwrap().write_all(text.as_bytes()).unwrap();
         (dir, p)
     }
-
-    /// Seeded uniform numbers for the readers' tests (the record layer
-    /// does not reach up to the simulator's generator for them).
-    pub(crate) struct Uniform(rand_chacha::ChaCha8Rng);
-
-    impl Uniform {
-        /// A generator with this seed.
-        pub(crate) fn new(seed: u64) -> Uniform {
-            Uniform(rand::SeedableRng::seed_from_u64(seed))
-        }
-        /// Uniform in [0, 1).
-        pub(crate) fn uniform(&mut self) -> f64 {
-            rand::RngExt::random(&mut self.0)
-        }
-    }
 }

@@ -47,6 +47,35 @@ pub fn part_path(root: &Path, stream: &str, run_id: &RunId) -> PathBuf {
     root.join(stream).join(format!("run_id={run_id}")).join(PART)
 }
 
+/// The runs of an archive as the reduction's run "folders" (`<archive>/<run_id>`),
+/// sorted by run_id; `None` if `dir` is not an archive. An archive of no
+/// runs is an error naming its run table.
+pub fn run_dirs(dir: &Path) -> Result<Option<Vec<PathBuf>>, RecordError> {
+    if !is_archive(dir) {
+        return Ok(None);
+    }
+    let mut ids: Vec<RunId> = read_runs(dir)?.into_iter().map(|m| m.run_id).collect();
+    ids.sort();
+    if ids.is_empty() {
+        return Err(archive_err(&dir.join(RUNS_PARQUET), "holds no runs"));
+    }
+    Ok(Some(ids.into_iter().map(|id| dir.join(id)).collect()))
+}
+
+/// Every file of an archive that results depend on, for provenance.
+pub fn input_files(dir: &Path, run_ids: &[&RunId]) -> Vec<PathBuf> {
+    let mut files = vec![dir.join(RUNS_PARQUET)];
+    for id in run_ids {
+        for s in STREAMS {
+            let p = part_path(dir, s, id);
+            if p.is_file() {
+                files.push(p);
+            }
+        }
+    }
+    files
+}
+
 /// A run of an archive, named the way the reduction names run folders:
 /// `<archive>/<run_id>` (a path that need not exist on disk).
 #[derive(Debug, Clone, PartialEq)]

@@ -620,7 +620,7 @@ mod tests {
             format_mode in 0u8..8,
             partial in proptest::prelude::any::<bool>(),
         ) {
-            let mut rng = crate::record::read::testfile::Uniform::new(seed);
+            let mut rng = crate::rng::Rng::new(seed);
             // How each value is written: one format for the whole file, or (mode 7) any per value.
             let picks: Vec<u8> = (0..rows * 8).map(|_| (rng.uniform() * 7.0) as u8).collect();
             // (`t_s` never as a rounded integer, which would step it backwards.)
