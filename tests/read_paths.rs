@@ -1,7 +1,7 @@
 //! One reading path, every well-formed CSV: a campaign recorded by the
 //! synthesiser, rewritten the ways other tools write CSV (a quoted header,
-//! CR LF line ends, a UTF-8 BOM, pandas' shortest round trip in SI units
-//! with `1.5e-05`), reduces to the same points, bit for bit, with the same
+//! CR LF line ends, a UTF-8 BOM, pandas' shortest round trip in SI units,
+//! up to 17 significant digits), reduces to the same points, bit for bit, with the same
 //! warnings, as the recorder's own files; and so does its Parquet export.
 //! The fast CSV path and the exact reader agree bit for bit on every style
 //! (a property test inside `record::read::run`); this checks the whole
@@ -82,7 +82,11 @@ fn every_csv_style_and_the_archive_reduce_to_the_recorders_bits() {
         assert_eq!(lc.windows(2).any(|w| w == b"\r\n"), style.crlf, "{}", style.name);
         assert_eq!(lc.contains(&b'"'), style.quoted_header, "{}", style.name);
         if style.repr_si {
-            assert!(lc.windows(2).any(|w| w == b"e-"), "no exponent in the {} style", style.name);
+            // SI values written in full: 16 and 17 significant digits (the
+            // exponents of `1.5e-05` are left to the property test: this
+            // campaign's loads are never that small).
+            let long = lc.split(|&c| c == b',' || c == b'\n').filter(|f| f.len() >= 18).count();
+            assert!(long > 1000, "only {long} long fields in the {} style", style.name);
         }
         let got = reduce_campaign(&styled, &ReduceOptions::default()).unwrap();
         assert!(outcome(&got) == want, "the {} style ({}) reduces to other bits", style.name, style.what);
