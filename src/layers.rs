@@ -30,9 +30,9 @@ const LAYERS: &[&[&str]] = &[
     // The run format: writing and reading runs, run discovery, file names.
     &["record"],
     // What produces runs or consumes them beside the reduction: test
-    // planning, the simulator, the importers (`lvm`, to become `import`),
+    // planning, the simulator, the importers (`import`),
     // the Parquet export.
-    &["plan", "sim", "lvm", "import", "archive"],
+    &["plan", "sim", "import", "archive"],
     &["reduce"],
     &["report"],
     // Acquisition and its live console.

@@ -43,7 +43,7 @@ use super::status::StreamStats;
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::plan::Schedule;
 use crate::record::{
-    CALIBRATION_COPY, EventKind, EventRow, LoadcellSample, RunKind, RunMeta, SCHEDULE_COPY, TunnelSample,
+    CALIBRATION_CAL, EventKind, EventRow, LoadcellSample, RunKind, RunMeta, SCHEDULE_COPY, TunnelSample,
 };
 use crate::reduce::live::{
     Binned, DEFAULT_BIN_S, LiveRun, LoadcellBin, PointResult, TareCurve, TunnelBin, bin_index, live_points,
@@ -79,7 +79,7 @@ pub(crate) fn keep_inputs(
     calibration: Option<&Path>,
     schedule: Option<&Path>,
 ) -> anyhow::Result<()> {
-    for (src, name) in [(calibration, CALIBRATION_COPY), (schedule, SCHEDULE_COPY)] {
+    for (src, name) in [(calibration, CALIBRATION_CAL), (schedule, SCHEDULE_COPY)] {
         let Some(src) = src else { continue };
         let dst = run_dir.join(name);
         let bytes = std::fs::read(src).map_err(|e| {
