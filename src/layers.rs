@@ -45,14 +45,7 @@ const FACADES: &[(&str, &str, &str)] = &[("acquire", "reduce", "live")];
 
 /// `(from, to, why)`: references allowed for now, whatever the rules say.
 /// An entry no longer needed fails the test, so the list only shrinks.
-const PENDING: &[(&str, &str, &str)] = &[(
-    "reduce",
-    "archive",
-    // The reduction reads Parquet archives through `archive`, the export
-    // layer; reading every stream is to be `record`'s. Removed when the
-    // reading path lands.
-    "reads Parquet through archive",
-)];
+const PENDING: &[(&str, &str, &str)] = &[];
 
 /// The layer of a top-level module, when it has one.
 fn layer_of(module: &str) -> Option<usize> {

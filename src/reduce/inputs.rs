@@ -43,9 +43,9 @@ pub(super) fn input_files(
         if ctoml.is_file() {
             files.push(ctoml);
         }
-        if crate::archive::is_archive(&l.source.dir) {
+        if crate::record::read::parquet::is_archive(&l.source.dir) {
             let ids: Vec<_> = l.runs.iter().map(|r| &r.meta.run_id).collect();
-            files.extend(crate::archive::input_files(&l.source.dir, &ids));
+            files.extend(crate::record::read::parquet::input_files(&l.source.dir, &ids));
         }
         for r in &l.runs {
             for f in [record::RUN_TOML, record::LOADCELL_CSV, record::TUNNEL_CSV, record::EVENTS_CSV] {

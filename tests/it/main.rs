@@ -31,6 +31,7 @@ mod live;
 mod lvm;
 mod lvm_checks;
 mod plan;
+mod read_paths;
 mod reduce;
 mod report;
 mod robust_reduce;

@@ -12,6 +12,7 @@
 #![allow(dead_code)]
 
 pub mod daqmx;
+pub mod styles;
 pub mod acquire;
 pub mod cli;
 pub mod live;
