@@ -367,7 +367,7 @@ fn live_cpu() {
     );
 }
 
-#[path = "../tests/daqmx_support/mod.rs"]
+#[path = "../tests/it/support/daqmx.rs"]
 mod daqmx_support;
 
 /// One `wtdaq acquire` of `daqmx:` streams from the stand-in for `secs` at
