@@ -125,6 +125,7 @@ fn row_options(
         None => d.format,
         Some("lvm") => Format::Lvm,
         Some("csv" | "tsv" | "txt") => Format::Csv,
+        Some("tdms") => Format::Tdms,
         Some(f) => return Err(usage(format!("`format` is `{f}`; expected lvm or csv"))),
     };
     if let Some(s) = c.get("stream") {
@@ -196,6 +197,46 @@ fn row_options(
         o.run_toml = Some(base.join(r));
     }
     Ok((format, o, csv))
+}
+
+/// What one row is imported with.
+struct RowCx<'a> {
+    runs: &'a Path,
+    base: &'a Path,
+    campaign: &'a Path,
+    defaults: &'a CampaignDefaults,
+    line: u64,
+}
+
+/// Import one row (refused if an earlier row of its run failed).
+fn import_row(
+    cx: &RowCx,
+    cells: &Cells,
+    file: &Path,
+    run_id: &str,
+    failed_runs: &[(String, u64)],
+) -> Result<ImportSummary, ImportError> {
+    let at = |e: ImportError| ImportError::Usage(format!("{}: line {}: {e}", cx.runs.display(), cx.line));
+    if file.as_os_str().is_empty() {
+        return Err(at(ImportError::Usage("the `file` cell is empty".into())));
+    }
+    if run_id.is_empty() {
+        return Err(at(ImportError::Usage("the `run_id` cell is empty".into())));
+    }
+    if let Some((_, l)) = failed_runs.iter().find(|(r, _)| r == run_id) {
+        return Err(at(ImportError::Usage(format!(
+            "not imported: the row at line {l} of run `{run_id}` failed, and half a run would reduce wrongly"
+        ))));
+    }
+    let (format, opts, csv) = row_options(cells, cx.base, cx.defaults).map_err(at)?;
+    let dir = cx.campaign.join(run_id);
+    match format {
+        Format::Lvm => import_lvm(file, &dir, &opts),
+        Format::Csv => import_csv(file, &dir, &opts, &csv),
+        Format::Tdms => {
+            Err(at(ImportError::Usage("`format` tdms: this build imports lvm and csv rows only".into())))
+        }
+    }
 }
 
 /// Import every row of the manifest `runs` into run folders under `campaign`.
@@ -276,29 +317,13 @@ pub fn import_campaign(
         let stream = cells.get("stream").and_then(|s| s.parse().ok()).unwrap_or(defaults.opts.stream);
         let file = file.unwrap_or_default();
         let row = CampaignRow { line: *line, file: file.clone(), run_id: run_id.clone(), stream };
-        let at = |e: ImportError| ImportError::Usage(format!("{}: line {line}: {e}", runs.display()));
-        let result = (|| {
-            if file.as_os_str().is_empty() {
-                return Err(at(ImportError::Usage("the `file` cell is empty".into())));
-            }
-            if run_id.is_empty() {
-                return Err(at(ImportError::Usage("the `run_id` cell is empty".into())));
-            }
-            if let Some((_, l)) = failed_runs.iter().find(|(r, _)| *r == run_id) {
-                return Err(at(ImportError::Usage(format!(
-                    "not imported: the row at line {l} of run `{run_id}` failed, and half a run would reduce wrongly"
-                ))));
-            }
-            let (format, opts, csv) = row_options(&cells, base, defaults).map_err(at)?;
-            let dir = campaign.join(&run_id);
-            match format {
-                Format::Lvm => import_lvm(&file, &dir, &opts),
-                Format::Csv => import_csv(&file, &dir, &opts, &csv),
-                Format::Tdms => {
-                    Err(ImportError::Usage("tdms rows are not imported by this manifest reader".into()))
-                }
-            }
-        })();
+        let result = import_row(
+            &RowCx { runs, base, campaign, defaults, line: *line },
+            &cells,
+            &file,
+            &run_id,
+            &failed_runs,
+        );
         if result.is_err() && !failed_runs.iter().any(|(r, _)| *r == run_id) {
             failed_runs.push((run_id.clone(), *line));
         }

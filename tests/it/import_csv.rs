@@ -158,7 +158,7 @@ fn an_excel_semicolon_table_with_decimal_commas_bom_and_crlf() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("line 3") && e.contains("--decimal-comma"), "{e}");
+    assert!(e.contains("line 2") && e.contains("column 2 (`q`)") && e.contains("--decimal-comma"), "{e}");
     assert!(!dir.path().join("x2").exists(), "a failed import leaves nothing");
 }
 
