@@ -478,7 +478,9 @@ pub(super) fn suggest(
             None => free.next()?,
         };
         let name = &channels[k].name;
-        let plain = !name.is_empty() && !name.contains([',', '=']) && name.trim() == name;
+        let plain = !name.is_empty()
+            && !name.contains([',', '=', '#', '\'', '"'])
+            && !name.contains(char::is_whitespace);
         parts.push(if plain { format!("{col}={name}") } else { format!("{col}=#{k}") });
     }
     Some(parts.join(","))
@@ -570,7 +572,7 @@ mod tests {
         assert!(find_channel(&chans, "#9").unwrap_err().contains("#0 … #6"));
         assert!(find_channel(&chans, "Fy").is_err());
         let s = suggest(Stream::Loadcell, &chans, Some(0), false).unwrap();
-        assert_eq!(s, "fx_n=Fx (N),fy_n=A,fz_n=B,tx_nm=C,ty_nm=D,tz_nm=E");
+        assert_eq!(s, "fx_n=#1,fy_n=A,fz_n=B,tx_nm=C,ty_nm=D,tz_nm=E", "a name with spaces by its index");
         assert!(suggest(Stream::Loadcell, &chans[..3], Some(0), false).is_none());
         let m = parse_map(&s).unwrap();
         assert!(plan(Stream::Loadcell, &m, false).is_ok());

@@ -194,6 +194,9 @@ impl Table {
             .has_headers(false)
             .flexible(true)
             .trim(csv::Trim::All)
+            // LF ends a record; a CR before it is trimmed. (With CR LF as the
+            // terminator the reader counts a record's line before its LF.)
+            .terminator(csv::Terminator::Any(b'\n'))
             .buffer_capacity(1 << 20)
             .from_reader(src);
         let mut rec = csv::ByteRecord::new();

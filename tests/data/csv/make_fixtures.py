@@ -93,10 +93,10 @@ def write_volts(path, n, seed):
 
 
 def campaign_run(path_lc, path_tu, cd, d_m, seed, lc_hz=50.0, tu_hz=10.0):
-    """A run: 6 s wind off, holds at 150, 300, 500 Pa (4 s ramps, 8 s holds), wind off."""
+    """A run: 12 s wind off, holds at 150, 300, 500 Pa (6 s ramps, 12 s holds), 12 s wind off."""
     rng = random.Random(seed)
     setpoints = [150.0, 300.0, 500.0]
-    wind_off, ramp, hold = 6.0, 4.0, 8.0
+    wind_off, ramp, hold = 12.0, 6.0, 12.0
     duration = wind_off + len(setpoints) * (ramp + hold) + ramp + wind_off
     area = math.pi * d_m * d_m / 4.0
     sting_cds = 6.0e-4
