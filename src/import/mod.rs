@@ -28,7 +28,9 @@
 //! ([`RunImport::resolve`]), the file's start ([`RunImport::align`]), each
 //! sample ([`RunImport::push`]) and closes it ([`RunImport::finish`]); see
 //! [`RunImport`] for the whole contract. [`lvm`] and [`csv`] are such
-//! adapters; [`campaign`] imports many files named in one table.
+//! adapters; [`campaign`] imports many files named in one table. [`tdms`]
+//! reads LabVIEW / NI-DAQmx TDMS files (properties, channel list, streamed
+//! values) for a TDMS adapter.
 
 pub mod campaign;
 pub mod csv;
@@ -36,6 +38,7 @@ pub mod lvm;
 mod map;
 mod meta;
 mod run;
+pub mod tdms;
 mod warning;
 
 use std::path::PathBuf;
@@ -211,6 +214,9 @@ pub enum ImportError {
     /// The `.lvm` file is unreadable or malformed (names file and line).
     #[error(transparent)]
     Lvm(#[from] lvm::LvmError),
+    /// The `.tdms` file is unreadable or malformed (names file, segment and byte offset).
+    #[error(transparent)]
+    Tdms(#[from] tdms::TdmsError),
     /// The CSV table is unreadable or malformed (names file, line and column).
     #[error(transparent)]
     Csv(#[from] csv::CsvError),
