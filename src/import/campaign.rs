@@ -9,7 +9,7 @@
 //! | `file` | the file, relative to the manifest's folder (required) |
 //! | `run_id` | the run folder under the campaign (required) |
 //! | `stream` | `loadcell` or `tunnel` (default: the command line's, else `loadcell`) |
-//! | `format` | `lvm` or `csv` (default: the subcommand's) |
+//! | `format` | `lvm`, `csv` or `tdms` (default: the subcommand's) |
 //! | `map` | `COLUMN=SOURCE,…` (quote it: it has commas) |
 //! | `kind`, `model`, `diameter_m`, `alpha_deg`, `beta_deg`, `tare_run` | `run.toml` keys |
 //! | `cal`, `bias` | gauge volts through a `.cal` (`bias`: `start` or six volts) |
@@ -126,7 +126,7 @@ fn row_options(
         Some("lvm") => Format::Lvm,
         Some("csv" | "tsv" | "txt") => Format::Csv,
         Some("tdms") => Format::Tdms,
-        Some(f) => return Err(usage(format!("`format` is `{f}`; expected lvm or csv"))),
+        Some(f) => return Err(usage(format!("`format` is `{f}`; expected lvm, csv or tdms"))),
     };
     if let Some(s) = c.get("stream") {
         o.stream = s.parse()?;
@@ -233,9 +233,7 @@ fn import_row(
     match format {
         Format::Lvm => import_lvm(file, &dir, &opts),
         Format::Csv => import_csv(file, &dir, &opts, &csv),
-        Format::Tdms => {
-            Err(at(ImportError::Usage("`format` tdms: this build imports lvm and csv rows only".into())))
-        }
+        Format::Tdms => super::tdms::import_tdms(file, &dir, &opts),
     }
 }
 
