@@ -158,7 +158,7 @@ fn an_excel_semicolon_table_with_decimal_commas_bom_and_crlf() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("line 3") && e.contains("--decimal-comma"), "{e}");
+    assert!(e.contains("line 2") && e.contains("column 2 (`q`)") && e.contains("--decimal-comma"), "{e}");
     assert!(!dir.path().join("x2").exists(), "a failed import leaves nothing");
 }
 
@@ -317,7 +317,7 @@ fn gauge_volts_through_the_cal_as_acquisition_computes_them() {
     assert_eq!(meta.extra.get("bias_samples").and_then(|v| v.as_integer()), Some(500));
     let (events, _) = read_events(&run.join("events.csv")).unwrap();
     assert!(
-        events.iter().any(|e| e.kind.to_string() == "bias" && e.detail.contains("mean of 500 samples")),
+        events.iter().any(|e| e.kind.as_str() == "bias" && e.detail.contains("mean of 500 samples")),
         "{events:?}"
     );
 
