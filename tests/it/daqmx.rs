@@ -11,10 +11,10 @@
 //! codes, a missing library, a wrong channel count, a reserved device and an
 //! unknown channel, and the coerced rate in run.toml.
 
-use crate::support::daqmx as daqmx_support;
 use crate::support;
+use crate::support::daqmx as daqmx_support;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Output;
 
 use daqmx_support::{stub_lib, write_feed};
@@ -228,7 +228,7 @@ fn the_coerced_rate_and_separate_devices_go_into_run_toml() {
 }
 
 /// A run folder that was never created.
-fn assert_nothing_written(out: &PathBuf) {
+fn assert_nothing_written(out: &Path) {
     assert!(!out.exists(), "{} was created", out.display());
 }
 

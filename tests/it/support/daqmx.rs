@@ -78,7 +78,7 @@ pub fn stub_lib() -> &'static Path {
 pub fn write_feed(path: &Path, width: usize, n: u64, mut scan: impl FnMut(u64, &mut [f64])) {
     let f = std::fs::File::create(path).unwrap();
     let mut w = std::io::BufWriter::new(f);
-    write!(w, "wtdaq-stub-feed/1 {width}\n").unwrap();
+    writeln!(w, "wtdaq-stub-feed/1 {width}").unwrap();
     let mut buf = vec![0.0; width];
     for k in 0..n {
         scan(k, &mut buf);

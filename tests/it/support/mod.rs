@@ -11,11 +11,11 @@
 
 #![allow(dead_code)]
 
-pub mod daqmx;
-pub mod styles;
 pub mod acquire;
 pub mod cli;
+pub mod daqmx;
 pub mod live;
+pub mod styles;
 
 use std::path::{Path, PathBuf};
 use wtdaq::record::EventKind;
