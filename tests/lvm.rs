@@ -540,7 +540,7 @@ fn imported_run_reads_back_exactly() {
     let before = std::fs::read(run.join("tunnel.csv")).unwrap();
     let lc_before = std::fs::read(run.join("loadcell.csv")).unwrap();
     let e = lvm::import_lvm(&lc_path, &run, &opts).unwrap_err().to_string();
-    assert!(e.contains("loadcell.csv already exists") && e.contains("--replace"), "{e}");
+    assert!(e.contains("loadcell.csv already exists") && e.contains("--force"), "{e}");
     assert_eq!(std::fs::read(run.join("loadcell.csv")).unwrap(), lc_before);
     opts.replace = true;
     lvm::import_lvm(&lc_path, &run, &opts).unwrap();

@@ -102,7 +102,7 @@ fn an_import_never_replaces_a_recorded_stream_unless_told_to() {
     let out = import(&b, &[]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        !out.status.success() && err.contains("tunnel.csv already exists") && err.contains("--replace"),
+        !out.status.success() && err.contains("tunnel.csv already exists") && err.contains("--force"),
         "{err}"
     );
     assert_eq!(std::fs::read(run.join("tunnel.csv")).unwrap(), before, "the recorded stream is untouched");

@@ -354,7 +354,7 @@ fn cli_tunnel_file_is_used() {
 fn cli_help_has_an_example() {
     let out = wtdaq(&["plan", "--help"]);
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.contains("wtdaq plan --atmosphere mars --body-diameter 6 --wind 2:30"), "{text}");
+    assert!(text.contains("wtdaq plan --atmosphere mars --body-diameter-m 6 --wind 2:30"), "{text}");
 }
 
 #[test]

@@ -363,7 +363,10 @@ fn plan_refuses_absurd_numbers() {
         (&["--wind", "2:30", "--model-diameter", "1e308"], "the model diameter must be at most 10 m"),
         (&["--wind", "2:30", "--cd-guess", "1e300"], "guessed drag coefficient must be at most 100"),
         (&["--wind", "2:30", "--hold", "1e20"], "the hold time must be at most 86400 s"),
-        (&["--wind", "2:30", "--wind-off", "1e20"], "--wind-off must be a number of seconds from 0 to 86400"),
+        (
+            &["--wind", "2:30", "--wind-off", "1e20"],
+            "--wind-off-s must be a number of seconds from 0 to 86400",
+        ),
     ] {
         let mut a = vec!["plan", "--atmosphere", "mars", "--body-diameter", "6"];
         a.extend_from_slice(args);

@@ -5,8 +5,12 @@
 //! backwards, `seq` increasing, a partial last line left out and said), and
 //! written in batches: memory stays at a few row groups whatever the run's
 //! length. Every file is written as `*.partial` and renamed when complete,
-//! so a killed export never leaves a truncated file under a final name; an
-//! existing archive is never overwritten.
+//! so a killed export never leaves a truncated file under a final name; the
+//! whole archive is written in a hidden staging folder beside `--out` and
+//! renamed to it at the end, so a failed export leaves nothing under `--out`
+//! and a retry is not refused. An existing archive is never overwritten.
+//! Besides the streams, the archive carries the files `run.toml` names
+//! (`calibration`, `schedule`) and `campaign.toml` with the files it names.
 
 use std::fs::File;
 use std::io::Read;
@@ -28,6 +32,9 @@ use rayon::prelude::*;
 
 use super::{FORMAT, FORMAT_KEY, RUNS_PARQUET, part_path};
 use crate::record::{self, RecordError, RunMeta};
+
+/// The schedule the recorder keeps in a run folder (`acquire --schedule`).
+const SCHEDULE_COPY: &str = "schedule.toml";
 
 /// Rows per batch handed to the writer.
 const BATCH_ROWS: usize = 65_536;
@@ -555,7 +562,7 @@ fn copy_campaign_config(campaign: &Path, out: &Path, files: &mut Vec<PathBuf>) -
 
 /// Refuse an output folder that is not empty.
 fn check_out(out: &Path) -> anyhow::Result<()> {
-    if out.exists() {
+    if std::fs::symlink_metadata(out).is_ok() {
         let empty = out.is_dir() && std::fs::read_dir(out).map(|mut d| d.next().is_none()).unwrap_or(false);
         if !empty {
             bail!(
@@ -564,7 +571,117 @@ fn check_out(out: &Path) -> anyhow::Result<()> {
             );
         }
     }
-    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the folder", out.display()))
+    Ok(())
+}
+
+/// The folder an archive `out` is written in before it is complete: a
+/// hidden sibling, renamed to `out` at the very end.
+fn staging_of(out: &Path) -> PathBuf {
+    let name = out.file_name().map_or_else(|| "archive".into(), |n| n.to_string_lossy().into_owned());
+    out.with_file_name(format!(".{name}.export-partial"))
+}
+
+/// Write an archive with `write` into a staging folder beside `out` and
+/// rename it to `out` when every file is written: a failed export leaves
+/// nothing under `out` (so a retry is not refused), only the staging
+/// folder, which it removes.
+fn staged(
+    out: &Path,
+    write: impl FnOnce(&Path) -> anyhow::Result<ExportSummary>,
+) -> anyhow::Result<ExportSummary> {
+    check_out(out)?;
+    let stage = staging_of(out);
+    if std::fs::symlink_metadata(&stage).is_ok() {
+        // A staging folder is only ever this export's own, left by one that was killed.
+        std::fs::remove_dir_all(&stage)
+            .with_context(|| format!("{}: cannot remove an earlier export's leftovers", stage.display()))?;
+    }
+    std::fs::create_dir_all(&stage)
+        .with_context(|| format!("{}: cannot create the folder", stage.display()))?;
+    let done = write(&stage).and_then(|mut sum| {
+        if out.is_dir() {
+            std::fs::remove_dir(out)
+                .with_context(|| format!("{}: cannot replace the empty folder", out.display()))?;
+        }
+        std::fs::rename(&stage, out)
+            .with_context(|| format!("{}: cannot rename to {}", stage.display(), out.display()))?;
+        for f in &mut sum.files {
+            if let Ok(rel) = f.strip_prefix(&stage) {
+                *f = out.join(rel);
+            }
+        }
+        Ok(sum)
+    });
+    if done.is_err() {
+        let _ = std::fs::remove_dir_all(&stage);
+    }
+    done
+}
+
+/// Copy the files each run's `run.toml` names (`calibration`, `schedule`,
+/// and the `schedule.toml` the recorder keeps beside it), so the archive's
+/// runs find them as the run folders' did: a file of the run folder goes to
+/// `<archive>/<run_id>/`, a file of the campaign folder to `<archive>/`.
+/// Absolute paths resolve the same from the archive and are left as they are.
+fn copy_named_files(
+    run_dirs: &[PathBuf],
+    metas: &[RunMeta],
+    out: &Path,
+    sum: &mut ExportSummary,
+) -> anyhow::Result<()> {
+    for (dir, m) in run_dirs.iter().zip(metas) {
+        let mut named: Vec<(&str, String)> = Vec::new();
+        if let Some(c) = &m.calibration {
+            named.push(("calibration", c.clone()));
+        }
+        match m.extra.get("schedule").and_then(|v| v.as_str()) {
+            Some(s) => named.push(("schedule", s.to_owned())),
+            None if dir.join(SCHEDULE_COPY).is_file() => named.push(("schedule", SCHEDULE_COPY.to_owned())),
+            None => {}
+        }
+        for (key, rel) in named {
+            let rel = Path::new(&rel);
+            if rel.is_absolute() {
+                continue;
+            }
+            if rel.components().any(|c| !matches!(c, Component::Normal(_) | Component::CurDir)) {
+                bail!(
+                    "{}: key `{key}` names `{}`, outside the run and campaign folders; an archive must carry it, so copy it into the run folder and name it from there",
+                    dir.join(record::RUN_TOML).display(),
+                    rel.display()
+                );
+            }
+            let in_run = dir.join(rel);
+            let (from, to) = if in_run.is_file() {
+                (in_run, out.join(m.run_id.as_str()).join(rel))
+            } else {
+                match dir.parent().map(|p| p.join(rel)).filter(|p| p.is_file()) {
+                    Some(from) => (from, out.join(rel)),
+                    None => {
+                        sum.warnings.push(format!(
+                            "{}: key `{key}` names `{}`, which is neither in the run folder nor in the campaign folder; the archive does not carry it",
+                            dir.join(record::RUN_TOML).display(),
+                            rel.display()
+                        ));
+                        continue;
+                    }
+                }
+            };
+            if to.is_file() && sum.files.contains(&to) {
+                continue; // one campaign file named by several runs
+            }
+            record::check_regular_file(&from)?;
+            if let Some(d) = to.parent() {
+                std::fs::create_dir_all(d)
+                    .with_context(|| format!("{}: cannot create the folder", d.display()))?;
+            }
+            std::fs::copy(&from, &to)
+                .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+            sum.files.push(to);
+        }
+    }
+    sum.files.sort();
+    Ok(())
 }
 
 /// Export run folders (`run_dirs`) into archive `out`.
@@ -608,7 +725,7 @@ fn export_runs(run_dirs: &[PathBuf], out: &Path, opts: &ExportOptions) -> anyhow
     }
     sum.parquet_bytes += write_runs(out, &metas, opts)?;
     sum.files.push(out.join(RUNS_PARQUET));
-    sum.files.sort();
+    copy_named_files(run_dirs, &metas, out, &mut sum)?;
     Ok(sum)
 }
 
@@ -618,10 +735,11 @@ pub fn export_campaign(campaign: &Path, out: &Path, opts: &ExportOptions) -> any
         bail!("{}: is already a Parquet archive (it holds runs.parquet)", campaign.display());
     }
     let run_dirs = crate::reduce::campaign::find_runs(campaign)?;
-    check_out(out)?;
-    let mut sum = export_runs(&run_dirs, out, opts)?;
-    copy_campaign_config(campaign, out, &mut sum.files)?;
-    Ok(sum)
+    staged(out, |stage| {
+        let mut sum = export_runs(&run_dirs, stage, opts)?;
+        copy_campaign_config(campaign, stage, &mut sum.files)?;
+        Ok(sum)
+    })
 }
 
 /// Export one run folder into a new archive folder `out` holding that run
@@ -630,6 +748,5 @@ pub fn export_run(run_dir: &Path, out: &Path, opts: &ExportOptions) -> anyhow::R
     if !run_dir.join(record::RUN_TOML).is_file() {
         bail!("{}: not a run folder (no run.toml)", run_dir.display());
     }
-    check_out(out)?;
-    export_runs(&[run_dir.to_owned()], out, opts)
+    staged(out, |stage| export_runs(&[run_dir.to_owned()], stage, opts))
 }

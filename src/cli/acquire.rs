@@ -37,10 +37,10 @@ Addresses (docs/contracts.md §2.5):
 Examples:
   wtdaq acquire --loadcell 'netft://192.168.1.1?mode=buffered' \\
       --tunnel 'serial:///dev/ttyUSB1?baud=115200&format=tunnel-text' \\
-      --out runs/c1/sphere-a0 --kind model --model sphere --diameter 0.08 --alpha 0 --beta 0 \\
+      --out runs/c1/sphere-a0 --kind model --model sphere --diameter-m 0.08 --alpha-deg 0 --beta-deg 0 \\
       --tare-run sting-a0 --duration 120
   wtdaq acquire --loadcell 'sim:?speed=10' --tunnel sim: --out runs/try/sphere-a0 \\
-      --kind model --model sphere --diameter 0.08 --alpha 0 --beta 0
+      --kind model --model sphere --diameter-m 0.08 --alpha-deg 0 --beta-deg 0
   wtdaq acquire --loadcell 'tcp://127.0.0.1:7001?format=gauge-frames&cal=calibration/sim-gamma-si-130-10.cal' \\
       --tunnel 'tcp://127.0.0.1:7002?format=tunnel-text' --out runs/c1/sting-a0 --kind tare --model sting
 
@@ -85,13 +85,25 @@ pub struct Args {
     #[arg(long)]
     model: Option<String>,
     /// Reference diameter d, m.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long = "diameter-m", alias = "diameter", value_name = "M", allow_negative_numbers = true)]
     diameter: Option<f64>,
     /// Mounting angle alpha, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long = "alpha-deg",
+        alias = "alpha",
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     alpha: f64,
     /// Mounting angle beta, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long = "beta-deg",
+        alias = "beta",
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     beta: f64,
     /// run_id of the sting-alone run at the same alpha, beta.
     #[arg(long)]
@@ -178,12 +190,12 @@ fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
     })?;
     let mut m = RunMeta::new(run_id, kind, &model);
     if let Some(d) = a.diameter {
-        m.diameter_m = Some(num::diameter("--diameter", d)?);
+        m.diameter_m = Some(num::diameter("--diameter-m", d)?);
     } else if kind == RunKind::Model {
         m.diameter_m = wtdaq::config::ModelCatalogue::builtin().get(&model).map(|s| s.diameter_m);
     }
-    m.alpha_deg = num::angle("--alpha", a.alpha)?;
-    m.beta_deg = num::angle("--beta", a.beta)?;
+    m.alpha_deg = num::angle("--alpha-deg", a.alpha)?;
+    m.beta_deg = num::angle("--beta-deg", a.beta)?;
     m.tare_run = a.tare_run.clone();
     m.notes = a.notes.clone();
     Ok(m)
@@ -279,7 +291,7 @@ fn check_model(a: &Args, m: &RunMeta) -> anyhow::Result<()> {
     match (m.kind, m.diameter_m) {
         (RunKind::Model, None) => anyhow::bail!(
             "{from} `{}` is not in the model catalogue (known: {known}) and no diameter was given: \
-             give --diameter in metres (or diameter_m), or use a catalogue name",
+             give --diameter-m in metres (or diameter_m), or use a catalogue name",
             m.model
         ),
         (_, d) => errln!(

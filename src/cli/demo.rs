@@ -20,7 +20,7 @@ results.csv, diagnostics.csv, runs.csv); with --out DIR, DIR/runs and DIR/report
 
 Examples:
   cargo run --release -- demo
-  wtdaq demo --out runs/demo-fast --speed 40 --hold 8";
+  wtdaq demo --out runs/demo-fast --speed 40 --hold-s 8";
 
 /// Arguments of `wtdaq demo`.
 #[derive(Debug, clap::Args)]
@@ -33,7 +33,13 @@ pub struct Args {
     #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     speed: f64,
     /// Hold of each set-point, s of tunnel time.
-    #[arg(long, allow_negative_numbers = true, default_value_t = 12.0)]
+    #[arg(
+        long = "hold-s",
+        alias = "hold",
+        value_name = "S",
+        allow_negative_numbers = true,
+        default_value_t = 12.0
+    )]
     hold: f64,
     /// Set-points per run, log-spaced over 1.2 to 13.42 psf.
     #[arg(long, default_value_t = 6)]
@@ -54,7 +60,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     num::positive("--speed", args.speed, num::MAX_SPEED, "device seconds per second")?;
     // The reduction keeps holds of 5 s or more after settling.
-    num::within("--hold", args.hold, 6.0, 3600.0, "seconds of tunnel time per set-point")?;
+    num::within("--hold-s", args.hold, 6.0, 3600.0, "seconds of tunnel time per set-point")?;
     num::count("--setpoints", args.setpoints, 2, 50, "set-points per run")?;
     num::count("--parallel", args.parallel, 1, 16, "runs recorded at once")?;
     let opts = DemoOptions {

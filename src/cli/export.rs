@@ -1,5 +1,6 @@
 //! `wtdaq export parquet`: a campaign's CSV runs to a Parquet archive.
 
+use super::out::{errln, outln};
 use super::progress;
 use anyhow::Context;
 use wtdaq::archive::{self, ExportOptions};
@@ -42,7 +43,7 @@ pub struct ParquetArgs {
     /// zstd compression level, 1 (fastest) to 22 (smallest).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(i32).range(1..=22))]
     zstd_level: i32,
-    /// No progress bar, no summary.
+    /// No progress bar, no summary (warnings are still printed).
     #[arg(long, short)]
     quiet: bool,
 }
@@ -58,12 +59,13 @@ fn parquet(a: ParquetArgs) -> anyhow::Result<()> {
     let opts = ExportOptions { progress: progress::bars(!a.quiet), zstd_level: a.zstd_level };
     let sum = archive::export_campaign(&a.campaign, &a.out, &opts)
         .with_context(|| format!("exporting {} to {}", a.campaign.display(), a.out.display()))?;
+    // Warnings are never quiet: `-q` drops the summary only.
+    for w in &sum.warnings {
+        errln!("warning: {w}");
+    }
     if !a.quiet {
-        for w in &sum.warnings {
-            eprintln!("warning: {w}");
-        }
         let secs = started.elapsed().as_secs_f64();
-        println!(
+        outln!(
             "{} runs, {} rows: {:.1} MB of CSV to {:.1} MB of Parquet ({:.1}x smaller) in {:.2} s ({:.0} MB/s); wrote {}",
             sum.runs,
             sum.rows,

@@ -49,7 +49,7 @@ fx_n, tx_lbfin or tx_nm, q_psf or q_pa, t_f or t_c, rho_kgm3, optional v_ms). se
 0, 1, 2, …; t_s comes from the X column or X0 + i·Delta_X. Import the load cell and then the
 tunnel into the same folder: each import writes only its own stream file, keeps run.toml
 (updating its rate) and merges events.csv. A stream the run already has is replaced only with
---replace; a stream that would be shifted more than a day onto the run's clock is refused
+--force; a stream that would be shifted more than a day onto the run's clock is refused
 unless --allow-long-shift. run.toml comes from --run-toml (missing keys are
 derived), an existing run.toml, or the LVM header (started_at from Date/Time, rate from
 Delta_X), with the --kind/--model/… options on top.";
@@ -97,7 +97,7 @@ pub struct LvmArgs {
     #[arg(long)]
     pub no_align: bool,
     /// Replace the stream's file if the run already has one (refused otherwise).
-    #[arg(long)]
+    #[arg(long = "force", alias = "replace")]
     pub replace: bool,
     /// Accept an alignment that shifts the stream by more than a day (refused otherwise).
     #[arg(long)]
@@ -109,13 +109,13 @@ pub struct LvmArgs {
     #[arg(long)]
     pub model: Option<String>,
     /// run.toml `diameter_m`.
-    #[arg(long)]
+    #[arg(long, alias = "diameter", value_name = "M")]
     pub diameter_m: Option<f64>,
     /// run.toml `alpha_deg`.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, alias = "alpha", value_name = "DEG", allow_negative_numbers = true)]
     pub alpha_deg: Option<f64>,
     /// run.toml `beta_deg`.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, alias = "beta", value_name = "DEG", allow_negative_numbers = true)]
     pub beta_deg: Option<f64>,
     /// run.toml `tare_run`.
     #[arg(long)]

@@ -2,6 +2,26 @@
 //! argument struct and usage text (`wtdaq help <command>`), parses its
 //! arguments, calls the library and prints. Errors reach [`main`], which
 //! prints them with their causes and exits non-zero.
+//!
+//! One spelling per concept, across every subcommand: an option that takes
+//! a quantity carries its unit, as the files' column names do; the older
+//! spellings stay as hidden aliases (accepted, not shown in `--help`):
+//!
+//! | concept | spelling | hidden aliases | subcommands |
+//! |---|---|---|---|
+//! | reference diameter, m | `--diameter-m` | `--diameter` | `acquire`, `sim`, `import lvm` |
+//! | mounting angles, degrees | `--alpha-deg`, `--beta-deg` | `--alpha`, `--beta` | `acquire`, `sim`, `import lvm` |
+//! | hold at each set-point, s | `--hold-s` | `--hold` | `plan`, `demo` |
+//! | wind-off and transition times, s | `--wind-off-s`, `--transition-s` | `--wind-off`, `--transition` | `plan` |
+//! | full-scale and model diameters, m | `--body-diameter-m`, `--model-diameter-m` | `--body-diameter`, `--model-diameter` | `plan` |
+//! | replace an existing output | `--force` | `--replace` | `plan`, `import lvm` |
+//! | less output | `--quiet`, `-q`: no progress, no summary, warnings always | | `reduce`, `report`, `export`, `acquire`, `demo` |
+//! | output folder or file | `--out` | | every command that writes |
+//!
+//! Options whose names already say their unit (`--temp-k`, `--pressure-pa`,
+//! `--utc-offset`) or that are counts and rates (`--points`, `--speed`,
+//! `--drop-rate`) have one spelling. The acquisition timeouts and
+//! `--duration` are seconds, as their help says.
 
 use clap::{Parser, Subcommand};
 
@@ -73,7 +93,7 @@ pub(crate) struct CampaignArgs {
     /// run.toml's `tare_run` (repeatable; either may be CAMPAIGN/RUN).
     #[arg(long = "tare", value_name = "MODEL_RUN=TARE_RUN", value_parser = parse_tare)]
     tares: Vec<(String, String)>,
-    /// No progress bar, no summary.
+    /// No progress bar, no summary (warnings are still printed).
     #[arg(long, short)]
     quiet: bool,
 }
@@ -139,8 +159,45 @@ pub fn main() -> std::process::ExitCode {
         // The reader of stdout went away: it wants no more, and that is no failure.
         Err(e) if out::is_output_closed(&e) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            out::errln!("error: {e:#}");
+            out::errln!("error: {}", said_once(&e));
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// An error and its causes, `: `-separated, each said once: a cause whose
+/// text the message already holds (an I/O error a typed error prints in its
+/// own message and also hands out as its source) is not repeated.
+fn said_once(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let t = cause.to_string();
+        if t.is_empty() || text.contains(&t) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&t);
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_cause_is_said_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory (os error 2)");
+        #[derive(Debug, thiserror::Error)]
+        #[error("x.lvm: {source}")]
+        struct Typed {
+            source: std::io::Error,
+        }
+        let e = anyhow::Error::new(Typed { source: io }).context("importing x.lvm into run");
+        let text = said_once(&e);
+        assert_eq!(text, "importing x.lvm into run: x.lvm: No such file or directory (os error 2)");
+        assert_eq!(format!("{e:#}").matches("os error 2").count(), 2, "what anyhow alone prints");
     }
 }

@@ -34,12 +34,12 @@ law: air, or CO2 with mu_ref 1.370e-5 Pa s at 273 K, S 222 K). Tunnel air is Ear
 the thesis, unless --tunnel-temp-k and --tunnel-pressure-pa are given.\n\n\
 Examples:\n  \
 # the thesis's case: a 6 m rover on Mars in 2-30 m/s winds, the 80 mm model in the NCSU tunnel\n  \
-wtdaq plan --atmosphere mars --body-diameter 6 --wind 2:30\n  \
+wtdaq plan --atmosphere mars --body-diameter-m 6 --wind 2:30\n  \
 # the same as JSON, and write the schedule for `wtdaq sim` and the run sheet\n  \
-wtdaq plan --atmosphere mars --body-diameter 6 --wind 2:30 --points 10 --json --out schedule.toml\n  \
+wtdaq plan --atmosphere mars --body-diameter-m 6 --wind 2:30 --points 10 --json --out schedule.toml\n  \
 # Mars at 210 K and 610 Pa, a 100 mm model, 45 s holds\n  \
-wtdaq plan --atmosphere mars --temp-k 210 --pressure-pa 610 --body-diameter 5 --wind 5:10 \\\n      \
---model-diameter 0.1 --hold 45"
+wtdaq plan --atmosphere mars --temp-k 210 --pressure-pa 610 --body-diameter-m 5 --wind 5:10 \\\n      \
+--model-diameter-m 0.1 --hold-s 45"
 )]
 pub struct Args {
     // Boxed: keeps the subcommand enum's variants of similar size.
@@ -60,13 +60,23 @@ struct Opts {
     #[arg(long, value_name = "PA", requires = "temp_k", allow_negative_numbers = true)]
     pressure_pa: Option<f64>,
     /// Full-scale body diameter, m.
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    #[arg(
+        long = "body-diameter-m",
+        alias = "body-diameter",
+        value_name = "M",
+        allow_negative_numbers = true
+    )]
     body_diameter: f64,
     /// Full-scale wind range, m/s, as MIN:MAX.
     #[arg(long, value_name = "MIN:MAX", allow_hyphen_values = true)]
     wind: String,
     /// Model diameter, m [default: the catalogue's sphere, 0.080].
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    #[arg(
+        long = "model-diameter-m",
+        alias = "model-diameter",
+        value_name = "M",
+        allow_negative_numbers = true
+    )]
     model_diameter: Option<f64>,
     /// Tunnel configuration file [default: the built-in NCSU subsonic tunnel].
     #[arg(long, value_name = "FILE")]
@@ -87,21 +97,77 @@ struct Opts {
     #[arg(long, value_name = "N", default_value_t = plan::DEFAULT_POINTS)]
     points: usize,
     /// Hold at each set-point, s.
-    #[arg(long, value_name = "S", default_value_t = plan::DEFAULT_HOLD_S, allow_negative_numbers = true)]
+    #[arg(long = "hold-s", alias = "hold", value_name = "S", default_value_t = plan::DEFAULT_HOLD_S, allow_negative_numbers = true)]
     hold: f64,
     /// Wind-off time at the start and end of the run, s (written to the schedule).
-    #[arg(long, value_name = "S", default_value_t = plan::DEFAULT_WIND_OFF_S, allow_negative_numbers = true)]
+    #[arg(long = "wind-off-s", alias = "wind-off", value_name = "S", default_value_t = plan::DEFAULT_WIND_OFF_S, allow_negative_numbers = true)]
     wind_off: f64,
     /// Transition time before each hold, s (written to the schedule).
-    #[arg(long, value_name = "S", default_value_t = plan::DEFAULT_TRANSITION_S, allow_negative_numbers = true)]
+    #[arg(long = "transition-s", alias = "transition", value_name = "S", default_value_t = plan::DEFAULT_TRANSITION_S, allow_negative_numbers = true)]
     transition: f64,
     /// Print the plan as a JSON object instead of a table.
     #[arg(long)]
     json: bool,
     /// Write the set-point schedule (wtdaq-schedule/1) here, with the full-scale body
-    /// (--atmosphere, --body-diameter) that `wtdaq report` labels its top axis with.
+    /// (--atmosphere, --body-diameter-m) that `wtdaq report` labels its top axis with.
     #[arg(long, value_name = "SCHEDULE.toml")]
     out: Option<PathBuf>,
+    /// Replace the --out file if it exists (refused otherwise).
+    #[arg(long, requires = "out")]
+    force: bool,
+}
+
+/// Write the schedule to `out`: refused if something is there and `force`
+/// is not given, or if it is not a regular file (a FIFO would wait for a
+/// reader); written under a temporary name and renamed, so a failed write
+/// leaves the old file whole.
+fn write_schedule(out: &std::path::Path, text: &str, force: bool) -> anyhow::Result<()> {
+    if let Some(what) = wtdaq::record::special_file_kind(out) {
+        anyhow::bail!("{}: is {what}, not a regular file; the schedule is not written there", out.display());
+    }
+    if std::fs::symlink_metadata(out).is_ok() && !force {
+        anyhow::bail!("{}: already exists; nothing was written (pass --force to replace it)", out.display());
+    }
+    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = out.with_file_name(format!(".{name}.partial"));
+    std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write the schedule", tmp.display()))?;
+    std::fs::rename(&tmp, out).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow::anyhow!("{}: cannot write the schedule: {e}", out.display())
+    })
+}
+
+/// Warn about holds the reduction cannot turn into points, with the
+/// shortest hold that makes one (asked of the reduction's own plateau rules).
+fn short_holds(schedule: &plan::Schedule, tunnel: &TunnelConfig) {
+    let mut short: Vec<(usize, f64, f64)> = Vec::new();
+    for (i, s) in schedule.setpoints.iter().enumerate() {
+        if s.below_min_q == Some(true) {
+            continue;
+        }
+        if let Some(need) = wtdaq::reduce::shortest_hold_s(tunnel, s.q_pa, schedule.transition_s)
+            && s.hold_s < need
+        {
+            short.push((i + 1, s.hold_s, need));
+        }
+    }
+    if short.is_empty() {
+        return;
+    }
+    let need = short.iter().map(|s| s.2).fold(0.0, f64::max);
+    let which: Vec<String> = short.iter().map(|(k, h, _)| format!("{k} ({h} s)")).collect();
+    errln!(
+        "warning: {} of {} holds are shorter than the reduction needs and can never make a point: set-point{} {}; \
+         the shortest hold that makes a point is {need:.1} s (the tunnel's settle_s = {} s at each end, \
+         min_hold_s = {} s, the steady-q window and the batch means); give --hold-s {} or more",
+        short.len(),
+        schedule.setpoints.len(),
+        if short.len() == 1 { "" } else { "s" },
+        which.join(", "),
+        tunnel.settle_s,
+        tunnel.min_hold_s,
+        need.ceil()
+    );
 }
 
 fn state(what: &str, t_k: f64, p_pa: f64) -> anyhow::Result<()> {
@@ -162,11 +228,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => ModelCatalogue::builtin().get("sphere").map(|m| m.diameter_m).unwrap_or(0.080),
     };
     if !(a.wind_off.is_finite() && (0.0..=86_400.0).contains(&a.wind_off)) {
-        anyhow::bail!("--wind-off must be a number of seconds from 0 to 86400 (a day), found {}", a.wind_off);
+        anyhow::bail!(
+            "--wind-off-s must be a number of seconds from 0 to 86400 (a day), found {}",
+            a.wind_off
+        );
     }
     if !(a.transition.is_finite() && (0.0..=86_400.0).contains(&a.transition)) {
         anyhow::bail!(
-            "--transition must be a number of seconds from 0 to 86400 (a day), found {}",
+            "--transition-s must be a number of seconds from 0 to 86400 (a day), found {}",
             a.transition
         );
     }
@@ -182,19 +251,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         wind_max_ms,
         model_diameter_m,
         tunnel_air,
-        tunnel,
+        tunnel: tunnel.clone(),
         load_cell,
         cd_guess: a.cd_guess,
         points: a.points,
         hold_s: a.hold,
     };
     let p = plan::plan(&input)?;
+    let mut schedule = p.schedule();
+    schedule.wind_off_s = a.wind_off;
+    schedule.transition_s = a.transition;
+    short_holds(&schedule, &tunnel);
     if let Some(out) = &a.out {
-        let mut schedule = p.schedule();
-        schedule.wind_off_s = a.wind_off;
-        schedule.transition_s = a.transition;
-        std::fs::write(out, schedule.to_toml_string())
-            .with_context(|| format!("{}: cannot write the schedule", out.display()))?;
+        write_schedule(out, &schedule.to_toml_string(), a.force)?;
         errln!(
             "wrote {} ({} set-points, run time {:.0} s)",
             out.display(),

@@ -38,11 +38,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let (res, out) = args.c.reduce(false)?;
     let paths = reduce::write_all(&res, &out)?;
+    // Warnings are never quiet: `-q` drops the table and the summary only.
+    for w in &res.warnings {
+        errln!("warning: {w}");
+    }
     if !args.c.quiet {
         out!("{}", reduce::summary_table(&res));
-        for w in &res.warnings {
-            errln!("warning: {w}");
-        }
         let bytes: u64 = res.runs.iter().map(|r| r.inventory.bytes).sum();
         let secs = started.elapsed().as_secs_f64();
         outln!(

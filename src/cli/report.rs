@@ -70,11 +70,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
     )
     .with_context(|| format!("writing the report into {}", out.display()))?;
+    // Warnings are never quiet: `-q` drops the summary only.
+    let warnings = res.warnings.iter().map(ToString::to_string).chain(rep.warnings.iter().cloned());
+    for w in warnings {
+        errln!("warning: {w}");
+    }
     if !args.c.quiet {
-        let warnings = res.warnings.iter().map(ToString::to_string).chain(rep.warnings.iter().cloned());
-        for w in warnings {
-            errln!("warning: {w}");
-        }
         outln!(
             "{} points from {} runs, {} figures in {:.2} s; wrote {}",
             res.points.len(),

@@ -21,8 +21,8 @@ section 2. The URIs to give `wtdaq acquire` are printed on stdout, one `key=valu
 rig runs to the end of the schedule or Ctrl-C, then prints what it injected on stderr.",
     after_help = "Examples:\n  \
 wtdaq sim --model box-kite --speed 20\n  \
-wtdaq plan --atmosphere mars --body-diameter 6 --wind 2:30 --out schedule.toml\n  \
-wtdaq sim --schedule schedule.toml --model ted1 --alpha 15 --loadcell netft --drop-rate 0.001\n  \
+wtdaq plan --atmosphere mars --body-diameter-m 6 --wind 2:30 --out schedule.toml\n  \
+wtdaq sim --schedule schedule.toml --model ted1 --alpha-deg 15 --loadcell netft --drop-rate 0.001\n  \
 wtdaq sim --loadcell ati-ascii --tunnel pty --disconnect-at 60\n  \
 wtdaq sim --write-cal calibration/sim-gamma-si-130-10.cal\n\n\
 Output (stdout):\n  \
@@ -38,13 +38,25 @@ pub struct Args {
     #[arg(long, default_value = "sphere")]
     model: String,
     /// Angle of attack α, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long = "alpha-deg",
+        alias = "alpha",
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     alpha: f64,
     /// Side-slip angle β, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long = "beta-deg",
+        alias = "beta",
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     beta: f64,
     /// Model diameter, m (default: the model catalogue's).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, alias = "diameter", value_name = "M", allow_negative_numbers = true)]
     diameter_m: Option<f64>,
     /// Load-cell protocol: netft, gauge-frames, gauge-text or ati-ascii (ati-ascii is on a pty).
     #[arg(long, default_value = "gauge-frames")]
@@ -88,8 +100,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     num::positive("--speed", args.speed, num::MAX_SPEED, "device seconds per second")?;
-    num::angle("--alpha", args.alpha)?;
-    num::angle("--beta", args.beta)?;
+    num::angle("--alpha-deg", args.alpha)?;
+    num::angle("--beta-deg", args.beta)?;
     if let Some(d) = args.diameter_m {
         num::diameter("--diameter-m", d)?;
     }

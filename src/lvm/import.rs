@@ -231,7 +231,7 @@ fn refuse_existing(run_dir: &Path, opts: &ImportOptions) -> Result<(), ImportErr
     let target = run_dir.join(opts.stream.file());
     if !opts.replace && std::fs::symlink_metadata(&target).is_ok() {
         return Err(ImportError::Usage(format!(
-            "{} already exists: the run has a {} stream; nothing was changed (pass --replace to replace it)",
+            "{} already exists: the run has a {} stream; nothing was changed (pass --force to replace it)",
             target.display(),
             opts.stream.as_str()
         )));

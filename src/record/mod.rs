@@ -13,12 +13,15 @@
 //! writer was killed up to its last whole line, and report gaps in `seq`
 //! without ever shifting samples in time.
 
+mod campaign_set;
 mod event;
 mod meta;
 pub(crate) mod read;
 mod run_id;
+pub mod time_axis;
 mod write;
 
+pub use campaign_set::{CampaignPathError, SameCampaign, distinct_campaigns};
 pub use event::EventKind;
 pub use meta::{FORMAT, RunKind, RunMeta, read_table};
 pub use read::{

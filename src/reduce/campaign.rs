@@ -101,6 +101,8 @@ pub(super) struct Loaded {
 /// [`reduce_campaign`] (its own tunnel, catalogue and tares), and the
 /// results are joined, every point and run tagged with its campaign.
 pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Result<CampaignResult> {
+    // One folder is one campaign, however it is spelled.
+    let (dirs, same) = crate::record::distinct_campaigns(dirs)?;
     let Some((first_dir, more_dirs)) = dirs.split_first() else {
         bail!("no campaign folder given (expected at least one folder of runs)");
     };
@@ -108,7 +110,9 @@ pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Resul
     if !(bin_s.is_finite() && (0.001..=10.0).contains(&bin_s)) {
         bail!("the bin width must be a number of seconds from 0.001 to 10, found {bin_s}");
     }
-    let (first, more, mut warnings) = load(first_dir, more_dirs, opts, bin_s)?;
+    let (first, more, mut read_warnings) = load(first_dir, more_dirs, opts, bin_s)?;
+    let mut warnings: Vec<Warning> = same.into_iter().map(Warning::SameCampaign).collect();
+    warnings.append(&mut read_warnings);
     let (tunnel, tunnel_source) = (first.tunnel.clone(), first.source.tunnel_source.clone());
     let loaded: Vec<Loaded> = std::iter::once(first).chain(more).collect();
     let overrides = tare_match::overrides(&loaded, &opts.tares)?;
@@ -226,7 +230,17 @@ fn campaign_points(
         warnings.extend(super::points::schedule_warnings(run, &run_points, tunnel));
         let at = || super::warning::RunRef::new(&m.run_id);
         if run_points.is_empty() {
-            warnings.push(Warning::NoPoint { run: at(), min_q_psf: tunnel.min_q_psf });
+            let issues = super::clock::tunnel_clock_issues(&run.warnings);
+            warnings.push(if issues.is_empty() {
+                Warning::NoPoint { run: at(), min_q_psf: tunnel.min_q_psf }
+            } else {
+                Warning::NoPointBadClock {
+                    run: at(),
+                    min_q_psf: tunnel.min_q_psf,
+                    file: crate::record::TUNNEL_CSV.to_owned(),
+                    issues,
+                }
+            });
         }
         let extrapolated = points
             .iter()

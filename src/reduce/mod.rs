@@ -27,8 +27,10 @@
 
 pub(crate) mod bins;
 pub(crate) mod campaign;
+mod clock;
 mod coefficients;
 mod drift;
+mod hold;
 mod inputs;
 pub(crate) mod output;
 pub(crate) mod plateau;
@@ -44,6 +46,7 @@ pub use bins::{Binned, Gap, LoadcellBin, Rejected, TunnelBin};
 pub use campaign::{CampaignResult, CampaignSource, ReduceOptions, reduce_campaign, reduce_campaigns};
 pub use coefficients::PointResult;
 pub use drift::{DriftLine, Zero};
+pub use hold::shortest_hold_s;
 pub use inputs::{InputFile, sha256_file};
 pub use output::{RESULTS_COLUMNS, summary_table, write_all};
 pub use plateau::{GapCut, Plateau, PlateauKind, PlateauNote, PlateauSource};

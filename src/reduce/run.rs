@@ -188,6 +188,11 @@ pub fn reduce_run(
     progress: &(dyn Fn(u64) + Sync),
 ) -> anyhow::Result<RunReduction> {
     // A run folder of CSV files, or a run of a Parquet archive (docs/archive.md).
+    super::clock::check_run_files(run_dir)?;
+    let clock = super::clock::tunnel_clock(run_dir);
+    if let Some(c) = &clock {
+        super::clock::refuse_unbinnable(c)?;
+    }
     let (mut range, mut range_from) = (tunnel.range6(), None);
     let (meta, lc, tn, events) = bins::read_run(
         run_dir,
@@ -200,6 +205,9 @@ pub fn reduce_run(
     )?;
     let at = RunRef::new(&meta.run_id);
     let mut read_notes = Vec::new();
+    if let Some(c) = &clock {
+        read_notes.extend(super::clock::clock_warnings(&at, c));
+    }
     read_notes.extend(rejected_warning(&at, record::LOADCELL_CSV, &lc));
     read_notes.extend(rejected_warning(&at, record::TUNNEL_CSV, &tn));
     if lc.rejected > 0 && range_from.is_none() {

@@ -31,6 +31,12 @@ pub(crate) fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, V
     if let Some(runs) = crate::archive::run_dirs(dir)? {
         return Ok((runs, Vec::new())); // a Parquet archive: `<archive>/<run_id>` per run
     }
+    if !dir.exists() {
+        bail!(
+            "{}: does not exist (expected a campaign folder of runs, each with a run.toml, or a Parquet archive)",
+            dir.display()
+        );
+    }
     if !dir.is_dir() {
         bail!("{}: not a campaign folder (expected a folder of runs, each with a run.toml)", dir.display());
     }

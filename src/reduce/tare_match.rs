@@ -71,7 +71,18 @@ pub(super) fn overrides(loaded: &[Loaded], tares: &[(String, String)]) -> anyhow
             );
         }
         for campaign in hits {
-            out.push(Override { campaign, run_id: id.to_owned(), tare: tare_ref.clone() });
+            let o = Override { campaign, run_id: id.to_owned(), tare: tare_ref.clone() };
+            // The same pair twice is one; two tares for one model run is a contradiction.
+            match out.iter().find(|p: &&Override| p.campaign == o.campaign && p.run_id == o.run_id) {
+                Some(p) if p.tare == o.tare => {}
+                Some(p) => bail!(
+                    "--tare {model_ref}={tare_ref}: model run `{}` already has --tare {}={}; give one tare per model run",
+                    if multi { format!("{}/{}", loaded[campaign].source.name, id) } else { id.to_owned() },
+                    id,
+                    p.tare
+                ),
+                None => out.push(o),
+            }
         }
     }
     Ok(out)

@@ -15,6 +15,7 @@ use std::path::PathBuf;
 
 use super::bins::Rejected;
 use super::plateau::PlateauNote;
+use crate::record::time_axis::ClockIssue;
 
 /// The run a warning is about, as printed before it: `CAMPAIGN: RUN: `
 /// (the campaign only when several are reduced together).
@@ -83,6 +84,9 @@ pub enum TareSource {
 /// Something the reduction says about the campaign (see the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Warning {
+    /// A campaign given twice (another spelling of the folder, or a link to
+    /// it): reduced once.
+    SameCampaign(crate::record::SameCampaign),
     /// A sub-folder of the campaign that is not reduced, and why.
     FolderNotReduced {
         /// The folder.
@@ -240,6 +244,28 @@ pub enum Warning {
         /// The tunnel's minimum q, psf.
         min_q_psf: f64,
     },
+    /// A model run without a steady point whose tunnel clock is wrong: the
+    /// clock is named as the likely reason.
+    NoPointBadClock {
+        /// The model run.
+        run: RunRef,
+        /// The tunnel's minimum q, psf.
+        min_q_psf: f64,
+        /// The tunnel stream's file name.
+        file: String,
+        /// What is wrong with its clock.
+        issues: Vec<ClockIssue>,
+    },
+    /// A stream's clock is wrong: stuck, going back, jumping, or beyond the
+    /// span a run can have; the samples it cannot place are left out.
+    Clock {
+        /// The run.
+        run: RunRef,
+        /// The stream's file name (`tunnel.csv`).
+        file: String,
+        /// What is wrong, with its line.
+        issue: ClockIssue,
+    },
     /// Points outside the tare's q range (tare extrapolated).
     ExtrapolatedTare {
         /// The model run.
@@ -271,7 +297,7 @@ pub enum Warning {
 macro_rules! run_of {
     ($w:expr) => {
         match $w {
-            Warning::FolderNotReduced { .. } => None,
+            Warning::FolderNotReduced { .. } | Warning::SameCampaign(_) => None,
             Warning::NonPhysicalSamples { run, .. }
             | Warning::LimitsFromTunnelFile { run }
             | Warning::Plateau { run, .. }
@@ -289,6 +315,8 @@ macro_rules! run_of {
             | Warning::MissingTare { run, .. }
             | Warning::TareAtOtherAttitude { run, .. }
             | Warning::NoPoint { run, .. }
+            | Warning::NoPointBadClock { run, .. }
+            | Warning::Clock { run, .. }
             | Warning::ExtrapolatedTare { run, .. }
             | Warning::ScheduleUnreadable { run, .. }
             | Warning::SetpointWithoutPoint { run, .. } => Some(run),
@@ -373,6 +401,7 @@ impl fmt::Display for Warning {
             write!(f, "{run}")?;
         }
         match self {
+            Warning::SameCampaign(same) => write!(f, "{same}"),
             Warning::FolderNotReduced { folder, reason } => {
                 write!(f, "folder {} is not reduced: ", folder.display())?;
                 match reason {
@@ -436,6 +465,15 @@ impl fmt::Display for Warning {
                 tare_deg.0, tare_deg.1, model_deg.0, model_deg.1
             ),
             Warning::NoPoint { min_q_psf, .. } => write!(f, "no steady point at or above {min_q_psf} psf"),
+            Warning::NoPointBadClock { min_q_psf, file, issues, .. } => {
+                let why: Vec<String> = issues.iter().map(ToString::to_string).collect();
+                write!(
+                    f,
+                    "no steady point at or above {min_q_psf} psf, and the tunnel clock is bad, the likely reason ({file}: {})",
+                    why.join("; ")
+                )
+            }
+            Warning::Clock { file, issue, .. } => write!(f, "{file}: {issue}"),
             Warning::ExtrapolatedTare { points, .. } => {
                 write!(f, "{points} points outside the tare's q range (tare extrapolated, flagged)")
             }

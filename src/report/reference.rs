@@ -84,6 +84,9 @@ pub(crate) fn builtin() -> anyhow::Result<Vec<Reference>> {
 
 /// Read a reference file.
 pub fn load(path: &Path) -> anyhow::Result<Reference> {
+    // A FIFO would wait for a writer forever: refused before it is opened.
+    crate::record::check_regular_file(path)
+        .map_err(|e| anyhow::anyhow!("{e} (expected a reference CSV file)"))?;
     let bytes =
         std::fs::read(path).with_context(|| format!("{}: cannot read the reference file", path.display()))?;
     parse(&bytes, path)
@@ -150,6 +153,14 @@ pub(crate) fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
             )
         })?;
         let line = rec.position().map_or(0, |p| p.line());
+        // A quote that opens a field and never closes on its line swallows
+        // the rows after it into one field: said, with the line it opened on.
+        if let Some(i) = rec.iter().position(|f| f.contains(['\n', '\r'])) {
+            bail!(
+                "{shown}: line {line}: field {} opens a quote (\") that does not close on its line, which would swallow the rows after it; expected one row per line",
+                i + 1
+            );
+        }
         if rec.iter().all(|f| f.is_empty()) {
             continue;
         }

@@ -1,0 +1,87 @@
+//! A run's files and its tunnel clock, checked before the run is binned.
+//!
+//! Two things would otherwise hang or mislead the reduction: a stream file
+//! that is not a regular file (a FIFO waits forever for a writer, in a run
+//! folder or as a part file of an archive), and a tunnel clock that is
+//! wrong (stuck, jumping an hour, or jumping so far that the bins would not
+//! fit in memory). The tunnel stream is small (tens of samples a second),
+//! so its timestamps are read once more here, through the run reader, and
+//! checked by [`TimeAxisGuard`]; what it finds becomes the run's
+//! [`Warning::Clock`]s, and a timestamp the binner cannot place is refused
+//! with its file and line rather than binned.
+
+use std::path::Path;
+
+use crate::archive::{ArchiveRun, STREAMS};
+use crate::record::time_axis::{ClockIssue, TimeAxisGuard, TimeAxisReport};
+use crate::record::{self, RecordError, TunnelReader};
+
+use super::warning::{RunRef, Warning};
+
+/// Refuse a run whose stream files (CSV, or an archive's part files) are
+/// FIFOs, devices, sockets or folders, before anything opens them.
+pub(crate) fn check_run_files(run_dir: &Path) -> Result<(), RecordError> {
+    let files: Vec<std::path::PathBuf> = match ArchiveRun::of(run_dir) {
+        Some(run) => STREAMS.iter().map(|s| run.part(s)).collect(),
+        None => [record::RUN_TOML, record::LOADCELL_CSV, record::TUNNEL_CSV, record::EVENTS_CSV]
+            .iter()
+            .map(|f| run_dir.join(f))
+            .collect(),
+    };
+    files.iter().try_for_each(|f| record::check_regular_file(f))
+}
+
+/// The tunnel clock of a CSV run folder, checked; `None` for an archive
+/// run or a file the run reader refuses (the reading proper then gives its
+/// error).
+pub(crate) fn tunnel_clock(run_dir: &Path) -> Option<TimeAxisReport> {
+    if ArchiveRun::of(run_dir).is_some() {
+        return None;
+    }
+    let path = run_dir.join(record::TUNNEL_CSV);
+    let mut r = TunnelReader::open(&path).ok()?.lenient();
+    let mut guard = TimeAxisGuard::new(&path);
+    while let Ok(Some(s)) = r.next_sample() {
+        guard.check(r.line(), s.t_s);
+    }
+    Some(guard.finish())
+}
+
+/// Refuse a tunnel clock with a timestamp the binner cannot place (beyond
+/// the span a run can have), naming the file and line.
+pub(crate) fn refuse_unbinnable(report: &TimeAxisReport) -> Result<(), RecordError> {
+    for issue in &report.issues {
+        if let ClockIssue::OutOfSpan(k) = issue {
+            return Err(RecordError::BadRow {
+                path: report.file.clone(),
+                line: k.first_line,
+                message: format!("the clock cannot be binned: {issue}"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The run's warnings about its tunnel clock.
+pub(crate) fn clock_warnings(at: &RunRef, report: &TimeAxisReport) -> Vec<Warning> {
+    report
+        .issues
+        .iter()
+        .map(|issue| Warning::Clock {
+            run: at.clone(),
+            file: record::TUNNEL_CSV.to_owned(),
+            issue: issue.clone(),
+        })
+        .collect()
+}
+
+/// What is wrong with a run's tunnel clock, from its warnings.
+pub(crate) fn tunnel_clock_issues(warnings: &[Warning]) -> Vec<ClockIssue> {
+    warnings
+        .iter()
+        .filter_map(|w| match w {
+            Warning::Clock { file, issue, .. } if file == record::TUNNEL_CSV => Some(issue.clone()),
+            _ => None,
+        })
+        .collect()
+}
