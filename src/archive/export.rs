@@ -33,9 +33,6 @@ use rayon::prelude::*;
 use super::{FORMAT, FORMAT_KEY, RUNS_PARQUET, part_path};
 use crate::record::{self, RecordError, RunMeta};
 
-/// The schedule the recorder keeps in a run folder (`acquire --schedule`).
-const SCHEDULE_COPY: &str = "schedule.toml";
-
 /// Rows per batch handed to the writer.
 const BATCH_ROWS: usize = 65_536;
 /// Rows per row group (about 16 MB of load-cell values before compression).
@@ -636,7 +633,9 @@ fn copy_named_files(
         }
         match m.extra.get("schedule").and_then(|v| v.as_str()) {
             Some(s) => named.push(("schedule", s.to_owned())),
-            None if dir.join(SCHEDULE_COPY).is_file() => named.push(("schedule", SCHEDULE_COPY.to_owned())),
+            None if dir.join(record::SCHEDULE_COPY).is_file() => {
+                named.push(("schedule", record::SCHEDULE_COPY.to_owned()))
+            }
             None => {}
         }
         for (key, rel) in named {
@@ -734,7 +733,7 @@ pub fn export_campaign(campaign: &Path, out: &Path, opts: &ExportOptions) -> any
     if super::is_archive(campaign) {
         bail!("{}: is already a Parquet archive (it holds runs.parquet)", campaign.display());
     }
-    let run_dirs = crate::reduce::campaign::find_runs(campaign)?;
+    let (run_dirs, _) = record::find_run_folders(campaign)?;
     staged(out, |stage| {
         let mut sum = export_runs(&run_dirs, stage, opts)?;
         copy_campaign_config(campaign, stage, &mut sum.files)?;

@@ -27,16 +27,17 @@
 
 pub(crate) mod bins;
 pub(crate) mod campaign;
+mod campaign_setup;
 mod clock;
 mod coefficients;
 mod drift;
 mod hold;
 mod inputs;
+pub(crate) mod live;
 pub(crate) mod output;
 pub(crate) mod plateau;
 pub(crate) mod points;
-pub(crate) mod run;
-mod runs;
+pub(crate) mod run_reduction;
 pub(crate) mod stats;
 pub(crate) mod tare;
 mod tare_match;
@@ -47,10 +48,10 @@ pub use campaign::{CampaignResult, CampaignSource, ReduceOptions, reduce_campaig
 pub use coefficients::PointResult;
 pub use drift::{DriftLine, Zero};
 pub use hold::shortest_hold_s;
-pub use inputs::{InputFile, sha256_file};
+pub use inputs::InputFile;
 pub use output::{RESULTS_COLUMNS, summary_table, write_all};
 pub use plateau::{GapCut, Plateau, PlateauKind, PlateauNote, PlateauSource};
 pub use points::PointGeometry;
-pub use run::{ModelGeometry, RunInventory, RunReduction, reduce_run};
+pub use run_reduction::{ModelGeometry, RunInventory, RunReduction, reduce_run};
 pub use tare::{TareCurve, TarePoint, TareStatus, TareValue};
 pub use warning::{MissingZero, NotARun, RunRef, Stream, TareSource, Warning};
