@@ -98,7 +98,7 @@ pub enum ClockIssue {
     Repeated(Skipped),
     /// Forward steps longer than [`CLOCK_GAP_S`] (the first few, and how many).
     Gaps {
-        /// The first [`GAPS_KEPT`] gaps.
+        /// The first five gaps.
         first: Vec<ClockGap>,
         /// How many in all.
         count: u64,

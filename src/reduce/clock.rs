@@ -62,16 +62,12 @@ pub(crate) fn refuse_unbinnable(report: &TimeAxisReport) -> Result<(), RecordErr
     Ok(())
 }
 
-/// The run's warnings about its tunnel clock.
-pub(crate) fn clock_warnings(at: &RunRef, report: &TimeAxisReport) -> Vec<Warning> {
+/// The run's warnings about the clock of its stream `file` (`tunnel.csv`, `loadcell.csv`).
+pub(crate) fn clock_warnings(at: &RunRef, file: &str, report: &TimeAxisReport) -> Vec<Warning> {
     report
         .issues
         .iter()
-        .map(|issue| Warning::Clock {
-            run: at.clone(),
-            file: record::TUNNEL_CSV.to_owned(),
-            issue: issue.clone(),
-        })
+        .map(|issue| Warning::Clock { run: at.clone(), file: file.to_owned(), issue: issue.clone() })
         .collect()
 }
 

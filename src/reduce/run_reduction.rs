@@ -206,7 +206,7 @@ pub fn reduce_run(
     let at = RunRef::new(&meta.run_id);
     let mut read_notes = Vec::new();
     if let Some(c) = &clock {
-        read_notes.extend(super::clock::clock_warnings(&at, c));
+        read_notes.extend(super::clock::clock_warnings(&at, record::TUNNEL_CSV, c));
     }
     read_notes.extend(rejected_warning(&at, record::LOADCELL_CSV, &lc));
     read_notes.extend(rejected_warning(&at, record::TUNNEL_CSV, &tn));
