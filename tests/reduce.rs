@@ -171,7 +171,7 @@ fn cli_refuses_bad_input_clearly() {
     // Not a campaign.
     let o = wtdaq(&["reduce", dir.join("nope").to_str().unwrap()]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("not a campaign folder"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nope: does not exist"));
     // A run whose loadcell.csv has a non-number.
     let mut m = RunSpec::new("m1", RunKind::Model, "sphere", Some(SPHERE));
     m.loadcell_hz = 500.0;
