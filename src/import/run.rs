@@ -192,7 +192,7 @@ impl RunImport {
         let target = run_dir.join(opts.stream.file());
         if !opts.replace && std::fs::symlink_metadata(&target).is_ok() {
             return Err(ImportError::Usage(format!(
-                "{} already exists: the run has a {} stream; nothing was changed (pass --replace to replace it)",
+                "{} already exists: the run has a {} stream; nothing was changed (pass --force to replace it)",
                 target.display(),
                 opts.stream.as_str()
             )));
@@ -726,7 +726,7 @@ impl RunImport {
             && !self.opts.replace
         {
             return Err(ImportError::Usage(format!(
-                "{} already exists and differs from {}: the run was recorded with another calibration; nothing was changed (pass --replace to replace it)",
+                "{} already exists and differs from {}: the run was recorded with another calibration; nothing was changed (pass --force to replace it)",
                 existing.display(),
                 opts.cal.display()
             )));

@@ -26,6 +26,7 @@ mod daqmx;
 mod e2e;
 mod examples;
 mod fuzz;
+mod hostile;
 mod import_csv;
 mod live;
 mod lvm;

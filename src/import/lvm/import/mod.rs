@@ -13,7 +13,7 @@
 //! What happens to the samples then is the import core's
 //! ([`crate::import::RunImport`]): units, gauge volts through a `.cal`,
 //! the run's `run.toml` and events, alignment onto an existing run's clock,
-//! `--replace`. Here is only what is LVM's: segments, X columns, the
+//! `--force`. Here is only what is LVM's: segments, X columns, the
 //! header's `Date`/`Time`, the `Comment` column (a `mark` event where it changes).
 
 use std::io::BufRead;
