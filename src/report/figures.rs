@@ -30,6 +30,7 @@ use super::analysis::{self, Deviation, FullScale};
 use super::reference::RefPoint;
 use super::style::{self, colour};
 use super::svgtext::{GlyphSink, OutlineSvg};
+use super::typeset::{self, DrawLog, Typeset, escape};
 use crate::correlations::SPHERE_CORRELATIONS;
 use crate::reduce::bins::LoadcellBin;
 use crate::reduce::tare::TareCurve;
@@ -139,10 +140,40 @@ pub struct BarLog {
     pub bar_over_marker: bool,
     /// Published reference data (open markers), not a measured point.
     pub reference: bool,
+    /// The marker's colour.
+    pub rgb: (u8, u8, u8),
+    /// The marker's shape: 0 circle, 1 triangle, 2 square, 3 diamond, 4 cross.
+    pub shape: usize,
+}
+
+/// What a figure drew, in pixels: the data behind the picture, for checks
+/// of its layout ([`Figure::drawn`]).
+#[derive(Debug, Clone, Default)]
+pub struct Drawn {
+    /// The figure's size, px.
+    pub size: (u32, u32),
+    /// Each plot's rectangle (upper-left, lower-right corner), px: the area
+    /// inside the axes, where data is drawn.
+    pub plots: Vec<((i32, i32), (i32, i32))>,
+    /// Each marker and error bar.
+    pub bars: Vec<BarLog>,
+    /// The text, lines and shape count, as the backend saw them.
+    pub log: DrawLog,
 }
 
 thread_local! {
     static BAR_LOG: RefCell<Option<Vec<BarLog>>> = const { RefCell::new(None) };
+    static PLOTS: RefCell<Option<Vec<((i32, i32), (i32, i32))>>> = const { RefCell::new(None) };
+}
+
+/// Record a chart's plotting rectangle (for [`Figure::drawn`]).
+fn note_plot<DB: DrawingBackend>(chart: &Chart<'_, DB>) {
+    PLOTS.with(|p| {
+        if let Some(p) = p.borrow_mut().as_mut() {
+            let (xr, yr) = chart.plotting_area().get_pixel_range();
+            p.push(((xr.start, yr.start), (xr.end, yr.end)));
+        }
+    });
 }
 
 /// Half the width of an error bar's caps, px: wider than any marker, so a
@@ -156,7 +187,7 @@ pub struct FigureFile {
     pub stem: String,
     /// Kind, for grouping in the report: `cd-re`, `comparison`, `sphere`, `cx-cz`, `run`, `tare`.
     pub kind: &'static str,
-    /// Title (as drawn on the figure; from run files, so escape before HTML).
+    /// Title (as drawn on the figure, without its markup; from run files, so escape before HTML).
     pub title: String,
     /// The PNG.
     pub png: PathBuf,
@@ -193,18 +224,43 @@ impl Figure<'_> {
         }
     }
 
-    /// Title drawn on the figure.
+    /// File stem that also names the run's campaign (run and tare
+    /// figures; other kinds: [`Figure::stem`]), for runs of several
+    /// campaigns that share an id.
+    pub fn stem_with_campaign(&self) -> String {
+        match self {
+            Figure::Run { run, .. } => format!(
+                "run_{}_{}",
+                analysis::file_stem(&run.campaign),
+                analysis::file_stem(&run.meta.run_id)
+            ),
+            Figure::Tare { run, .. } => format!(
+                "tare_{}_{}",
+                analysis::file_stem(&run.campaign),
+                analysis::file_stem(&run.meta.run_id)
+            ),
+            _ => self.stem(),
+        }
+    }
+
+    /// Title drawn on the figure (as text, subscripts inline).
     pub fn title(&self) -> String {
+        typeset::plain(&self.title_markup())
+    }
+
+    /// Title drawn on the figure, marked up for [`Typeset`] (names from run
+    /// files escaped).
+    fn title_markup(&self) -> String {
         match self {
             Figure::CdRe { model, .. } => {
                 format!(
                     "{}: drag coefficient against effective Reynolds number",
-                    analysis::display_name(model)
+                    escape(&analysis::display_name(model))
                 )
             }
             Figure::Comparison { series, .. } => format!(
                 "Drag coefficient of {}",
-                join_and(&series.iter().map(|s| analysis::display_name(&s.0)).collect::<Vec<_>>())
+                join_and(&series.iter().map(|s| escape(&analysis::display_name(&s.0))).collect::<Vec<_>>())
             ),
             Figure::Sphere { refs, .. } => {
                 if refs.is_empty() {
@@ -216,16 +272,25 @@ impl Figure<'_> {
             Figure::CdAttitude { model, .. } => {
                 format!(
                     "{}: drag coefficient against the mounting angles α and β",
-                    analysis::display_name(model)
+                    escape(&analysis::display_name(model))
                 )
             }
             Figure::CxCz { model, .. } => {
-                format!("{}: side and lift coefficients Cx, Cz (tunnel frame)", analysis::display_name(model))
+                format!(
+                    "{}: side and lift coefficients C_{{x}}, C_{{z}} (tunnel frame)",
+                    escape(&analysis::display_name(model))
+                )
             }
             Figure::Run { run, .. } => {
-                format!("Run {} ({}): q and load-cell forces against time", run.meta.run_id, run.meta.model)
+                format!(
+                    "Run {} ({}): q and load-cell forces against time",
+                    escape(&run.meta.run_id),
+                    escape(&run.meta.model)
+                )
             }
-            Figure::Tare { run, .. } => format!("Tare run {}: sting forces against q", run.meta.run_id),
+            Figure::Tare { run, .. } => {
+                format!("Tare run {}: sting forces against q", escape(&run.meta.run_id))
+            }
         }
     }
 
@@ -239,18 +304,29 @@ impl Figure<'_> {
     /// Draw on any backend.
     pub fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DResult<DB> {
         root.fill(&WHITE)?;
-        let title = self.title();
+        let title = self.title_markup();
         match self {
             Figure::CdRe { points, refs, full_scale, .. } => {
-                let s = attitude_series(points, |p| (p.cd, p.u_cd), "C_D", 0);
-                coeff_chart(root, &title, "Drag coefficient C_D", &s, &[], refs, *full_scale)
+                let s = attitude_series(points, |p| (p.cd, p.u_cd), "C_{D}", 0);
+                coeff_chart(root, &title, "Drag coefficient C_{D}", &s, &[], refs, *full_scale)
             }
             Figure::Comparison { series, full_scale } => {
                 let mut s = Vec::new();
                 let fams = families(series.iter().flat_map(|x| x.1.iter().copied()));
-                for (i, (m, pts)) in series.iter().enumerate() {
+                // One colour (and, with one campaign, one marker) per model and
+                // attitude, the same in every campaign; campaigns differ by line style.
+                let mut kinds: Vec<(&str, f64, f64)> = Vec::new();
+                for (m, pts) in series {
+                    for p in pts {
+                        let key = (m.as_str(), p.alpha_deg, p.beta_deg);
+                        if !kinds.contains(&key) {
+                            kinds.push(key);
+                        }
+                    }
+                }
+                for (m, pts) in series {
                     for (fam, atts) in &fams {
-                        for (j, &(a, b)) in atts.iter().enumerate() {
+                        for &(a, b) in atts {
                             let sel: Vec<&PointResult> = pts
                                 .iter()
                                 .copied()
@@ -263,20 +339,21 @@ impl Figure<'_> {
                             let label = format!(
                                 "{}{}, {}",
                                 family_prefix(&fams, fam),
-                                analysis::display_name(m),
+                                escape(&analysis::display_name(m)),
                                 attitude_text(a, b)
                             );
-                            let mut se = Series::of(&label, &sel, |p| (p.cd, p.u_cd), i);
-                            se.marker = if fams.len() > 1 { fi } else { j + i };
+                            let k = kinds.iter().position(|x| *x == (m.as_str(), a, b)).unwrap_or(0);
+                            let mut se = Series::of(&label, &sel, |p| (p.cd, p.u_cd), k);
+                            se.marker = if fams.len() > 1 { fi } else { k };
                             se.line = (fams.len() > 1).then_some(fi);
                             s.push(se);
                         }
                     }
                 }
-                coeff_chart(root, &title, "Drag coefficient C_D", &s, &[], &[], *full_scale)
+                coeff_chart(root, &title, "Drag coefficient C_{D}", &s, &[], &[], *full_scale)
             }
             Figure::Sphere { points, deviations, refs, full_scale } => {
-                let s = attitude_series(points, |p| (p.cd, p.u_cd), "sphere C_D", 6);
+                let s = attitude_series(points, |p| (p.cd, p.u_cd), "sphere C_{D}", 6);
                 let (lo, hi) = x_extent(&s);
                 let (a, b) = (lo * 0.9, hi * 1.1);
                 let curves: Vec<Curve> = SPHERE_CORRELATIONS
@@ -294,23 +371,23 @@ impl Figure<'_> {
                             Some(d) => {
                                 format!(
                                     "{}: deviation mean {} %, max {:.1} %",
-                                    c.label,
+                                    escape(c.label),
                                     analysis::signed(d.mean_pct, 1),
                                     d.max_abs_pct
                                 )
                             }
-                            None => format!("{}: outside its Re range", c.label),
+                            None => format!("{}: outside its Re range", escape(c.label)),
                         };
                         Curve { label, pts, colour: colour(i), dashed: i == 2 }
                     })
                     .collect();
-                coeff_chart(root, &title, "Drag coefficient C_D", &s, &curves, refs, *full_scale)
+                coeff_chart(root, &title, "Drag coefficient C_{D}", &s, &curves, refs, *full_scale)
             }
             Figure::CdAttitude { points, .. } => attitude_chart(root, &title, points),
             Figure::CxCz { points, .. } => {
-                let mut s = attitude_series(points, |p| (p.cx, p.u_cx), "Cx (side)", 0);
+                let mut s = attitude_series(points, |p| (p.cx, p.u_cx), "C_{x} (side)", 0);
                 let n = s.len();
-                let mut z = attitude_series(points, |p| (p.cz, p.u_cz), "Cz (lift)", 1);
+                let mut z = attitude_series(points, |p| (p.cz, p.u_cz), "C_{z} (lift)", 1);
                 for (i, se) in s.iter_mut().enumerate() {
                     se.k = 2 * i;
                 }
@@ -319,7 +396,7 @@ impl Figure<'_> {
                     se.marker += n;
                 }
                 s.extend(z);
-                coeff_chart(root, &title, "Coefficient Cx, Cz", &s, &[], &[], FullScale::None)
+                coeff_chart(root, &title, "Coefficient C_{x}, C_{z}", &s, &[], &[], FullScale::None)
             }
             Figure::Run { run, range6 } => run_chart(root, &title, run, range6),
             Figure::Tare { curve, used, other_campaign, .. } => {
@@ -332,15 +409,30 @@ impl Figure<'_> {
     /// marker and error bar went, in pixels: the data behind the figure, for
     /// checks that bars are visible and every series is there.
     pub fn bar_log(&self) -> Vec<BarLog> {
+        self.drawn().bars
+    }
+
+    /// Draw the figure (into an in-memory SVG) and return what went where,
+    /// in pixels: the plots' rectangles, every marker and bar, every string
+    /// with its extent, every line, and how many shapes were drawn.
+    pub fn drawn(&self) -> Drawn {
         style::register_fonts();
         BAR_LOG.with(|l| *l.borrow_mut() = Some(Vec::new()));
+        PLOTS.with(|l| *l.borrow_mut() = Some(Vec::new()));
+        let log = RefCell::new(DrawLog::default());
         let mut doc = String::new();
         {
-            let root = SVGBackend::with_string(&mut doc, self.size()).into_drawing_area();
+            let root =
+                Typeset::logged(SVGBackend::with_string(&mut doc, self.size()), &log).into_drawing_area();
             let _ = self.draw(&root);
             let _ = root.present();
         }
-        BAR_LOG.with(|l| l.borrow_mut().take()).unwrap_or_default()
+        Drawn {
+            size: self.size(),
+            plots: PLOTS.with(|l| l.borrow_mut().take()).unwrap_or_default(),
+            bars: BAR_LOG.with(|l| l.borrow_mut().take()).unwrap_or_default(),
+            log: log.into_inner(),
+        }
     }
 
     /// Write `<dir>/<stem>.png` and `.svg` under the figure's own stem.
@@ -355,14 +447,14 @@ impl Figure<'_> {
         let size = self.size();
         let png = dir.join(format!("{stem}.png"));
         {
-            let root = BitMapBackend::new(&png, size).into_drawing_area();
+            let root = Typeset::new(BitMapBackend::new(&png, size)).into_drawing_area();
             self.draw(&root).map_err(|e| anyhow::anyhow!("figure {stem}: {e}"))?;
             root.present().map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", png.display()))?;
         }
         let sink = RefCell::new(GlyphSink::new(&format!("{stem}-")));
         let mut doc = String::new();
         {
-            let root = OutlineSvg::new(&mut doc, size, &sink).into_drawing_area();
+            let root = Typeset::new(OutlineSvg::new(&mut doc, size, &sink)).into_drawing_area();
             self.draw(&root).map_err(|e| anyhow::anyhow!("figure {stem}: {e}"))?;
             root.present().map_err(|e| anyhow::anyhow!("figure {stem}: {e}"))?;
         }

@@ -23,12 +23,21 @@ use crate::correlations::SPHERE_CORRELATIONS;
 use crate::reduce::CampaignResult;
 use crate::units;
 
+/// The page's style. It fits a 1280 px window without sideways scrolling:
+/// the page is at most 1250 px wide including its padding, a figure is as
+/// wide as the page, every table is its own scroll box (a wide table
+/// scrolls inside the page, never the page), and long words (paths,
+/// hashes, names) break in running text.
 const CSS: &str = "
+*, *::before, *::after { box-sizing: border-box; }
 body { font-family: 'DejaVu Sans', 'Helvetica Neue', Arial, sans-serif; margin: 2em auto; max-width: 1250px;
   color: #111; line-height: 1.45; padding: 0 1em; }
+h1, h2, p, li, figcaption, summary { overflow-wrap: anywhere; }
 h1 { font-size: 1.8em; margin-bottom: 0.2em; }
 h2 { border-bottom: 2px solid #0072b2; padding-bottom: 0.15em; margin-top: 2em; }
-table { border-collapse: collapse; font-size: 0.86em; margin: 0.8em 0; }
+table { border-collapse: collapse; font-size: 0.86em; margin: 0.8em 0; display: block; max-width: 100%;
+  overflow-x: auto; }
+img, svg { max-width: 100%; }
 th, td { border: 1px solid #bbb; padding: 0.25em 0.5em; text-align: right; vertical-align: top; }
 th { background: #eef3f8; }
 td.l, th.l { text-align: left; }
@@ -38,7 +47,8 @@ figure svg { width: 100%; height: auto; border: 1px solid #ddd; }
 figcaption { font-size: 0.92em; margin-top: 0.4em; }
 .warn { color: #8a3a00; }
 .mono, code { font-family: 'DejaVu Sans Mono', monospace; font-size: 0.9em; }
-.scroll { overflow-x: auto; }
+.scroll { overflow-x: auto; max-width: 100%; }
+sub { font-size: 0.72em; }
 nav ul { columns: 2; }
 @media print { nav { display: none; } h2 { page-break-before: auto; } }
 ";
@@ -97,7 +107,8 @@ fn figures(
             figure id={ "fig-" (f.stem) } {
                 (PreEscaped(inline_svg(f)))
                 figcaption {
-                    b { "Figure " (i + 1) "." } " " (f.title) ". " (caption::caption(f, res, devs, refs, fs)) " "
+                    b { "Figure " (i + 1) "." } " " (f.title) ". "
+                    (super::typeset::html(&caption::caption(f, res, devs, refs, fs))) " "
                     span.mono { "figures/" (f.stem) ".png" } ", " span.mono { "figures/" (f.stem) ".svg" }
                 }
             }

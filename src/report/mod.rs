@@ -13,15 +13,20 @@
 //!   as PNG and SVG (`svgtext` puts the glyphs into the SVG as outlines).
 //! - `style`: the embedded font, the palette, print sizes.
 //! - `analysis`: the Mars-equivalent wind speed and the sphere deviations.
+//! - `typeset`: the markup of figure text (`C_{D}`: a real subscript).
 //! - `html`: the page, a maud template that escapes every string it prints.
+//! - `manifest`: the list of files a report wrote, so that the next report
+//!   into the same folder removes exactly those and nothing else.
 
 mod analysis;
 mod figures;
 mod full_scale;
 mod html;
+mod manifest;
 pub(crate) mod reference;
 mod style;
 mod svgtext;
+mod typeset;
 
 use std::path::{Path, PathBuf};
 
@@ -33,9 +38,11 @@ use crate::record::RunKind;
 use crate::reduce::{CampaignResult, PointResult};
 
 pub use analysis::{Deviation, FullScale, deviation, mars_speed_ms};
-pub use figures::{BarLog, Figure, FigureFile, RefSeries};
+pub use figures::{BarLog, Drawn, Figure, FigureFile, RefSeries};
 pub use full_scale::{FullScaleChoice, FullScaleSource, choose as choose_full_scale};
+pub use manifest::NAME as MANIFEST;
 pub use reference::{RefPoint, Reference, load as load_reference};
+pub use typeset::{DrawLog, DrawnLine, DrawnText};
 
 /// How to write a report.
 #[derive(Debug, Clone, Default)]
@@ -175,26 +182,91 @@ pub fn figure_list_with<'a>(
     figs
 }
 
-/// Write the whole report of a reduced campaign into `out`: the three
-/// tables, `figures/*.png|svg` and `report.html`.
-pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> anyhow::Result<Report> {
-    let tables = crate::reduce::output::write_all(res, out)?;
-    let fig_dir = out.join("figures");
-    std::fs::create_dir_all(&fig_dir).with_context(|| format!("{}: cannot create", fig_dir.display()))?;
-    let choice = full_scale::choose(opts.full_scale, &res.runs);
-    let figs = figure_list_with(res, &opts.references, choice.full_scale);
-    let bar = opts.progress.task("drawing", figs.len() as u64, crate::progress::Unit::Figures);
-    style::register_fonts();
-    let mut seen = std::collections::BTreeMap::<String, usize>::new();
-    let stems: Vec<String> = figs
+/// The longest reference label drawn or printed, characters.
+pub const MAX_LABEL_CHARS: usize = 80;
+/// The longest citation printed, characters.
+pub const MAX_CITATION_CHARS: usize = 1000;
+
+/// The published data with labels and citations cut to their caps, and a
+/// warning for each one cut (a megabyte-long label would otherwise be drawn
+/// on every figure and printed in every caption).
+fn capped_references(refs: &[reference::Reference]) -> (Vec<reference::Reference>, Vec<String>) {
+    let mut warnings = Vec::new();
+    let out = refs
         .iter()
-        .map(|f| {
-            let s = f.stem();
+        .map(|r| {
+            let mut r = r.clone();
+            let shown = r.path.display().to_string();
+            let mut cut: Vec<usize> = Vec::new();
+            for p in &mut r.points {
+                let n = p.label.chars().count();
+                if n > MAX_LABEL_CHARS {
+                    p.label = typeset::cap(&p.label, MAX_LABEL_CHARS).into_owned();
+                    if !cut.contains(&n) {
+                        cut.push(n);
+                        warnings.push(format!(
+                            "{shown}: a label of {n} characters is cut to its first {} on the figures and the page",
+                            MAX_LABEL_CHARS - 1
+                        ));
+                    }
+                }
+            }
+            let n = r.citation.chars().count();
+            if n > MAX_CITATION_CHARS {
+                r.citation = typeset::cap(&r.citation, MAX_CITATION_CHARS).into_owned();
+                warnings.push(format!(
+                    "{shown}: the citation of {n} characters is cut to its first {} on the page",
+                    MAX_CITATION_CHARS - 1
+                ));
+            }
+            r
+        })
+        .collect();
+    (out, warnings)
+}
+
+/// Unique file stems for the figures: a run's or tare's figure carries its
+/// campaign's name when runs of several campaigns share an id (or a stem),
+/// and anything still alike gets `_2`, `_3`….
+fn unique_stems(figs: &[Figure<'_>]) -> Vec<String> {
+    let plain: Vec<String> = figs.iter().map(Figure::stem).collect();
+    let count = |s: &str| plain.iter().filter(|x| *x == s).count();
+    let mut seen = std::collections::BTreeMap::<String, usize>::new();
+    figs.iter()
+        .zip(&plain)
+        .map(|(f, s)| {
+            let s = if count(s) > 1 { f.stem_with_campaign() } else { s.clone() };
             let n = seen.entry(s.clone()).or_insert(0);
             *n += 1;
             if *n == 1 { s } else { format!("{s}_{n}") }
         })
-        .collect();
+        .collect()
+}
+
+/// Write the whole report of a reduced campaign into `out`: the three
+/// tables, `figures/*.png|svg` and `report.html`.
+///
+/// `out` then holds only this report: the files an earlier report listed in
+/// its manifest ([`MANIFEST`]) are removed first, and a folder that
+/// holds a file of the report's names (or anything in `figures/`) that no
+/// earlier report wrote is refused, before anything is written.
+pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> anyhow::Result<Report> {
+    let choice = full_scale::choose(opts.full_scale, &res.runs);
+    let (references, ref_warnings) = capped_references(&opts.references);
+    let figs = figure_list_with(res, &references, choice.full_scale);
+    let stems = unique_stems(&figs);
+    let mut planned: Vec<String> = manifest::TABLES.iter().map(|s| s.to_string()).collect();
+    planned.push("report.html".into());
+    for s in &stems {
+        planned.push(format!("figures/{s}.png"));
+        planned.push(format!("figures/{s}.svg"));
+    }
+    manifest::prepare(out, &planned)?;
+    let tables = crate::reduce::output::write_all(res, out)?;
+    let fig_dir = out.join("figures");
+    std::fs::create_dir_all(&fig_dir).with_context(|| format!("{}: cannot create", fig_dir.display()))?;
+    let bar = opts.progress.task("drawing", figs.len() as u64, crate::progress::Unit::Figures);
+    style::register_fonts();
     let files = figs
         .par_iter()
         .zip(stems.par_iter())
@@ -206,11 +278,17 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
         .collect::<anyhow::Result<Vec<_>>>()?;
     bar.finish();
     let models = opts.models_override.as_ref().map(|p| p.display().to_string());
-    let warnings: Vec<String> = choice.warning.iter().cloned().collect();
-    let page =
-        html::render_full(res, &files, models.as_deref(), &opts.references, choice.full_scale, &warnings);
+    let mut warnings: Vec<String> = choice.warning.iter().cloned().collect();
+    warnings.extend(ref_warnings);
+    let page = html::render_full(res, &files, models.as_deref(), &references, choice.full_scale, &warnings);
     let html_path = out.join("report.html");
     std::fs::write(&html_path, page).with_context(|| format!("{}: cannot write", html_path.display()))?;
+    let mut written: Vec<String> = tables
+        .iter()
+        .filter_map(|t| t.strip_prefix(out).ok().map(|p| p.to_string_lossy().into_owned()))
+        .collect();
+    written.extend(planned.into_iter().skip(manifest::TABLES.len()));
+    manifest::finish(out, &written)?;
     Ok(Report { html: html_path, tables, figures: files, full_scale: choice, warnings })
 }
 

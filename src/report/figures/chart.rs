@@ -69,7 +69,7 @@ pub(super) fn families<'p>(points: impl Iterator<Item = &'p PointResult>) -> Fam
 }
 
 pub(super) fn family_prefix(fams: &Families, fam: &str) -> String {
-    if fams.len() > 1 { format!("{fam}: ") } else { String::new() }
+    if fams.len() > 1 { format!("{}: ", escape(fam)) } else { String::new() }
 }
 
 /// "α = 15°, β = 10°".
@@ -182,7 +182,9 @@ pub(super) fn mesh<'a, DB: DrawingBackend + 'a>(
         .bold_line_style(style::GRID)
         .light_line_style(TRANSPARENT)
         .axis_style(BLACK.stroke_width(2))
-        .draw()
+        .draw()?;
+    note_plot(chart);
+    Ok(())
 }
 
 /// Marker radius of the coefficient figures, px: smaller than the error
@@ -285,4 +287,54 @@ pub(super) fn hbars<'a, DB: DrawingBackend + 'a>(
         [lo, hi].map(|x| EmptyElement::at((x, y)) + PathElement::new(vec![(0, -cap_half), (0, cap_half)], st))
     }))?;
     Ok(())
+}
+
+/// The parts of a polyline inside the rectangle `[x0, x1] × [y0, y1]`, cut
+/// where it crosses the edges (each segment clipped by Liang and Barsky's
+/// method): plotters draws a line wherever its coordinates go, over the axes
+/// and the labels, so every curve that may leave the axes is clipped first.
+/// A non-finite vertex breaks the line.
+pub(super) fn clip_polyline(
+    pts: &[(f64, f64)],
+    (x0, x1, y0, y1): (f64, f64, f64, f64),
+) -> Vec<Vec<(f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut open = false;
+    for w in pts.windows(2) {
+        let ((ax, ay), (bx, by)) = (w[0], w[1]);
+        if !(ax.is_finite() && ay.is_finite() && bx.is_finite() && by.is_finite()) {
+            open = false;
+            continue;
+        }
+        let (dx, dy) = (bx - ax, by - ay);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        let mut inside = true;
+        for (p, q) in [(-dx, ax - x0), (dx, x1 - ax), (-dy, ay - y0), (dy, y1 - ay)] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    inside = false;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(r);
+                } else {
+                    t1 = t1.min(r);
+                }
+            }
+        }
+        if !inside || t0 > t1 {
+            open = false;
+            continue;
+        }
+        let a = (ax + t0 * dx, ay + t0 * dy);
+        let b = (ax + t1 * dx, ay + t1 * dy);
+        match out.last_mut() {
+            Some(run) if open && t0 == 0.0 => run.push(b),
+            _ => out.push(vec![a, b]),
+        }
+        // The next segment continues this run only if this one reached its end.
+        open = t1 == 1.0;
+    }
+    out
 }

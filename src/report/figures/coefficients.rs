@@ -106,7 +106,7 @@ pub(super) fn coeff_body<'a, DB: DrawingBackend + 'a>(
     let yd = decimals(y1 - y0);
     let xf = move |x: &f64| format!("{:.xd$}", x / 1e3);
     let yf = move |y: &f64| format!("{y:.yd$}");
-    mesh(chart, "Effective Reynolds number Re_eff = TF · Re_test (× 10³)", y_desc, &xf, &yf)?;
+    mesh(chart, "Effective Reynolds number Re_{eff} = TF · Re_{test} (× 10³)", y_desc, &xf, &yf)?;
     if y0 < 0.0 && y1 > 0.0 {
         chart.draw_series(std::iter::once(PathElement::new(
             vec![(x0, 0.0), (x1, 0.0)],
@@ -116,14 +116,26 @@ pub(super) fn coeff_body<'a, DB: DrawingBackend + 'a>(
     for c in curves {
         let st = c.colour.stroke_width(style::LINE_W);
         let col = c.colour;
-        let anno = if c.dashed {
-            chart.draw_series(DashedLineSeries::new(c.pts.clone(), 18, 10, st))?
-        } else {
-            chart.draw_series(LineSeries::new(c.pts.clone(), st))?
-        };
-        anno.label(c.label.clone()).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 30, y)], col.stroke_width(style::LINE_W))
-        });
+        // Inside the axes only: a correlation computed beyond the plotted
+        // range would otherwise run over the axes and their labels.
+        let mut first = true;
+        for part in clip_polyline(&c.pts, (x0, x1, y0, y1)) {
+            let anno = if c.dashed {
+                chart.draw_series(DashedLineSeries::new(part, 18, 10, st))?
+            } else {
+                chart.draw_series(LineSeries::new(part, st))?
+            };
+            if std::mem::take(&mut first) {
+                anno.label(c.label.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 30, y)], col.stroke_width(style::LINE_W))
+                });
+            }
+        }
+        if first {
+            chart.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?.label(c.label.clone()).legend(
+                move |(x, y)| PathElement::new(vec![(x, y), (x + 30, y)], col.stroke_width(style::LINE_W)),
+            );
+        }
     }
     draw_refs(chart, refs)?;
     draw_measured(chart, series, x1 - x0)
@@ -134,7 +146,7 @@ fn draw_refs<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>, refs: &[Ref
     for (i, (label, pts)) in refs.iter().enumerate() {
         let col = style::REFERENCE[i % style::REFERENCE.len()];
         let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
-        draw_markers(chart, 4 - (i % 5), &xy, col, label.clone(), true, None)?;
+        draw_markers(chart, 4 - (i % 5), &xy, col, escape(label), true, None)?;
         let bars: Vec<(f64, f64, f64)> =
             pts.iter().filter(|p| p.2 > 0.0).map(|&(x, y, u)| (x, y - u, y + u)).collect();
         vbars(chart, &bars, col.stroke_width(2), CAP_HALF_PX)?;
@@ -151,6 +163,8 @@ fn draw_refs<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>, refs: &[Ref
                         cap_half_px: if u > 0.0 { CAP_HALF_PX } else { 0 },
                         bar_over_marker: true,
                         reference: true,
+                        rgb: (col.0, col.1, col.2),
+                        shape: (4 - (i % 5)) % 5,
                     });
                 }
             }
@@ -213,6 +227,8 @@ fn draw_measured<'a, DB: DrawingBackend + 'a>(
                         cap_half_px: CAP_HALF_PX,
                         bar_over_marker: true,
                         reference: false,
+                        rgb: (col.0, col.1, col.2),
+                        shape: s.marker % 5,
                     });
                 }
             }
@@ -251,7 +267,7 @@ pub(super) fn attitude_chart<DB: DrawingBackend>(
         let yd = decimals(y1 - y0);
         let xf = move |v: &f64| format!("{v:.xd$}");
         let yf = move |v: &f64| format!("{v:.yd$}");
-        mesh(&mut chart, name, "Drag coefficient C_D", &xf, &yf)?;
+        mesh(&mut chart, name, "Drag coefficient C_{D}", &xf, &yf)?;
         for (fi, (fam, _)) in fams.iter().enumerate() {
             let col = colour(fi);
             let sel: Vec<&PointResult> =
@@ -259,9 +275,9 @@ pub(super) fn attitude_chart<DB: DrawingBackend>(
             let dx = dodge(fi, fams.len(), x1 - x0);
             let xy: Vec<(f64, f64)> = sel.iter().map(|p| (angle(p) + dx, p.cd)).collect();
             let label = if fams.len() > 1 {
-                format!("{fam}: C_D at every Re_eff, 95 % error bars")
+                format!("{}: C_{{D}} at every Re_{{eff}}, 95 % error bars", escape(fam))
             } else {
-                "C_D at every Re_eff, 95 % error bars".to_owned()
+                "C_{D} at every Re_{eff}, 95 % error bars".to_owned()
             };
             draw_markers(&mut chart, fi, &xy, col, label, false, None)?;
             let bars: Vec<(f64, f64, f64)> =

@@ -9,6 +9,7 @@ use maud::{Markup, html};
 
 use super::super::analysis::{self, Deviation, FullScale};
 use super::super::reference::Reference;
+use super::super::typeset;
 use super::{fixed, sig};
 use crate::correlations::SPHERE_CORRELATIONS;
 use crate::record::RunKind;
@@ -116,9 +117,9 @@ pub(super) fn summary(
         }
         div.scroll { table {
             tr {
-                th.l { "Campaign" } th.l { "Model" } th { "α (°)" } th { "β (°)" } th { "Points" } th { "Re_eff range" }
+                th.l { "Campaign" } th.l { "Model" } th { "α (°)" } th { "β (°)" } th { "Points" } th { (typeset::html("Re_{eff} range")) }
                 (full_scale_th(fs))
-                th { "C_D range" } th { "Mean C_D" } th { "Largest U(C_D), 95 %" }
+                th { (typeset::html("C_{D} range")) } th { (typeset::html("Mean C_{D}")) } th { (typeset::html("Largest U(C_{D}), 95 %")) }
             }
             @for (camp, m, a, b) in &groups { (summary_row(res, fs, camp, m, *a, *b)) }
         } }
@@ -148,7 +149,7 @@ pub(super) fn sphere(sphere: &[&PointResult], devs: &[Option<Deviation>]) -> Mar
         } @else {
             table {
                 tr {
-                    th.l { "Correlation" } th { "Points compared" } th { "Re_eff range" }
+                    th.l { "Correlation" } th { "Points compared" } th { (typeset::html("Re_{eff} range")) }
                     th { "α, β of the points (°)" } th { "Mean deviation (%)" } th { "Max |deviation| (%)" } th.l { "Source" }
                 }
                 @for (c, d) in SPHERE_CORRELATIONS.iter().zip(devs) {
@@ -168,8 +169,8 @@ pub(super) fn sphere(sphere: &[&PointResult], devs: &[Option<Deviation>]) -> Mar
                 }
             }
             p {
-                "Deviation = (C_D measured − C_D correlation) / C_D correlation at each point's \
-                 Re_eff; points above a correlation's range of validity are not compared."
+                (typeset::html("Deviation = (C_{D} measured − C_{D} correlation) / C_{D} correlation at each point's \
+                 Re_{eff}; points above a correlation's range of validity are not compared."))
             }
         }
     }
@@ -221,17 +222,17 @@ pub(super) fn points(res: &CampaignResult, fs: FullScale) -> Markup {
     html! {
         h2 id="points" { "Points" }
         p {
-            "One row per steady point (results.csv and results.json have every column). U: \
-             expanded uncertainty at 95 % coverage. Moment coefficients C_m = M / (q S d) about the moment centre, \
-             tunnel frame."
+            (typeset::html("One row per steady point (results.csv and results.json have every column). U: \
+             expanded uncertainty at 95 % coverage. Moment coefficients C_{m} = M / (q S d) about the moment centre, \
+             tunnel frame."))
         }
         div.scroll { table {
             tr {
                 th.l { "Campaign" } th.l { "Model" } th.l { "Run" } th { "Pt" } th { "α (°)" } th { "β (°)" }
-                th { "q (Pa)" } th { "v (m/s)" } th { "T (°C)" } th { "Re_eff" } th { "U(Re_eff)" }
+                th { "q (Pa)" } th { "v (m/s)" } th { "T (°C)" } th { (typeset::html("Re_{eff}")) } th { (typeset::html("U(Re_{eff})")) }
                 (full_scale_th(fs))
-                th { "C_D" } th { "U(C_D)" } th { "Cx" } th { "U(Cx)" } th { "Cz" } th { "U(Cz)" }
-                th { "Cmx" } th { "U(Cmx)" } th { "Cmy" } th { "U(Cmy)" } th { "Cmz" } th { "U(Cmz)" }
+                th { (typeset::html("C_{D}")) } th { (typeset::html("U(C_{D})")) } th { (typeset::html("C_{x}")) } th { (typeset::html("U(C_{x})")) } th { (typeset::html("C_{z}")) } th { (typeset::html("U(C_{z})")) }
+                th { (typeset::html("C_{mx}")) } th { (typeset::html("U(C_{mx})")) } th { (typeset::html("C_{my}")) } th { (typeset::html("U(C_{my})")) } th { (typeset::html("C_{mz}")) } th { (typeset::html("U(C_{mz})")) }
                 th.l { "Tare" } th.l { "Drift corrected" }
             }
             @for p in &res.points { (point_row(p, fs)) }
