@@ -435,6 +435,20 @@ impl Figure<'_> {
         }
     }
 
+    /// The figure's pixels as the PNG holds them (RGB, row by row), with
+    /// its width and height: for pixel checks without a PNG decoder.
+    pub fn pixels(&self) -> (u32, u32, Vec<u8>) {
+        style::register_fonts();
+        let (w, h) = self.size();
+        let mut buf = vec![255u8; w as usize * h as usize * 3];
+        {
+            let root = Typeset::new(BitMapBackend::with_buffer(&mut buf, (w, h))).into_drawing_area();
+            let _ = self.draw(&root);
+            let _ = root.present();
+        }
+        (w, h, buf)
+    }
+
     /// Write `<dir>/<stem>.png` and `.svg` under the figure's own stem.
     pub fn write(&self, dir: &Path) -> anyhow::Result<FigureFile> {
         self.write_as(dir, &self.stem())

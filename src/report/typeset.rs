@@ -135,6 +135,8 @@ pub struct DrawLog {
     pub texts: Vec<DrawnText>,
     /// Every polyline.
     pub lines: Vec<DrawnLine>,
+    /// Every rectangle: colour, filled, upper-left and lower-right corner, px.
+    pub rects: Vec<((u8, u8, u8), bool, (i32, i32), (i32, i32))>,
     /// Shapes drawn of any kind (lines, rectangles, circles, polygons, strings).
     pub shapes: usize,
 }
@@ -246,6 +248,9 @@ impl<DB: DrawingBackend> DrawingBackend for Typeset<'_, DB> {
         fill: bool,
     ) -> Result<(), DErr<DB::ErrorType>> {
         self.count();
+        if let Some(l) = self.log {
+            l.borrow_mut().rects.push((s.color().rgb, fill, ul, br));
+        }
         self.inner.draw_rect(ul, br, s, fill)
     }
     fn draw_path<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(

@@ -58,7 +58,7 @@ pub(super) fn coeff_chart<DB: DrawingBackend>(
         .x_label_area_size(110)
         .y_label_area_size(150);
     if top {
-        b.top_x_label_area_size(110);
+        b.top_x_label_area_size(84);
     }
     let chart = b.build_cartesian_2d(x0..x1, y0..y1)?;
     let ranges = (x0, x1, y0, y1);

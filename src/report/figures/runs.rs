@@ -66,8 +66,8 @@ pub(super) fn shade<'a, DB: DrawingBackend + 'a>(
 
 /// Gaps closer than this on the time axis are one mark, px.
 pub(super) const GAP_MERGE_PX: i32 = 4;
-/// More marks than this and the gaps are drawn as a rug along the bottom
-/// edge (short ticks) instead of lines through the plot.
+/// More gaps than this and they are drawn as a rug along the bottom edge
+/// (short ticks, bands where they merge) instead of lines through the plot.
 pub(super) const GAP_LINES_MAX: usize = 20;
 /// Height of the gap rug's ticks, px.
 const RUG_PX: i32 = 18;
@@ -159,7 +159,7 @@ pub(super) fn marks<'a, DB: DrawingBackend + 'a>(
     let (t0, t1) = (chart.x_range().start, chart.x_range().end);
     let px_per_s = (xr.end - xr.start) as f64 / (t1 - t0).max(1e-12);
     let groups = merge_gaps(gaps, px_per_s);
-    let rug = groups.len() > GAP_LINES_MAX;
+    let rug = n_gaps > GAP_LINES_MAX;
     let h = chart_height(chart);
     // A mark per group: a line (a band where merged gaps spread) through
     // the plot; with hundreds of gaps a rug of short ticks along the bottom
@@ -475,7 +475,7 @@ pub(super) fn tare_chart<DB: DrawingBackend>(
         chart
             .draw_series(xy.iter().map(|&p| tare_marker(p, look, st)))?
             .label(label)
-            .legend(move |(x, y)| Mark { at: (x + 18, y), shape, r, st, sample });
+            .legend(move |(x, y)| Mark { at: (x + 16, y), shape, r, st, sample });
         let bars: Vec<(f64, f64, f64)> =
             pts.iter().map(|p| (p.q_pa, p.ft[i] - 2.0 * p.u[i], p.ft[i] + 2.0 * p.u[i])).collect();
         vbars(&mut chart, &bars, col.stroke_width(2), CAP_HALF_PX)?;
@@ -509,7 +509,7 @@ pub(super) fn tare_chart<DB: DrawingBackend>(
                 }))?;
         if i == 2 && !used.is_empty() {
             a.label("tare taken at a model point (crosses)")
-                .legend(|(x, y)| Cross::new((x + 18, y), style::MARKER, BLACK.stroke_width(2)));
+                .legend(|(x, y)| Cross::new((x + 15, y), style::MARKER, BLACK.stroke_width(2)));
         }
     }
     legend(&mut chart, SeriesLabelPosition::UpperLeft)
@@ -578,7 +578,7 @@ pub(super) struct Mark<C> {
     shape: usize,
     r: i32,
     st: ShapeStyle,
-    /// Legend: the line's dash (`None`: solid) and style, 36 px wide.
+    /// Legend: the line's dash (`None`: solid) and style, 30 px wide.
     sample: Option<(Option<(u32, u32)>, ShapeStyle)>,
 }
 
@@ -599,10 +599,10 @@ impl<C, DB: DrawingBackend> Drawable<DB> for Mark<C> {
     ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
         let Some((x, y)) = pos.next() else { return Ok(()) };
         if let Some((dash, st)) = &self.sample {
-            let (on, off) = dash.unwrap_or((36, 0));
-            let mut a = x - 18;
-            while a < x + 18 {
-                let b = (a + on as i32).min(x + 18);
+            let (on, off) = dash.unwrap_or((30, 0));
+            let mut a = x - 15;
+            while a < x + 15 {
+                let b = (a + on as i32).min(x + 15);
                 backend.draw_line((a, y), (b, y), st)?;
                 a = b + off as i32;
             }

@@ -109,7 +109,7 @@ const RUN_CAPTION: &str = "Top: dynamic pressure, 0.1 s means. Bottom: the load 
     frame as recorded (biased before the run), with the zero line interpolated between the wind-off \
     means (dashed: the drift removed). Shaded: green, steady holds reduced to points; blue, \
     wind-off zero windows; grey, steady holds below the tunnel's minimum q. Red lines: gaps \
-    (lost samples), gaps closer than 4 px merged into one mark (a band); with more than 20 marks \
+    (lost samples), gaps closer than 4 px merged into one mark (a band); with more than 20 gaps \
     they are a rug of short red ticks along the bottom edge instead, and the legend counts them. \
     Grey lines: recorded events, labelled with their kind (the start and stop events are the \
     frame's edges and are not drawn); red triangles: saturation.";
