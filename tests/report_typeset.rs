@@ -1,23 +1,26 @@
 //! The report's figures and page typeset for a thesis, checked in pixels.
 //!
-//! Campaigns from tests/common's physics (and hand-made runs with hundreds
+//! Campaigns from the tests' synthesiser (tests/it/support) (and hand-made runs with hundreds
 //! of gaps, an event at the very end, a tare whose Fx and Fz coincide):
 //! subscripts drawn smaller and lower, never as underscores; one colour per
 //! model and attitude in the comparison; curves inside the axes; gaps and
 //! event labels that stay readable and inside the frame; a folder that holds
 //! only the current report; run figures that name their campaign when run
 //! ids collide; labels capped in length; and (with Chromium, `--ignored`)
-//! a page that fits a 1280 px window.
+//! a page that fits a 1280 px window. A binary of its own, apart from
+//! `tests/it`, like `tests/live_browser.rs`: CI runs its browser test alone
+//! with `--ignored`.
 //!
 //! `WTDAQ_TYPESET_KEEP=DIR` keeps the campaigns and reports made here in DIR,
 //! for a look at the figures.
 
-mod common;
+#[path = "it/support/mod.rs"]
+mod support;
 
 use std::path::{Path, PathBuf};
 
 use ab_glyph::Font;
-use common::{BOX_KITE, RunSpec, SPHERE};
+use support::{BOX_KITE, RunSpec, SPHERE};
 use wtdaq::record::{EventKind, LoadcellSample, RunKind, RunMeta, RunWriter, TunnelSample, WriterOptions};
 use wtdaq::report::{Figure, figure_list, write_report};
 
@@ -39,7 +42,7 @@ fn workdir(name: &str) -> (Option<tempfile::TempDir>, PathBuf) {
 }
 
 /// A run at report-test rates (1 kHz load cell, 100 Hz tunnel).
-fn spec(id: &str, kind: RunKind, model: &str, truth: Option<common::Truth>, seed: u64) -> RunSpec {
+fn spec(id: &str, kind: RunKind, model: &str, truth: Option<support::Truth>, seed: u64) -> RunSpec {
     let mut s = RunSpec::new(id, kind, model, truth);
     s.loadcell_hz = 1000.0;
     s.tunnel_hz = 100.0;
@@ -55,7 +58,7 @@ fn write_all(dir: &Path, specs: &[RunSpec]) {
     std::fs::create_dir_all(dir).unwrap();
     std::thread::scope(|sc| {
         for s in specs {
-            sc.spawn(move || common::write_run(dir, s));
+            sc.spawn(move || support::write_run(dir, s));
         }
     });
 }
@@ -65,7 +68,7 @@ fn models_campaign(dir: &Path) {
     let mut kite15 = spec("kite-a15b10", RunKind::Model, "box-kite", Some(BOX_KITE), 3);
     kite15.alpha_deg = 15.0;
     kite15.beta_deg = 10.0;
-    let ted = common::Truth { cd: |_| 0.9, cx: 0.0, cz: 0.04 };
+    let ted = support::Truth { cd: |_| 0.9, cx: 0.0, cz: 0.04 };
     write_all(
         dir,
         &[
@@ -264,7 +267,7 @@ fn red_area(log: &wtdaq::report::DrawLog) -> f64 {
         .map(|l| {
             l.points
                 .windows(2)
-                .map(|w| (((w[1].0 - w[0].0) as f64).hypot((w[1].1 - w[0].1) as f64)))
+                .map(|w| ((w[1].0 - w[0].0) as f64).hypot((w[1].1 - w[0].1) as f64))
                 .sum::<f64>()
                 * l.width as f64
         })
