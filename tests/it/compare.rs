@@ -181,10 +181,10 @@ fn two_campaigns_and_a_reference_in_one_report() {
     let cd_kite = figs.iter().find(|f| f.stem() == "cd_re_box-kite").unwrap().bar_log();
     let labels: Vec<&str> = cd_kite.iter().map(|l| l.series.as_str()).collect();
     for want in [
-        "lab-2025: C_D at α = 0°, β = 0°",
-        "lab-2025: C_D at α = 15°, β = 10°",
-        "lab-2026: C_D at α = 0°, β = 0°",
-        "lab-2026: C_D at α = 15°, β = 10°",
+        "lab-2025: C_{D} at α = 0°, β = 0°",
+        "lab-2025: C_{D} at α = 15°, β = 10°",
+        "lab-2026: C_{D} at α = 0°, β = 0°",
+        "lab-2026: C_{D} at α = 15°, β = 10°",
     ] {
         let n = labels.iter().filter(|l| l.starts_with(want)).count();
         assert!(n >= 2, "{want}: {labels:?}");
@@ -193,8 +193,8 @@ fn two_campaigns_and_a_reference_in_one_report() {
     let sphere = figs.iter().find(|f| f.stem() == "sphere_validation").unwrap().bar_log();
     assert!(sphere.iter().any(|l| l.reference && l.series.starts_with("Roos & Willmarth")));
     // Coincident series (same Re, two campaigns) are drawn apart.
-    let a0: Vec<_> = cd_kite.iter().filter(|l| l.series.starts_with("lab-2025: C_D at α = 0°")).collect();
-    let b0: Vec<_> = cd_kite.iter().filter(|l| l.series.starts_with("lab-2026: C_D at α = 0°")).collect();
+    let a0: Vec<_> = cd_kite.iter().filter(|l| l.series.starts_with("lab-2025: C_{D} at α = 0°")).collect();
+    let b0: Vec<_> = cd_kite.iter().filter(|l| l.series.starts_with("lab-2026: C_{D} at α = 0°")).collect();
     for (p, q) in a0.iter().zip(&b0) {
         assert!((p.centre_px.0 - q.centre_px.0).abs() >= 2, "{p:?} {q:?}");
     }
@@ -253,8 +253,8 @@ fn error_bars_are_never_hidden_by_markers() {
     }
     // Attitude series are labelled on the C_x/C_z figure too.
     let cxcz = figs.iter().find(|f| f.stem() == "cx_cz_box-kite").unwrap().bar_log();
-    assert!(cxcz.iter().any(|l| l.series.starts_with("Cx (side) at α = 15°, β = 10°")));
-    assert!(cxcz.iter().any(|l| l.series.starts_with("Cz (lift) at α = 0°, β = 0°")));
+    assert!(cxcz.iter().any(|l| l.series.starts_with("C_{x} (side) at α = 15°, β = 10°")));
+    assert!(cxcz.iter().any(|l| l.series.starts_with("C_{z} (lift) at α = 0°, β = 0°")));
 }
 
 #[test]

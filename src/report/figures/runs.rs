@@ -536,7 +536,7 @@ pub(super) const TARE_LOOKS: [(&str, TareLook); 3] = [
         "Fx",
         TareLook {
             shape: 0,
-            r: 12,
+            r: 11,
             open: true,
             dash: None,
             line_w: 5,
