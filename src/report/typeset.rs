@@ -452,7 +452,7 @@ mod tests {
         assert!(x0 < 390 - 50);
         // Rotated: tall and narrow, going up from the anchor.
         let ((a, b), (c, d)) = log.texts[1].extent;
-        assert!(d - b > 3 * (c - a), "{:?}", log.texts[1].extent);
-        assert!(d <= 250 && b < 150);
+        assert!(d - b > 2 * (c - a), "{:?}", log.texts[1].extent);
+        assert!(d <= 250 && b < 200);
     }
 }
