@@ -228,7 +228,8 @@ fn the_sphere_curves_stay_inside_the_axes() {
 }
 
 /// A 60 s wind-off run at 100 Hz whose load cell lost one sample in every
-/// `every` (500 gaps at 12), with a disconnect event 0.2 s before the end.
+/// `every` (500 gaps at 12, none at the end), with a disconnect event 0.2 s
+/// before the end.
 fn gappy_run(campaign: &Path, id: &str, every: u64) {
     let mut meta = RunMeta::new(id.parse().unwrap(), RunKind::Model, "box-kite");
     meta.diameter_m = Some(0.08);
@@ -240,7 +241,7 @@ fn gappy_run(campaign: &Path, id: &str, every: u64) {
         let q = if (1000..5000).contains(&k) { 200.0 } else { 0.0 };
         w.tunnel(&TunnelSample { t_s: t, seq: Some(k), q_pa: q, t_k: 293.0, rho_kgm3: 1.2, v_ms: 0.0 })
             .unwrap();
-        if every == 0 || k % every != every - 1 {
+        if every == 0 || k % every != every / 2 {
             let ft = [0.001 * ((k % 7) as f64 - 3.0), 0.002 * q, 0.0, 0.0, 0.0, 0.0];
             w.loadcell(&LoadcellSample { t_s: t, seq: k, ft, status: None, gauges_v: None }).unwrap();
         }
@@ -476,8 +477,11 @@ fn find_chromium() -> PathBuf {
     panic!("Chromium is not on PATH; run scripts/install-chromium.sh first")
 }
 
-/// Run headless Chromium on a file, killed if it takes longer than 60 s.
-fn chromium(exe: &Path, profile: &Path, width: u32, args: &[&str], url: &str) -> std::process::Output {
+/// Run headless Chromium on a file, killed if it takes longer than 60 s;
+/// returns what it printed (into files: a dumped page is megabytes, more
+/// than a pipe holds while nobody reads it).
+fn chromium(exe: &Path, profile: &Path, width: u32, args: &[&str], url: &str) -> (String, String) {
+    let (out_path, err_path) = (profile.join("stdout.txt"), profile.join("stderr.txt"));
     let mut child = std::process::Command::new(exe)
         .args(["--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run", "--hide-scrollbars"])
         .args(["--disable-background-networking", "--disable-component-update", "--disable-sync"])
@@ -486,8 +490,8 @@ fn chromium(exe: &Path, profile: &Path, width: u32, args: &[&str], url: &str) ->
         .args(args)
         .arg(url)
         .stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
+        .stdout(std::fs::File::create(&out_path).unwrap())
+        .stderr(std::fs::File::create(&err_path).unwrap())
         .spawn()
         .unwrap();
     let t0 = std::time::Instant::now();
@@ -501,7 +505,8 @@ fn chromium(exe: &Path, profile: &Path, width: u32, args: &[&str], url: &str) ->
         }
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    child.wait_with_output().unwrap()
+    let read = |p: &Path| String::from_utf8_lossy(&std::fs::read(p).unwrap_or_default()).into_owned();
+    (read(&out_path), read(&err_path))
 }
 
 /// The report page in a real browser: at 1280 px (and 1400 px) nothing
@@ -531,12 +536,9 @@ fn the_page_fits_1280_px_in_headless_chromium() {
     let shots = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     for width in [1280u32, 1400] {
         let profile = tempfile::tempdir().unwrap();
-        let out = chromium(&exe, profile.path(), width, &["--dump-dom"], &url);
-        let dom = String::from_utf8_lossy(&out.stdout);
+        let (dom, err) = chromium(&exe, profile.path(), width, &["--dump-dom"], &url);
         let attr = |name: &str| -> u32 {
-            let at = dom
-                .find(&format!("{name}=\""))
-                .unwrap_or_else(|| panic!("no {name} in the DOM: {}", String::from_utf8_lossy(&out.stderr)))
+            let at = dom.find(&format!("{name}=\"")).unwrap_or_else(|| panic!("no {name} in the DOM: {err}"))
                 + name.len()
                 + 2;
             dom[at..].split('"').next().unwrap().parse().unwrap()
