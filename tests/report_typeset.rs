@@ -287,7 +287,7 @@ fn hundreds_of_gaps_stay_readable_and_labels_stay_inside() {
     gappy_run(&camp, "many-gaps", 12);
     gappy_run(&camp, "no-gaps", 0);
     let res = reduce(&camp);
-    let many = res.runs.iter().find(|r| r.meta.run_id.to_string() == "many-gaps").unwrap();
+    let many = res.runs.iter().find(|r| &*r.meta.run_id == "many-gaps").unwrap();
     assert_eq!(many.loadcell.gaps.len(), 500, "the run has 500 gaps");
     let figs = figure_list(&res);
     let with = find(&figs, "run_many-gaps").drawn();

@@ -105,6 +105,11 @@ pub(crate) fn cap(s: &str, max: usize) -> std::borrow::Cow<'_, str> {
     }
 }
 
+/// A colour.
+type Rgb = (u8, u8, u8);
+/// A point, px.
+type Px = (i32, i32);
+
 /// A string drawn, where it went (pixels, the ink's extent approximately:
 /// the layout width, from the cap height above the baseline to the descenders).
 #[derive(Debug, Clone, PartialEq)]
@@ -136,7 +141,7 @@ pub struct DrawLog {
     /// Every polyline.
     pub lines: Vec<DrawnLine>,
     /// Every rectangle: colour, filled, upper-left and lower-right corner, px.
-    pub rects: Vec<((u8, u8, u8), bool, (i32, i32), (i32, i32))>,
+    pub rects: Vec<(Rgb, bool, Px, Px)>,
     /// Shapes drawn of any kind (lines, rectangles, circles, polygons, strings).
     pub shapes: usize,
 }

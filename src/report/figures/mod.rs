@@ -163,8 +163,11 @@ pub struct Drawn {
 
 thread_local! {
     static BAR_LOG: RefCell<Option<Vec<BarLog>>> = const { RefCell::new(None) };
-    static PLOTS: RefCell<Option<Vec<((i32, i32), (i32, i32))>>> = const { RefCell::new(None) };
+    static PLOTS: RefCell<Option<Vec<PlotRect>>> = const { RefCell::new(None) };
 }
+
+/// A plot's upper-left and lower-right corner, px.
+type PlotRect = ((i32, i32), (i32, i32));
 
 /// Record a chart's plotting rectangle (for [`Figure::drawn`]).
 fn note_plot<DB: DrawingBackend>(chart: &Chart<'_, DB>) {

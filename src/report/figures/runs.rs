@@ -177,8 +177,9 @@ pub(super) fn marks<'a, DB: DrawingBackend + 'a>(
         let lost = run.inventory.loadcell_lost + run.inventory.tunnel_lost;
         let how = if rug {
             format!(
-                ", red ticks along the bottom ({} marks, gaps within {GAP_MERGE_PX} px merged)",
-                groups.len()
+                ", red ticks along the bottom ({} mark{}, gaps within {GAP_MERGE_PX} px merged)",
+                groups.len(),
+                if groups.len() == 1 { "" } else { "s" }
             )
         } else if groups.len() < n_gaps {
             format!(", red lines ({} marks, gaps within {GAP_MERGE_PX} px merged)", groups.len())
