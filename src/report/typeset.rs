@@ -133,7 +133,7 @@ pub struct DrawnLine {
     pub points: Vec<(i32, i32)>,
 }
 
-/// What a figure drew, recorded by [`Typeset`].
+/// What a figure drew, recorded by the backend that typesets its text.
 #[derive(Debug, Clone, Default)]
 pub struct DrawLog {
     /// Every string.
