@@ -35,6 +35,7 @@ mod plan;
 mod read_paths;
 mod reduce;
 mod report;
+mod report_typeset;
 mod robust_reduce;
 mod sim;
 mod sim_reduce;
