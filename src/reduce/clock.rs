@@ -12,7 +12,7 @@
 
 use std::path::Path;
 
-use crate::archive::{ArchiveRun, STREAMS};
+use crate::record::read::parquet::{ArchiveRun, STREAMS};
 use crate::record::time_axis::{ClockIssue, TimeAxisGuard, TimeAxisReport};
 use crate::record::{self, RecordError, TunnelReader};
 
