@@ -155,6 +155,7 @@ async fn record_one(
     // Stop just before the rig's schedule ends: the closing wind-off is 15 s.
     let host_s = (rig.duration_s - 2.0).max(1.0) / opts.speed;
     acfg.duration = Some(Duration::from_secs_f64(host_s));
+    acfg.duration_reason = Some("the rig's schedule ended".into());
     acfg.signals = false;
     let ticker = {
         let bar = bar.clone();

@@ -55,6 +55,9 @@ pub struct AcquireConfig {
     pub out: PathBuf,
     /// Stop after this long (from when both instruments answered).
     pub duration: Option<Duration>,
+    /// Why the run stops when `duration` is over, when it is not the
+    /// operator's `--duration` (e.g. a virtual rig's schedule ended).
+    pub duration_reason: Option<String>,
     /// The run's description (`run_id` is set from the folder name).
     pub meta: RunMeta,
     /// Give up on an instrument that does not answer within this.
@@ -85,6 +88,7 @@ impl AcquireConfig {
             tunnel: tunnel.to_owned(),
             out: out.to_owned(),
             duration: None,
+            duration_reason: None,
             meta,
             connect_timeout: Duration::from_secs(5),
             stall_timeout: Duration::from_secs(2),
@@ -319,7 +323,7 @@ pub async fn acquire(
 
     let streams = Streams { run: &run, tx: &tx, trigger: &trigger, cfg: &cfg };
     let tasks = [streams.spawn(lc, n1, stats[0].clone()), streams.spawn(tun, n2, stats[1].clone())];
-    let ticker = spawn_timers(&tx, &trigger, cfg.duration);
+    let ticker = spawn_timers(&tx, &trigger, cfg.duration, cfg.duration_reason.clone());
     let first_err = join_streams(tasks).await;
     trigger.stop("the replayed streams ended");
     let _ = ticker.await;
@@ -472,14 +476,16 @@ fn spawn_timers(
     tx: &mpsc::Sender<Msg>,
     trigger: &Trigger,
     duration: Option<Duration>,
+    reason: Option<String>,
 ) -> tokio::task::JoinHandle<()> {
     if let Some(d) = duration {
         let t = trigger.clone();
         let mut sd = trigger.subscribe();
+        let reason = reason.unwrap_or_else(|| format!("--duration {:.3} s reached", d.as_secs_f64()));
         tokio::spawn(async move {
             tokio::select! {
                 _ = sd.recv() => {}
-                _ = tokio::time::sleep(d) => t.stop(&format!("--duration {:.3} s reached", d.as_secs_f64())),
+                _ = tokio::time::sleep(d) => t.stop(&reason),
             }
         });
     }

@@ -322,6 +322,10 @@ impl Recorder {
         if let Some((t, m, n)) = self.tun_bin.take() {
             self.send_live(Live::Tunnel { t_s: t, q_pa: m[0], t_k: m[1], rho_kgm3: m[2], v_ms: m[3], n });
         }
+        // Marks and set-point notes queued since the last message are written before `stop`.
+        for (t, kind, detail) in self.ctx.console.as_ref().map(|c| c.take_pending()).unwrap_or_default() {
+            self.event(t, &kind, &detail)?;
+        }
         let mut sum = self.sum;
         sum.loadcell = self.ctx.stats[0].snapshot();
         sum.tunnel = self.ctx.stats[1].snapshot();

@@ -127,6 +127,11 @@ pub struct Args {
     /// The token a console bound beyond loopback needs for marks (default: one is generated and printed).
     #[arg(long)]
     live_token: Option<String>,
+    /// What the operator's marked windows do: `add` (each is one more point, flagged marked; the
+    /// detected points stay) or `replace` (they replace the detected points). Kept in run.toml as
+    /// `marks`, shown in the console and the pre-flight.
+    #[arg(long, default_value = "add", value_parser = ["add", "replace"])]
+    marks: String,
     /// Follow this wtdaq-schedule/1 file (as `wtdaq plan --out` writes): the console prompts each
     /// set-point and counts its hold down; the run keeps it as schedule.toml.
     #[arg(long, value_name = "FILE")]
@@ -314,7 +319,10 @@ impl Limits {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let meta = meta_of(&a)?;
+    let mut meta = meta_of(&a)?;
+    if a.marks == "replace" {
+        meta.extra.insert(wtdaq::reduce::MARKS_KEY.into(), toml::Value::String(a.marks.clone()));
+    }
     check_model(&a, &meta)?;
     // Every number is checked before anything starts.
     let limits = Limits::of(&a)?;
@@ -352,6 +360,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         // The whole schedule less the last 2 s of the closing wind-off, in host time.
         let host_s = (r.duration_s - 2.0).max(1.0) / speed;
         cfg.duration = Some(num::seconds("the sim: schedule at this speed", host_s, num::MAX_SECONDS)?);
+        cfg.duration_reason = Some(format!("the sim: schedule ended ({:.1} s of run time)", r.duration_s));
     }
     cfg.connect_timeout = limits.connect_timeout;
     cfg.stall_timeout = limits.stall_timeout;

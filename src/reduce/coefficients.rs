@@ -129,6 +129,9 @@ pub struct PointResult {
     pub tare_run: Option<String>,
     /// Both zeros present, so drift was removed.
     pub drift_corrected: bool,
+    /// How the point's window was found: detected on the q trace, or marked
+    /// by the operator (and whether q was steady over the marked window).
+    pub window: super::plateau::PlateauSource,
     /// Load-cell samples averaged.
     pub samples_loadcell: u64,
     /// Tunnel samples averaged.
@@ -370,6 +373,7 @@ pub(super) fn reduce_point(inp: &PointInputs) -> Option<PointResult> {
         tare: if inp.tare.is_some() { tare.status } else { TareStatus::Missing },
         tare_run: inp.tare.map(|t| t.run_id.clone()),
         drift_corrected: inp.drift.corrected(),
+        window: inp.plateau.source,
         samples_loadcell: win.n_lc,
         samples_tunnel: win.n_tn,
         lost_loadcell,

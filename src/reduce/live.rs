@@ -14,6 +14,7 @@ use crate::record::{EventRow, RunKind, RunMeta};
 
 pub(crate) use super::bins::{Binned, DEFAULT_BIN_S, LoadcellBin, TunnelBin, bin_index};
 pub(crate) use super::coefficients::PointResult;
+pub(crate) use super::plateau::MarkMode;
 pub(crate) use super::tare::TareCurve;
 
 use super::campaign::{PointGeometry, ReadRun, RunContext, model_points, moment_centre_of, reduce_binned};

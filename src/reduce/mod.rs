@@ -47,7 +47,7 @@ pub use coefficients::PointResult;
 pub use drift::{DriftLine, Zero};
 pub use inputs::InputFile;
 pub use output::{RESULTS_COLUMNS, summary_table, write_all};
-pub use plateau::{GapCut, Plateau, PlateauKind, PlateauNote, PlateauSource};
+pub use plateau::{GapCut, MARKS_KEY, MarkMode, Plateau, PlateauKind, PlateauNote, PlateauSource};
 pub use points::PointGeometry;
 pub use run_reduction::{ModelGeometry, RunInventory, RunReduction, reduce_run};
 pub use tare::{TareCurve, TarePoint, TareStatus, TareValue};

@@ -15,7 +15,12 @@
 //! windows.
 //!
 //! Where the operator marked the holds (`mark` events whose detail starts
-//! with `start` and `end`), the marked windows are the points instead.
+//! with `start` and `end`), each marked window is one more point, flagged
+//! as marked; the detected points stay. Only a run recorded with
+//! `marks = "replace"` in its `run.toml` (`wtdaq acquire --marks replace`)
+//! has its marked windows replace the detected points. A marked window whose
+//! q is not steady by the test above (every bin of it) is kept, flagged
+//! `marked-not-steady`, and said in a note.
 
 use crate::config::TunnelConfig;
 use crate::record::{EventKind, EventRow};
@@ -40,9 +45,50 @@ pub enum PlateauKind {
 pub enum PlateauSource {
     /// Found on the q trace.
     Detected,
-    /// Marked by the operator (`mark` events).
+    /// Marked by the operator (`mark` events), and steady throughout.
     Marked,
+    /// Marked by the operator, but q is not steady over the whole window.
+    MarkedNotSteady,
 }
+
+impl PlateauSource {
+    /// Whether the operator marked it.
+    pub fn is_marked(self) -> bool {
+        matches!(self, PlateauSource::Marked | PlateauSource::MarkedNotSteady)
+    }
+}
+
+/// What the operator's marked windows do to the detected points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MarkMode {
+    /// Each marked window is an extra point; the detected points stay.
+    #[default]
+    Add,
+    /// The marked windows replace the detected points (wind-off windows stay).
+    Replace,
+}
+
+impl MarkMode {
+    /// The run's mode from `run.toml`'s `marks` key (`add` when absent).
+    pub fn of_meta(meta: &crate::record::RunMeta) -> MarkMode {
+        match meta.extra.get(MARKS_KEY).and_then(|v| v.as_str()) {
+            Some("replace") => MarkMode::Replace,
+            _ => MarkMode::Add,
+        }
+    }
+
+    /// `add` or `replace`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MarkMode::Add => "add",
+            MarkMode::Replace => "replace",
+        }
+    }
+}
+
+/// The `run.toml` key that holds a run's [`MarkMode`].
+pub const MARKS_KEY: &str = "marks";
 
 /// A window of steady conditions, in whole bins.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -99,7 +145,7 @@ pub(crate) fn running_mean_q(bins: &[TunnelBin], half: usize) -> Vec<f64> {
 /// tests' shorthand).
 #[cfg(test)]
 fn find_plateaus(bins: &[TunnelBin], bin_s: f64, cfg: &TunnelConfig, events: &[EventRow]) -> Vec<Plateau> {
-    find_plateaus_explained(bins, bin_s, cfg, events).0
+    find_plateaus_explained(bins, bin_s, cfg, events, MarkMode::Replace).0
 }
 
 /// Why a steady stretch ends short: the gap in the tunnel stream next to it.
@@ -163,6 +209,13 @@ pub enum PlateauNote {
         /// It lies wholly outside, so it is ignored (else its part inside is used).
         ignored: bool,
     },
+    /// A marked window whose q is not steady throughout (kept, flagged).
+    MarkNotSteady {
+        /// The window, s.
+        window_s: (f64, f64),
+        /// Lowest and highest 1 s running mean of q in it, Pa.
+        q_range_pa: (f64, f64),
+    },
     /// A marked window with no tunnel samples.
     MarkWithoutSamples {
         /// The window, s.
@@ -211,6 +264,11 @@ impl std::fmt::Display for PlateauNote {
                 f,
                 "the marked window {t0:.1} s to {t1:.1} s reaches outside the run (0 to {t_run_s:.1} s){}",
                 if *ignored { "; it is ignored" } else { "; only its part inside is used" }
+            ),
+            PlateauNote::MarkNotSteady { window_s: (t0, t1), q_range_pa: (lo, hi) } => write!(
+                f,
+                "the marked window {t0:.1} s to {t1:.1} s is not steady (q from {lo:.1} to {hi:.1} Pa); \
+                 it is kept as a point flagged marked-not-steady"
             ),
             PlateauNote::MarkWithoutSamples { window_s: (t0, t1) } => {
                 write!(
@@ -409,8 +467,15 @@ impl<'a> Trace<'a> {
         (out, notes)
     }
 
-    /// Replace the detected points of `out` by the marked windows, if there are any.
-    fn apply_marks(&self, out: &mut Vec<Plateau>, events: &[EventRow], notes: &mut Vec<PlateauNote>) {
+    /// Add the marked windows to `out` as points (or, with
+    /// [`MarkMode::Replace`], put them in place of the detected points).
+    fn apply_marks(
+        &self,
+        out: &mut Vec<Plateau>,
+        events: &[EventRow],
+        mode: MarkMode,
+        notes: &mut Vec<PlateauNote>,
+    ) {
         let (marked, mark_notes) = marked_windows_explained(events);
         notes.extend(mark_notes);
         let n = self.n();
@@ -418,8 +483,11 @@ impl<'a> Trace<'a> {
         if marked.is_empty() {
             return;
         }
-        // Keep the detected wind-off windows (zeros); the marks are the points.
-        out.retain(|p| p.kind == PlateauKind::WindOff);
+        if mode == MarkMode::Replace {
+            // Keep the detected wind-off windows (zeros); the marks are the points.
+            out.retain(|p| p.kind == PlateauKind::WindOff);
+        }
+        let steady = self.steady();
         for (t0, t1) in marked {
             if t0 < 0.0 || t1 > t_run {
                 notes.push(PlateauNote::MarkOutsideRun {
@@ -433,8 +501,15 @@ impl<'a> Trace<'a> {
             if b <= a {
                 continue;
             }
-            let p = window_of(self.bins, self.bin_s, self.cfg, a, b, PlateauSource::Marked);
+            let mut p = window_of(self.bins, self.bin_s, self.cfg, a, b, PlateauSource::Marked);
             if p.q_pa.is_finite() {
+                if steady[a..b].iter().any(|s| !s) {
+                    p.source = PlateauSource::MarkedNotSteady;
+                    let q = self.smooth[a..b].iter().copied().filter(|q| q.is_finite());
+                    let lo = q.clone().fold(f64::INFINITY, f64::min);
+                    let hi = q.fold(f64::NEG_INFINITY, f64::max);
+                    notes.push(PlateauNote::MarkNotSteady { window_s: (t0, t1), q_range_pa: (lo, hi) });
+                }
                 out.push(p);
             } else {
                 notes.push(PlateauNote::MarkWithoutSamples { window_s: (t0, t1) });
@@ -455,13 +530,14 @@ pub(crate) fn find_plateaus_explained(
     bin_s: f64,
     cfg: &TunnelConfig,
     events: &[EventRow],
+    marks: MarkMode,
 ) -> (Vec<Plateau>, Vec<PlateauNote>) {
     if bins.is_empty() {
         return (Vec::new(), marked_windows_explained(events).1);
     }
     let trace = Trace::new(bins, bin_s, cfg);
     let (mut out, mut notes) = trace.detected();
-    trace.apply_marks(&mut out, events, &mut notes);
+    trace.apply_marks(&mut out, events, marks, &mut notes);
     (out, notes)
 }
 
@@ -602,6 +678,31 @@ mod tests {
         assert!((points[0].q_pa - 400.0).abs() < 2.0);
     }
 
+    /// Marks add a point; the detected ones stay. A window across a ramp is
+    /// kept, flagged not steady, and said.
+    #[test]
+    fn marks_add_points_and_flag_an_unsteady_window() {
+        let cfg = TunnelConfig::ncsu();
+        let bins = stepped(&[(0.0, 15.0), (100.0, 30.0), (300.0, 30.0), (0.0, 15.0)]);
+        let ev = |t: f64, d: &str| EventRow { t_s: t, kind: EventKind::Mark, detail: d.into() };
+        let detected = find_plateaus_explained(&bins, 0.1, &cfg, &[], MarkMode::Add).0;
+        let n_detected = detected.iter().filter(|p| p.kind == PlateauKind::Point).count();
+        assert_eq!(n_detected, 2, "{detected:#?}");
+        // One steady mark inside the 300 Pa hold, one across the 100 -> 300 Pa step.
+        let events = vec![ev(40.0, "start"), ev(50.0, "end"), ev(60.0, "start"), ev(70.0, "end")];
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &events, MarkMode::Add);
+        let pts: Vec<_> = p.iter().filter(|p| p.kind == PlateauKind::Point).collect();
+        assert_eq!(pts.len(), 4, "{p:#?}");
+        assert_eq!(pts.iter().filter(|p| p.source == PlateauSource::Detected).count(), 2);
+        let across: Vec<_> = pts.iter().filter(|p| p.source == PlateauSource::MarkedNotSteady).collect();
+        assert_eq!(across.len(), 1, "{p:#?}");
+        assert!((across[0].t_start_s - 40.0).abs() < 1e-9, "{across:?}");
+        assert_eq!(pts.iter().filter(|p| p.source == PlateauSource::Marked).count(), 1);
+        let said: Vec<_> = notes.iter().filter(|n| matches!(n, PlateauNote::MarkNotSteady { .. })).collect();
+        assert_eq!(said.len(), 1, "{notes:?}");
+        assert!(said[0].to_string().contains("40.0 s to 50.0 s is not steady"), "{}", said[0]);
+    }
+
     #[test]
     fn marks_replace_detected_points() {
         let cfg = TunnelConfig::ncsu();
@@ -631,7 +732,7 @@ mod tests {
         // A 12 s hold at 200 Pa (τ = 1.5 s): steady for the last 4 s or so, under
         // 5 s once the approach and the settling are trimmed.
         let bins = stepped(&[(0.0, 12.0), (200.0, 12.0), (400.0, 30.0), (0.0, 12.0)]);
-        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[]);
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[], MarkMode::Replace);
         assert_eq!(p.iter().filter(|p| p.kind == PlateauKind::Point).count(), 1, "{p:#?}");
         assert_eq!(notes.len(), 1, "{notes:#?}");
         let PlateauNote::StretchTooShort { q_pa, left_s, min_hold_s, cut, .. } = notes[0] else {
@@ -653,7 +754,7 @@ mod tests {
         for b in &mut bins[250..450] {
             *b = TunnelBin::default();
         }
-        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[]);
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &[], MarkMode::Replace);
         assert!(p.iter().all(|p| p.kind == PlateauKind::WindOff), "{p:#?}");
         let cuts: Vec<_> = notes
             .iter()
@@ -670,7 +771,7 @@ mod tests {
         assert!(all.contains("starts after a gap in the tunnel stream that ends at 45.0 s"), "{all}");
         // A clean run has nothing to say.
         let bins = stepped(&[(0.0, 15.0), (100.0, 30.0), (300.0, 30.0), (0.0, 15.0)]);
-        assert!(find_plateaus_explained(&bins, 0.1, &cfg, &[]).1.is_empty());
+        assert!(find_plateaus_explained(&bins, 0.1, &cfg, &[], MarkMode::Replace).1.is_empty());
     }
 
     #[test]
@@ -689,7 +790,7 @@ mod tests {
             ev(500.0, "end d"),  // beyond the run's 90 s
             ev(85.0, "start e"), // never ended
         ];
-        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &events);
+        let (p, notes) = find_plateaus_explained(&bins, 0.1, &cfg, &events, MarkMode::Replace);
         assert_eq!(
             notes[..4],
             [
@@ -714,8 +815,10 @@ mod tests {
         ] {
             assert!(all.contains(want), "wanted `{want}` in\n{all}");
         }
-        assert_eq!(notes.len(), 5, "{all}");
-        let marked: Vec<_> = p.iter().filter(|p| p.source == PlateauSource::Marked).collect();
+        // The window from 80 s catches the end of the ramp down: kept, flagged, said.
+        assert!(matches!(notes[5], PlateauNote::MarkNotSteady { window_s: (80.0, 500.0), .. }), "{all}");
+        assert_eq!(notes.len(), 6, "{all}");
+        let marked: Vec<_> = p.iter().filter(|p| p.source.is_marked()).collect();
         assert_eq!(marked.len(), 2, "{p:#?}");
         assert!((marked[0].t_start_s - 25.0).abs() < 1e-9 && (marked[1].t_end_s - 90.0).abs() < 1e-9);
     }

@@ -218,7 +218,8 @@ pub(crate) fn reduce_binned(read: ReadRun, ctx: &RunContext) -> anyhow::Result<R
     let ReadRun { meta, loadcell: lc, tunnel: tn, events } = read;
     let at = RunRef::new(&meta.run_id);
     let mut warnings = Vec::new();
-    let (plateaus, notes) = plateau::find_plateaus_explained(&tn.bins, ctx.bin_s, ctx.tunnel, &events);
+    let marks = plateau::MarkMode::of_meta(&meta);
+    let (plateaus, notes) = plateau::find_plateaus_explained(&tn.bins, ctx.bin_s, ctx.tunnel, &events, marks);
     warnings.extend(notes.into_iter().map(|note| Warning::Plateau { run: at.clone(), note }));
     let drift = drift_line(&plateaus, &lc, &tn);
     let missing = match (drift.start.is_some(), drift.end.is_some()) {

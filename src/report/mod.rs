@@ -267,6 +267,7 @@ pub(crate) mod tests_support {
             tare: TareStatus::Missing,
             tare_run: None,
             drift_corrected: false,
+            window: crate::reduce::PlateauSource::Detected,
             samples_loadcell: 0,
             samples_tunnel: 0,
             lost_loadcell: 0,

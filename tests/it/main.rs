@@ -28,6 +28,7 @@ mod fuzz;
 mod live;
 mod lvm;
 mod lvm_checks;
+mod operator;
 mod plan;
 mod reduce;
 mod report;

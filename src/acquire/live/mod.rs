@@ -46,7 +46,8 @@ use crate::record::{
     CALIBRATION_COPY, EventKind, EventRow, LoadcellSample, RunKind, RunMeta, SCHEDULE_COPY, TunnelSample,
 };
 use crate::reduce::live::{
-    Binned, DEFAULT_BIN_S, LiveRun, LoadcellBin, PointResult, TareCurve, TunnelBin, bin_index, live_points,
+    Binned, DEFAULT_BIN_S, LiveRun, LoadcellBin, MarkMode, PointResult, TareCurve, TunnelBin, bin_index,
+    live_points,
 };
 use crate::units;
 
@@ -191,6 +192,8 @@ struct Inner {
     tare_flag: &'static str,
     setpoints: Vec<SetpointState>,
     current: usize,
+    /// Tunnel bins the schedule tracker has been fed.
+    tracked: usize,
     pending: Vec<(f64, EventKind, String)>,
     mark_open: bool,
 }
@@ -253,6 +256,9 @@ pub fn preflight(
     if !live {
         out.push_str("  live console off\n");
     }
+    if MarkMode::of_meta(meta) == MarkMode::Replace {
+        out.push_str("  marks: marked windows REPLACE the detected points (--marks replace)\n");
+    }
     for n in notes {
         out.push_str(&format!("warning: {n}\n"));
     }
@@ -304,6 +310,7 @@ impl Console {
                     .map(|index| SetpointState { index, held: false, held_s: 0.0 })
                     .collect(),
                 current: 0,
+                tracked: 0,
                 pending: Vec::new(),
                 mark_open: false,
             }),
@@ -366,6 +373,7 @@ impl Console {
         if !batch.is_empty() {
             g.views[1].last_wall = Some(Instant::now());
         }
+        self.track_schedule(&mut g);
     }
 
     /// An event as recorded.
@@ -467,10 +475,11 @@ impl Console {
         }
     }
 
-    /// The status object of docs/contracts.md §7; also moves the schedule on.
+    /// The status object of docs/contracts.md §7. Reads only: the schedule
+    /// tracker moves with the samples recorded, never with a read.
     pub(crate) fn status(&self) -> Value {
         let now = Instant::now();
-        let mut g = self.lock();
+        let g = self.lock();
         let bin_s = g.tn.bin_s;
         let connected: [bool; 2] =
             std::array::from_fn(|i| g.views[i].last_wall.is_some_and(|t| (now - t).as_secs_f64() < STALE_S));
@@ -516,7 +525,7 @@ impl Console {
         // tunnel's tolerance of the mean of the last second.
         let (steady, steady_s) =
             if connected[1] { steady_of(&g.tn.bins, bin_s, &self.setup.tunnel) } else { (false, 0.0) };
-        let setpoint = self.advance_schedule(&mut g, steady, steady_s, q_pa);
+        let setpoint = self.schedule_view(&g, steady, steady_s, q_pa);
         let points: Vec<Value> = g
             .points
             .iter()
@@ -526,6 +535,7 @@ impl Console {
                     "re_eff": num(p.re_eff), "cd": num(p.cd), "u_cd": num(p.u_cd),
                     "t_start_s": num(p.t_start_s), "t_end_s": num(p.t_end_s),
                     "tare": g.tare_flag, "drift_corrected": p.drift_corrected,
+                    "window": p.window, "marked": p.window.is_marked(),
                 })
             })
             .collect();
@@ -554,6 +564,7 @@ impl Console {
             "tare": g.tare_flag,
             "events": g.tail.iter().rev().take(20).collect::<Vec<_>>(),
             "mark_open": g.mark_open,
+            "marks": MarkMode::of_meta(&self.setup.meta).as_str(),
         })
     }
 
@@ -579,8 +590,6 @@ impl Console {
     /// Publish the status to the SSE clients.
     pub(crate) fn publish(&self) {
         if self.frames.receiver_count() == 0 {
-            // Still move the schedule on.
-            let _ = self.status();
             return;
         }
         let frame: Arc<str> = format!("event: status\ndata: {}\n\n", self.status()).into();

@@ -41,15 +41,28 @@ pub fn planned_vs_taken(schedule: &Schedule, summary: &ConsoleSummary) -> String
 }
 
 impl Console {
-    /// Move the tracker on with the latest steadiness and q; the set-point part of the status.
-    pub(super) fn advance_schedule(
-        &self,
-        g: &mut Inner,
-        steady: bool,
-        steady_s: f64,
-        q_pa: Option<f64>,
-    ) -> Value {
-        let Some(sched) = &self.setup.schedule else { return Value::Null };
+    /// Feed the tracker every tunnel bin completed since the last call: the
+    /// sample stream drives it, whether or not anyone reads the status.
+    pub(super) fn track_schedule(&self, g: &mut Inner) {
+        if self.setup.schedule.is_none() {
+            return;
+        }
+        // The last bin is still filling; every one before it is complete.
+        let complete = g.tn.bins.len().saturating_sub(1);
+        for k in g.tracked..complete {
+            let (steady, steady_s) = steady_of(&g.tn.bins[..k + 2], g.tn.bin_s, &self.setup.tunnel);
+            let b = g.tn.bins[k];
+            let q_pa = (b.n > 0).then(|| b.q_pa());
+            // Events at the end of the bin that decided them, on the run's clock.
+            let t_s = (k + 1) as f64 * g.tn.bin_s;
+            self.advance_schedule(g, t_s, steady, steady_s, q_pa);
+        }
+        g.tracked = g.tracked.max(complete);
+    }
+
+    /// Move the tracker on with the steadiness and q of one complete bin.
+    fn advance_schedule(&self, g: &mut Inner, t_s: f64, steady: bool, steady_s: f64, q_pa: Option<f64>) {
+        let Some(sched) = &self.setup.schedule else { return };
         let tunnel = &self.setup.tunnel;
         let n = sched.setpoints.len();
         if let (true, Some(q)) = (steady, q_pa) {
@@ -57,11 +70,10 @@ impl Console {
             if let Some(j) = (g.current..n).find(|&j| at_setpoint(tunnel, sched.setpoints[j].q_pa, q))
                 && j > g.current
             {
-                let t = self.now_s(g);
                 for k in g.current..j {
                     if !g.setpoints[k].held {
                         g.pending.push((
-                            t,
+                            t_s,
                             EventKind::Setpoint,
                             format!("set-point {} left before its hold was complete", k + 1),
                         ));
@@ -71,8 +83,7 @@ impl Console {
             }
         }
         if g.current >= n {
-            return json!({"index": null, "done": true, "planned": n,
-                "held": g.setpoints.iter().filter(|s| s.held).count()});
+            return;
         }
         let k = g.current;
         let sp = &sched.setpoints[k];
@@ -80,17 +91,31 @@ impl Console {
         let held_s = if here { steady_s } else { 0.0 };
         let st = &mut g.setpoints[k];
         st.held_s = st.held_s.max(held_s);
-        let remaining = (sp.hold_s - held_s).max(0.0);
         if here && held_s >= sp.hold_s && !st.held {
             st.held = true;
-            let t = self.now_s(g);
             g.pending.push((
-                t,
+                t_s,
                 EventKind::Setpoint,
                 format!("set-point {} (q {:.1} Pa) held {:.0} s", k + 1, sp.q_pa, sp.hold_s),
             ));
             g.current += 1;
         }
+    }
+
+    /// The set-point part of the status, from the tracker as it stands and
+    /// the latest steadiness and q. Reads only.
+    pub(super) fn schedule_view(&self, g: &Inner, steady: bool, steady_s: f64, q_pa: Option<f64>) -> Value {
+        let Some(sched) = &self.setup.schedule else { return Value::Null };
+        let n = sched.setpoints.len();
+        if g.current >= n {
+            return json!({"index": null, "done": true, "planned": n,
+                "held": g.setpoints.iter().filter(|s| s.held).count()});
+        }
+        let k = g.current;
+        let sp = &sched.setpoints[k];
+        let here = steady && q_pa.is_some_and(|q| at_setpoint(&self.setup.tunnel, sp.q_pa, q));
+        let held_s = if here { steady_s } else { 0.0 };
+        let remaining = (sp.hold_s - held_s).max(0.0);
         let next = sched.setpoints.get(k + 1).map(|s| json!({"index": k + 2, "q_pa": num(s.q_pa), "q_psf": num(units::pa_to_psf(s.q_pa)), "hold_s": num(s.hold_s)}));
         json!({
             "index": k + 1,
@@ -138,6 +163,51 @@ mod tests {
                 b
             })
             .collect()
+    }
+
+    fn sample(t_s: f64, q_pa: f64) -> TunnelSample {
+        TunnelSample { t_s, seq: None, q_pa, t_k: 293.0, rho_kgm3: 1.2, v_ms: 1.0 }
+    }
+
+    /// The samples move the tracker; reading the status moves nothing.
+    #[test]
+    fn the_samples_drive_the_tracker_and_reads_only_read() {
+        use std::sync::Arc;
+        let sched = Schedule::parse(
+            "format = \"wtdaq-schedule/1\"\nwind_off_s = 1.0\ntransition_s = 1.0\n\
+             [[setpoint]]\nq_pa = 300.0\nhold_s = 2.0\n",
+            std::path::Path::new("s.toml"),
+        )
+        .unwrap();
+        let setup = crate::acquire::live::ConsoleSetup {
+            meta: crate::record::RunMeta::new("r1".parse().unwrap(), crate::record::RunKind::Tare, "sting"),
+            tunnel: TunnelConfig::ncsu(),
+            models: crate::config::ModelCatalogue::builtin(),
+            tare: None,
+            schedule: Some(sched),
+        };
+        let stats = [Arc::default(), Arc::default()];
+        let c = Console::new(setup, crate::acquire::clock::RunClock::new(), stats);
+        // 1 s wind off, then 4 s at 300 Pa, at 100 Hz: no status read at all.
+        let batch: Vec<TunnelSample> =
+            (0..500).map(|k| sample(k as f64 * 0.01, if k < 100 { 0.0 } else { 300.0 })).collect();
+        c.tunnel(&batch[..250]);
+        let before = c.status();
+        for _ in 0..50 {
+            assert_eq!(c.status()["setpoint"], before["setpoint"], "a read changed the tracker");
+        }
+        assert!(c.take_pending().is_empty(), "not held 2 s yet, and reads queue nothing");
+        c.tunnel(&batch[250..]);
+        let pending = c.take_pending();
+        assert_eq!(pending.len(), 1, "{pending:?}");
+        assert_eq!(pending[0].1, EventKind::Setpoint);
+        assert!(pending[0].2.contains("set-point 1 (q 300.0 Pa) held 2 s"), "{pending:?}");
+        // Held from about 1.0 s (steady counts back over the flat bins) to 3 s or more.
+        let t = pending[0].0;
+        assert!((3.0..3.3).contains(&t), "{t}");
+        assert_eq!(c.status()["setpoint"]["done"], true);
+        let done = c.finish(None);
+        assert!(done.setpoints[0].held && done.setpoints[0].held_s >= 2.0, "{:?}", done.setpoints);
     }
 
     #[test]
