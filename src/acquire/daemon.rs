@@ -414,8 +414,10 @@ async fn start_server(
     // never end the recording (docs/robustness.md §1).
     let line = match &s.token {
         Some(t) => format!(
-            "live: {}?token={t} (marks need the token: the console is reachable beyond this machine)\n",
-            s.url
+            "live: {}?token={} (marks need the token: the console is reachable beyond this machine)\n",
+            s.url,
+            // Percent-encoded, so that a browser reads `p&q+r` back as it was given.
+            percent_encoding::utf8_percent_encode(t, percent_encoding::NON_ALPHANUMERIC)
         ),
         None => format!("live: {}\n", s.url),
     };

@@ -166,3 +166,57 @@ fn a_mark_across_a_ramp_adds_a_flagged_point() {
     assert_eq!(w.len(), 1, "{:?}", res.warnings);
     assert!(w[0].starts_with("sphere-a0: the marked window"), "{w:?}");
 }
+
+/// The console's mark endpoint: a body beyond the cap is refused with 413
+/// and never echoed; a token with `&` and `+` is printed percent-encoded so
+/// that the printed address works as given; and a mark answered just before
+/// SIGTERM is in events.csv.
+#[test]
+fn marks_are_capped_tokens_encoded_and_the_last_mark_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let sched = dir.path().join("s.toml");
+    write_schedule(&sched, &[(300.0, 60.0)]);
+    let out = dir.path().join("c").join("sting-a0");
+    let Acquire { child, url, stderr: rx, .. } = start_acquire(
+        &[
+            "--loadcell",
+            &format!("sim:?speed=2&seed=6&schedule={}", sched.display()),
+            "--tunnel",
+            "sim:",
+            "--out",
+            out.to_str().unwrap(),
+            "--kind",
+            "tare",
+            "--live",
+            "0.0.0.0:0",
+            "--live-token",
+            "p&q+r",
+            "--quiet",
+        ],
+        Stdio::piped(),
+    );
+    let (base, token) = url.split_once("?token=").expect("the token is printed");
+    assert_eq!(token, "p%26q%2Br", "{url}");
+    let (code, _, body) = http(base, "POST", &format!("/api/mark?kind=start&token={token}"), &[], "");
+    assert_eq!(code, 200, "the printed token is the token: {body}");
+    let big = "x".repeat(100_000);
+    let (code, _, body) = http(base, "POST", &format!("/api/mark?token={token}"), &[], &big);
+    assert_eq!(code, 413, "{}", &body[..body.len().min(200)]);
+    assert!(body.len() < 1000, "the body is not echoed: {} bytes", body.len());
+    let (code, _, body) = http(base, "POST", &format!("/api/mark?token={token}"), &[], &"y".repeat(500));
+    assert_eq!(code, 400);
+    assert!(body.len() < 300, "a wrong kind is not echoed whole: {body}");
+    // The last mark, then SIGTERM at once.
+    let (code, _, body) = http(base, "POST", &format!("/api/mark?kind=end&token={token}"), &[], "");
+    assert_eq!(code, 200, "{body}");
+    let t_end: f64 = serde_json::from_str::<Value>(&body).unwrap()["t_s"].as_f64().unwrap();
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let mut child = child;
+    let st = child.wait().unwrap();
+    let err = rx.iter().collect::<Vec<_>>().join("\n");
+    assert!(st.success(), "{err}");
+    let (events, _) = read_events(&out.join("events.csv")).unwrap();
+    let marks: Vec<_> = events.iter().filter(|e| e.kind == "mark").collect();
+    assert_eq!(marks.len(), 2, "{events:?}");
+    assert!(marks[1].detail.starts_with("end") && (marks[1].t_s - t_end).abs() < 1e-5, "{marks:?}");
+}

@@ -411,7 +411,12 @@ impl Console {
                     "start"
                 }
             }
-            other => return Err(format!("a mark is `start` or `end`, not `{other}`")),
+            other => {
+                // Said back in part only: the answer never echoes a long body.
+                let shown: String = other.chars().take(40).collect();
+                let more = if shown.len() < other.len() { "…" } else { "" };
+                return Err(format!("a mark is `start` or `end`, not `{shown}{more}`"));
+            }
         };
         g.mark_open = detail == "start";
         let detail = format!("{detail} (console)");

@@ -22,6 +22,7 @@ use std::time::Duration;
 use anyhow::Context;
 use axum::Router;
 use axum::body::{Body, Bytes};
+use axum::extract::DefaultBodyLimit;
 use axum::extract::{Query, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -32,6 +33,9 @@ use super::Console;
 
 /// The page, embedded in the binary.
 pub(super) const PAGE_HTML: &str = include_str!("page.html");
+
+/// The largest mark body taken (`start` or `end` needs 5 bytes); a larger one is refused with 413.
+pub(super) const MAX_MARK_BODY: usize = 1024;
 
 /// How often the status goes to the SSE clients.
 pub(super) const PUBLISH_EVERY: Duration = Duration::from_millis(200);
@@ -104,7 +108,7 @@ pub(crate) async fn serve(
         .route("/api/status", get(status))
         .route("/api/stream", get(stream))
         .route("/api/history", get(history))
-        .route("/api/mark", post(mark))
+        .route("/api/mark", post(mark).layer(DefaultBodyLimit::max(MAX_MARK_BODY)))
         .with_state(state);
     let mut done = closed.clone();
     let server = tokio::spawn(async move {
