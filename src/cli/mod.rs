@@ -122,6 +122,8 @@ pub fn main() -> std::process::ExitCode {
             tracing_subscriber::EnvFilter::try_from_env("WTDAQ_LOG").unwrap_or_else(|_| "warn".into()),
         )
         .with_writer(std::io::stderr)
+        // Colour only on a terminal: a log file or a pipe gets plain text.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let result = match cli.command {
         Command::Reduce(a) => reduce::run(a),

@@ -220,3 +220,21 @@ fn marks_are_capped_tokens_encoded_and_the_last_mark_kept() {
     assert_eq!(marks.len(), 2, "{events:?}");
     assert!(marks[1].detail.starts_with("end") && (marks[1].t_s - t_end).abs() < 1e-5, "{marks:?}");
 }
+
+/// Log lines written to a pipe (not a terminal) carry no ANSI colour codes.
+#[test]
+fn log_lines_on_a_pipe_are_plain() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = crate::support::cli::cmd()
+        .env("WTDAQ_LOG", "info")
+        .args(["acquire", "--loadcell", "sim:?speed=8", "--tunnel", "sim:", "--kind", "tare"])
+        .arg("--out")
+        .arg(dir.path().join("c").join("sting-a0"))
+        .args(["--duration", "0.5", "--live", "off", "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("INFO"), "info lines are logged: {err}");
+    assert!(!err.contains('\u{1b}'), "no escape codes on a pipe: {err:?}");
+}
