@@ -25,7 +25,7 @@ fn held_of(err: &str, i: usize) -> f64 {
         .find(|l| l.trim_start().starts_with(&format!("{i}. q")))
         .unwrap_or_else(|| panic!("no line for set-point {i}: {err}"));
     let after = line.split("held").nth(1).unwrap_or_else(|| panic!("{line}"));
-    after.trim_start().split_whitespace().next().unwrap().parse().unwrap()
+    after.split_whitespace().next().unwrap().parse().unwrap()
 }
 
 /// `--live off` with `--schedule`: `setpoint` events in events.csv, every
