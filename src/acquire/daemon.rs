@@ -56,6 +56,9 @@ pub struct AcquireConfig {
     pub out: PathBuf,
     /// Stop after this long (from when both instruments answered).
     pub duration: Option<Duration>,
+    /// Why the run stops when `duration` is over, when it is not the
+    /// operator's `--duration` (e.g. a virtual rig's schedule ended).
+    pub duration_reason: Option<String>,
     /// The run's description (`run_id` is set from the folder name).
     pub meta: RunMeta,
     /// Give up on an instrument that does not answer within this.
@@ -86,6 +89,7 @@ impl AcquireConfig {
             tunnel: tunnel.to_owned(),
             out: out.to_owned(),
             duration: None,
+            duration_reason: None,
             meta,
             connect_timeout: Duration::from_secs(5),
             stall_timeout: Duration::from_secs(2),
@@ -395,7 +399,7 @@ pub async fn acquire(
 
     let streams = Streams { run: &run, tx: &tx, trigger: &trigger, cfg: &cfg };
     let tasks = [streams.spawn(lc, n1, stats[0].clone()), streams.spawn(tun, n2, stats[1].clone())];
-    let ticker = spawn_timers(&tx, &trigger, cfg.duration);
+    let ticker = spawn_timers(&tx, &trigger, cfg.duration, cfg.duration_reason.clone());
     let first_err = join_streams(tasks).await;
     trigger.stop("the replayed streams ended");
     let _ = ticker.await;
@@ -491,8 +495,10 @@ async fn start_server(
     // never end the recording (docs/robustness.md §1).
     let line = match &s.token {
         Some(t) => format!(
-            "live: {}?token={t} (marks need the token: the console is reachable beyond this machine)\n",
-            s.url
+            "live: {}?token={} (marks need the token: the console is reachable beyond this machine)\n",
+            s.url,
+            // Percent-encoded, so that a browser reads `p&q+r` back as it was given.
+            percent_encoding::utf8_percent_encode(t, percent_encoding::NON_ALPHANUMERIC)
         ),
         None => format!("live: {}\n", s.url),
     };
@@ -553,14 +559,16 @@ fn spawn_timers(
     tx: &mpsc::Sender<Msg>,
     trigger: &Trigger,
     duration: Option<Duration>,
+    reason: Option<String>,
 ) -> tokio::task::JoinHandle<()> {
     if let Some(d) = duration {
         let t = trigger.clone();
         let mut sd = trigger.subscribe();
+        let reason = reason.unwrap_or_else(|| format!("--duration {:.3} s reached", d.as_secs_f64()));
         tokio::spawn(async move {
             tokio::select! {
                 _ = sd.recv() => {}
-                _ = tokio::time::sleep(d) => t.stop(&format!("--duration {:.3} s reached", d.as_secs_f64())),
+                _ = tokio::time::sleep(d) => t.stop(&reason),
             }
         });
     }

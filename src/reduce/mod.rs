@@ -50,7 +50,7 @@ pub use drift::{DriftLine, Zero};
 pub use hold::shortest_hold_s;
 pub use inputs::InputFile;
 pub use output::{RESULTS_COLUMNS, summary_table, write_all};
-pub use plateau::{GapCut, Plateau, PlateauKind, PlateauNote, PlateauSource};
+pub use plateau::{GapCut, MARKS_KEY, MarkMode, Plateau, PlateauKind, PlateauNote, PlateauSource};
 pub use points::PointGeometry;
 pub use run_reduction::{ModelGeometry, RunInventory, RunReduction, reduce_run};
 pub use tare::{TareCurve, TarePoint, TareStatus, TareValue};

@@ -31,6 +31,7 @@ mod import_csv;
 mod live;
 mod lvm;
 mod lvm_checks;
+mod operator;
 mod plan;
 mod read_paths;
 mod reduce;
