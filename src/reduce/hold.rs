@@ -14,7 +14,7 @@ use crate::config::TunnelConfig;
 use crate::record::TunnelSample;
 
 use super::bins::{DEFAULT_BIN_S, TunnelBin};
-use super::plateau::{PlateauKind, find_plateaus_explained};
+use super::plateau::{MarkMode, PlateauKind, find_plateaus_explained};
 use super::stats::MIN_BATCHES;
 
 /// Wind-off time at each end of the ideal trace, s (enough for both zeros).
@@ -72,7 +72,7 @@ fn ideal_trace(q_pa: f64, hold_s: f64, transition_s: f64, bin_s: f64) -> Vec<Tun
 /// for the batch means.
 fn makes_point(cfg: &TunnelConfig, q_pa: f64, hold_s: f64, transition_s: f64, bin_s: f64) -> bool {
     let bins = ideal_trace(q_pa, hold_s, transition_s, bin_s);
-    let (plateaus, _) = find_plateaus_explained(&bins, bin_s, cfg, &[]);
+    let (plateaus, _) = find_plateaus_explained(&bins, bin_s, cfg, &[], MarkMode::Add);
     plateaus.iter().any(|p| p.kind == PlateauKind::Point && p.bin_end - p.bin_start >= MIN_BATCHES)
 }
 
