@@ -331,18 +331,18 @@ proptest! {
 
     #[test]
     fn netft_rdt_datagrams(b in mutated(rdt_valid())) {
-        match netft::decode_datagram(&b) {
+        match netft::decode_datagram(&b).map_err(|e| e.to_string()) {
             Ok(records) => prop_assert_eq!(records.count(), b.len() / netft::RECORD),
             Err(e) => prop_assert!(e.contains("36-byte records") && e.contains(&b.len().to_string()), "{}", e),
         }
-        if let Err(e) = netft::decode_request(&b) {
+        if let Err(e) = netft::decode_request(&b).map_err(|e| e.to_string()) {
             prop_assert!(e.contains("RDT request"), "{}", e);
         }
     }
 
     #[test]
     fn netft_readcalinfo_replies(b in mutated(calinfo_valid())) {
-        match netft::decode_calinfo(&b) {
+        match netft::decode_calinfo(&b).map_err(|e| e.to_string()) {
             Ok(ci) => prop_assert!(ci.counts.cpf > 0.0 && ci.counts.cpt > 0.0),
             Err(e) => prop_assert!(e.contains("READCALINFO") && sentence(&e), "{}", e),
         }
@@ -373,7 +373,7 @@ proptest! {
     #[test]
     fn gauge_text_lines(b in mutated(gauge_text_valid())) {
         for line in text(&b).lines() {
-            match gauge::parse_text(line) {
+            match gauge::parse_text(line).map_err(|e| e.to_string()) {
                 Ok(g) => prop_assert!(g.gauges_v.iter().all(|v| v.is_finite())),
                 Err(e) => prop_assert!(
                     (e.contains("field `") || e.contains("unexpected field")) && e.len() < 300,
@@ -386,7 +386,7 @@ proptest! {
     #[test]
     fn tunnel_text_lines(b in mutated(tunnel_valid())) {
         for line in text(&b).lines() {
-            match tunnel_text::parse_line(line) {
+            match tunnel_text::parse_line(line).map_err(|e| e.to_string()) {
                 Ok(t) => prop_assert!(
                     [t.q_pa, t.t_k, t.rho_kgm3, t.v_ms].iter().all(|v| v.is_finite()) && t.t_k > 0.0 && t.rho_kgm3 > 0.0
                 ),
@@ -401,7 +401,7 @@ proptest! {
     #[test]
     fn ati_ascii_lines(b in mutated(ati_valid())) {
         for line in text(&b).lines() {
-            if let Err(e) = ati_ascii::parse_line(line) {
+            if let Err(e) = ati_ascii::parse_line(line).map_err(|e| e.to_string()) {
                 prop_assert!((e.contains("field `") || e.contains("unexpected field")) && e.len() < 300, "{}", e);
             }
         }

@@ -11,7 +11,7 @@
 //! Why here: the acquisition daemon parses these lines with [`parse_line`],
 //! the simulator writes them with [`format_line`].
 
-use super::lines::{fields, shorten};
+use super::lines::{LineError, fields, shorten};
 use super::netft::CountsPerUnit;
 
 /// One parsed line: the status word and the six counts.
@@ -31,21 +31,28 @@ impl AsciiRecord {
 }
 
 /// Parse one line (without its CR LF).
-pub fn parse_line(line: &str) -> Result<AsciiRecord, String> {
+pub fn parse_line(line: &str) -> Result<AsciiRecord, LineError> {
     const NAMES: [&str; 6] = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"];
     let mut f = fields(line);
     let s = f.next().unwrap_or("");
-    let status =
-        parse_status(s).ok_or_else(|| format!("field `status` is `{}`, expected an integer", shorten(s)))?;
+    let status = parse_status(s).ok_or_else(|| LineError::Bad {
+        field: "status".into(),
+        value: shorten(s),
+        expected: "an integer",
+    })?;
     let mut counts = [0i32; 6];
     for (i, c) in counts.iter_mut().enumerate() {
-        let v = f.next().ok_or_else(|| format!("field `{}` is missing (expected 7 fields)", NAMES[i]))?;
-        *c = v
-            .parse::<i32>()
-            .map_err(|_| format!("field `{}` is `{}`, expected integer counts", NAMES[i], shorten(v)))?;
+        let v = f
+            .next()
+            .ok_or_else(|| LineError::Missing { field: NAMES[i].into(), note: " (expected 7 fields)" })?;
+        *c = v.parse::<i32>().map_err(|_| LineError::Bad {
+            field: NAMES[i].into(),
+            value: shorten(v),
+            expected: "integer counts",
+        })?;
     }
     if let Some(extra) = f.next() {
-        return Err(format!("unexpected field `{}` after Tz (expected 7 fields)", shorten(extra)));
+        return Err(LineError::Extra { value: shorten(extra), after: "Tz", expected: "7" });
     }
     Ok(AsciiRecord { status, counts })
 }
@@ -88,7 +95,7 @@ mod tests {
             ("0,1,2,3,4,5,6,7", "unexpected field `7`"),
             ("0,1,2,99999999999,4,5,6", "`Fz`"),
         ] {
-            let e = parse_line(line).unwrap_err();
+            let e = parse_line(line).unwrap_err().to_string();
             assert!(e.contains(want), "{line}: {e}");
         }
     }

@@ -21,7 +21,7 @@
 
 use crc::{CRC_16_IBM_3740, Crc, Table};
 
-use super::lines::{fields, float, shorten};
+use super::lines::{LineError, fields, float, shorten};
 
 /// The frame sync bytes.
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
@@ -47,12 +47,14 @@ pub struct GaugeReading {
 }
 
 /// Parse one `gauge-text` line.
-pub fn parse_text(line: &str) -> Result<GaugeReading, String> {
+pub fn parse_text(line: &str) -> Result<GaugeReading, LineError> {
     let mut f = fields(line);
     let seq_s = f.next().unwrap_or("");
-    let seq = seq_s
-        .parse::<u64>()
-        .map_err(|_| format!("field `seq` is `{}`, expected a sample number", shorten(seq_s)))?;
+    let seq = seq_s.parse::<u64>().map_err(|_| LineError::Bad {
+        field: "seq".into(),
+        value: shorten(seq_s),
+        expected: "a sample number",
+    })?;
     let mut g = [0.0; 6];
     for (i, v) in g.iter_mut().enumerate() {
         *v = float(f.next(), &format!("g{i}"))?;
@@ -62,10 +64,11 @@ pub fn parse_text(line: &str) -> Result<GaugeReading, String> {
         Some(t) => Some(float(Some(t), "thermistor")?),
     };
     if let Some(extra) = f.next() {
-        return Err(format!(
-            "unexpected field `{}` after the thermistor (expected at most 8 fields)",
-            shorten(extra)
-        ));
+        return Err(LineError::Extra {
+            value: shorten(extra),
+            after: "the thermistor",
+            expected: "at most 8",
+        });
     }
     Ok(GaugeReading { seq, gauges_v: g, thermistor_v })
 }
@@ -393,7 +396,7 @@ mod tests {
             ("1,0,0,0,0,0,0,1,9", "unexpected field `9`"),
             ("", "`seq`"),
         ] {
-            let e = parse_text(line).unwrap_err();
+            let e = parse_text(line).unwrap_err().to_string();
             assert!(e.contains(want), "{line}: {e}");
         }
     }

@@ -90,12 +90,67 @@ pub fn shorten(s: &str) -> String {
     if s.len() > MAX_QUOTE { format!("{}…", &s[..s.floor_char_boundary(MAX_QUOTE)]) } else { s.to_owned() }
 }
 
+/// Why a text line of an instrument was refused, naming the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LineError {
+    /// A field the format requires is absent; `note` says how many there
+    /// should be (empty when the caller has nothing to add).
+    #[error("field `{field}` is missing{note}")]
+    Missing {
+        /// The field's name.
+        field: String,
+        /// A parenthesised hint such as ` (expected 7 fields)`, or empty.
+        note: &'static str,
+    },
+    /// A field that does not parse as what the format says it holds.
+    #[error("field `{field}` is `{value}`, expected {expected}")]
+    Bad {
+        /// The field's name.
+        field: String,
+        /// What was received, cut to [`MAX_QUOTE`] characters.
+        value: String,
+        /// What the field should hold.
+        expected: &'static str,
+    },
+    /// A number outside the range the quantity can take.
+    #[error("field `{field}` is {value}, {why}")]
+    OutOfRange {
+        /// The field's name.
+        field: &'static str,
+        /// The value received.
+        value: f64,
+        /// What is wrong with it.
+        why: &'static str,
+    },
+    /// More fields than the format has.
+    #[error("unexpected field `{value}` after {after} (expected {expected} fields)")]
+    Extra {
+        /// The first extra field, cut to [`MAX_QUOTE`] characters.
+        value: String,
+        /// The last field the format has.
+        after: &'static str,
+        /// How many fields the format has (`"7"`, `"at most 8"`).
+        expected: &'static str,
+    },
+    /// A `*HH` checksum that is not two hex digits.
+    #[error("checksum `*{0}` is not two hex digits")]
+    ChecksumFormat(String),
+    /// A checksum that does not match the line's bytes.
+    #[error("checksum mismatch: line says {line:02X}, bytes give {bytes:02X}")]
+    ChecksumMismatch {
+        /// The checksum the line carries.
+        line: u8,
+        /// The checksum of the line's bytes.
+        bytes: u8,
+    },
+}
+
 /// Parse a finite float field, naming it in the error.
-pub fn float(field: Option<&str>, name: &str) -> Result<f64, String> {
-    let s = field.ok_or_else(|| format!("field `{name}` is missing"))?;
+pub fn float(field: Option<&str>, name: &str) -> Result<f64, LineError> {
+    let s = field.ok_or_else(|| LineError::Missing { field: name.to_owned(), note: "" })?;
     match fast_float2::parse::<f64, _>(s) {
         Ok(x) if x.is_finite() => Ok(x),
-        _ => Err(format!("field `{name}` is `{}`, expected a finite number", shorten(s))),
+        _ => Err(LineError::Bad { field: name.to_owned(), value: shorten(s), expected: "a finite number" }),
     }
 }
 
@@ -143,11 +198,11 @@ mod tests {
     #[test]
     fn float_fields_are_checked() {
         let long = "9".repeat(5000) + "x";
-        let e = float(Some(&long), "q").unwrap_err();
+        let e = float(Some(&long), "q").unwrap_err().to_string();
         assert!(e.len() < 200 && e.contains('…'), "{e}");
         assert_eq!(float(Some("1.5e3"), "q").unwrap(), 1500.0);
-        assert!(float(Some("abc"), "q").unwrap_err().contains("`q` is `abc`"));
+        assert!(float(Some("abc"), "q").unwrap_err().to_string().contains("`q` is `abc`"));
         assert!(float(Some("inf"), "q").is_err());
-        assert!(float(None, "q").unwrap_err().contains("missing"));
+        assert!(float(None, "q").unwrap_err().to_string().contains("missing"));
     }
 }

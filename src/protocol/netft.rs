@@ -62,14 +62,57 @@ pub fn encode_request(cmd: Command, sample_count: u32) -> [u8; 8] {
     b
 }
 
+/// Why a Net F/T message was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum NetftError {
+    /// A message of the wrong size.
+    #[error("{what} is {expected}, got {got}")]
+    Length {
+        /// The message (`an RDT request`, …).
+        what: &'static str,
+        /// The size it has (`8 bytes`, …).
+        expected: &'static str,
+        /// The size received, with its unit.
+        got: String,
+    },
+    /// A message whose header is not `0x1234`.
+    #[error("{what} header is {header:#06x}, expected 0x1234")]
+    Header {
+        /// The message.
+        what: &'static str,
+        /// The header received.
+        header: u16,
+    },
+    /// A READCALINFO unit code outside 1–6.
+    #[error("READCALINFO {which} unit code {code} is unknown (1-6)")]
+    UnitCode {
+        /// `force` or `torque`.
+        which: &'static str,
+        /// The code received.
+        code: u8,
+    },
+    /// READCALINFO counts per unit of zero.
+    #[error("READCALINFO gives cpf = {cpf}, cpt = {cpt}; counts per unit must be positive")]
+    Counts {
+        /// Counts per force unit.
+        cpf: u32,
+        /// Counts per torque unit.
+        cpt: u32,
+    },
+}
+
 /// Decode an RDT request (for peers): command code and sample count.
-pub fn decode_request(b: &[u8]) -> Result<(u16, u32), String> {
+pub fn decode_request(b: &[u8]) -> Result<(u16, u32), NetftError> {
     if b.len() != 8 {
-        return Err(format!("an RDT request is 8 bytes, got {}", b.len()));
+        return Err(NetftError::Length {
+            what: "an RDT request",
+            expected: "8 bytes",
+            got: b.len().to_string(),
+        });
     }
     let h = u16::from_be_bytes([b[0], b[1]]);
     if h != HEADER {
-        return Err(format!("RDT request header is {h:#06x}, expected 0x1234"));
+        return Err(NetftError::Header { what: "RDT request", header: h });
     }
     Ok((u16::from_be_bytes([b[2], b[3]]), u32::from_be_bytes([b[4], b[5], b[6], b[7]])))
 }
@@ -113,9 +156,13 @@ impl RdtRecord {
 
 /// The records of one datagram; refused unless it is a non-empty whole
 /// multiple of 36 bytes.
-pub fn decode_datagram(b: &[u8]) -> Result<impl Iterator<Item = RdtRecord> + '_, String> {
+pub fn decode_datagram(b: &[u8]) -> Result<impl Iterator<Item = RdtRecord> + '_, NetftError> {
     if b.is_empty() || !b.len().is_multiple_of(RECORD) {
-        return Err(format!("an RDT datagram is a whole number of 36-byte records, got {} bytes", b.len()));
+        return Err(NetftError::Length {
+            what: "an RDT datagram",
+            expected: "a whole number of 36-byte records",
+            got: format!("{} bytes", b.len()),
+        });
     }
     Ok(b.chunks_exact(RECORD).map(RdtRecord::decode))
 }
@@ -173,22 +220,26 @@ pub fn encode_calinfo(c: &CalInfo) -> [u8; 24] {
 }
 
 /// Decode a READCALINFO reply.
-pub fn decode_calinfo(b: &[u8]) -> Result<CalInfo, String> {
+pub fn decode_calinfo(b: &[u8]) -> Result<CalInfo, NetftError> {
     if b.len() != 24 {
-        return Err(format!("a READCALINFO reply is 24 bytes, got {}", b.len()));
+        return Err(NetftError::Length {
+            what: "a READCALINFO reply",
+            expected: "24 bytes",
+            got: b.len().to_string(),
+        });
     }
     let h = u16::from_be_bytes([b[0], b[1]]);
     if h != HEADER {
-        return Err(format!("READCALINFO reply header is {h:#06x}, expected 0x1234"));
+        return Err(NetftError::Header { what: "READCALINFO reply", header: h });
     }
-    let force_unit = ForceUnit::from_netft_code(b[2])
-        .ok_or_else(|| format!("READCALINFO force unit code {} is unknown (1-6)", b[2]))?;
-    let torque_unit = TorqueUnit::from_netft_code(b[3])
-        .ok_or_else(|| format!("READCALINFO torque unit code {} is unknown (1-6)", b[3]))?;
+    let force_unit =
+        ForceUnit::from_netft_code(b[2]).ok_or(NetftError::UnitCode { which: "force", code: b[2] })?;
+    let torque_unit =
+        TorqueUnit::from_netft_code(b[3]).ok_or(NetftError::UnitCode { which: "torque", code: b[3] })?;
     let cpf = u32::from_be_bytes([b[4], b[5], b[6], b[7]]);
     let cpt = u32::from_be_bytes([b[8], b[9], b[10], b[11]]);
     if cpf == 0 || cpt == 0 {
-        return Err(format!("READCALINFO gives cpf = {cpf}, cpt = {cpt}; counts per unit must be positive"));
+        return Err(NetftError::Counts { cpf, cpt });
     }
     let scale = std::array::from_fn(|i| u16::from_be_bytes([b[12 + 2 * i], b[13 + 2 * i]]));
     Ok(CalInfo { counts: CountsPerUnit { cpf: cpf as f64, cpt: cpt as f64, force_unit, torque_unit }, scale })
@@ -226,7 +277,7 @@ mod tests {
         let two: Vec<u8> = b.iter().chain(b.iter()).copied().collect();
         assert_eq!(decode_datagram(&two).unwrap().count(), 2);
         for bad in [0usize, 35, 37, 71] {
-            let e = decode_datagram(&vec![0; bad]).err().unwrap();
+            let e = decode_datagram(&vec![0; bad]).err().unwrap().to_string();
             assert!(e.contains("36-byte"), "{e}");
         }
     }
@@ -254,14 +305,14 @@ mod tests {
         assert_eq!(decode_calinfo(&b).unwrap(), ci);
         let mut bad = b;
         bad[2] = 9;
-        assert!(decode_calinfo(&bad).unwrap_err().contains("force unit code 9"));
+        assert!(decode_calinfo(&bad).unwrap_err().to_string().contains("force unit code 9"));
         let mut bad = b;
         bad[0] = 0;
-        assert!(decode_calinfo(&bad).unwrap_err().contains("header"));
-        assert!(decode_calinfo(&b[..20]).unwrap_err().contains("24 bytes"));
+        assert!(decode_calinfo(&bad).unwrap_err().to_string().contains("header"));
+        assert!(decode_calinfo(&b[..20]).unwrap_err().to_string().contains("24 bytes"));
         let mut bad = b;
         bad[4..8].copy_from_slice(&[0; 4]);
-        assert!(decode_calinfo(&bad).unwrap_err().contains("cpf = 0"));
+        assert!(decode_calinfo(&bad).unwrap_err().to_string().contains("cpf = 0"));
         assert_eq!(calinfo_request()[0], 1);
     }
 

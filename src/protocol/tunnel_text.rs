@@ -11,7 +11,7 @@
 //! the simulator and the test peers write them with [`encode_line`], one
 //! checksum rule for both.
 
-use super::lines::{fields, float, shorten};
+use super::lines::{LineError, fields, float, shorten};
 use crate::units;
 
 /// One tunnel sample as sent.
@@ -35,17 +35,17 @@ pub fn xor_checksum(s: &[u8]) -> u8 {
 }
 
 /// Parse one line (without its line end).
-pub fn parse_line(line: &str) -> Result<TunnelLine, String> {
+pub fn parse_line(line: &str) -> Result<TunnelLine, LineError> {
     let body = match line.rfind('*') {
         Some(star) => {
             let (body, tail) = (&line[..star], line[star + 1..].trim_end());
             let want = (tail.len() == 2)
                 .then(|| u8::from_str_radix(tail, 16).ok())
                 .flatten()
-                .ok_or_else(|| format!("checksum `*{}` is not two hex digits", shorten(tail)))?;
+                .ok_or_else(|| LineError::ChecksumFormat(shorten(tail)))?;
             let got = xor_checksum(body.as_bytes());
             if got != want {
-                return Err(format!("checksum mismatch: line says {want:02X}, bytes give {got:02X}"));
+                return Err(LineError::ChecksumMismatch { line: want, bytes: got });
             }
             body
         }
@@ -53,8 +53,11 @@ pub fn parse_line(line: &str) -> Result<TunnelLine, String> {
     };
     let mut f = fields(body);
     let s = f.next().unwrap_or("");
-    let seq =
-        s.parse::<u64>().map_err(|_| format!("field `seq` is `{}`, expected a sample number", shorten(s)))?;
+    let seq = s.parse::<u64>().map_err(|_| LineError::Bad {
+        field: "seq".into(),
+        value: shorten(s),
+        expected: "a sample number",
+    })?;
     let _q_psf = float(f.next(), "q_psf")?;
     let q_pa = float(f.next(), "q_pa")?;
     let _t_f = float(f.next(), "t_f")?;
@@ -62,14 +65,18 @@ pub fn parse_line(line: &str) -> Result<TunnelLine, String> {
     let rho_kgm3 = float(f.next(), "rho_kgm3")?;
     let v_ms = float(f.next(), "v_ms")?;
     if let Some(extra) = f.next() {
-        return Err(format!("unexpected field `{}` after v_ms (expected 7 fields)", shorten(extra)));
+        return Err(LineError::Extra { value: shorten(extra), after: "v_ms", expected: "7" });
     }
     let t_k = units::degc_to_k(t_c);
     if t_k <= 0.0 {
-        return Err(format!("field `t_c` is {t_c}, below absolute zero"));
+        return Err(LineError::OutOfRange { field: "t_c", value: t_c, why: "below absolute zero" });
     }
     if rho_kgm3 <= 0.0 {
-        return Err(format!("field `rho_kgm3` is {rho_kgm3}, expected a positive density"));
+        return Err(LineError::OutOfRange {
+            field: "rho_kgm3",
+            value: rho_kgm3,
+            why: "expected a positive density",
+        });
     }
     Ok(TunnelLine { seq, q_pa, t_k, rho_kgm3, v_ms })
 }
@@ -199,7 +206,7 @@ mod tests {
             ("1,0,0,0,-300,1,0", "absolute zero"),
             ("1,0,0,0,0,1,0,5", "unexpected field"),
         ] {
-            let e = parse_line(line).unwrap_err();
+            let e = parse_line(line).unwrap_err().to_string();
             assert!(e.contains(want), "{line}: {e}");
         }
     }

@@ -65,7 +65,7 @@ mod tests {
         let bad = corrupt_digit(&l);
         assert_eq!(bad.len(), l.len());
         assert!(bad.ends_with('\n'));
-        let e = tunnel_text::parse_line(bad.trim_end()).unwrap_err();
+        let e = tunnel_text::parse_line(bad.trim_end()).unwrap_err().to_string();
         assert!(e.contains("checksum mismatch"), "{e}");
         assert_eq!(garble_line("1,2,3\r\n"), "1,2,#?\r\n");
         assert_eq!(garble_line("123\n"), "#?\n");
