@@ -16,7 +16,7 @@ use tokio::net::TcpStream;
 use tokio::sync::mpsc;
 
 use super::seq::Unwrap32;
-use super::source::{Note, Reading, Source, SourceError};
+use super::source::{Note, OpenError, Reading, Source, SourceError};
 use super::uri::{Format, Instrument, StreamSetup};
 use crate::protocol::ati_ascii;
 use crate::protocol::gauge::{self, FrameDecoder, GaugeReading};
@@ -222,21 +222,21 @@ impl<D: Decoder> ByteSource<D> {
         describe: String,
         decoder: D,
         timeout: Duration,
-    ) -> Result<ByteSource<D>, String> {
+    ) -> Result<ByteSource<D>, OpenError> {
         let target = match instrument {
             Instrument::Tcp { addr, .. } => Target::Tcp(addr.clone()),
             Instrument::Serial { device, baud, .. } => Target::Serial { path: device.clone(), baud: *baud },
-            _ => return Err(format!("`{describe}` is not tcp:// or serial://")),
+            _ => return Err(OpenError::NotBytes(describe)),
         };
         Ok(ByteSource { target, describe, link: None, decoder, buf: vec![0; 1 << 16], timeout })
     }
 }
 
-fn open_serial(path: &str, baud: u32) -> Result<mpsc::Receiver<std::io::Result<Vec<u8>>>, String> {
+fn open_serial(path: &str, baud: u32) -> Result<mpsc::Receiver<std::io::Result<Vec<u8>>>, SourceError> {
     let mut port = serialport::new(path, baud)
         .timeout(Duration::from_millis(50))
         .open_native()
-        .map_err(|e| format!("open {path}: {e}"))?;
+        .map_err(|e| SourceError::Connect(format!("open {path}: {e}")))?;
     let (tx, rx) = mpsc::channel::<std::io::Result<Vec<u8>>>(256);
     std::thread::Builder::new()
         .name(format!("serial {path}"))
@@ -269,7 +269,7 @@ fn open_serial(path: &str, baud: u32) -> Result<mpsc::Receiver<std::io::Result<V
                 }
             }
         })
-        .map_err(|e| format!("start serial reader: {e}"))?;
+        .map_err(|e| SourceError::Connect(format!("start serial reader: {e}")))?;
     Ok(rx)
 }
 
@@ -290,9 +290,7 @@ impl<D: Decoder> Source for ByteSource<D> {
                 let _ = s.set_nodelay(true);
                 Link::Tcp(s)
             }
-            Target::Serial { path, baud } => {
-                Link::Serial(open_serial(path, *baud).map_err(SourceError::Connect)?)
-            }
+            Target::Serial { path, baud } => Link::Serial(open_serial(path, *baud)?),
         };
         self.link = Some(link);
         Ok(())

@@ -29,7 +29,7 @@ use super::netft::NetftSource;
 use super::recorder::{Live, RecorderCtx, RecorderSummary, run_recorder};
 use super::replay::ReplaySource;
 use super::shutdown::Trigger;
-use super::source::{Note, Reading, Source, SourceError};
+use super::source::{Note, OpenError, Reading, Source, SourceError};
 use super::status::StreamStats;
 use super::stream::{
     BiasMode, GaugeCal, Msg, Pipeline, Sink, StreamCfg, StreamKind, StreamTask, connect_with_retry,
@@ -217,7 +217,7 @@ fn load_cal(
 }
 
 /// The source for a parsed address.
-async fn open_source(uri: &Uri, kind: StreamKind, per_try: Duration) -> Result<AnySource, String> {
+async fn open_source(uri: &Uri, kind: StreamKind, per_try: Duration) -> Result<AnySource, OpenError> {
     let describe = uri.to_string();
     Ok(match &uri.instrument {
         Instrument::Netft { addr, setup } => {

@@ -13,25 +13,50 @@ use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpStream, UdpSocket};
 
 use super::seq::Unwrap32;
-use super::source::{Note, Reading, Source, SourceError};
+use super::source::{Note, OpenError, Reading, Source, SourceError};
 use super::uri::NetftSetup;
 use crate::protocol::netft::{
-    CalInfo, Command, CountsPerUnit, calinfo_request, decode_calinfo, decode_datagram, encode_request,
+    CalInfo, Command, CountsPerUnit, NetftError, calinfo_request, decode_calinfo, decode_datagram,
+    encode_request,
 };
 
+/// Why the sensor's counts per unit could not be read.
+#[derive(Debug, thiserror::Error)]
+pub(super) enum CalinfoError {
+    /// No reply in time.
+    #[error("no READCALINFO reply within {0:.1} s")]
+    Timeout(f64),
+    /// The TCP exchange failed at `step`.
+    #[error("READCALINFO from {addr}: {step}: {source}")]
+    Io {
+        /// The sensor's calibration address.
+        addr: SocketAddr,
+        /// `connect`, `send READCALINFO` or `read READCALINFO reply`.
+        step: &'static str,
+        /// What the socket said.
+        source: std::io::Error,
+    },
+    /// The reply does not decode.
+    #[error("READCALINFO from {addr}: {source}")]
+    Reply {
+        /// The sensor's calibration address.
+        addr: SocketAddr,
+        /// Why the reply was refused.
+        source: NetftError,
+    },
+}
+
 /// Ask the sensor's TCP interface for its counts per unit.
-pub(super) async fn read_calinfo(addr: SocketAddr, timeout: Duration) -> Result<CalInfo, String> {
+pub(super) async fn read_calinfo(addr: SocketAddr, timeout: Duration) -> Result<CalInfo, CalinfoError> {
+    let io = |step| move |source| CalinfoError::Io { addr, step, source };
     let work = async {
-        let mut s = TcpStream::connect(addr).await.map_err(|e| format!("connect: {e}"))?;
-        s.write_all(&calinfo_request()).await.map_err(|e| format!("send READCALINFO: {e}"))?;
+        let mut s = TcpStream::connect(addr).await.map_err(io("connect"))?;
+        s.write_all(&calinfo_request()).await.map_err(io("send READCALINFO"))?;
         let mut b = [0u8; 24];
-        s.read_exact(&mut b).await.map_err(|e| format!("read READCALINFO reply: {e}"))?;
-        decode_calinfo(&b)
+        s.read_exact(&mut b).await.map_err(io("read READCALINFO reply"))?;
+        decode_calinfo(&b).map_err(|source| CalinfoError::Reply { addr, source })
     };
-    tokio::time::timeout(timeout, work)
-        .await
-        .map_err(|_| format!("no READCALINFO reply within {:.1} s", timeout.as_secs_f64()))?
-        .map_err(|e| format!("READCALINFO from {addr}: {e}"))
+    tokio::time::timeout(timeout, work).await.map_err(|_| CalinfoError::Timeout(timeout.as_secs_f64()))?
 }
 
 /// A Net F/T or Axia sensor over UDP.
@@ -61,12 +86,12 @@ impl NetftSource {
         setup: NetftSetup,
         describe: String,
         timeout: Duration,
-    ) -> Result<NetftSource, String> {
+    ) -> Result<NetftSource, OpenError> {
         let addr = tokio::net::lookup_host(host)
             .await
-            .map_err(|e| format!("cannot resolve `{host}`: {e}"))?
+            .map_err(|source| OpenError::Resolve { host: host.to_owned(), source })?
             .next()
-            .ok_or_else(|| format!("`{host}` resolves to no address"))?;
+            .ok_or_else(|| OpenError::NoAddress(host.to_owned()))?;
         let NetftSetup { counts, buffered, bias_at_start, calport } = setup;
         Ok(NetftSource {
             addr,
@@ -103,7 +128,9 @@ impl Source for NetftSource {
         let counts = match self.given {
             Some(c) => c,
             None => {
-                let ci = read_calinfo(self.calinfo_addr, self.timeout).await.map_err(SourceError::Connect)?;
+                let ci = read_calinfo(self.calinfo_addr, self.timeout)
+                    .await
+                    .map_err(|e| SourceError::Connect(e.to_string()))?;
                 notes.push(Note::Info(format!(
                     "READCALINFO: {} counts/{}, {} counts/{}",
                     ci.counts.cpf, ci.counts.force_unit, ci.counts.cpt, ci.counts.torque_unit
@@ -181,7 +208,7 @@ impl Source for NetftSource {
                         });
                     }
                 }
-                Err(e) => notes.push(Note::BadRecord(e)),
+                Err(e) => notes.push(Note::BadRecord(e.to_string())),
             }
             // Drain what else is already queued, without waiting.
             match sock.try_recv(&mut self.buf) {

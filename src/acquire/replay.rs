@@ -12,7 +12,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use super::source::{Note, Reading, Source, SourceError};
+use super::source::{Note, OpenError, Reading, Source, SourceError};
 use super::stream::StreamKind;
 use crate::protocol::tunnel_text::TunnelLine;
 use crate::record::{LOADCELL_CSV, LoadcellReader, LoadcellSample, RunMeta, TUNNEL_CSV, TunnelReader};
@@ -52,9 +52,9 @@ impl ReplaySource {
         speed: Option<f64>,
         kind: StreamKind,
         describe: String,
-    ) -> Result<ReplaySource, String> {
+    ) -> Result<ReplaySource, OpenError> {
         let dir = dir.to_path_buf();
-        let meta = RunMeta::load(&dir).map_err(|e| format!("replay: {e}"))?;
+        let meta = RunMeta::load(&dir)?;
         let mut r = ReplaySource {
             dir,
             kind,
@@ -70,9 +70,9 @@ impl ReplaySource {
             meta,
             first_t_s: None,
         };
-        r.open().map_err(|e| e.to_string())?;
+        r.open()?;
         // Peek at the first sample for its time; it is handed over first.
-        r.peeked = r.next().map_err(|e| e.to_string())?;
+        r.peeked = r.next()?;
         r.first_t_s = r.peeked.as_ref().map(|(t, _)| *t);
         Ok(r)
     }

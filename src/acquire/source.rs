@@ -77,6 +77,31 @@ pub(super) enum SourceError {
     Fatal(String),
 }
 
+/// Why a source could not be set up from its address (before it connects).
+#[derive(Debug, thiserror::Error)]
+pub(super) enum OpenError {
+    /// The host name does not resolve.
+    #[error("cannot resolve `{host}`: {source}")]
+    Resolve {
+        /// The host as given.
+        host: String,
+        /// What the resolver said.
+        source: std::io::Error,
+    },
+    /// The host name resolves to nothing.
+    #[error("`{0}` resolves to no address")]
+    NoAddress(String),
+    /// A byte-stream source given another kind of address.
+    #[error("`{0}` is not tcp:// or serial://")]
+    NotBytes(String),
+    /// The replayed run's `meta.toml` cannot be read.
+    #[error("replay: {0}")]
+    ReplayMeta(#[from] crate::record::RecordError),
+    /// The replayed run's streams cannot be opened.
+    #[error(transparent)]
+    Source(#[from] SourceError),
+}
+
 /// An instrument stream.
 pub(super) trait Source: Send {
     /// The address, for messages.
