@@ -544,7 +544,7 @@ proptest! {
     #[test]
     fn instrument_uris(i in 0..URIS.len(), b in prop::collection::vec(mutation(), 0..5), raw in ".{0,80}") {
         for s in [text(&apply(URIS[i].as_bytes(), &b)), raw] {
-            match Uri::parse(&s) {
+            match Uri::parse(&s).map_err(|e| e.to_string()) {
                 Ok(u) => { let _ = u.to_string(); }
                 Err(e) => prop_assert!(e.starts_with("instrument address `") && sentence(&e), "{}", e),
             }
@@ -658,7 +658,7 @@ fn every_reader_is_linear_in_its_input() {
         uri.push_str(&format!("&p{k}=1"));
     }
     within("instrument URI", limit, || {
-        let e = Uri::parse(&uri).unwrap_err();
+        let e = Uri::parse(&uri).unwrap_err().to_string();
         assert!(e.len() < 400 && e.contains("does not apply here"), "{}", &e[..e.len().min(400)]);
     });
 }

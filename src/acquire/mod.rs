@@ -48,7 +48,7 @@ pub use live::{
 };
 pub use recorder::{Live, RecorderSummary};
 pub use status::StatsSnapshot;
-pub use uri::{BiasMode, Format, Instrument, NetftSetup, StreamSetup, Uri, sim_params};
+pub use uri::{BiasMode, Format, Instrument, NetftSetup, StreamSetup, Uri, UriError, sim_params};
 
 /// The acquisition pipeline's pieces, without the sockets: the decoders,
 /// the readings and notes they yield, the run clock, the stream statistics

@@ -49,18 +49,48 @@ pub enum Format {
     TunnelText,
 }
 
+/// Why an instrument address was refused: the address as given (cut to
+/// [`crate::protocol::lines::MAX_QUOTE`] characters) and what is wrong
+/// with which part of it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("instrument address `{address}`: {problem}")]
+pub struct UriError {
+    /// The address as given, shortened.
+    pub address: String,
+    /// What is wrong, naming the parameter or part (`` `baud=` is required ``).
+    pub problem: String,
+}
+
+/// What is wrong with one part of an address; [`Uri::parse`] adds the
+/// address to make a [`UriError`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+struct Problem(String);
+
+impl From<String> for Problem {
+    fn from(s: String) -> Problem {
+        Problem(s)
+    }
+}
+
+impl From<&str> for Problem {
+    fn from(s: &str) -> Problem {
+        Problem(s.to_owned())
+    }
+}
+
 impl Format {
-    fn parse(s: &str) -> Result<Format, String> {
+    fn parse(s: &str) -> Result<Format, Problem> {
         Ok(match s {
             "ati-ascii" => Format::AtiAscii,
             "gauge-text" => Format::GaugeText,
             "gauge-frames" => Format::GaugeFrames,
             "tunnel-text" => Format::TunnelText,
             other => {
-                return Err(format!(
+                return Err(Problem(format!(
                     "`format={}` is unknown (expected ati-ascii, gauge-text, gauge-frames or tunnel-text)",
                     shorten(other)
-                ));
+                )));
             }
         })
     }
@@ -192,7 +222,7 @@ pub struct Uri {
 struct Params(Vec<(String, String)>);
 
 impl Params {
-    fn parse(query: Option<&str>) -> Result<Params, String> {
+    fn parse(query: Option<&str>) -> Result<Params, Problem> {
         let mut out: Vec<(String, String)> = Vec::new();
         let mut seen = std::collections::HashSet::new();
         for kv in query.unwrap_or("").split('&').filter(|kv| !kv.is_empty()) {
@@ -201,7 +231,7 @@ impl Params {
             let k = percent_decode(k).map_err(|e| format!("parameter `{}`: {e}", shorten(k)))?;
             let v = percent_decode(v).map_err(|e| format!("parameter `{}`: {e}", shorten(&k)))?;
             if !seen.insert(k.clone()) {
-                return Err(format!("parameter `{}` is given twice", shorten(&k)));
+                return Err(Problem(format!("parameter `{}` is given twice", shorten(&k))));
             }
             out.push((k, v));
         }
@@ -211,29 +241,29 @@ impl Params {
         self.0.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
     /// Refuse a parameter that is not in `allowed`.
-    fn only(&self, allowed: &[&str]) -> Result<(), String> {
+    fn only(&self, allowed: &[&str]) -> Result<(), Problem> {
         match self.0.iter().find(|(k, _)| !allowed.contains(&k.as_str())) {
-            Some((k, _)) => Err(format!(
+            Some((k, _)) => Err(Problem(format!(
                 "parameter `{}` does not apply here (expected one of: {})",
                 shorten(k),
                 allowed.join(", ")
-            )),
+            ))),
             None => Ok(()),
         }
     }
     /// A positive finite number, if given.
-    fn positive(&self, key: &str, what: &str) -> Result<Option<f64>, String> {
+    fn positive(&self, key: &str, what: &str) -> Result<Option<f64>, Problem> {
         self.get(key)
             .map(|v| match v.parse::<f64>() {
                 Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
-                _ => Err(format!("`{key}={}` must be a positive number ({what})", shorten(v))),
+                _ => Err(Problem(format!("`{key}={}` must be a positive number ({what})", shorten(v)))),
             })
             .transpose()
     }
 }
 
 /// Decode `%HH` escapes (a `+` stays a `+`: paths may hold one).
-fn percent_decode(s: &str) -> Result<String, String> {
+fn percent_decode(s: &str) -> Result<String, Problem> {
     let b = s.as_bytes();
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
@@ -258,12 +288,11 @@ const COMMON: [&str; 2] = ["rate", "window"];
 
 impl Uri {
     /// Parse and check an address.
-    pub fn parse(s: &str) -> Result<Uri, String> {
-        let shown = shorten(s);
-        Uri::parse_inner(s).map_err(|m| format!("instrument address `{shown}`: {m}"))
+    pub fn parse(s: &str) -> Result<Uri, UriError> {
+        Uri::parse_inner(s).map_err(|Problem(problem)| UriError { address: shorten(s), problem })
     }
 
-    fn parse_inner(s: &str) -> Result<Uri, String> {
+    fn parse_inner(s: &str) -> Result<Uri, Problem> {
         const SCHEMES: &str = "expected serial://, tcp://, netft://, replay: or sim:";
         if s.starts_with("sim:") {
             return Err("sim: is the built-in virtual rig: the `wtdaq acquire` command line starts it when \
@@ -273,7 +302,7 @@ impl Uri {
         }
         let scheme = s.split_once(':').map_or("", |(h, _)| h);
         if !["serial", "tcp", "netft", "replay"].contains(&scheme) {
-            return Err(format!("unknown scheme ({SCHEMES})"));
+            return Err(Problem(format!("unknown scheme ({SCHEMES})")));
         }
         let url = url::Url::parse(s).map_err(|e| format!("{e} ({})", shape_of(scheme)))?;
         if url.fragment().is_some() {
@@ -290,20 +319,20 @@ impl Uri {
         if let Some(hz) = rate_hz
             && hz > MAX_RATE_HZ
         {
-            return Err(format!(
+            return Err(Problem(format!(
                 "`rate={}`: expected a sample rate above 0 and at most {MAX_RATE_HZ} Hz",
                 params.get("rate").unwrap_or_default()
-            ));
+            )));
         }
         let window = match params.get("window") {
             None => None,
             Some(w) => match w.parse::<usize>() {
                 Ok(n) if (64..=MAX_WINDOW).contains(&n) => Some(n),
                 _ => {
-                    return Err(format!(
+                    return Err(Problem(format!(
                         "`window={}`: expected a reorder window of 64 to {MAX_WINDOW} samples",
                         shorten(w)
-                    ));
+                    )));
                 }
             },
         };
@@ -348,12 +377,14 @@ impl fmt::Display for Uri {
 
 /// The parameters of a `sim:` address (the built-in rig, which the command
 /// line starts itself), decoded and each given once, in order.
-pub fn sim_params(s: &str) -> Result<Vec<(String, String)>, String> {
+pub fn sim_params(s: &str) -> Result<Vec<(String, String)>, UriError> {
     let query = s.strip_prefix("sim:").map(|r| r.strip_prefix('?').unwrap_or(r));
     let Some(query) = query else {
-        return Err(format!("instrument address `{}`: not a sim: address", shorten(s)));
+        return Err(UriError { address: shorten(s), problem: "not a sim: address".into() });
     };
-    Params::parse(Some(query)).map(|p| p.0).map_err(|m| format!("instrument address `{}`: {m}", shorten(s)))
+    Params::parse(Some(query))
+        .map(|p| p.0)
+        .map_err(|Problem(problem)| UriError { address: shorten(s), problem })
 }
 
 /// The expected shape of an address of this scheme, for error messages.
@@ -367,25 +398,25 @@ fn shape_of(scheme: &str) -> &'static str {
 }
 
 /// Host and path together, decoded: a device path or a run folder.
-fn host_and_path(url: &url::Url) -> Result<String, String> {
+fn host_and_path(url: &url::Url) -> Result<String, Problem> {
     let raw = format!("{}{}", url.host_str().unwrap_or(""), url.path());
-    percent_decode(&raw).map_err(|e| format!("the path: {e}"))
+    Ok(percent_decode(&raw).map_err(|e| format!("the path: {e}"))?)
 }
 
 /// `HOST:PORT` of an address with an authority; `what` names the expected shape.
-fn host_port(url: &url::Url, default_port: Option<u16>, what: &str) -> Result<String, String> {
+fn host_port(url: &url::Url, default_port: Option<u16>, what: &str) -> Result<String, Problem> {
     let host = url.host().filter(|h| !h.to_string().is_empty()).ok_or_else(|| what.to_owned())?;
     if !matches!(url.path(), "" | "/") {
-        return Err(format!(
+        return Err(Problem(format!(
             "`{}` after the port is not part of such an address ({what})",
             shorten(url.path())
-        ));
+        )));
     }
     let port = url.port().or(default_port).ok_or_else(|| what.to_owned())?;
     Ok(format!("{host}:{port}"))
 }
 
-fn serial(url: &url::Url, params: &Params) -> Result<Instrument, String> {
+fn serial(url: &url::Url, params: &Params) -> Result<Instrument, Problem> {
     let device = host_and_path(url)?;
     if device.is_empty() {
         return Err("no device path (expected serial:///dev/ttyX?baud=N&format=F)".into());
@@ -399,13 +430,13 @@ fn serial(url: &url::Url, params: &Params) -> Result<Instrument, String> {
     Ok(Instrument::Serial { device, baud, stream })
 }
 
-fn tcp(url: &url::Url, params: &Params) -> Result<Instrument, String> {
+fn tcp(url: &url::Url, params: &Params) -> Result<Instrument, Problem> {
     let addr = host_port(url, None, "expected tcp://HOST:PORT")?;
     Ok(Instrument::Tcp { addr, stream: byte_stream(params, &[])? })
 }
 
 /// `format=` and its parameters; `extra` are the scheme's own.
-fn byte_stream(params: &Params, extra: &[&str]) -> Result<StreamSetup, String> {
+fn byte_stream(params: &Params, extra: &[&str]) -> Result<StreamSetup, Problem> {
     let format = match params.get("format") {
         Some(f) => Format::parse(f)?,
         None => {
@@ -436,7 +467,7 @@ fn byte_stream(params: &Params, extra: &[&str]) -> Result<StreamSetup, String> {
             let bias = match params.get("bias").unwrap_or("start") {
                 "start" => BiasMode::Start,
                 "none" => BiasMode::None,
-                other => return Err(format!("`bias={}`: expected start or none", shorten(other))),
+                other => return Err(Problem(format!("`bias={}`: expected start or none", shorten(other)))),
             };
             let tool =
                 params.get("tool").map(|t| ToolTransform::parse(t).map_err(|e| format!("`tool=`: {e}")));
@@ -447,7 +478,7 @@ fn byte_stream(params: &Params, extra: &[&str]) -> Result<StreamSetup, String> {
 }
 
 /// `cpf`, `cpt`, `force_unit`, `torque_unit`, if `cpf` and `cpt` are there.
-fn counts(params: &Params) -> Result<Option<CountsPerUnit>, String> {
+fn counts(params: &Params) -> Result<Option<CountsPerUnit>, Problem> {
     let (cpf, cpt) = match (params.get("cpf"), params.get("cpt")) {
         (Some(_), Some(_)) => {
             let what = "counts per unit";
@@ -463,7 +494,7 @@ fn counts(params: &Params) -> Result<Option<CountsPerUnit>, String> {
     Ok(Some(CountsPerUnit { cpf, cpt, force_unit, torque_unit }))
 }
 
-fn netft(url: &url::Url, params: &Params) -> Result<Instrument, String> {
+fn netft(url: &url::Url, params: &Params) -> Result<Instrument, Problem> {
     let addr = host_port(url, Some(RDT_PORT), "expected netft://HOST[:PORT]")?;
     if params.get("format").is_some() {
         return Err("`format=` applies only to serial:// and tcp://".into());
@@ -478,16 +509,16 @@ fn netft(url: &url::Url, params: &Params) -> Result<Instrument, String> {
     let buffered = match params.get("mode").unwrap_or("realtime") {
         "realtime" | "rt" => false,
         "buffered" => true,
-        other => return Err(format!("`mode={}`: expected realtime or buffered", shorten(other))),
+        other => return Err(Problem(format!("`mode={}`: expected realtime or buffered", shorten(other)))),
     };
     let bias_at_start = match params.get("bias").unwrap_or("none") {
         "none" => false,
         "start" | "sensor" => true,
         other => {
-            return Err(format!(
+            return Err(Problem(format!(
                 "`bias={}`: expected none or start (a software bias command)",
                 shorten(other)
-            ));
+            )));
         }
     };
     Ok(Instrument::Netft {
@@ -496,7 +527,7 @@ fn netft(url: &url::Url, params: &Params) -> Result<Instrument, String> {
     })
 }
 
-fn replay(url: &url::Url, params: &Params) -> Result<Instrument, String> {
+fn replay(url: &url::Url, params: &Params) -> Result<Instrument, Problem> {
     let dir = host_and_path(url)?;
     if dir.is_empty() {
         return Err("expected replay:PATH_TO_RUN".into());
@@ -511,7 +542,7 @@ fn replay(url: &url::Url, params: &Params) -> Result<Instrument, String> {
         Some("max") => None,
         Some(sp) => match sp.parse::<f64>() {
             Ok(x) if x.is_finite() && x > 0.0 => Some(x),
-            _ => return Err(format!("`speed={}` must be a positive number or `max`", shorten(sp))),
+            _ => return Err(Problem(format!("`speed={}` must be a positive number or `max`", shorten(sp)))),
         },
         None => Some(1.0),
     };
@@ -586,8 +617,8 @@ mod tests {
         let p = sim_params("sim:?speed=10&schedule=my%20plans/a%26b.toml").unwrap();
         assert_eq!(p, vec![("speed".into(), "10".into()), ("schedule".into(), "my plans/a&b.toml".into())]);
         assert_eq!(sim_params("sim:").unwrap(), vec![]);
-        assert!(sim_params("sim:?seed=1&seed=2").unwrap_err().contains("`seed` is given twice"));
-        assert!(sim_params("sim:?speed").unwrap_err().contains("`speed` has no `=value`"));
+        assert!(sim_params("sim:?seed=1&seed=2").unwrap_err().to_string().contains("`seed` is given twice"));
+        assert!(sim_params("sim:?speed").unwrap_err().to_string().contains("`speed` has no `=value`"));
     }
 
     #[test]
@@ -623,7 +654,7 @@ mod tests {
             ("tcp://h:1?format=tunnel-text&window=8", "`window=8`: expected a reorder window"),
             ("tcp://h:1?format", "no `=value`"),
         ] {
-            let e = Uri::parse(s).unwrap_err();
+            let e = Uri::parse(s).unwrap_err().to_string();
             assert!(e.contains(want) && e.contains(s), "{s}: {e}");
         }
     }

@@ -390,7 +390,7 @@ impl Console {
 
     /// An operator's mark (`start`, `end`, or empty to toggle) at the current
     /// run time; returns the event as it will be written.
-    pub(crate) fn mark(&self, kind: &str) -> Result<EventRow, String> {
+    pub(crate) fn mark(&self, kind: &str) -> Result<EventRow, UnknownMark> {
         let mut g = self.lock();
         let t_s = self.now_s(&g);
         let detail = match kind.trim() {
@@ -403,7 +403,7 @@ impl Console {
                     "start"
                 }
             }
-            other => return Err(format!("a mark is `start` or `end`, not `{other}`")),
+            other => return Err(UnknownMark(other.to_owned())),
         };
         g.mark_open = detail == "start";
         let detail = format!("{detail} (console)");
@@ -587,3 +587,8 @@ impl Console {
         let _ = self.frames.send(frame);
     }
 }
+
+/// A mark request that is neither `start`, `end` nor a toggle.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("a mark is `start` or `end`, not `{0}`")]
+pub(crate) struct UnknownMark(String);

@@ -239,6 +239,6 @@ async fn mark(
     let kind = q.kind.as_deref().unwrap_or(text.trim());
     match s.console.mark(kind) {
         Ok(ev) => json_response(serde_json::to_value(ev).unwrap_or_default()),
-        Err(e) => error(StatusCode::BAD_REQUEST, &e),
+        Err(e) => error(StatusCode::BAD_REQUEST, &e.to_string()),
     }
 }
