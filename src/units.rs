@@ -150,9 +150,21 @@ impl ForceUnit {
     }
 }
 
+/// A unit name that is not one of the units of its kind.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {kind} unit `{given}` (expected {expected})")]
+pub struct UnknownUnit {
+    /// `force`, `torque` or `length`.
+    pub kind: &'static str,
+    /// The name as given (trimmed).
+    pub given: String,
+    /// The names accepted.
+    pub expected: &'static str,
+}
+
 impl FromStr for ForceUnit {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownUnit;
+    fn from_str(s: &str) -> Result<Self, UnknownUnit> {
         Ok(match s.trim().to_ascii_lowercase().as_str() {
             "n" | "newton" | "newtons" => ForceUnit::N,
             "lbf" | "lb" | "lbs" | "pound" | "pounds" => ForceUnit::Lbf,
@@ -161,7 +173,11 @@ impl FromStr for ForceUnit {
             "kg" | "kgf" => ForceUnit::Kgf,
             "g" | "gf" => ForceUnit::Gf,
             other => {
-                return Err(format!("unknown force unit `{other}` (expected N, lbf, klbf, kN, kg or g)"));
+                return Err(UnknownUnit {
+                    kind: "force",
+                    given: other.to_owned(),
+                    expected: "N, lbf, klbf, kN, kg or g",
+                });
             }
         })
     }
@@ -247,8 +263,8 @@ impl TorqueUnit {
 }
 
 impl FromStr for TorqueUnit {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownUnit;
+    fn from_str(s: &str) -> Result<Self, UnknownUnit> {
         let norm: String = s
             .trim()
             .to_ascii_lowercase()
@@ -263,10 +279,11 @@ impl FromStr for TorqueUnit {
             "kgcm" | "kgfcm" => TorqueUnit::KgfCm,
             "knm" => TorqueUnit::KNm,
             _ => {
-                return Err(format!(
-                    "unknown torque unit `{}` (expected N-m, N-mm, lbf-in, lbf-ft, kg-cm or kN-m)",
-                    s.trim()
-                ));
+                return Err(UnknownUnit {
+                    kind: "torque",
+                    given: s.trim().to_owned(),
+                    expected: "N-m, N-mm, lbf-in, lbf-ft, kg-cm or kN-m",
+                });
             }
         })
     }
@@ -307,15 +324,21 @@ impl LengthUnit {
 }
 
 impl FromStr for LengthUnit {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownUnit;
+    fn from_str(s: &str) -> Result<Self, UnknownUnit> {
         Ok(match s.trim().to_ascii_lowercase().as_str() {
             "m" => LengthUnit::M,
             "mm" => LengthUnit::Mm,
             "cm" => LengthUnit::Cm,
             "in" | "inch" | "inches" => LengthUnit::In,
             "ft" | "foot" | "feet" => LengthUnit::Ft,
-            other => return Err(format!("unknown length unit `{other}` (expected m, mm, cm, in or ft)")),
+            other => {
+                return Err(UnknownUnit {
+                    kind: "length",
+                    given: other.to_owned(),
+                    expected: "m, mm, cm, in or ft",
+                });
+            }
         })
     }
 }
