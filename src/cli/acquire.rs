@@ -238,7 +238,9 @@ fn sim_config(
                 cfg.schedule = super::sim::sim_schedule(&wtdaq::plan::load_schedule(std::path::Path::new(v))?)
             }
             "protocol" => {
-                cfg.loadcell = v.parse().map_err(|e: String| anyhow::anyhow!("--loadcell sim: {e}"))?
+                cfg.loadcell = v
+                    .parse()
+                    .map_err(|e: wtdaq::sim::UnknownChoice| anyhow::anyhow!("--loadcell sim: {e}"))?
             }
             "drop" => faults.drop_rate = num::probability(&name, num(v)?)?,
             "corrupt" => faults.corrupt_rate = num::probability(&name, num(v)?)?,

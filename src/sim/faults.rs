@@ -13,6 +13,28 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::rng::Rng;
 
+/// Why a [`Faults`] setting is refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FaultsError {
+    /// A rate outside [0, 1].
+    #[error("{name} {p} is not a probability in [0, 1]")]
+    NotProbability {
+        /// `drop rate` or `corrupt rate`.
+        name: &'static str,
+        /// The rate given.
+        p: f64,
+    },
+    /// Drop and corrupt rates that add up to more than 1.
+    #[error("drop rate + corrupt rate exceeds 1")]
+    RatesOver1,
+    /// A negative or non-finite disconnect time.
+    #[error("disconnect time {0} s must be >= 0")]
+    DisconnectAt(f64),
+    /// A negative or non-finite disconnect duration.
+    #[error("disconnect duration must be >= 0")]
+    DisconnectFor,
+}
+
 /// What to inject into one stream.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Faults {
@@ -33,22 +55,22 @@ impl Faults {
     }
 
     /// Check the rates are probabilities and the times finite.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FaultsError> {
         for (name, p) in [("drop rate", self.drop_rate), ("corrupt rate", self.corrupt_rate)] {
             if !(0.0..=1.0).contains(&p) {
-                return Err(format!("{name} {p} is not a probability in [0, 1]"));
+                return Err(FaultsError::NotProbability { name, p });
             }
         }
         if self.drop_rate + self.corrupt_rate > 1.0 {
-            return Err("drop rate + corrupt rate exceeds 1".into());
+            return Err(FaultsError::RatesOver1);
         }
         if let Some(t) = self.disconnect_at_s
             && !(t.is_finite() && t >= 0.0)
         {
-            return Err(format!("disconnect time {t} s must be >= 0"));
+            return Err(FaultsError::DisconnectAt(t));
         }
         if !(self.disconnect_for_s.is_finite() && self.disconnect_for_s >= 0.0) {
-            return Err("disconnect duration must be >= 0".into());
+            return Err(FaultsError::DisconnectFor);
         }
         Ok(())
     }

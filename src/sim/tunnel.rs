@@ -27,6 +27,27 @@ pub(super) use crate::protocol::tunnel_text::TunnelChannels;
 /// Nominal rate of the tunnel stream, Hz (thesis §3.1.8).
 pub const TUNNEL_RATE_HZ: f64 = 1000.0;
 
+/// Why a [`SimSchedule`] is refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScheduleError {
+    /// The wind-off or transition time is negative or not finite.
+    #[error("wind_off_s and transition_s must be finite and >= 0")]
+    Times,
+    /// No set-points.
+    #[error("the schedule has no set-points")]
+    Empty,
+    /// Set-point `n` (from 1) has a negative pressure or a hold that is not positive.
+    #[error("set-point {n}: q_pa = {q_pa}, hold_s = {hold_s}: need q >= 0 and hold > 0")]
+    Setpoint {
+        /// The set-point's number, from 1.
+        n: usize,
+        /// Its dynamic pressure.
+        q_pa: f64,
+        /// Its hold time.
+        hold_s: f64,
+    },
+}
+
 /// A set-point schedule: wind-off, then each set-point after a transition and
 /// held, then a transition back to wind-off. The format `wtdaq plan` writes is
 /// read by [`crate::plan`]; this is the simulator's own plain form of it.
@@ -54,20 +75,17 @@ impl SimSchedule {
     }
 
     /// Check the numbers make a schedule: finite, non-negative, at least one set-point.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ScheduleError> {
         let ok = |x: f64| x.is_finite() && x >= 0.0;
         if !ok(self.wind_off_s) || !ok(self.transition_s) {
-            return Err("wind_off_s and transition_s must be finite and >= 0".into());
+            return Err(ScheduleError::Times);
         }
         if self.setpoints.is_empty() {
-            return Err("the schedule has no set-points".into());
+            return Err(ScheduleError::Empty);
         }
         for (i, &(q, h)) in self.setpoints.iter().enumerate() {
             if !(ok(q) && h.is_finite() && h > 0.0) {
-                return Err(format!(
-                    "set-point {}: q_pa = {q}, hold_s = {h}: need q >= 0 and hold > 0",
-                    i + 1
-                ));
+                return Err(ScheduleError::Setpoint { n: i + 1, q_pa: q, hold_s: h });
             }
         }
         Ok(())
@@ -325,6 +343,6 @@ mod tests {
         assert!((c.v_ms - (2.0 * c.q_pa / c.rho_kgm3).sqrt()).abs() < 1e-9);
         assert!(sched().validate().is_ok());
         let bad = SimSchedule { setpoints: vec![(f64::NAN, 1.0)], ..sched() };
-        assert!(bad.validate().unwrap_err().contains("set-point 1"));
+        assert!(bad.validate().unwrap_err().to_string().contains("set-point 1"));
     }
 }

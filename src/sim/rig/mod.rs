@@ -55,17 +55,31 @@ pub enum LoadcellProtocol {
     AtiAscii,
 }
 
+/// A name that is none of the choices of a rig setting.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} {given:?}: expected {expected}")]
+pub struct UnknownChoice {
+    /// The setting (`load-cell protocol`, `transport`).
+    pub what: &'static str,
+    /// The name as given.
+    pub given: String,
+    /// The names accepted.
+    pub expected: &'static str,
+}
+
 impl std::str::FromStr for LoadcellProtocol {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, UnknownChoice> {
         match s {
             "netft" => Ok(Self::NetFt),
             "gauge-frames" => Ok(Self::GaugeFrames),
             "gauge-text" => Ok(Self::GaugeText),
             "ati-ascii" => Ok(Self::AtiAscii),
-            _ => Err(format!(
-                "unknown load-cell protocol {s:?}: expected netft, gauge-frames, gauge-text or ati-ascii"
-            )),
+            _ => Err(UnknownChoice {
+                what: "load-cell protocol",
+                given: s.to_owned(),
+                expected: "netft, gauge-frames, gauge-text or ati-ascii",
+            }),
         }
     }
 }
@@ -80,12 +94,12 @@ pub enum Transport {
 }
 
 impl std::str::FromStr for Transport {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, UnknownChoice> {
         match s {
             "tcp" => Ok(Self::Tcp),
             "pty" | "serial" => Ok(Self::Pty),
-            _ => Err(format!("unknown transport {s:?}: expected tcp or pty")),
+            _ => Err(UnknownChoice { what: "transport", given: s.to_owned(), expected: "tcp or pty" }),
         }
     }
 }
