@@ -130,6 +130,24 @@ pub struct TunnelConfig {
 /// about 90 m/s in sea-level air), generous for any low-speed tunnel.
 pub const DEFAULT_MAX_Q_PSF: f64 = 100.0;
 
+/// A number of a configuration or metadata key outside its physical range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("key `{key}` is {}, expected a number {} {} to {}{unit}", num(*.value), if *.lo_ok { "from" } else { "above" }, num(*.lo), num(*.hi))]
+pub struct OutOfRange {
+    /// The key.
+    pub key: String,
+    /// The value given.
+    pub value: f64,
+    /// The lowest value allowed (or the bound above which values are).
+    pub lo: f64,
+    /// Whether `lo` itself is allowed.
+    pub lo_ok: bool,
+    /// The highest value allowed.
+    pub hi: f64,
+    /// The unit, with its leading space (` Pa`), or empty.
+    pub unit: String,
+}
+
 /// Check that `v` of `key` is finite and within `lo..=hi` (`lo` itself
 /// allowed only if `lo_ok`), naming the key in the error.
 pub(crate) fn check_range(
@@ -139,13 +157,12 @@ pub(crate) fn check_range(
     lo_ok: bool,
     hi: f64,
     unit: &str,
-) -> Result<(), String> {
+) -> Result<(), OutOfRange> {
     let above = if lo_ok { v >= lo } else { v > lo };
     if v.is_finite() && above && v <= hi {
         return Ok(());
     }
-    let from = if lo_ok { format!("from {}", num(lo)) } else { format!("above {}", num(lo)) };
-    Err(format!("key `{key}` is {}, expected a number {from} to {}{unit}", num(v), num(hi)))
+    Err(OutOfRange { key: key.to_owned(), value: v, lo, lo_ok, hi, unit: unit.to_owned() })
 }
 
 /// A number as a person reads it: 1e308 rather than its 309 digits.
@@ -218,7 +235,7 @@ impl TunnelConfig {
             ("max_q_psf", self.max_q_psf.unwrap_or(DEFAULT_MAX_Q_PSF), 0.0, false, 10_000.0, " psf"),
         ];
         for (key, v, lo, lo_ok, hi, unit) in checks {
-            check_range(key, v, lo, lo_ok, hi, unit).map_err(bad)?;
+            check_range(key, v, lo, lo_ok, hi, unit).map_err(|e| bad(e.to_string()))?;
         }
         if self.max_q_psf.unwrap_or(DEFAULT_MAX_Q_PSF) <= self.min_q_psf {
             return Err(bad(format!(
@@ -326,11 +343,13 @@ impl ModelCatalogue {
                 path: path.to_owned(),
                 message: format!("model `{name}`: {message}"),
             };
-            check_range("diameter_m", m.diameter_m, 0.0, false, MAX_MODEL_DIAMETER_M, " m").map_err(bad)?;
+            check_range("diameter_m", m.diameter_m, 0.0, false, MAX_MODEL_DIAMETER_M, " m")
+                .map_err(|e| bad(e.to_string()))?;
             check_range("diameter_u_m", m.diameter_u_m, 0.0, true, m.diameter_m, " m (below the diameter)")
-                .map_err(bad)?;
+                .map_err(|e| bad(e.to_string()))?;
             if let Some(a) = m.reference_area_m2 {
-                check_range("reference_area_m2", a, 0.0, false, MAX_MODEL_AREA_M2, " m2").map_err(bad)?;
+                check_range("reference_area_m2", a, 0.0, false, MAX_MODEL_AREA_M2, " m2")
+                    .map_err(|e| bad(e.to_string()))?;
             }
         }
         Ok(ModelCatalogue { models })

@@ -147,7 +147,7 @@ impl Keys<'_> {
         Ok(x)
     }
     fn check(&self, key: &str, x: f64, r: Range) -> Result<(), RecordError> {
-        crate::config::check_range(key, x, r.lo, r.lo_ok, r.hi, r.unit).map_err(|m| self.err(m))
+        crate::config::check_range(key, x, r.lo, r.lo_ok, r.hi, r.unit).map_err(|e| self.err(e.to_string()))
     }
 }
 
