@@ -174,32 +174,47 @@ impl Default for FullScale {
     }
 }
 
+/// Why a `--full-scale` body was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FullScaleError {
+    /// Neither `PLANET:DIAMETER_M` nor `none`.
+    #[error("`{0}` is not a full-scale body: expected PLANET:DIAMETER_M (mars:6, earth:2) or none")]
+    Shape(String),
+    /// A planet without an atmosphere table.
+    #[error("`{0}` is not an atmosphere wtdaq knows: expected mars or earth")]
+    Planet(String),
+    /// A diameter that is not a positive number below 10 km.
+    #[error("`{given}` is not a body diameter: expected a positive number of metres, e.g. {planet}:6")]
+    Diameter {
+        /// The diameter as given.
+        given: String,
+        /// The planet it was given for.
+        planet: &'static str,
+    },
+}
+
 impl FullScale {
     /// Parse `mars:6`, `earth:2` (planet and body diameter in metres) or `none`.
-    pub fn parse(s: &str) -> Result<FullScale, String> {
+    pub fn parse(s: &str) -> Result<FullScale, FullScaleError> {
         let t = s.trim();
         if t.eq_ignore_ascii_case("none") {
             return Ok(FullScale::None);
         }
         let Some((planet, d)) = t.split_once(':') else {
-            return Err(format!(
-                "`{s}` is not a full-scale body: expected PLANET:DIAMETER_M (mars:6, earth:2) or none"
-            ));
+            return Err(FullScaleError::Shape(s.to_owned()));
         };
         let (planet, atm) = match planet.trim().to_ascii_lowercase().as_str() {
             "mars" => ("mars", Atmosphere::MARS_TABLE_3_1),
             "earth" => ("earth", Atmosphere::EARTH_TABLE_3_1),
             other => {
-                return Err(format!("`{other}` is not an atmosphere wtdaq knows: expected mars or earth"));
+                return Err(FullScaleError::Planet(other.to_owned()));
             }
         };
         match d.trim().parse::<f64>() {
             Ok(d) if d.is_finite() && d > 0.0 && d < 1e4 => {
                 Ok(FullScale::Body { planet, atm, diameter_m: d })
             }
-            _ => Err(format!(
-                "`{d}` is not a body diameter: expected a positive number of metres, e.g. {planet}:6"
-            )),
+            _ => Err(FullScaleError::Diameter { given: d.to_owned(), planet }),
         }
     }
 

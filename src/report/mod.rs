@@ -32,7 +32,7 @@ use crate::correlations::SPHERE_CORRELATIONS;
 use crate::record::RunKind;
 use crate::reduce::{CampaignResult, PointResult};
 
-pub use analysis::{Deviation, FullScale, deviation, mars_speed_ms};
+pub use analysis::{Deviation, FullScale, FullScaleError, deviation, mars_speed_ms};
 pub use figures::{BarLog, Figure, FigureFile, RefSeries};
 pub use full_scale::{FullScaleChoice, FullScaleSource, choose as choose_full_scale};
 pub use reference::{RefPoint, Reference, load as load_reference};
