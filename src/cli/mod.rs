@@ -103,12 +103,12 @@ impl CampaignArgs {
 }
 
 /// `--tare MODEL_RUN=TARE_RUN`.
-fn parse_tare(s: &str) -> Result<(String, String), String> {
+fn parse_tare(s: &str) -> anyhow::Result<(String, String)> {
     match s.split_once('=') {
         Some((m, t)) if !m.trim().is_empty() && !t.trim().is_empty() => {
             Ok((m.trim().to_owned(), t.trim().to_owned()))
         }
-        _ => Err(format!("`{s}` is not MODEL_RUN=TARE_RUN (e.g. --tare box-kite-a0=sting-a0)")),
+        _ => Err(anyhow::anyhow!("`{s}` is not MODEL_RUN=TARE_RUN (e.g. --tare box-kite-a0=sting-a0)")),
     }
 }
 

@@ -49,7 +49,7 @@ pub struct Args {
     full_scale: Option<wtdaq::report::FullScale>,
 }
 
-fn parse_full_scale(s: &str) -> Result<wtdaq::report::FullScale, String> {
+fn parse_full_scale(s: &str) -> Result<wtdaq::report::FullScale, wtdaq::report::FullScaleError> {
     wtdaq::report::FullScale::parse(s)
 }
 
