@@ -30,7 +30,7 @@ use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
 
 mod xml;
 
-use xml::{Attrs, Found, Raw, RawAxis, read_raw};
+use xml::{Attrs, Found, Problem, Raw, RawAxis, read_raw};
 
 use crate::units::{ForceUnit, LengthUnit, TorqueUnit};
 
@@ -66,11 +66,15 @@ pub struct ToolTransform {
     pub rz_deg: f64,
 }
 
+/// A tool transform that is not six finite numbers.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("tool transform: {0} (expected dx,dy,dz in m, rx,ry,rz in degrees)")]
+pub struct BadToolTransform(pub ListError);
+
 impl ToolTransform {
     /// Parse `dx,dy,dz,rx,ry,rz` (metres and degrees).
-    pub fn parse(s: &str) -> Result<ToolTransform, String> {
-        let [dx_m, dy_m, dz_m, rx_deg, ry_deg, rz_deg] = parse_array(s)
-            .map_err(|e| format!("tool transform: {e} (expected dx,dy,dz in m, rx,ry,rz in degrees)"))?;
+    pub fn parse(s: &str) -> Result<ToolTransform, BadToolTransform> {
+        let [dx_m, dy_m, dz_m, rx_deg, ry_deg, rz_deg] = parse_array(s).map_err(BadToolTransform)?;
         Ok(ToolTransform { dx_m, dy_m, dz_m, rx_deg, ry_deg, rz_deg })
     }
 }
@@ -178,23 +182,45 @@ pub fn tool_transform_matrix(d: [f64; 3], angles_rad: [f64; 3]) -> Matrix6<f64> 
     m
 }
 
+/// Why a list of numbers was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ListError {
+    /// The wrong number of items.
+    #[error("expected {expected} numbers, found {found} in `{text}`")]
+    Count {
+        /// How many numbers the list must have.
+        expected: usize,
+        /// How many items it has.
+        found: usize,
+        /// The list as given (trimmed).
+        text: String,
+    },
+    /// An item that is not a finite number.
+    #[error("`{0}` is not a finite number")]
+    NotNumber(String),
+}
+
 /// Parse a list of exactly `n` numbers separated by commas and/or white space.
-pub fn parse_list(s: &str, n: usize) -> Result<Vec<f64>, String> {
+pub fn parse_list(s: &str, n: usize) -> Result<Vec<f64>, ListError> {
     let v: Vec<&str> = s.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()).collect();
     if v.len() != n {
-        return Err(format!("expected {n} numbers, found {} in `{}`", v.len(), s.trim()));
+        return Err(ListError::Count { expected: n, found: v.len(), text: s.trim().to_owned() });
     }
     v.iter()
         .map(|t| match t.parse::<f64>() {
             Ok(x) if x.is_finite() => Ok(x),
-            _ => Err(format!("`{t}` is not a finite number")),
+            _ => Err(ListError::NotNumber((*t).to_owned())),
         })
         .collect()
 }
 
 /// As [`parse_list`], for exactly `N` numbers, as an array.
-pub fn parse_array<const N: usize>(s: &str) -> Result<[f64; N], String> {
-    <[f64; N]>::try_from(parse_list(s, N)?).map_err(|v| format!("expected {N} numbers, found {}", v.len()))
+pub fn parse_array<const N: usize>(s: &str) -> Result<[f64; N], ListError> {
+    <[f64; N]>::try_from(parse_list(s, N)?).map_err(|v| ListError::Count {
+        expected: N,
+        found: v.len(),
+        text: s.trim().to_owned(),
+    })
 }
 
 /// The units a `.cal` file states: forces, torques, distances (of the
@@ -207,7 +233,7 @@ struct FileUnits {
 }
 
 impl FileUnits {
-    fn of(cal: &Attrs, has_basic: bool) -> Result<FileUnits, String> {
+    fn of(cal: &Attrs, has_basic: bool) -> Result<FileUnits, Problem> {
         let force: ForceUnit =
             cal.req("ForceUnits")?.parse().map_err(|e| format!("{}: `ForceUnits`: {e}", cal.what()))?;
         let torque: TorqueUnit =
@@ -215,10 +241,10 @@ impl FileUnits {
         let dist: LengthUnit = match cal.get("DistUnits") {
             Some(s) => s.parse().map_err(|e| format!("{}: `DistUnits`: {e}", cal.what()))?,
             None if has_basic => {
-                return Err(format!(
+                return Err(Problem(format!(
                     "{}: attribute `DistUnits` is missing (the BasicTransform needs it)",
                     cal.what()
-                ));
+                )));
             }
             None => LengthUnit::M,
         };
@@ -227,7 +253,10 @@ impl FileUnits {
             Some(u) if matches!(u.as_str(), "deg" | "degree" | "degrees") => std::f64::consts::PI / 180.0,
             Some(u) if matches!(u.as_str(), "rad" | "radian" | "radians") => 1.0,
             Some(u) => {
-                return Err(format!("{}: `AngleUnits` is `{u}`, expected degrees or radians", cal.what()));
+                return Err(Problem(format!(
+                    "{}: `AngleUnits` is `{u}`, expected degrees or radians",
+                    cal.what()
+                )));
             }
         };
         Ok(FileUnits { force, torque, dist, angle_to_rad })
@@ -236,7 +265,7 @@ impl FileUnits {
 
 /// The six rows of `axes` (`elem` names them in errors) as a matrix, each
 /// divided by its scale, and their rated loads.
-fn axis_rows(axes: &[Option<RawAxis>; 6], elem: &str) -> Result<(Matrix6<f64>, [f64; 6]), String> {
+fn axis_rows(axes: &[Option<RawAxis>; 6], elem: &str) -> Result<(Matrix6<f64>, [f64; 6]), Problem> {
     let mut m = Matrix6::zeros();
     let mut max = [0.0; 6];
     for i in 0..6 {
@@ -260,7 +289,7 @@ fn working_matrix(
     found: &Found,
     units: &FileUnits,
     basic_transform: &[f64; 6],
-) -> Result<(Matrix6<f64>, [f64; 6]), String> {
+) -> Result<(Matrix6<f64>, [f64; 6]), Problem> {
     match version {
         "1.0" => {
             let (basic, max) = axis_rows(&found.axes, "Axis")?;
@@ -272,12 +301,14 @@ fn working_matrix(
             Ok((t * basic, max))
         }
         "1.1" => axis_rows(&found.user_axes, "UserAxis"),
-        other => Err(format!("{}: `CalFileVersion` is `{other}`, expected 1.0 or 1.1", sensor.what())),
+        other => {
+            Err(Problem(format!("{}: `CalFileVersion` is `{other}`, expected 1.0 or 1.1", sensor.what())))
+        }
     }
 }
 
 /// The temperature compensation a file's `BiasSlope`, `GainSlope` and `Thermistor` give.
-fn temp_comp_of(found: &Found) -> Result<Option<TempComp>, String> {
+fn temp_comp_of(found: &Found) -> Result<Option<TempComp>, Problem> {
     Ok(match (found.bias_slope, found.gain_slope) {
         (None, None) => None,
         (bs, gs) => Some(TempComp {
@@ -304,18 +335,19 @@ impl Calibration {
     /// Interpret the text of a `.cal` file; `path` names it in errors.
     pub fn parse(text: &str, path: impl AsRef<Path>) -> Result<Calibration, CalError> {
         let path = path.as_ref();
-        Calibration::parse_inner(text, path).map_err(|message| CalError { path: path.to_owned(), message })
+        Calibration::parse_inner(text, path)
+            .map_err(|Problem(message)| CalError { path: path.to_owned(), message })
     }
 
-    fn parse_inner(text: &str, path: &Path) -> Result<Calibration, String> {
+    fn parse_inner(text: &str, path: &Path) -> Result<Calibration, Problem> {
         let Raw { sensor, calibration: cal, found } = read_raw(text)?;
         let version = sensor.get("CalFileVersion").unwrap_or("1.0").trim().to_owned();
         let gauges = sensor.get("NumGages").unwrap_or("6").trim();
         if gauges != "6" {
-            return Err(format!(
+            return Err(Problem(format!(
                 "{}: `NumGages` is `{gauges}`; only six-gauge transducers are supported",
                 sensor.what()
-            ));
+            )));
         }
         let units = FileUnits::of(&cal, found.basic.is_some())?;
         let mut basic_transform = [0.0; 6];
@@ -327,7 +359,10 @@ impl Calibration {
         let (matrix, max) = working_matrix(&version, &sensor, &found, &units, &basic_transform)?;
         for (i, m) in max.iter().enumerate() {
             if *m <= 0.0 {
-                return Err(format!("axis {}: `max` is {m}, expected a positive rated load", AXES[i]));
+                return Err(Problem(format!(
+                    "axis {}: `max` is {m}, expected a positive rated load",
+                    AXES[i]
+                )));
             }
         }
         let temp_comp = temp_comp_of(&found)?;
@@ -509,14 +544,14 @@ mod tests {
     #[test]
     fn parse_list_rejects_bad_counts_and_words() {
         assert_eq!(parse_list("1, 2,3 4\t5 6", 6).unwrap(), vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
-        assert!(parse_list("1,2,3", 6).unwrap_err().contains("expected 6"));
-        assert!(parse_list("1,2,3,4,5,x", 6).unwrap_err().contains("`x`"));
+        assert!(parse_list("1,2,3", 6).unwrap_err().to_string().contains("expected 6"));
+        assert!(parse_list("1,2,3,4,5,x", 6).unwrap_err().to_string().contains("`x`"));
         assert!(parse_list("1,2,3,4,5,NaN", 6).is_err());
         assert_eq!(parse_array::<3>(" 1,2 -3.5 ").unwrap(), [1.0, 2.0, -3.5]);
-        assert!(parse_array::<3>("1,2").unwrap_err().contains("expected 3 numbers, found 2"));
+        assert!(parse_array::<3>("1,2").unwrap_err().to_string().contains("expected 3 numbers, found 2"));
         let t = ToolTransform::parse("0.1, 0, -0.2, 90, 0, 45").unwrap();
         assert_eq!((t.dx_m, t.dz_m, t.rx_deg, t.rz_deg), (0.1, -0.2, 90.0, 45.0));
-        let e = ToolTransform::parse("1,2,3,4,5").unwrap_err();
+        let e = ToolTransform::parse("1,2,3,4,5").unwrap_err().to_string();
         assert!(e.contains("expected 6 numbers, found 5") && e.contains("dx,dy,dz in m"), "{e}");
     }
 

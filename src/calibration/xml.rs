@@ -14,6 +14,24 @@ use quick_xml::events::{BytesStart, Event};
 
 use super::{AXES, parse_array};
 
+/// What is wrong in a `.cal` file, naming the line and element;
+/// [`super::Calibration::parse`] adds the file to make a [`super::CalError`].
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub(super) struct Problem(pub(super) String);
+
+impl From<String> for Problem {
+    fn from(s: String) -> Problem {
+        Problem(s)
+    }
+}
+
+impl From<&str> for Problem {
+    fn from(s: &str) -> Problem {
+        Problem(s.to_owned())
+    }
+}
+
 /// Attributes of one element, looked up by name, with located errors.
 pub(super) struct Attrs {
     element: String,
@@ -28,22 +46,24 @@ impl Attrs {
     pub(super) fn what(&self) -> String {
         format!("line {}: <{}>", self.line, self.element)
     }
-    pub(super) fn req(&self, key: &str) -> Result<&str, String> {
-        self.get(key).ok_or_else(|| format!("{}: attribute `{key}` is missing", self.what()))
+    pub(super) fn req(&self, key: &str) -> Result<&str, Problem> {
+        self.get(key).ok_or_else(|| Problem(format!("{}: attribute `{key}` is missing", self.what())))
     }
-    pub(super) fn num(&self, key: &str, default: Option<f64>) -> Result<f64, String> {
+    pub(super) fn num(&self, key: &str, default: Option<f64>) -> Result<f64, Problem> {
         match (self.get(key), default) {
             (None, Some(d)) => Ok(d),
-            (None, None) => Err(format!("{}: attribute `{key}` is missing (expected a number)", self.what())),
+            (None, None) => {
+                Err(Problem(format!("{}: attribute `{key}` is missing (expected a number)", self.what())))
+            }
             (Some(s), _) => match s.trim().parse::<f64>() {
                 Ok(x) if x.is_finite() => Ok(x),
-                _ => Err(format!("{}: attribute `{key}` is `{s}`, expected a number", self.what())),
+                _ => Err(Problem(format!("{}: attribute `{key}` is `{s}`, expected a number", self.what()))),
             },
         }
     }
-    fn list6(&self, key: &str) -> Result<[f64; 6], String> {
+    fn list6(&self, key: &str) -> Result<[f64; 6], Problem> {
         let s = self.req(key)?;
-        parse_array(s).map_err(|e| format!("{}: attribute `{key}`: {e}", self.what()))
+        Ok(parse_array(s).map_err(|e| format!("{}: attribute `{key}`: {e}", self.what()))?)
     }
 }
 
@@ -101,7 +121,7 @@ impl<'a> Lines<'a> {
     }
 }
 
-fn attrs_of(e: &BytesStart<'_>, line: usize) -> Result<Attrs, String> {
+fn attrs_of(e: &BytesStart<'_>, line: usize) -> Result<Attrs, Problem> {
     let element = e.name().as_ref().to_owned();
     let mut pairs = Vec::new();
     for a in e.attributes() {
@@ -132,13 +152,13 @@ struct Walk {
 
 impl Walk {
     /// A closing tag: it must close the innermost open element.
-    fn end(&mut self, name: String, line: usize) -> Result<(), String> {
+    fn end(&mut self, name: String, line: usize) -> Result<(), Problem> {
         match self.stack.pop() {
             Some(open) if open == name => {}
             Some(open) => {
-                return Err(format!("line {line}: </{name}> closes <{open}>; the XML is malformed"));
+                return Err(Problem(format!("line {line}: </{name}> closes <{open}>; the XML is malformed")));
             }
-            None => return Err(format!("line {line}: </{name}> without an opening tag")),
+            None => return Err(Problem(format!("line {line}: </{name}> without an opening tag"))),
         }
         if self.stack.is_empty() {
             self.closed_root = true;
@@ -147,10 +167,10 @@ impl Walk {
     }
 
     /// An opening or empty tag at `line`: kept if it is one wtdaq reads.
-    fn start(&mut self, e: &BytesStart<'_>, empty: bool, line: usize) -> Result<(), String> {
+    fn start(&mut self, e: &BytesStart<'_>, empty: bool, line: usize) -> Result<(), Problem> {
         let name = e.name().as_ref().to_owned();
         if self.closed_root {
-            return Err(format!("line {line}: <{name}> after the end of <FTSensor>"));
+            return Err(Problem(format!("line {line}: <{name}> after the end of <FTSensor>")));
         }
         let parent = self.stack.last().map(String::as_str);
         let in_first_cal = parent == Some("Calibration") && self.calibrations == 1;
@@ -158,7 +178,9 @@ impl Walk {
         match (parent, name.as_str()) {
             (None, "FTSensor") => self.sensor = Some(attrs_of(e, line)?),
             (None, other) => {
-                return Err(format!("line {line}: the root element is <{other}>, expected <FTSensor>"));
+                return Err(Problem(format!(
+                    "line {line}: the root element is <{other}>, expected <FTSensor>"
+                )));
             }
             (Some("FTSensor"), "Calibration") => {
                 self.calibrations += 1;
@@ -188,9 +210,9 @@ impl Walk {
     }
 
     /// The end of the file: every element closed, an `<FTSensor>` with a `<Calibration>` read.
-    fn finish(self) -> Result<Raw, String> {
+    fn finish(self) -> Result<Raw, Problem> {
         if let Some(open) = self.stack.last() {
-            return Err(format!("the file ends inside <{open}>: it is truncated"));
+            return Err(Problem(format!("the file ends inside <{open}>: it is truncated")));
         }
         let sensor = self.sensor.ok_or("no <FTSensor> element: not an ATI calibration file")?;
         let calibration = self.calibration.ok_or("<FTSensor> has no <Calibration> element")?;
@@ -200,7 +222,7 @@ impl Walk {
 
 impl Found {
     /// An `<Axis>` (`element` "Axis") or `<UserAxis>` row.
-    fn axis(&mut self, a: Attrs, element: &str) -> Result<(), String> {
+    fn axis(&mut self, a: Attrs, element: &str) -> Result<(), Problem> {
         let axis_name = a.req("Name")?.trim().to_owned();
         let idx = AXES.iter().position(|x| x.eq_ignore_ascii_case(&axis_name)).ok_or_else(|| {
             format!("{}: axis `{axis_name}` is not one of Fx, Fy, Fz, Tx, Ty, Tz", a.what())
@@ -208,12 +230,12 @@ impl Found {
         let user = element == "UserAxis";
         let scale = if user { 1.0 } else { a.num("scale", Some(1.0))? };
         if scale == 0.0 {
-            return Err(format!("{}: attribute `scale` is 0, expected a non-zero number", a.what()));
+            return Err(Problem(format!("{}: attribute `scale` is 0, expected a non-zero number", a.what())));
         }
         let ax = RawAxis { values: a.list6("values")?, max: a.num("max", None)?, scale };
         let slot = if user { &mut self.user_axes[idx] } else { &mut self.axes[idx] };
         if slot.is_some() {
-            return Err(format!("{}: axis {} appears twice", a.what(), AXES[idx]));
+            return Err(Problem(format!("{}: axis {} appears twice", a.what(), AXES[idx])));
         }
         *slot = Some(ax);
         Ok(())
@@ -222,7 +244,7 @@ impl Found {
 
 /// Walk the XML of a `.cal` file, keeping the elements wtdaq reads and
 /// refusing a file that is not well-formed or not an ATI calibration.
-pub(super) fn read_raw(text: &str) -> Result<Raw, String> {
+pub(super) fn read_raw(text: &str) -> Result<Raw, Problem> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut reader = quick_xml::Reader::from_str(text);
     let mut lines = Lines::new(text);
