@@ -2,7 +2,7 @@
 //! resolution per axis, from thesis Table 3.2 or from a calibration file's
 //! `max`, so a plan can say which set-points the balance resolves.
 
-use super::{AXIS_NAMES, PlanError, bad};
+use super::{AXIS_NAMES, PlanError};
 use crate::calibration::Calibration;
 use serde::Serialize;
 
@@ -39,10 +39,7 @@ impl LoadCell {
         let mut resolution_si = [0.0; 6];
         for i in 0..6 {
             if !(range_si[i].is_finite() && range_si[i] > 0.0) {
-                return Err(bad(format!(
-                    "{name}: the range of {} must be a positive number, found {}",
-                    AXIS_NAMES[i], range_si[i]
-                )));
+                return Err(PlanError::LoadCellRange { name, axis: AXIS_NAMES[i], found: range_si[i] });
             }
             resolution_si[i] = t.resolution_si[i] * range_si[i] / t.range_si[i];
         }

@@ -70,11 +70,96 @@ pub const READINGS_PER_FORCE: f64 = 2.0;
 
 /// An error in a plan's inputs: names the quantity and what was expected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct PlanError(pub String);
-
-pub(crate) fn bad(msg: String) -> PlanError {
-    PlanError(msg)
+pub enum PlanError {
+    /// A quantity that must be a positive number.
+    #[error("{what} must be a positive number{unit}, found {}", crate::config::num(*.found))]
+    NotPositive {
+        /// The quantity (`the hold time`).
+        what: &'static str,
+        /// Its unit as the message reads (` of seconds`), or empty.
+        unit: &'static str,
+        /// The value given.
+        found: f64,
+    },
+    /// A quantity beyond its physical bound.
+    #[error("{what} must be at most {}{unit} ({why}), found {}", crate::config::num(*.max), crate::config::num(*.found))]
+    TooLarge {
+        /// The quantity.
+        what: &'static str,
+        /// Its unit, with a leading space (` m/s`), or empty.
+        unit: &'static str,
+        /// The bound.
+        max: f64,
+        /// Why the bound is there.
+        why: &'static str,
+        /// The value given.
+        found: f64,
+    },
+    /// A wind range without `:`.
+    #[error("wind range `{given}`: no `:` found (expected MIN:MAX in m/s, e.g. 2:30)")]
+    WindRangeShape {
+        /// The range as given.
+        given: String,
+    },
+    /// A wind-range end that is not a number.
+    #[error("wind range `{given}`: {which} `{value}` is not a number (expected MIN:MAX in m/s, e.g. 2:30)")]
+    WindRangeNumber {
+        /// The range as given.
+        given: String,
+        /// `MIN` or `MAX`.
+        which: &'static str,
+        /// The end as given (trimmed).
+        value: String,
+    },
+    /// A wind range whose minimum is above its maximum.
+    #[error("the minimum wind ({lo} m/s) is above the maximum ({hi} m/s)")]
+    WindReversed {
+        /// The minimum, m/s.
+        lo: f64,
+        /// The maximum, m/s.
+        hi: f64,
+    },
+    /// A number of set-points outside 1 to 1000.
+    #[error("the number of set-points must be 1 to 1000, found {0}")]
+    PointCount(usize),
+    /// A single wind speed with more than one set-point.
+    #[error("the wind range {0}:{0} is a single speed; give MIN < MAX or ask for 1 set-point")]
+    SingleSpeed(f64),
+    /// A wind range with a single set-point.
+    #[error("a wind range MIN < MAX needs at least 2 set-points")]
+    TooFewPoints,
+    /// A set-point that works out to a non-finite number.
+    #[error(
+        "set-point {index} works out to q = {} Pa, v = {} m/s: not a number a tunnel can be set to; check the wind range and the diameters",
+        crate::config::num(*.q_pa),
+        crate::config::num(*.v_ms)
+    )]
+    NotANumber {
+        /// The set-point's number.
+        index: usize,
+        /// Its dynamic pressure, Pa.
+        q_pa: f64,
+        /// Its speed, m/s.
+        v_ms: f64,
+    },
+    /// A model that blocks the whole test section.
+    #[error("the model ({diameter_m} m across) does not fit in the test section ({area_m2:.3} m2)")]
+    ModelTooBig {
+        /// The model's diameter, m.
+        diameter_m: f64,
+        /// The test section's area, m².
+        area_m2: f64,
+    },
+    /// A load-cell range that is not a positive number.
+    #[error("{name}: the range of {axis} must be a positive number, found {found}")]
+    LoadCellRange {
+        /// The load cell.
+        name: String,
+        /// The axis (`Fx` … `Tz`).
+        axis: &'static str,
+        /// The range given, SI.
+        found: f64,
+    },
 }
 
 /// The planet whose near-surface air the full-size body is in.
@@ -297,23 +382,21 @@ pub struct Plan {
     pub warnings: Vec<String>,
 }
 
-fn positive(what: &str, unit: &str, v: f64) -> Result<(), PlanError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(bad(format!("{what} must be a positive number{unit}, found {}", crate::config::num(v))))
-    }
+fn positive(what: &'static str, unit: &'static str, v: f64) -> Result<(), PlanError> {
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(PlanError::NotPositive { what, unit, found: v }) }
 }
 
 /// Positive and at most `max` (a physical bound).
-fn at_most(what: &str, unit: &str, v: f64, max: f64, why: &str) -> Result<(), PlanError> {
+fn at_most(
+    what: &'static str,
+    unit: &'static str,
+    v: f64,
+    max: f64,
+    why: &'static str,
+) -> Result<(), PlanError> {
     positive(what, unit, v)?;
     if v > max {
-        return Err(bad(format!(
-            "{what} must be at most {}{unit} ({why}), found {}",
-            crate::config::num(max),
-            crate::config::num(v)
-        )));
+        return Err(PlanError::TooLarge { what, unit, max, why, found: v });
     }
     Ok(())
 }
@@ -325,12 +408,12 @@ pub const MAX_BODY_DIAMETER_M: f64 = 1000.0;
 
 /// Parse a wind range `MIN:MAX` in m/s (both positive, MIN ≤ MAX).
 pub fn parse_wind_range(s: &str) -> Result<(f64, f64), PlanError> {
-    let expected = "expected MIN:MAX in m/s, e.g. 2:30";
-    let (a, b) =
-        s.split_once(':').ok_or_else(|| bad(format!("wind range `{s}`: no `:` found ({expected})")))?;
-    let parse = |t: &str, which: &str| -> Result<f64, PlanError> {
-        t.trim().parse::<f64>().map_err(|_| {
-            bad(format!("wind range `{s}`: {which} `{}` is not a number ({expected})", t.trim()))
+    let (a, b) = s.split_once(':').ok_or_else(|| PlanError::WindRangeShape { given: s.to_owned() })?;
+    let parse = |t: &str, which: &'static str| -> Result<f64, PlanError> {
+        t.trim().parse::<f64>().map_err(|_| PlanError::WindRangeNumber {
+            given: s.to_owned(),
+            which,
+            value: t.trim().to_owned(),
         })
     };
     let (lo, hi) = (parse(a, "MIN")?, parse(b, "MAX")?);
@@ -343,7 +426,7 @@ fn check_wind(lo: f64, hi: f64) -> Result<(), PlanError> {
     at_most("the minimum wind", " m/s", lo, MAX_WIND_MS, why)?;
     at_most("the maximum wind", " m/s", hi, MAX_WIND_MS, why)?;
     if lo > hi {
-        return Err(bad(format!("the minimum wind ({lo} m/s) is above the maximum ({hi} m/s)")));
+        return Err(PlanError::WindReversed { lo, hi });
     }
     Ok(())
 }
@@ -388,16 +471,13 @@ fn check_input(input: &PlanInput) -> Result<(), PlanError> {
     positive("the tunnel air density", " of kg/m3", input.tunnel_air.rho_kgm3)?;
     positive("the tunnel air viscosity", " of Pa s", input.tunnel_air.mu_pas)?;
     if input.points == 0 || input.points > 1000 {
-        return Err(bad(format!("the number of set-points must be 1 to 1000, found {}", input.points)));
+        return Err(PlanError::PointCount(input.points));
     }
     if input.wind_min_ms == input.wind_max_ms && input.points != 1 {
-        return Err(bad(format!(
-            "the wind range {0}:{0} is a single speed; give MIN < MAX or ask for 1 set-point",
-            input.wind_min_ms
-        )));
+        return Err(PlanError::SingleSpeed(input.wind_min_ms));
     }
     if input.wind_min_ms < input.wind_max_ms && input.points < 2 {
-        return Err(bad("a wind range MIN < MAX needs at least 2 set-points".into()));
+        return Err(PlanError::TooFewPoints);
     }
     Ok(())
 }
@@ -504,19 +584,10 @@ fn check_outcome(setpoints: &[PlannedSetpoint], blockage: f64, d_m: f64, c_m2: f
         .iter()
         .find(|p| ![p.q_pa, p.v_ms, p.re_test, p.re_eff, p.drag_n, p.u_cd].iter().all(|x| x.is_finite()))
     {
-        return Err(bad(format!(
-            "set-point {} works out to q = {} Pa, v = {} m/s: not a number a tunnel can be set to; \
-             check the wind range and the diameters",
-            p.index,
-            crate::config::num(p.q_pa),
-            crate::config::num(p.v_ms)
-        )));
+        return Err(PlanError::NotANumber { index: p.index, q_pa: p.q_pa, v_ms: p.v_ms });
     }
     if blockage >= 1.0 {
-        return Err(bad(format!(
-            "the model ({} m across) does not fit in the test section ({:.3} m2)",
-            d_m, c_m2
-        )));
+        return Err(PlanError::ModelTooBig { diameter_m: d_m, area_m2: c_m2 });
     }
     Ok(())
 }
