@@ -330,3 +330,156 @@ fn the_scanner_finds_inline_paths_and_groups_but_not_comments() {
     assert_eq!(violation("record", &r(1, "config", Some("num"))), None);
     assert_eq!(violation("record", &r(1, "record", Some("RUN_TOML"))), None);
 }
+
+// One error style: no `Result<_, String>` anywhere in `src/` (typed
+// `thiserror` errors instead), and `anyhow` only in the binary's `cli/`.
+
+/// `(file under src/, why)`: files still returning `Result<_, String>`,
+/// allowed for now. An entry no longer needed fails the test.
+const PENDING_STRING_ERRORS: &[(&str, &str)] = &[
+    ("lvm/import.rs", "the importers convert their own errors"),
+    ("lvm/import/map.rs", "the importers convert their own errors"),
+    ("lvm/read/segment.rs", "the importers convert their own errors"),
+];
+
+/// `(file under src/, why)`: library files still naming `anyhow`, allowed
+/// for now. An entry no longer needed fails the test.
+const PENDING_ANYHOW: &[(&str, &str)] = &[
+    ("demo.rs", "to be converted"),
+    ("acquire/daemon.rs", "to be converted"),
+    ("acquire/live/server.rs", "to be converted"),
+    ("acquire/live/mod.rs", "to be converted"),
+    ("acquire/stream/run.rs", "to be converted"),
+    ("digest.rs", "to be converted"),
+    ("report/reference.rs", "to be converted"),
+    ("report/figures/mod.rs", "the figures convert their own errors"),
+    ("report/mod.rs", "to be converted"),
+    ("sim/rig/mod.rs", "to be converted"),
+    ("sim/rig/stream.rs", "to be converted"),
+    ("record/discover.rs", "to be converted"),
+    ("archive/export.rs", "to be converted"),
+    ("archive/mod.rs", "to be converted"),
+    ("reduce/output.rs", "to be converted"),
+    ("reduce/tare_match.rs", "to be converted"),
+    ("reduce/inputs.rs", "to be converted"),
+    ("reduce/bins.rs", "the reading path converts its own errors"),
+    ("reduce/campaign_setup.rs", "to be converted"),
+    ("reduce/run_reduction.rs", "to be converted"),
+    ("reduce/campaign.rs", "to be converted"),
+    ("reduce/points.rs", "to be converted"),
+    ("reduce/live.rs", "to be converted"),
+];
+
+/// The lines of `code` (comments and strings blanked) with a `Result<…>`
+/// whose error type is `String`, or a `type Err = String`.
+fn string_error_lines(code: &str) -> Vec<usize> {
+    let b = code.as_bytes();
+    let line_of = |i: usize| code[..i].matches('\n').count() + 1;
+    let mut lines = Vec::new();
+    let mut from = 0;
+    while let Some(k) = code[from..].find("Result<") {
+        let start = from + k;
+        from = start + "Result<".len();
+        if start > 0 && (b[start - 1].is_ascii_alphanumeric() || b[start - 1] == b'_') {
+            continue;
+        }
+        // The top-level arguments of `Result<…>`.
+        let (mut depth, mut arg_start, mut args) = (1usize, from, Vec::new());
+        let mut i = from;
+        while i < b.len() && depth > 0 {
+            match b[i] {
+                b'<' | b'(' | b'[' => depth += 1,
+                b'>' if b[i - 1] == b'-' => {}
+                b'>' | b')' | b']' => {
+                    depth -= 1;
+                    if depth == 0 {
+                        args.push(&code[arg_start..i]);
+                    }
+                }
+                b',' if depth == 1 => {
+                    args.push(&code[arg_start..i]);
+                    arg_start = i + 1;
+                }
+                _ => {}
+            }
+            i += 1;
+        }
+        if args.len() == 2 && args[1].trim() == "String" {
+            lines.push(line_of(start));
+        }
+    }
+    let mut from = 0;
+    while let Some(k) = code[from..].find("type Err") {
+        let start = from + k;
+        from = start + 1;
+        let rest = code[start + "type Err".len()..].trim_start();
+        if rest.strip_prefix('=').is_some_and(|r| r.trim_start().starts_with("String;")) {
+            lines.push(line_of(start));
+        }
+    }
+    lines.sort_unstable();
+    lines
+}
+
+/// Whether `code` (comments and strings blanked) names `anyhow`.
+fn names_anyhow(code: &str) -> bool {
+    code.match_indices("anyhow").any(|(i, _)| {
+        let word = |c: Option<u8>| c.is_some_and(|c| c.is_ascii_alphanumeric() || c == b'_');
+        !word(code[..i].bytes().next_back()) && !word(code[i + "anyhow".len()..].bytes().next())
+    })
+}
+
+#[test]
+fn one_error_style() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    files.sort();
+    let (mut bad, mut string_seen, mut anyhow_seen) = (Vec::new(), BTreeSet::new(), BTreeSet::new());
+    for f in files {
+        let rel = f.strip_prefix(&src).expect("under src").to_string_lossy().replace('\\', "/");
+        let code = blank_comments_and_strings(&std::fs::read_to_string(&f).expect("source is UTF-8"));
+        let lines = string_error_lines(&code);
+        if !lines.is_empty() {
+            string_seen.insert(rel.clone());
+            if !PENDING_STRING_ERRORS.iter().any(|(p, _)| *p == rel) {
+                for l in lines {
+                    bad.push(format!(
+                        "src/{rel}:{l}: an error of type String: return a typed (thiserror) error"
+                    ));
+                }
+            }
+        }
+        if !rel.starts_with("cli/") && rel != "layers.rs" && names_anyhow(&code) {
+            anyhow_seen.insert(rel.clone());
+            if !PENDING_ANYHOW.iter().any(|(p, _)| *p == rel) {
+                bad.push(format!(
+                    "src/{rel}: names anyhow outside src/cli/: return a typed (thiserror) error"
+                ));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "error style broken:\n{}", bad.join("\n"));
+    for (list, seen) in [(PENDING_STRING_ERRORS, &string_seen), (PENDING_ANYHOW, &anyhow_seen)] {
+        for (p, why) in list {
+            assert!(seen.contains(*p), "allow-list entry `{p}` ({why}) is no longer needed: remove it");
+        }
+    }
+}
+
+#[test]
+fn the_error_style_scanner_sees_string_errors_and_anyhow() {
+    let code = blank_comments_and_strings(
+        "fn a() -> Result<(), String> {}\n\
+         fn b() -> Result<Vec<(String, String)>, String> {}\n\
+         fn c() -> Result<String, MyError> {}\n\
+         fn d() -> Result<impl Fn(u8) -> u8, String> {}\n\
+         type Err = String;\n\
+         // Result<(), String> in a comment\n\
+         fn e() -> io::Result<String> {}\n\
+         type Err = MyError;\n",
+    );
+    assert_eq!(string_error_lines(&code), vec![1, 2, 4, 5]);
+    assert!(names_anyhow(&blank_comments_and_strings("fn f() -> anyhow::Result<()> {}")));
+    assert!(!names_anyhow(&blank_comments_and_strings("// anyhow\nlet s = \"anyhow\"; let not_anyhow = 1;")));
+}
