@@ -5,7 +5,6 @@
 //! a result can be traced to the exact bytes it came from. Files are hashed
 //! in 64 KiB reads, so a multi-gigabyte run costs no memory.
 
-use anyhow::Context;
 use sha2::{Digest, Sha256};
 use std::path::Path;
 
@@ -14,15 +13,28 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     hex(&Sha256::digest(bytes))
 }
 
+/// A file that could not be hashed: which file, which step, and (as its
+/// source) what the system said.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: cannot {step}", path.display())]
+pub struct HashError {
+    /// The file.
+    pub path: std::path::PathBuf,
+    /// `open` or `read`.
+    pub step: &'static str,
+    /// The I/O error.
+    pub source: std::io::Error,
+}
+
 /// The SHA-256 of the file at `path` and its length in bytes.
-pub fn sha256_file(path: &Path) -> anyhow::Result<(String, u64)> {
-    let mut f = std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+pub fn sha256_file(path: &Path) -> Result<(String, u64), HashError> {
+    let fail = |step| move |source| HashError { path: path.to_owned(), step, source };
+    let mut f = std::fs::File::open(path).map_err(fail("open"))?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 16];
     let mut bytes = 0u64;
     loop {
-        let n = std::io::Read::read(&mut f, &mut buf)
-            .with_context(|| format!("{}: cannot read", path.display()))?;
+        let n = std::io::Read::read(&mut f, &mut buf).map_err(fail("read"))?;
         if n == 0 {
             break;
         }
@@ -59,6 +71,6 @@ mod tests {
         std::fs::write(&p, &data).unwrap();
         assert_eq!(sha256_file(&p).unwrap(), (sha256_hex(&data), data.len() as u64));
         let err = sha256_file(&dir.path().join("missing")).unwrap_err();
-        assert!(format!("{err:#}").contains("missing: cannot open"), "{err:#}");
+        assert!(err.to_string().ends_with("missing: cannot open") && err.step == "open", "{err}");
     }
 }

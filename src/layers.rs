@@ -350,7 +350,6 @@ const PENDING_ANYHOW: &[(&str, &str)] = &[
     ("acquire/live/server.rs", "to be converted"),
     ("acquire/live/mod.rs", "to be converted"),
     ("acquire/stream/run.rs", "to be converted"),
-    ("digest.rs", "to be converted"),
     ("report/reference.rs", "to be converted"),
     ("report/figures/mod.rs", "the figures convert their own errors"),
     ("report/mod.rs", "to be converted"),
