@@ -30,9 +30,9 @@ const LAYERS: &[&[&str]] = &[
     // The run format: writing and reading runs, run discovery, file names.
     &["record"],
     // What produces runs or consumes them beside the reduction: test
-    // planning, the simulator, the importers (`lvm`, to become `import`),
+    // planning, the simulator, the importers (`import`),
     // the Parquet export.
-    &["plan", "sim", "lvm", "import", "archive"],
+    &["plan", "sim", "import", "archive"],
     &["reduce"],
     &["report"],
     // Acquisition and its live console.
@@ -337,9 +337,8 @@ fn the_scanner_finds_inline_paths_and_groups_but_not_comments() {
 /// `(file under src/, why)`: files still returning `Result<_, String>`,
 /// allowed for now. An entry no longer needed fails the test.
 const PENDING_STRING_ERRORS: &[(&str, &str)] = &[
-    ("lvm/import.rs", "the importers convert their own errors"),
-    ("lvm/import/map.rs", "the importers convert their own errors"),
-    ("lvm/read/segment.rs", "the importers convert their own errors"),
+    ("import/map.rs", "the importers convert their own errors"),
+    ("import/lvm/read/segment.rs", "the importers convert their own errors"),
 ];
 
 /// `(file under src/, why)`: library files still naming `anyhow`, allowed

@@ -43,10 +43,10 @@ pub const LOADCELL_CSV: &str = "loadcell.csv";
 pub const TUNNEL_CSV: &str = "tunnel.csv";
 /// The event log.
 pub const EVENTS_CSV: &str = "events.csv";
+/// The run's own copy of the calibration file it was recorded or imported with.
+pub const CALIBRATION_CAL: &str = "calibration.cal";
 /// A campaign's defaults.
 pub const CAMPAIGN_TOML: &str = "campaign.toml";
-/// The run's own copy of its calibration file (docs/contracts.md §8).
-pub(crate) const CALIBRATION_COPY: &str = "calibration.cal";
 /// The run's own copy of its schedule (docs/contracts.md §8).
 pub(crate) const SCHEDULE_COPY: &str = "schedule.toml";
 
