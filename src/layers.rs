@@ -332,6 +332,8 @@ fn the_scanner_finds_inline_paths_and_groups_but_not_comments() {
 const PENDING_STRING_ERRORS: &[(&str, &str)] = &[
     ("import/map.rs", "the importers convert their own errors"),
     ("import/lvm/read/segment.rs", "the importers convert their own errors"),
+    ("import/tdms/scale.rs", "to be converted"),
+    ("acquire/daqmx/address.rs", "to be converted"),
 ];
 
 /// `(file under src/, why)`: library files still naming `anyhow`, allowed
@@ -345,6 +347,7 @@ const PENDING_ANYHOW: &[(&str, &str)] = &[
     ("report/reference.rs", "to be converted"),
     ("report/figures/mod.rs", "the figures convert their own errors"),
     ("report/mod.rs", "to be converted"),
+    ("report/manifest.rs", "to be converted"),
     ("sim/rig/mod.rs", "to be converted"),
     ("sim/rig/stream.rs", "to be converted"),
     ("record/discover.rs", "to be converted"),

@@ -46,9 +46,9 @@ Examples:
       --tunnel 'serial:///dev/ttyUSB1?baud=115200&format=tunnel-text' \\
       --out runs/c1/sphere-a0 --kind model --model sphere --diameter-m 0.08 --alpha-deg 0 --beta-deg 0 \\
       --tare-run sting-a0 --duration 120
-  wtdaq acquire --loadcell 'daqmx:Dev1/ai0:5?rate=10000&cal=calibration/FT12345.cal&terminal=diff' \\
+  wtdaq acquire --loadcell 'daqmx:Dev1/ai0:5?rate=10000&cal=calibration/FTNNNNN.cal&terminal=diff' \\
       --tunnel 'daqmx:Dev1/ai6:7?rate=1000&q_pa_per_v=248.84&t_c_per_v=100&p_pa=101325' \\
-      --out runs/c1/sphere-a0 --model sphere --diameter 0.08
+      --out runs/c1/sphere-a0 --model sphere --diameter-m 0.08
         (bench: ATI SG0..SG5 differential on ai0..ai5, q transducer on ai6, T amplifier on ai7;
         docs/acquisition.md has the wiring table)
   wtdaq acquire --loadcell 'sim:?speed=10' --tunnel sim: --out runs/try/sphere-a0 \\

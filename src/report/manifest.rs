@@ -61,6 +61,10 @@ fn write(dir: &Path, files: &BTreeSet<String>) -> anyhow::Result<()> {
     std::fs::write(&path, text).with_context(|| format!("{}: cannot write", path.display()))
 }
 
+/// The tables `wtdaq reduce --out` writes, which a report into the same
+/// folder rewrites.
+const REDUCE_TABLES: &[&str] = &["results.csv", "results.json", "diagnostics.csv", "runs.csv"];
+
 /// Make `dir` ready for a report that writes `planned` (relative paths):
 /// refuse a file that is in the way and not an earlier report's, then list
 /// old and new files in the manifest and remove the old ones.
@@ -69,9 +73,11 @@ pub(super) fn prepare(dir: &Path, planned: &[String]) -> anyhow::Result<()> {
         bail!("{}: exists and is not a folder", dir.display());
     }
     let old = read(dir)?;
+    // The reduction's own tables (what `wtdaq reduce --out` writes there) are
+    // the report's too, and are rewritten, not refused.
     let foreign = |rel: &str| {
         let p = dir.join(rel);
-        p.symlink_metadata().is_ok() && !old.contains(rel)
+        p.symlink_metadata().is_ok() && !old.contains(rel) && !REDUCE_TABLES.contains(&rel)
     };
     let mut in_the_way: Vec<String> = planned.iter().filter(|r| foreign(r)).cloned().collect();
     if let Ok(entries) = std::fs::read_dir(dir.join("figures")) {

@@ -208,9 +208,9 @@ fn files_of(ex: &Example) -> (Vec<String>, Vec<String>) {
             outputs.push(w.clone());
             continue;
         }
-        if w.contains("://") || w.starts_with("sim:") || w.starts_with("replay:") {
+        if w.contains("://") || w.starts_with("sim:") || w.starts_with("replay:") || w.starts_with("daqmx:") {
             for part in w.split(['?', '&']) {
-                for key in ["cal=", "schedule="] {
+                for key in ["cal=", "schedule=", "config="] {
                     if let Some(v) = part.strip_prefix(key) {
                         inputs.push(v.to_string());
                     }

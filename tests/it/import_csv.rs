@@ -204,7 +204,8 @@ fn unmatched_columns_are_refused_with_the_map_that_would_work() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("m.csv") && e.contains("`A` (#1)") && e.contains("`F` (#6)"), "{e}");
-    let suggested = e.split("--map ").nth(1).unwrap_or_else(|| panic!("no --map in: {e}")).trim();
+    let suggested =
+        e.rsplit("--map ").next().filter(|s| *s != e).unwrap_or_else(|| panic!("no --map in: {e}")).trim();
     assert_eq!(suggested, "fx_n=A,fy_n=B,fz_n=C,tx_nm=D,ty_nm=E,tz_nm=F");
     // The suggestion works.
     import_csv(&f, &dir.path().join("u2"), &opts(Stream::Loadcell, suggested), &CsvOptions::default())

@@ -600,7 +600,9 @@ fn import_through_the_command_line_with_a_run_toml() {
         (vec!["--stream", "tunnel", "--map", "q_psf=q,t_f=T"], "rho_kgm3"),
         (vec!["--stream", "tunnel", "--map", "q_psf=q,t_f=T,rho_kgm3=density"], "no channel `density`"),
         (vec!["--stream", "loadcell", "--map", "fx_kg=q"], "`fx_kg` is not a load-cell column"),
-        (vec!["--stream", "tunnel"], "--map"),
+        // Without --map, channels named with their units map themselves (this
+        // file's do); a file whose names cannot be placed is refused with the
+        // --map that would work (tests/it/import_csv.rs).
     ] {
         let out = support::cli::cmd()
             .args(["import", "lvm"])

@@ -1,7 +1,7 @@
 //! `daqmx:` addresses (docs/contracts.md §10), parsed into a [`DaqmxAddress`].
 //!
 //! ```text
-//! daqmx:Dev1/ai0:5?rate=10000&cal=calibration/FT12345.cal&terminal=diff&range_v=10
+//! daqmx:Dev1/ai0:5?rate=10000&cal=calibration/FTNNNNN.cal&terminal=diff&range_v=10
 //! daqmx:Dev1/ai6:7?rate=1000&q_pa_per_v=248.84&t_c_per_v=100&p_pa=101325
 //! daqmx:Dev1/ai6?rate=1000&config=calibration/ncsu-subsonic.toml
 //! ```
