@@ -1,7 +1,7 @@
 //! `wtdaq import`: bring recordings made by other tools into wtdaq.
 //!
-//! One subcommand per source format: `lvm` (LabVIEW Measurement files) and
-//! `csv` (text tables). The library ([`wtdaq::import`]) does the reading and
+//! One subcommand per source format: `lvm` (LabVIEW Measurement files),
+//! `csv` (text tables) and `tdms` (LabVIEW / NI-DAQmx TDMS files). The library ([`wtdaq::import`]) does the reading and
 //! writing; this file parses arguments, draws the campaign's progress and prints.
 
 use super::out::{errln, outln};
@@ -26,6 +26,9 @@ pub enum Command {
     /// Import a text table (CSV, TSV, semicolon-separated) from MATLAB, Excel, pandas or LabVIEW as a run stream.
     #[command(long_about = CSV_ABOUT, after_help = CSV_EXAMPLES)]
     Csv(Box<CsvArgs>),
+    /// Read a LabVIEW / NI-DAQmx TDMS (.tdms) file: show its properties and channels or import it as a run stream.
+    #[command(long_about = TDMS_ABOUT, after_help = TDMS_EXAMPLES)]
+    Tdms(Box<TdmsArgs>),
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -98,6 +101,30 @@ Examples:
   wtdaq import csv tests/data/csv/daq_volts.tsv --out runs/csv/volts-a0 --stream loadcell \\
       --cal tests/data/ati/synthetic-gamma-si-65-5.cal --rate 1000
   wtdaq import csv --campaign runs/csv-campaign --runs tests/data/csv/campaign/runs.csv";
+
+const TDMS_ABOUT: &str = "\
+Read a TDMS file, as LabVIEW's TDMS functions and NI-DAQmx logging write it (incremental
+metadata, interleaved or DAQmx raw data with NI scaling, big-endian segments, a last segment
+cut short by a crash: what is whole is read, with a warning).
+
+With --channels-json, print the file's properties, every group with its properties and every
+channel with its type, length, properties and values (numbers scaled as NI scaling says,
+timestamps as RFC 3339 strings, non-finite numbers as null) so any tool can check the reading.
+
+With --out, write one stream of a wtdaq-run/1 run folder: --map names each run column's
+channel as GROUP/CHANNEL (fx_n=Load cell/Fx, q_pa=Tunnel/q, g0_v=Dev1/ai0, …); without --map,
+channel names that carry their unit map themselves. t_s is the first mapped channel's waveform
+timing: wf_start_offset + i·wf_increment; started_at is its wf_start_time. The mapped channels
+must share one rate. Gauge volts (g0_v … g5_v) take --cal FILE.cal [--bias start|V,…]; the
+run.toml options, --run-toml, --replace and the alignment onto an existing run's clock are as
+for lvm. A whole campaign: --campaign DIR --runs runs.csv (format tdms; see docs/import.md).";
+
+const TDMS_EXAMPLES: &str = "\
+Examples:
+  wtdaq import tdms tests/data/tdms/loadcell.tdms --channels-json | jq '.channels[].name'
+  wtdaq import tdms tests/data/tdms/loadcell.tdms --out runs/tdms/lc-a0 --stream loadcell \\
+      --map 'fx_n=Load cell/Fx,fy_n=Load cell/Fy,fz_n=Load cell/Fz,tx_nm=Load cell/Tx,ty_nm=Load cell/Ty,tz_nm=Load cell/Tz' \\
+      --model sphere";
 
 /// What every import writes, and how (shared by `lvm` and `csv`).
 #[derive(Debug, clap::Args)]
@@ -213,10 +240,28 @@ pub struct CsvArgs {
     pub run: RunArgs,
 }
 
+/// `wtdaq import tdms`.
+#[derive(Debug, clap::Args)]
+pub struct TdmsArgs {
+    /// The .tdms file.
+    #[arg(required_unless_present = "runs")]
+    pub file: Option<PathBuf>,
+    /// Print the file's properties, groups and channels (with their values), as JSON, and stop.
+    #[arg(
+        long,
+        conflicts_with_all = ["out", "stream", "map", "run_toml", "no_align", "replace", "allow_long_shift", "kind", "model",
+            "diameter_m", "alpha_deg", "beta_deg", "tare_run", "cal", "campaign"]
+    )]
+    pub channels_json: bool,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
 pub fn run(c: Command) -> anyhow::Result<()> {
     match c {
         Command::Lvm(a) => lvm(*a),
         Command::Csv(a) => csv(*a),
+        Command::Tdms(a) => tdms(*a),
     }
 }
 
@@ -375,4 +420,61 @@ fn csv(a: CsvArgs) -> anyhow::Result<()> {
     let s = wtdaq::import::csv::import_csv(&file, &out, &opts, &csv_opts)
         .with_context(|| format!("importing {} into {}", file.display(), out.display()))?;
     print_summary(&s)
+}
+
+fn tdms(a: TdmsArgs) -> anyhow::Result<()> {
+    if a.channels_json {
+        let Some(file) = &a.file else { anyhow::bail!("--channels-json needs a FILE") };
+        let f = wtdaq::import::tdms::TdmsFile::open(file)?;
+        for w in f.warnings() {
+            errln!("warning: {}: {w}", file.display());
+        }
+        outln!("{}", serde_json::to_string_pretty(&tdms_json(&f)?)?);
+        return Ok(());
+    }
+    let opts = options(&a.run, 0.0)?;
+    if a.run.campaign.is_some() {
+        return campaign(&a.run, CampaignDefaults { format: Format::Tdms, opts, csv: CsvOptions::default() });
+    }
+    let (Some(file), Some(out)) = (a.file, a.run.out) else {
+        anyhow::bail!("give FILE and --out RUN_DIR, or --campaign DIR --runs runs.csv");
+    };
+    let s = wtdaq::import::tdms::import_tdms(&file, &out, &opts)
+        .with_context(|| format!("importing {} into {}", file.display(), out.display()))?;
+    print_summary(&s)
+}
+
+/// A TDMS file as JSON: its properties, groups and channels with their values.
+fn tdms_json(f: &wtdaq::import::tdms::TdmsFile) -> anyhow::Result<serde_json::Value> {
+    use serde_json::{Map, Value as J, json};
+    use wtdaq::import::tdms::ChannelId;
+    let props = |p: &[(String, wtdaq::import::tdms::Value)]| -> J {
+        J::Object(p.iter().map(|(k, v)| (k.clone(), v.to_json())).collect::<Map<_, _>>())
+    };
+    let groups: Vec<J> =
+        f.groups().iter().map(|g| json!({ "name": g.name, "properties": props(&g.properties) })).collect();
+    let mut channels = Vec::with_capacity(f.channels().len());
+    for (i, c) in f.channels().iter().enumerate() {
+        let mut values = Vec::new();
+        let mut reader = f.read_values(ChannelId(i), 1 << 16)?;
+        let mut chunk = Vec::new();
+        while reader.next_chunk(&mut chunk)? > 0 {
+            values.extend(chunk.drain(..).map(|v| v.to_json()));
+        }
+        channels.push(json!({
+            "group": c.group,
+            "name": c.name,
+            "type": c.data_type.name(),
+            "unit": c.unit,
+            "len": c.len,
+            "properties": props(&c.properties),
+            "values": values,
+        }));
+    }
+    Ok(json!({
+        "file": f.path().display().to_string(),
+        "properties": props(f.properties()),
+        "groups": groups,
+        "channels": channels,
+    }))
 }

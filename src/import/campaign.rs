@@ -9,7 +9,7 @@
 //! | `file` | the file, relative to the manifest's folder (required) |
 //! | `run_id` | the run folder under the campaign (required) |
 //! | `stream` | `loadcell` or `tunnel` (default: the command line's, else `loadcell`) |
-//! | `format` | `lvm` or `csv` (default: the subcommand's) |
+//! | `format` | `lvm`, `csv` or `tdms` (default: the subcommand's) |
 //! | `map` | `COLUMN=SOURCE,…` (quote it: it has commas) |
 //! | `kind`, `model`, `diameter_m`, `alpha_deg`, `beta_deg`, `tare_run` | `run.toml` keys |
 //! | `cal`, `bias` | gauge volts through a `.cal` (`bias`: `start` or six volts) |
@@ -27,6 +27,7 @@ use std::path::{Path, PathBuf};
 
 use super::csv::{CsvOptions, import_csv, parse_delimiter};
 use super::lvm::import_lvm;
+use super::tdms::import_tdms;
 use super::{BiasChoice, Format, GaugeOptions, ImportError, ImportOptions, ImportSummary, Stream};
 use crate::progress::{Progress, Unit};
 use crate::record::RunKind;
@@ -125,7 +126,8 @@ fn row_options(
         None => d.format,
         Some("lvm") => Format::Lvm,
         Some("csv" | "tsv" | "txt") => Format::Csv,
-        Some(f) => return Err(usage(format!("`format` is `{f}`; expected lvm or csv"))),
+        Some("tdms") => Format::Tdms,
+        Some(f) => return Err(usage(format!("`format` is `{f}`; expected lvm, csv or tdms"))),
     };
     if let Some(s) = c.get("stream") {
         o.stream = s.parse()?;
@@ -294,9 +296,7 @@ pub fn import_campaign(
             match format {
                 Format::Lvm => import_lvm(&file, &dir, &opts),
                 Format::Csv => import_csv(&file, &dir, &opts, &csv),
-                Format::Tdms => {
-                    Err(ImportError::Usage("tdms rows are not imported by this manifest reader".into()))
-                }
+                Format::Tdms => import_tdms(&file, &dir, &opts),
             }
         })();
         if result.is_err() && !failed_runs.iter().any(|(r, _)| *r == run_id) {

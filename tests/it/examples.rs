@@ -1,7 +1,7 @@
 //! The examples stand alone: every example in `wtdaq … --help`, README.md and
 //! docs/*.md names files that exist in a clone of the repository (or that an
 //! earlier example of the same text writes), and the cheap ones (`cal show`,
-//! `cal apply`, `plan`, `import lvm`, `import csv`) run, from the repository root, with
+//! `cal apply`, `plan`, `import lvm`, `import csv`, `import tdms`) run, from the repository root, with
 //! their output folders moved into a temporary folder.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -12,7 +12,7 @@ use crate::support::cli;
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 /// Extensions of the data files examples read and write.
-const DATA_EXT: [&str; 6] = [".cal", ".toml", ".lvm", ".csv", ".json", ".parquet"];
+const DATA_EXT: [&str; 7] = [".cal", ".toml", ".lvm", ".csv", ".json", ".parquet", ".tdms"];
 /// Options whose value is a file or folder the command writes.
 const OUTPUT_FLAGS: [&str; 4] = ["--out", "--write-cal", "-o", "--campaign"];
 
@@ -100,7 +100,12 @@ fn shell_words(line: &str) -> Vec<String> {
     if any || !cur.is_empty() {
         words.push(cur);
     }
-    let end = words.iter().position(|w| w == "|" || w.starts_with('>') || w.starts_with('#') || w == "2>&1");
+    let end = words.iter().position(|w| {
+        w == "|"
+            || w.starts_with('>')
+            || (w.starts_with('#') && !w[1..].starts_with(|c: char| c.is_ascii_digit()))
+            || w == "2>&1"
+    });
     words.truncate(end.unwrap_or(words.len()));
     words
 }
@@ -315,7 +320,7 @@ fn every_fixture_path_in_the_docs_exists() {
 /// Whether an example is cheap enough to run here (no instruments, no rig).
 fn is_cheap(words: &[String]) -> bool {
     let w: Vec<&str> = words.iter().map(String::as_str).collect();
-    matches!(w.get(1..3), Some(["cal", "show" | "apply"]) | Some(["import", "lvm" | "csv"]))
+    matches!(w.get(1..3), Some(["cal", "show" | "apply"]) | Some(["import", "lvm" | "csv" | "tdms"]))
         || w.get(1) == Some(&"plan")
 }
 
@@ -357,7 +362,7 @@ fn cheap_examples_run_from_the_repository_root() {
     }
     assert!(failures.is_empty(), "examples that do not run from a fresh clone:\n{}", failures.join("\n"));
     // Each kind of cheap example ran at least once (from --help and the docs).
-    for kind in ["cal show", "cal apply", "import lvm"] {
+    for kind in ["cal show", "cal apply", "import lvm", "import tdms"] {
         assert!(
             ran.get(kind).copied().unwrap_or(0) >= 2,
             "{kind} ran {:?} times; ran {ran:?}",

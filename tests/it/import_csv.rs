@@ -317,7 +317,7 @@ fn gauge_volts_through_the_cal_as_acquisition_computes_them() {
     assert_eq!(meta.extra.get("bias_samples").and_then(|v| v.as_integer()), Some(500));
     let (events, _) = read_events(&run.join("events.csv")).unwrap();
     assert!(
-        events.iter().any(|e| e.kind.to_string() == "bias" && e.detail.contains("mean of 500 samples")),
+        events.iter().any(|e| e.kind.as_str() == "bias" && e.detail.contains("mean of 500 samples")),
         "{events:?}"
     );
 

@@ -380,3 +380,172 @@ fn a_daqmx_load_cell_log_imports_as_a_run_stream() {
     }
     assert_eq!(i, 50);
 }
+
+// ---- `wtdaq import tdms`: the command line over the reader and the adapter ----
+
+/// `wtdaq import tdms ARGS…`: status, stdout, stderr.
+fn tdms_cli(args: &[&str]) -> (bool, String, String) {
+    let mut all = vec!["import", "tdms"];
+    all.extend_from_slice(args);
+    let out = crate::support::cli::run(&all);
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+/// A JSON value the command printed against npTDMS's JSON of it
+/// (timestamps: ours RFC 3339, npTDMS's `{"unix_s": …}`).
+fn same_json(got: &J, want: &J) -> bool {
+    match (got, want) {
+        (J::String(s), J::Object(o)) => {
+            let Some(w) = o.get("unix_s").and_then(J::as_f64) else { return false };
+            humantime::parse_rfc3339(s).is_ok_and(|t| {
+                let unix = t.duration_since(std::time::UNIX_EPOCH).unwrap().as_secs_f64();
+                (unix - w).abs() < 1e-5
+            })
+        }
+        (J::Number(a), J::Number(b)) => match (a.as_i64(), b.as_i64()) {
+            (Some(x), Some(y)) => x == y,
+            _ => close(a.as_f64().unwrap(), b.as_f64().unwrap()),
+        },
+        (J::Array(a), J::Array(b)) => a.len() == b.len() && a.iter().zip(b).all(|(x, y)| same_json(x, y)),
+        (J::Object(a), J::Object(b)) => {
+            a.len() == b.len() && a.iter().all(|(k, v)| b.get(k).is_some_and(|w| same_json(v, w)))
+        }
+        _ => got == want,
+    }
+}
+
+#[test]
+fn channels_json_prints_what_nptdms_reads() {
+    for name in ["loadcell", "basic", "daqmx", "incremental", "interleaved_big_endian"] {
+        let path = fixture(&format!("{name}.tdms"));
+        let (ok, out, err) = tdms_cli(&[path.to_str().unwrap(), "--channels-json"]);
+        assert!(ok, "{name}: {err}");
+        let got: J = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{name}: not JSON ({e}): {out}"));
+        let want: J =
+            serde_json::from_str(&std::fs::read_to_string(path.with_extension("expected.json")).unwrap())
+                .unwrap();
+        assert!(
+            same_json(&got["properties"], &want["properties"]),
+            "{name}: file properties {}",
+            got["properties"]
+        );
+        for key in ["groups", "channels"] {
+            let (g, w) = (got[key].as_array().unwrap(), want[key].as_array().unwrap());
+            assert_eq!(g.len(), w.len(), "{name}: {key}");
+            for (g, w) in g.iter().zip(w) {
+                for (k, wv) in w.as_object().unwrap() {
+                    assert!(
+                        same_json(&g[k], wv),
+                        "{name}: {key} {}: `{k}` is {} where npTDMS has {wv}",
+                        g["name"],
+                        g[k]
+                    );
+                }
+            }
+        }
+    }
+}
+
+const LOADCELL_MAP: &str = "fx_n=Load cell/Fx,fy_n=Load cell/Fy,fz_n=Load cell/Fz,tx_nm=Load cell/Tx,ty_nm=Load cell/Ty,tz_nm=Load cell/Tz";
+
+#[test]
+fn import_tdms_writes_the_load_cell_stream_of_a_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("lc-a0");
+    let (ok, out, err) = tdms_cli(&[
+        fixture("loadcell.tdms").to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--stream",
+        "loadcell",
+        "--map",
+        LOADCELL_MAP,
+        "--model",
+        "sphere",
+        "--alpha-deg",
+        "2",
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("50 samples"), "{out}");
+    let toml = std::fs::read_to_string(run.join("run.toml")).unwrap();
+    assert!(toml.contains("sphere") && toml.contains("alpha_deg = 2"), "{toml}");
+    // wf_start_time is 1700000000 s after 1970: 2023-11-14T22:13:20Z.
+    assert!(toml.contains("2023-11-14T22:13:20"), "{toml}");
+    let mut r = wtdaq::record::LoadcellReader::open(&run.join("loadcell.csv")).unwrap();
+    let mut i = 0usize;
+    while let Some(got) = r.next_sample().unwrap() {
+        // The generator's formula: raw i16 i·(k+1) − 40k, scaled by 0.01(k+1) and 0.5k.
+        assert!((got.t_s - i as f64 * 0.001).abs() < 1e-9, "{i}: t_s {}", got.t_s);
+        for k in 0..6 {
+            let want = ((i * (k + 1)) as f64 - 40.0 * k as f64) * 0.01 * (k + 1) as f64 + 0.5 * k as f64;
+            assert!((got.ft[k] - want).abs() < 1e-9, "{i}/{k}: {} vs {want}", got.ft[k]);
+        }
+        i += 1;
+    }
+    assert_eq!(i, 50);
+    // The stream is there now: a second import is refused without --replace, and accepted with it.
+    let again = |extra: &[&str]| {
+        let mut a = vec![
+            fixture("loadcell.tdms").to_str().unwrap().to_string(),
+            "--out".into(),
+            run.display().to_string(),
+        ];
+        a.extend(["--stream", "loadcell", "--map", LOADCELL_MAP].map(String::from));
+        a.extend(extra.iter().map(|s| s.to_string()));
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        tdms_cli(&a)
+    };
+    let (ok, _, err) = again(&[]);
+    assert!(!ok && err.contains("--replace"), "{err}");
+    let (ok, _, err) = again(&["--replace"]);
+    assert!(ok, "{err}");
+}
+
+#[test]
+fn a_map_naming_a_missing_channel_lists_the_channels_there_are() {
+    let dir = tempfile::tempdir().unwrap();
+    let (ok, _, err) = tdms_cli(&[
+        fixture("loadcell.tdms").to_str().unwrap(),
+        "--out",
+        dir.path().join("r").to_str().unwrap(),
+        "--stream",
+        "loadcell",
+        "--map",
+        &LOADCELL_MAP.replace("Load cell/Fz", "Load cell/Fw"),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("Load cell/Fw"), "{err}");
+    assert!(err.contains("Load cell/Fx") && err.contains("Load cell/Tz"), "{err}");
+    assert!(!dir.path().join("r/loadcell.csv").exists());
+}
+
+#[test]
+fn a_crash_cut_file_imports_what_is_whole_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("cut");
+    // Log/v0 is whole in all three segments (12 values, 0.0 … 1.1, every 1 ms).
+    let (ok, out, err) = tdms_cli(&[
+        fixture("truncated.tdms").to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--stream",
+        "loadcell",
+        "--map",
+        "fx_n=Log/v0,fy_n=Log/v0,fz_n=Log/v0,tx_nm=Log/v0,ty_nm=Log/v0,tz_nm=Log/v0",
+    ]);
+    assert!(ok, "{err}");
+    assert!(err.contains("warning:") && err.contains("segment 2"), "{err}");
+    assert!(out.contains("12 samples"), "{out}");
+    let mut r = wtdaq::record::LoadcellReader::open(&run.join("loadcell.csv")).unwrap();
+    let mut i = 0usize;
+    while let Some(got) = r.next_sample().unwrap() {
+        assert!((got.t_s - i as f64 * 0.001).abs() < 1e-9, "{i}: t_s {}", got.t_s);
+        assert!((got.ft[0] - i as f64 * 0.1).abs() < 1e-9 && got.ft[5] == got.ft[0], "{i}: {:?}", got.ft);
+        i += 1;
+    }
+    assert_eq!(i, 12);
+}
