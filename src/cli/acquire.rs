@@ -25,6 +25,13 @@ Addresses (docs/contracts.md §2.5):
         raw gauge volts, calibrated with the .cal file, biased on the first 0.5 s (wind off)
   tcp://HOST:PORT?format=tunnel-text   serial:///dev/ttyS1?baud=115200&format=tunnel-text
         the tunnel's q, T, rho, v lines with *HH checksums
+  daqmx:DEV/aiA:B?cal=FILE.cal[&terminal=diff|rse|nrse|pseudodiff][&range_v=10]
+        an NI DAQ device's six gauge inputs, read through NI-DAQmx, calibrated as gauge frames
+  daqmx:DEV/aiC[:D[:E]]?q_pa_per_v=K[&q_offset_v=V0][&t_c_per_v=K&t_offset_c=T0|&t_c=C][&p_pa=PA]
+        the tunnel's transducers on an NI device: q, then temperature, then static pressure;
+        config=TUNNEL.toml takes the constants from its [transducers]; both streams on one device
+        share one task and its clock (the tunnel is block means). NI-DAQmx is loaded at run time
+        from WTDAQ_NIDAQMX_LIB, else libnidaqmx.so / nicaiu.dll
   replay:runs/c1/sphere-a0?speed=1|4|max
         a recorded run played back through the same pipeline
   sim:[?speed=X&seed=N&schedule=SCHEDULE.toml&protocol=gauge-frames|netft|gauge-text&drop=P&corrupt=P]
@@ -37,10 +44,15 @@ Addresses (docs/contracts.md §2.5):
 Examples:
   wtdaq acquire --loadcell 'netft://192.168.1.1?mode=buffered' \\
       --tunnel 'serial:///dev/ttyUSB1?baud=115200&format=tunnel-text' \\
-      --out runs/c1/sphere-a0 --kind model --model sphere --diameter 0.08 --alpha 0 --beta 0 \\
+      --out runs/c1/sphere-a0 --kind model --model sphere --diameter-m 0.08 --alpha-deg 0 --beta-deg 0 \\
       --tare-run sting-a0 --duration 120
+  wtdaq acquire --loadcell 'daqmx:Dev1/ai0:5?rate=10000&cal=calibration/FT12345.cal&terminal=diff' \\
+      --tunnel 'daqmx:Dev1/ai6:7?rate=1000&q_pa_per_v=248.84&t_c_per_v=100&p_pa=101325' \\
+      --out runs/c1/sphere-a0 --model sphere --diameter 0.08
+        (bench: ATI SG0..SG5 differential on ai0..ai5, q transducer on ai6, T amplifier on ai7;
+        docs/acquisition.md has the wiring table)
   wtdaq acquire --loadcell 'sim:?speed=10' --tunnel sim: --out runs/try/sphere-a0 \\
-      --kind model --model sphere --diameter 0.08 --alpha 0 --beta 0
+      --kind model --model sphere --diameter-m 0.08 --alpha-deg 0 --beta-deg 0
   wtdaq acquire --loadcell 'tcp://127.0.0.1:7001?format=gauge-frames&cal=calibration/sim-gamma-si-130-10.cal' \\
       --tunnel 'tcp://127.0.0.1:7002?format=tunnel-text' --out runs/c1/sting-a0 --kind tare --model sting
 
@@ -63,10 +75,10 @@ is reconnected with backoff. A one-line status is printed every second.",
     after_help = AFTER_HELP
 )]
 pub struct Args {
-    /// Load-cell address (netft://, serial://, tcp://, replay:).
+    /// Load-cell address (netft://, serial://, tcp://, daqmx:, replay:).
     #[arg(long)]
     loadcell: String,
-    /// Tunnel address (serial:// or tcp:// with format=tunnel-text, or replay:).
+    /// Tunnel address (serial:// or tcp:// with format=tunnel-text, daqmx:, or replay:).
     #[arg(long)]
     tunnel: String,
     /// The run folder to create; its name is the run_id.
@@ -85,13 +97,25 @@ pub struct Args {
     #[arg(long)]
     model: Option<String>,
     /// Reference diameter d, m.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long = "diameter-m", alias = "diameter", value_name = "M", allow_negative_numbers = true)]
     diameter: Option<f64>,
     /// Mounting angle alpha, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long = "alpha-deg",
+        alias = "alpha",
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     alpha: f64,
     /// Mounting angle beta, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long = "beta-deg",
+        alias = "beta",
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     beta: f64,
     /// run_id of the sting-alone run at the same alpha, beta.
     #[arg(long)]
@@ -127,6 +151,11 @@ pub struct Args {
     /// The token a console bound beyond loopback needs for marks (default: one is generated and printed).
     #[arg(long)]
     live_token: Option<String>,
+    /// What the operator's marked windows do: `add` (each is one more point, flagged marked; the
+    /// detected points stay) or `replace` (they replace the detected points). Kept in run.toml as
+    /// `marks`, shown in the console and the pre-flight.
+    #[arg(long, default_value = "add", value_parser = ["add", "replace"])]
+    marks: String,
     /// Follow this wtdaq-schedule/1 file (as `wtdaq plan --out` writes): the console prompts each
     /// set-point and counts its hold down; the run keeps it as schedule.toml.
     #[arg(long, value_name = "FILE")]
@@ -178,12 +207,12 @@ fn meta_of(a: &Args) -> anyhow::Result<RunMeta> {
     })?;
     let mut m = RunMeta::new(run_id, kind, &model);
     if let Some(d) = a.diameter {
-        m.diameter_m = Some(num::diameter("--diameter", d)?);
+        m.diameter_m = Some(num::diameter("--diameter-m", d)?);
     } else if kind == RunKind::Model {
         m.diameter_m = wtdaq::config::ModelCatalogue::builtin().get(&model).map(|s| s.diameter_m);
     }
-    m.alpha_deg = num::angle("--alpha", a.alpha)?;
-    m.beta_deg = num::angle("--beta", a.beta)?;
+    m.alpha_deg = num::angle("--alpha-deg", a.alpha)?;
+    m.beta_deg = num::angle("--beta-deg", a.beta)?;
     m.tare_run = a.tare_run.clone();
     m.notes = a.notes.clone();
     Ok(m)
@@ -279,7 +308,7 @@ fn check_model(a: &Args, m: &RunMeta) -> anyhow::Result<()> {
     match (m.kind, m.diameter_m) {
         (RunKind::Model, None) => anyhow::bail!(
             "{from} `{}` is not in the model catalogue (known: {known}) and no diameter was given: \
-             give --diameter in metres (or diameter_m), or use a catalogue name",
+             give --diameter-m in metres (or diameter_m), or use a catalogue name",
             m.model
         ),
         (_, d) => errln!(
@@ -314,7 +343,10 @@ impl Limits {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let meta = meta_of(&a)?;
+    let mut meta = meta_of(&a)?;
+    if a.marks == "replace" {
+        meta.extra.insert(wtdaq::reduce::MARKS_KEY.into(), toml::Value::String(a.marks.clone()));
+    }
     check_model(&a, &meta)?;
     // Every number is checked before anything starts.
     let limits = Limits::of(&a)?;
@@ -352,6 +384,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         // The whole schedule less the last 2 s of the closing wind-off, in host time.
         let host_s = (r.duration_s - 2.0).max(1.0) / speed;
         cfg.duration = Some(num::seconds("the sim: schedule at this speed", host_s, num::MAX_SECONDS)?);
+        cfg.duration_reason = Some(format!("the sim: schedule ended ({:.1} s of run time)", r.duration_s));
     }
     cfg.connect_timeout = limits.connect_timeout;
     cfg.stall_timeout = limits.stall_timeout;

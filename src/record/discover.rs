@@ -18,6 +18,12 @@ pub(crate) type NotARunFolder = (PathBuf, Option<&'static str>);
 /// other sub-folder, sorted by name. Fails when `dir` is not a folder or
 /// holds no run.
 pub(crate) fn find_run_folders(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<NotARunFolder>)> {
+    if std::fs::symlink_metadata(dir).is_err() {
+        bail!(
+            "{}: does not exist (expected a campaign folder of runs, each with a run.toml, or a Parquet archive)",
+            dir.display()
+        );
+    }
     if !dir.is_dir() {
         bail!("{}: not a campaign folder (expected a folder of runs, each with a run.toml)", dir.display());
     }

@@ -24,7 +24,7 @@ use super::warning::{NotARun, Warning};
 /// other sub-folder (one without a `run.toml`, or whose `run.toml` is not a
 /// regular file), naming it: a run that is not reduced is never silent.
 pub(crate) fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<Warning>)> {
-    if let Some(runs) = crate::archive::run_dirs(dir)? {
+    if let Some(runs) = crate::record::read::parquet::run_dirs(dir)? {
         return Ok((runs, Vec::new())); // a Parquet archive: `<archive>/<run_id>` per run
     }
     let (runs, skipped) = record::find_run_folders(dir)?;

@@ -188,10 +188,15 @@ pub fn reduce_run(
     progress: &(dyn Fn(u64) + Sync),
 ) -> anyhow::Result<RunReduction> {
     // A run folder of CSV files, or a run of a Parquet archive (docs/archive.md).
+    super::clock::check_run_files(run_dir)?;
+    let clock = super::clock::tunnel_clock(run_dir);
+    if let Some(c) = &clock {
+        super::clock::refuse_unbinnable(c)?;
+    }
     let (mut range, mut range_from) = (tunnel.range6(), None);
     let (meta, lc, tn, events) = bins::read_run(
         run_dir,
-        bin_s,
+        &bins::ReadOptions::binned(bin_s),
         |meta| {
             (range, range_from) = loadcell_range(meta, run_dir, tunnel);
             SampleLimits::for_run(range, tunnel)
@@ -200,6 +205,9 @@ pub fn reduce_run(
     )?;
     let at = RunRef::new(&meta.run_id);
     let mut read_notes = Vec::new();
+    if let Some(c) = &clock {
+        read_notes.extend(super::clock::clock_warnings(&at, record::TUNNEL_CSV, c));
+    }
     read_notes.extend(rejected_warning(&at, record::LOADCELL_CSV, &lc));
     read_notes.extend(rejected_warning(&at, record::TUNNEL_CSV, &tn));
     if lc.rejected > 0 && range_from.is_none() {
@@ -218,7 +226,8 @@ pub(crate) fn reduce_binned(read: ReadRun, ctx: &RunContext) -> anyhow::Result<R
     let ReadRun { meta, loadcell: lc, tunnel: tn, events } = read;
     let at = RunRef::new(&meta.run_id);
     let mut warnings = Vec::new();
-    let (plateaus, notes) = plateau::find_plateaus_explained(&tn.bins, ctx.bin_s, ctx.tunnel, &events);
+    let marks = plateau::MarkMode::of_meta(&meta);
+    let (plateaus, notes) = plateau::find_plateaus_explained(&tn.bins, ctx.bin_s, ctx.tunnel, &events, marks);
     warnings.extend(notes.into_iter().map(|note| Warning::Plateau { run: at.clone(), note }));
     let drift = drift_line(&plateaus, &lc, &tn);
     let missing = match (drift.start.is_some(), drift.end.is_some()) {

@@ -13,7 +13,9 @@
 
 pub mod acquire;
 pub mod cli;
+pub mod daqmx;
 pub mod live;
+pub mod styles;
 
 use std::path::{Path, PathBuf};
 use wtdaq::record::EventKind;
