@@ -37,7 +37,7 @@ use crate::correlations::SPHERE_CORRELATIONS;
 use crate::record::RunKind;
 use crate::reduce::{CampaignResult, PointResult};
 
-pub use analysis::{Deviation, FullScale, deviation, mars_speed_ms};
+pub use analysis::{Deviation, FullScale, FullScaleError, deviation, mars_speed_ms};
 pub use figures::{BarLog, Drawn, Figure, FigureFile, RefSeries};
 pub use full_scale::{FullScaleChoice, FullScaleSource, choose as choose_full_scale};
 pub use manifest::NAME as MANIFEST;

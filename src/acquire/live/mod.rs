@@ -423,7 +423,7 @@ impl Console {
 
     /// An operator's mark (`start`, `end`, or empty to toggle) at the current
     /// run time; returns the event as it will be written.
-    pub(crate) fn mark(&self, kind: &str) -> Result<EventRow, String> {
+    pub(crate) fn mark(&self, kind: &str) -> Result<EventRow, UnknownMark> {
         let mut g = self.lock();
         let t_s = self.now_s(&g);
         let detail = match kind.trim() {
@@ -440,7 +440,7 @@ impl Console {
                 // Said back in part only: the answer never echoes a long body.
                 let shown: String = other.chars().take(40).collect();
                 let more = if shown.len() < other.len() { "…" } else { "" };
-                return Err(format!("a mark is `start` or `end`, not `{shown}{more}`"));
+                return Err(UnknownMark(format!("{shown}{more}")));
             }
         };
         g.mark_open = detail == "start";
@@ -627,3 +627,8 @@ impl Console {
         let _ = self.frames.send(frame);
     }
 }
+
+/// A mark request that is neither `start`, `end` nor a toggle.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("a mark is `start` or `end`, not `{0}`")]
+pub(crate) struct UnknownMark(String);
