@@ -116,7 +116,7 @@ channel as GROUP/CHANNEL (fx_n=Load cell/Fx, q_pa=Tunnel/q, g0_v=Dev1/ai0, …);
 channel names that carry their unit map themselves. t_s is the first mapped channel's waveform
 timing: wf_start_offset + i·wf_increment; started_at is its wf_start_time. The mapped channels
 must share one rate. Gauge volts (g0_v … g5_v) take --cal FILE.cal [--bias start|V,…]; the
-run.toml options, --run-toml, --replace and the alignment onto an existing run's clock are as
+run.toml options, --run-toml, --force and the alignment onto an existing run's clock are as
 for lvm. A whole campaign: --campaign DIR --runs runs.csv (format tdms; see docs/import.md).";
 
 const TDMS_EXAMPLES: &str = "\

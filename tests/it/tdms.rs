@@ -487,7 +487,7 @@ fn import_tdms_writes_the_load_cell_stream_of_a_run() {
         i += 1;
     }
     assert_eq!(i, 50);
-    // The stream is there now: a second import is refused without --replace, and accepted with it.
+    // The stream is there now: a second import is refused without --force, and accepted with it.
     let again = |extra: &[&str]| {
         let mut a = vec![
             fixture("loadcell.tdms").to_str().unwrap().to_string(),
@@ -500,8 +500,8 @@ fn import_tdms_writes_the_load_cell_stream_of_a_run() {
         tdms_cli(&a)
     };
     let (ok, _, err) = again(&[]);
-    assert!(!ok && err.contains("--replace"), "{err}");
-    let (ok, _, err) = again(&["--replace"]);
+    assert!(!ok && err.contains("--force"), "{err}");
+    let (ok, _, err) = again(&["--force"]);
     assert!(ok, "{err}");
 }
 
