@@ -14,7 +14,7 @@ use std::path::Path;
 
 use crate::record::read::parquet::{ArchiveRun, STREAMS};
 use crate::record::time_axis::{ClockIssue, TimeAxisGuard, TimeAxisReport};
-use crate::record::{self, RecordError, TunnelReader};
+use crate::record::{self, LoadcellReader, RecordError, TunnelReader};
 
 use super::warning::{RunRef, Warning};
 
@@ -40,6 +40,22 @@ pub(crate) fn tunnel_clock(run_dir: &Path) -> Option<TimeAxisReport> {
     }
     let path = run_dir.join(record::TUNNEL_CSV);
     let mut r = TunnelReader::open(&path).ok()?.lenient();
+    let mut guard = TimeAxisGuard::new(&path);
+    while let Ok(Some(s)) = r.next_sample() {
+        guard.check(r.line(), s.t_s);
+    }
+    Some(guard.finish())
+}
+
+/// The load-cell clock of a CSV run folder, checked: read only when the
+/// binner left samples out as beyond a run's span (a load-cell file is large,
+/// so its timestamps are not read twice otherwise), to name their lines.
+pub(crate) fn loadcell_clock(run_dir: &Path) -> Option<TimeAxisReport> {
+    if ArchiveRun::of(run_dir).is_some() {
+        return None;
+    }
+    let path = run_dir.join(record::LOADCELL_CSV);
+    let mut r = LoadcellReader::open(&path).ok()?.lenient();
     let mut guard = TimeAxisGuard::new(&path);
     while let Ok(Some(s)) = r.next_sample() {
         guard.check(r.line(), s.t_s);

@@ -208,6 +208,11 @@ pub fn reduce_run(
     if let Some(c) = &clock {
         read_notes.extend(super::clock::clock_warnings(&at, record::TUNNEL_CSV, c));
     }
+    if lc.beyond_span > 0
+        && let Some(c) = super::clock::loadcell_clock(run_dir)
+    {
+        read_notes.extend(super::clock::clock_warnings(&at, record::LOADCELL_CSV, &c));
+    }
     read_notes.extend(rejected_warning(&at, record::LOADCELL_CSV, &lc));
     read_notes.extend(rejected_warning(&at, record::TUNNEL_CSV, &tn));
     if lc.rejected > 0 && range_from.is_none() {

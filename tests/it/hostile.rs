@@ -229,7 +229,6 @@ fn an_absurd_jump_of_the_tunnel_clock_is_named_not_a_crash() {
 }
 
 #[test]
-#[ignore = "needs the time-axis hook in the reading path"]
 fn an_absurd_jump_of_the_loadcell_clock_costs_one_sample() {
     let (tmp, dir) = campaign_dir("j2");
     small_campaign(&dir);

@@ -29,6 +29,7 @@
 use super::chunk::MAX_REJECTED_KEPT;
 use super::{ReadWarning, TunnelSample};
 use crate::config::{TunnelConfig, num};
+use crate::record::time_axis::MAX_SPAN_S;
 
 /// Default bin width, s.
 pub(crate) const DEFAULT_BIN_S: f64 = 0.1;
@@ -349,6 +350,11 @@ pub struct Binned<B> {
     pub rejected: u64,
     /// The first few of them, with their lines.
     pub rejected_first: Vec<Rejected>,
+    /// Samples left out because their time lies beyond the span a run can
+    /// have ([`MAX_SPAN_S`]): binning them would need more bins than memory
+    /// holds (a `t_s` jumping by 1e8 s). The reduction then finds their
+    /// lines ([`crate::record::time_axis::TimeAxisGuard`]) and says so.
+    pub beyond_span: u64,
 }
 
 impl<B> Binned<B> {
@@ -381,10 +387,20 @@ pub(super) fn collect_warnings<B>(out: &mut Binned<B>, warnings: &[ReadWarning])
     out.lost = out.gaps.iter().map(|g| g.lost).sum();
 }
 
+/// Whether bin `k` lies beyond the span a run can have ([`MAX_SPAN_S`]);
+/// checked only when the bins would grow, so never on the per-sample path.
+fn beyond_span(k: usize, bin_s: f64) -> bool {
+    k as f64 * bin_s > MAX_SPAN_S
+}
+
 /// Add one load-cell sample to its bin.
 pub(super) fn add_loadcell(out: &mut Binned<LoadcellBin>, t_s: f64, ft: &[f64; 6]) {
     let k = bin_index(t_s, out.bin_s);
     if k >= out.bins.len() {
+        if beyond_span(k, out.bin_s) {
+            out.beyond_span += 1;
+            return;
+        }
         out.bins.resize(k + 1, LoadcellBin::default());
     }
     out.bins[k].add(t_s, ft);
@@ -395,6 +411,10 @@ pub(super) fn add_loadcell(out: &mut Binned<LoadcellBin>, t_s: f64, ft: &[f64; 6
 pub(super) fn add_tunnel(out: &mut Binned<TunnelBin>, s: &TunnelSample) {
     let k = bin_index(s.t_s, out.bin_s);
     if k >= out.bins.len() {
+        if beyond_span(k, out.bin_s) {
+            out.beyond_span += 1;
+            return;
+        }
         out.bins.resize(k + 1, TunnelBin::default());
     }
     out.bins[k].add(s);
@@ -416,13 +436,16 @@ pub(super) fn add_loadcell_columns(
         let k = bin_index(t[i], out.bin_s);
         let end = i + run_end(&t[i..], |x| bin_index(x, out.bin_s) == k);
         if k >= out.bins.len() {
+            if beyond_span(k, out.bin_s) {
+                out.beyond_span += (end - i) as u64;
+                i = end;
+                continue;
+            }
             out.bins.resize(k + 1, LoadcellBin::default());
         }
         out.bins[k].add_columns(&t[i..end], ft.map(|c| &c[i..end]), scale);
+        out.t_last_s = t[end - 1];
         i = end;
-    }
-    if let Some(&last) = t.last() {
-        out.t_last_s = last;
     }
 }
 
