@@ -122,6 +122,8 @@ fn a_recorder_killed_with_sigkill_leaves_a_readable_run() {
     });
     assert!(bias.is_some(), "the recorder never wrote the gauge bias");
     wait_rows(&run.join("loadcell.csv"), 1_000_000, Duration::from_secs(10));
+    // The tunnel's 1 kHz file too, past the 1000 rows checked below.
+    wait_rows(&run.join("tunnel.csv"), 100_000, Duration::from_secs(10));
     child.kill().unwrap(); // SIGKILL
     let _ = child.wait();
     stop.store(true, Ordering::Relaxed);
