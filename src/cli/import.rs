@@ -208,6 +208,25 @@ pub struct LvmArgs {
     pub run: RunArgs,
 }
 
+/// The import options `--channels-json` (which only prints) conflicts with.
+const IMPORT_OPTIONS: [&str; 15] = [
+    "out",
+    "stream",
+    "map",
+    "run_toml",
+    "no_align",
+    "replace",
+    "allow_long_shift",
+    "kind",
+    "model",
+    "diameter_m",
+    "alpha_deg",
+    "beta_deg",
+    "tare_run",
+    "cal",
+    "campaign",
+];
+
 /// `wtdaq import csv`.
 #[derive(Debug, clap::Args)]
 pub struct CsvArgs {
@@ -217,8 +236,7 @@ pub struct CsvArgs {
     /// Print the table's delimiter, header and columns (with the run column each name maps to), as JSON, and stop.
     #[arg(
         long,
-        conflicts_with_all = ["out", "stream", "map", "run_toml", "no_align", "replace", "allow_long_shift", "kind", "model",
-            "diameter_m", "alpha_deg", "beta_deg", "tare_run", "cal", "campaign"]
+        conflicts_with_all = IMPORT_OPTIONS
     )]
     pub channels_json: bool,
     /// The field delimiter: `,`, `;`, `tab`, `|` (default: detected from the first line).
@@ -249,8 +267,7 @@ pub struct TdmsArgs {
     /// Print the file's properties, groups and channels (with their values), as JSON, and stop.
     #[arg(
         long,
-        conflicts_with_all = ["out", "stream", "map", "run_toml", "no_align", "replace", "allow_long_shift", "kind", "model",
-            "diameter_m", "alpha_deg", "beta_deg", "tare_run", "cal", "campaign"]
+        conflicts_with_all = IMPORT_OPTIONS
     )]
     pub channels_json: bool,
     #[command(flatten)]

@@ -34,19 +34,28 @@ impl From<std::io::Error> for ReadError {
 }
 
 impl Cursor {
+    /// Step past a chunk or an extent whose values are all read; true if the
+    /// cursor moved (the caller looks again).
+    fn step_past_end(&mut self, e: &Extent) -> bool {
+        if self.chunk >= e.n_chunks {
+            self.ext += 1;
+            self.chunk = 0;
+            self.val = 0;
+            true
+        } else if self.val >= e.count {
+            self.chunk += 1;
+            self.val = 0;
+            true
+        } else {
+            false
+        }
+    }
+
     /// The next run of at most `max` values: (file offset of the first, count, extent).
     fn next_run<'e>(&mut self, extents: &'e [Extent], max: u64) -> Option<(u64, u64, &'e Extent)> {
         loop {
             let e = extents.get(self.ext)?;
-            if self.chunk >= e.n_chunks {
-                self.ext += 1;
-                self.chunk = 0;
-                self.val = 0;
-                continue;
-            }
-            if self.val >= e.count {
-                self.chunk += 1;
-                self.val = 0;
+            if self.step_past_end(e) {
                 continue;
             }
             let size = u64::from(e.decode.ty.size().unwrap_or(1));
@@ -103,15 +112,7 @@ impl Cursor {
                 continue;
             }
             // Strings: `count` end offsets, then the bytes.
-            if self.chunk >= e.n_chunks {
-                self.ext += 1;
-                self.chunk = 0;
-                self.val = 0;
-                continue;
-            }
-            if self.val >= e.count {
-                self.chunk += 1;
-                self.val = 0;
+            if self.step_past_end(e) {
                 continue;
             }
             let base = e.offset + self.chunk * e.chunk_bytes;
