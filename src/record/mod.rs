@@ -16,6 +16,7 @@
 mod campaign_set;
 mod discover;
 mod event;
+mod fixed;
 mod meta;
 pub(crate) mod read;
 mod run_id;

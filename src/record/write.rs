@@ -20,6 +20,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use super::fixed::push_fixed;
 use super::read::{LoadcellSample, TunnelSample};
 use super::{EVENTS_CSV, LOADCELL_CSV, RUN_TOML, RecordError, RunMeta, TUNNEL_CSV};
 use crate::units;
@@ -147,7 +148,8 @@ impl RunWriter {
     pub fn loadcell(&mut self, s: &LoadcellSample) -> Result<(), RecordError> {
         let l = &mut self.line;
         l.clear();
-        let _ = write!(l, "{:.6},{}", s.t_s, s.seq);
+        push_fixed(l, s.t_s, 6);
+        let _ = write!(l, ",{}", s.seq);
         let p = &PRECISION;
         let (fs, ts, fd, td) = match self.opts.units {
             LoadcellUnits::Si => (1.0, 1.0, p.force_n, p.torque_nm),
@@ -157,7 +159,8 @@ impl RunWriter {
         };
         for (i, v) in s.ft.iter().enumerate() {
             let (k, d) = if i < 3 { (fs, fd) } else { (ts, td) };
-            let _ = write!(l, ",{:.d$}", v * k);
+            l.push(',');
+            push_fixed(l, v * k, d);
         }
         if self.opts.status {
             let _ = write!(l, ",{}", s.status.unwrap_or(0));
@@ -183,23 +186,20 @@ impl RunWriter {
         let l = &mut self.line;
         l.clear();
         let p = &PRECISION;
-        let _ = writeln!(
-            l,
-            "{:.6},{},{:.qf$},{:.qp$},{:.tt$},{:.tt$},{:.rd$},{:.vd$}",
-            s.t_s,
-            seq,
-            units::pa_to_psf(s.q_pa),
-            s.q_pa,
-            units::degc_to_degf(t_c),
-            t_c,
-            s.rho_kgm3,
-            s.v_ms,
-            qf = p.q_pa + 3,
-            qp = p.q_pa,
-            tt = p.temp,
-            rd = p.rho_kgm3,
-            vd = p.v_ms
-        );
+        push_fixed(l, s.t_s, 6);
+        let _ = write!(l, ",{seq}");
+        for (v, d) in [
+            (units::pa_to_psf(s.q_pa), p.q_pa + 3),
+            (s.q_pa, p.q_pa),
+            (units::degc_to_degf(t_c), p.temp),
+            (t_c, p.temp),
+            (s.rho_kgm3, p.rho_kgm3),
+            (s.v_ms, p.v_ms),
+        ] {
+            l.push(',');
+            push_fixed(l, v, d);
+        }
+        l.push('\n');
         self.samples[1] += 1;
         self.tunnel.write_all(l.as_bytes()).map_err(|e| RecordError::io(self.dir.join(TUNNEL_CSV), e))
     }

@@ -193,9 +193,12 @@ impl Table {
             .delimiter(delimiter)
             .has_headers(false)
             .flexible(true)
-            .trim(csv::Trim::All)
-            // LF ends a record; a CR before it is trimmed. (With CR LF as the
-            // terminator the reader counts a record's line before its LF.)
+            // No `Trim::All`: it rebuilds every record in a new allocation.
+            // Each cell read is trimmed on its own (`number`, `timestamp`,
+            // the header names), which is the same rule.
+            // LF ends a record; the CR before it is trimmed with its cell.
+            // (With CR LF as the terminator the reader counts a record's line
+            // before its LF.)
             .terminator(csv::Terminator::Any(b'\n'))
             .buffer_capacity(1 << 20)
             .from_reader(src);
@@ -294,7 +297,7 @@ pub fn import_csv(
     let mut scratch = Vec::new();
     let mut i: u64 = 0;
     let not_number = |line: u64, k: usize, cell: &[u8]| -> ImportError {
-        let text = String::from_utf8_lossy(cell);
+        let text = String::from_utf8_lossy(cell.trim_ascii());
         let hint = if !dc && text.contains(',') { " (a decimal comma? pass --decimal-comma)" } else { "" };
         bad(path, line, format!("column {} (`{}`): expected a number, found `{text}`{hint}", k + 1, names[k]))
             .into()
@@ -310,7 +313,7 @@ pub fn import_csv(
         have = false;
         let line = rec.position().map_or(0, |p| p.line());
         if rec.len() != width {
-            if rec.len() == 1 && rec.get(0).is_some_and(|c| c.is_empty()) {
+            if rec.len() == 1 && rec.get(0).is_some_and(|c| c.trim_ascii().is_empty()) {
                 continue;
             }
             return Err(bad(

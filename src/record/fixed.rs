@@ -1,0 +1,145 @@
+//! Fixed-decimal formatting of the numbers a run's CSV holds, byte for byte
+//! what `format!("{x:.d$}")` writes, without its cost.
+//!
+//! Why: the standard library's exact mode (`{:.6}`) runs Grisu with a
+//! fallback to bignum Dragon for every value, about 100 ns each; a run writes
+//! seven or eight numbers per load-cell sample, so an import of a 500 MB
+//! table spent most of its time there. Almost every value the recorder writes
+//! is small (|x| · 10^d < 2^50) and not within an ulp of a rounding tie
+//! after scaling, so one multiplication by the exact power of ten and one
+//! rounding give the digits. What is not (ties, large magnitudes, more than
+//! nine decimals, NaN, infinities) goes to `std::fmt`, so the output is
+//! std's in every case, by construction where it matters and by the
+//! property test below for the rest.
+
+use std::fmt::Write as _;
+
+/// Exact powers of ten as f64 (every one up to 10^22 is exact).
+const POW10_F: [f64; 10] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
+const POW10_U: [u64; 10] =
+    [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000, 1_000_000_000];
+
+/// Append `x` to `out` with `d` decimals, as `write!(out, "{x:.d$}")` does
+/// (round half to even on the exact binary value; `-` on every negative
+/// value, `-0.000` included).
+#[inline]
+pub(crate) fn push_fixed(out: &mut String, x: f64, d: usize) {
+    if d < POW10_F.len() && x.is_finite() {
+        let a = x.abs();
+        // a · 10^d with one rounding: within half an ulp of the exact product.
+        let y = a * POW10_F[d];
+        if y < (1u64 << 50) as f64 {
+            let floor = y.floor();
+            // Exact: y and floor(y) share an exponent or floor(y) is 0.
+            let frac = y - floor;
+            let ulp = f64::from_bits(y.to_bits() + 1) - y;
+            // The exact product rounds like y unless y is within an ulp of a
+            // tie (…​.5): then leave it to std, which decides on exact digits.
+            if (frac - 0.5).abs() > ulp {
+                let n = floor as u64 + u64::from(frac > 0.5);
+                let p = POW10_U[d];
+                let mut ib = itoa::Buffer::new();
+                if x.is_sign_negative() {
+                    out.push('-');
+                }
+                out.push_str(ib.format(n / p));
+                if d > 0 {
+                    out.push('.');
+                    let f = ib.format(n % p);
+                    for _ in f.len()..d {
+                        out.push('0');
+                    }
+                    out.push_str(f);
+                }
+                return;
+            }
+        }
+    }
+    let _ = write!(out, "{x:.d$}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn std_fmt(x: f64, d: usize) -> String {
+        format!("{x:.d$}")
+    }
+
+    fn ours(x: f64, d: usize) -> String {
+        let mut s = String::new();
+        push_fixed(&mut s, x, d);
+        s
+    }
+
+    #[test]
+    fn edge_values_match_std() {
+        let xs = [
+            0.0,
+            -0.0,
+            1e-9,
+            -1e-9,
+            0.5,
+            1.5,
+            2.5,
+            -2.5,
+            0.0000005,
+            0.0000015,
+            0.0000025,
+            1.0000005,
+            123.4567895,
+            0.1 + 0.2,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            5e-324,
+            1e15,
+            -1e15,
+            9.007199254740993e15,
+            1e300,
+            f64::MAX,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for d in 0..12 {
+            for &x in &xs {
+                assert_eq!(ours(x, d), std_fmt(x, d), "x = {x:e}, d = {d}");
+            }
+        }
+    }
+
+    #[test]
+    fn ties_of_every_scale_match_std() {
+        // k / 2^m · 10^-d lands on or next to a rounding tie.
+        for d in 0..10 {
+            for k in 0..2000u32 {
+                let x = (f64::from(k) + 0.5) / POW10_F[d];
+                for x in [x, f64::from_bits(x.to_bits() + 1), f64::from_bits(x.to_bits() - 1), -x] {
+                    assert_eq!(ours(x, d), std_fmt(x, d), "x = {x:e}, d = {d}");
+                }
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+        #[test]
+        fn any_bits_match_std(bits in any::<u64>(), d in 0usize..11) {
+            let x = f64::from_bits(bits);
+            prop_assert_eq!(ours(x, d), std_fmt(x, d));
+        }
+
+        #[test]
+        fn instrument_sized_values_match_std(x in -5000.0f64..5000.0, d in 0usize..10) {
+            prop_assert_eq!(ours(x, d), std_fmt(x, d));
+        }
+
+        #[test]
+        fn values_on_the_written_grid_match_std(n in -10_000_000_000i64..10_000_000_000, d in 0usize..10) {
+            // What a resolution-limited instrument gives: integers of counts.
+            let x = n as f64 / POW10_F[d];
+            prop_assert_eq!(ours(x, d), std_fmt(x, d));
+        }
+    }
+}
