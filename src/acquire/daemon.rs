@@ -375,12 +375,13 @@ pub async fn acquire(
     let stats = [Arc::new(StreamStats::default()), Arc::new(StreamStats::default())];
     let (tx, rx) = mpsc::channel::<Msg>(cfg.queue.max(4));
     let console = cfg.console.clone().map(|mut c| {
-        // The console shows the NI DAQ devices, if any (the keys describe_streams wrote).
-        for k in ["loadcell_daqmx", "tunnel_daqmx"] {
+        // The console shows the instruments, their rates and NI DAQ devices (what describe_streams wrote).
+        for k in ["loadcell_uri", "tunnel_uri", "loadcell_daqmx", "tunnel_daqmx"] {
             if let Some(v) = meta.extra.get(k) {
                 c.meta.extra.insert(k.into(), v.clone());
             }
         }
+        (c.meta.loadcell_rate_hz, c.meta.tunnel_rate_hz) = (meta.loadcell_rate_hz, meta.tunnel_rate_hz);
         Console::new(c, run.clone(), stats.clone())
     });
     let server = start_server(console.as_ref(), cfg.live.as_ref()).await?;

@@ -27,6 +27,7 @@
 //! `POST /api/mark`. A mark is queued here and written by the recorder as a
 //! `mark` event, the same as any other event, so the reduction honours it.
 
+mod operator;
 mod schedule;
 mod server;
 
@@ -196,6 +197,8 @@ struct Inner {
     tracked: usize,
     pending: Vec<(f64, EventKind, String)>,
     mark_open: bool,
+    /// The wind-off windows, moved on by the tunnel bins.
+    wind: operator::WindTrack,
 }
 
 /// The console's state: fed by the recorder, read by the HTTP side.
@@ -338,6 +341,7 @@ impl Console {
                 tracked: 0,
                 pending: Vec::new(),
                 mark_open: false,
+                wind: operator::WindTrack::default(),
             }),
             frames,
         })
@@ -398,6 +402,8 @@ impl Console {
         if !batch.is_empty() {
             g.views[1].last_wall = Some(Instant::now());
         }
+        let Inner { wind, tn, .. } = &mut *g;
+        wind.advance(&tn.bins, tn.bin_s, self.setup.tunnel.wind_off_q_pa);
         self.track_schedule(&mut g);
     }
 
@@ -508,11 +514,17 @@ impl Console {
     /// The status object of docs/contracts.md §7. Reads only: the schedule
     /// tracker moves with the samples recorded, never with a read.
     pub(crate) fn status(&self) -> Value {
-        let now = Instant::now();
+        self.status_at(Instant::now())
+    }
+
+    /// The status as it stands at the host time `now` (which decides whether
+    /// a stream is connected or stalled).
+    fn status_at(&self, now: Instant) -> Value {
         let g = self.lock();
         let bin_s = g.tn.bin_s;
-        let connected: [bool; 2] =
-            std::array::from_fn(|i| g.views[i].last_wall.is_some_and(|t| (now - t).as_secs_f64() < STALE_S));
+        let silent_s: [Option<f64>; 2] =
+            std::array::from_fn(|i| g.views[i].last_wall.map(|t| now.saturating_duration_since(t).as_secs_f64()));
+        let connected: [bool; 2] = std::array::from_fn(|i| silent_s[i].is_some_and(|s| s < STALE_S));
         let stats = [self.stats[0].snapshot(), self.stats[1].snapshot()];
         // The last complete bin is the one before the last (still filling).
         let last_tn = g.tn.bins.len().checked_sub(2).map(|k| g.tn.bins[k]).filter(|b| b.n > 0);
@@ -523,8 +535,15 @@ impl Console {
         let tn_rate = rate(&g.tn.bins[recent(g.tn.bins.len())].iter().map(|b| b.n).collect::<Vec<_>>());
         let stream = |i: usize, rate_hz: f64| {
             let s = &stats[i];
+            let (source, source_kind) = operator::source_of(&self.setup.meta, i);
+            let (state, silent) = operator::stream_state(silent_s[i], STALE_S);
             json!({
                 "connected": connected[i],
+                "state": state,
+                "silent_s": silent,
+                "source": source,
+                "source_kind": source_kind,
+                "device_rate_hz": operator::device_rate_hz(&self.setup.meta, i),
                 "rate_hz": if connected[i] { num(rate_hz) } else { json!(0.0) },
                 "samples": s.samples,
                 "lost": s.lost,
@@ -544,19 +563,23 @@ impl Console {
             let m = b.mean();
             std::array::from_fn::<f64, 6, _>(|i| m[i] - zero[i])
         });
-        let load_pct: Vec<Value> = (0..6)
-            .map(|i| match lcb {
-                Some(b) if self.range[i] > 0.0 => {
-                    num(100.0 * b.max[i].abs().max(b.min[i].abs()) / self.range[i])
-                }
-                _ => Value::Null,
-            })
-            .collect();
+        let pct: [Option<f64>; 6] = std::array::from_fn(|i| match lcb {
+            Some(b) if self.range[i] > 0.0 => Some(100.0 * b.max[i].abs().max(b.min[i].abs()) / self.range[i]),
+            _ => None,
+        });
+        let load_pct: Vec<Value> = pct.iter().map(|p| p.map_or(Value::Null, num)).collect();
         // Steadiness: how long the 0.1 s means of q have stayed within the
         // tunnel's tolerance of the mean of the last second.
         let (steady, steady_s) =
             if connected[1] { steady_of(&g.tn.bins, bin_s, &self.setup.tunnel) } else { (false, 0.0) };
         let setpoint = self.schedule_view(&g, steady, steady_s, q_pa);
+        // The wind-off windows and the one instruction to follow now.
+        let wind_off = g.wind.is_off().filter(|_| connected[1]);
+        let step = operator::Step::of(&setpoint);
+        let sched_done = matches!(step, operator::Step::None | operator::Step::Done);
+        let wind_s = self.setup.schedule.as_ref().map(|s| s.wind_off_s);
+        let window = operator::WindOffWindow::of(&g.wind, wind_s, sched_done);
+        let instruction = operator::instruction(connected[1], window, wind_off == Some(true), step);
         let points: Vec<Value> = g
             .points
             .iter()
@@ -588,8 +611,14 @@ impl Console {
             "zero_known": g.zero.is_some(),
             "load_pct": load_pct,
             "load_warn_pct": WARN_PCT,
+            "load_range": self.range.iter().map(|&r| num(r)).collect::<Vec<_>>(),
+            "load_max": operator::load_max(&pct, &self.range),
             "steady": steady,
             "steady_s": num(steady_s),
+            "wind_off": wind_off,
+            "wind_off_q_pa": num(self.setup.tunnel.wind_off_q_pa),
+            "wind_off_window": window.map_or(Value::Null, |w| w.to_json(&g.wind)),
+            "instruction": instruction,
             "setpoint": setpoint,
             "points": points,
             "tare": g.tare_flag,
