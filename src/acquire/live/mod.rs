@@ -522,8 +522,9 @@ impl Console {
     fn status_at(&self, now: Instant) -> Value {
         let g = self.lock();
         let bin_s = g.tn.bin_s;
-        let silent_s: [Option<f64>; 2] =
-            std::array::from_fn(|i| g.views[i].last_wall.map(|t| now.saturating_duration_since(t).as_secs_f64()));
+        let silent_s: [Option<f64>; 2] = std::array::from_fn(|i| {
+            g.views[i].last_wall.map(|t| now.saturating_duration_since(t).as_secs_f64())
+        });
         let connected: [bool; 2] = std::array::from_fn(|i| silent_s[i].is_some_and(|s| s < STALE_S));
         let stats = [self.stats[0].snapshot(), self.stats[1].snapshot()];
         // The last complete bin is the one before the last (still filling).
@@ -564,7 +565,9 @@ impl Console {
             std::array::from_fn::<f64, 6, _>(|i| m[i] - zero[i])
         });
         let pct: [Option<f64>; 6] = std::array::from_fn(|i| match lcb {
-            Some(b) if self.range[i] > 0.0 => Some(100.0 * b.max[i].abs().max(b.min[i].abs()) / self.range[i]),
+            Some(b) if self.range[i] > 0.0 => {
+                Some(100.0 * b.max[i].abs().max(b.min[i].abs()) / self.range[i])
+            }
             _ => None,
         });
         let load_pct: Vec<Value> = pct.iter().map(|p| p.map_or(Value::Null, num)).collect();
@@ -579,7 +582,8 @@ impl Console {
         let sched_done = matches!(step, operator::Step::None | operator::Step::Done);
         let wind_s = self.setup.schedule.as_ref().map(|s| s.wind_off_s);
         let window = operator::WindOffWindow::of(&g.wind, wind_s, sched_done);
-        let instruction = operator::instruction(connected[1], window, wind_off == Some(true), step);
+        let tunnel_state = operator::stream_state(silent_s[1], STALE_S).0;
+        let instruction = operator::instruction(tunnel_state, window, wind_off == Some(true), step);
         let points: Vec<Value> = g
             .points
             .iter()

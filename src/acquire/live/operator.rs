@@ -111,7 +111,11 @@ pub(super) struct WindOffWindow {
 impl WindOffWindow {
     /// The window `wind` is in: opening before the wind has been on, closing
     /// once it has and `schedule_done` (true for a run without a schedule).
-    pub(super) fn of(wind: &WindTrack, wind_off_s: Option<f64>, schedule_done: bool) -> Option<WindOffWindow> {
+    pub(super) fn of(
+        wind: &WindTrack,
+        wind_off_s: Option<f64>,
+        schedule_done: bool,
+    ) -> Option<WindOffWindow> {
         let phase = if !wind.was_on {
             Phase::Opening
         } else if schedule_done {
@@ -170,9 +174,17 @@ fn secs(x: f64) -> f64 {
 }
 
 /// The one thing to do now, as the console shows it in its largest text.
-pub(super) fn instruction(tunnel_connected: bool, window: Option<WindOffWindow>, off: bool, step: Step) -> String {
-    if !tunnel_connected {
-        return "no tunnel data: check the tunnel's connection".into();
+/// `tunnel_state` is the tunnel stream's state (`stream_state`).
+pub(super) fn instruction(
+    tunnel_state: &str,
+    window: Option<WindOffWindow>,
+    off: bool,
+    step: Step,
+) -> String {
+    match tunnel_state {
+        "connected" => {}
+        "waiting" => return "waiting for the tunnel's first sample".into(),
+        _ => return "no tunnel data: check the tunnel's connection".into(),
     }
     if let Some(w) = window {
         let left = secs(w.remaining_s);
@@ -192,7 +204,10 @@ pub(super) fn instruction(tunnel_connected: bool, window: Option<WindOffWindow>,
             }
             Phase::Closing if off => return "closing zero taken: stop the run".into(),
             Phase::Closing if step == Step::Done => {
-                return format!("schedule done: wind off for {:.0} s (the closing zero), then stop", w.need_s);
+                return format!(
+                    "schedule done: wind off for {:.0} s (the closing zero), then stop",
+                    w.need_s
+                );
             }
             Phase::Closing => {
                 return format!("run the tunnel; end with the wind off {:.0} s (the closing zero)", w.need_s);
@@ -209,7 +224,8 @@ pub(super) fn instruction(tunnel_connected: bool, window: Option<WindOffWindow>,
 }
 
 /// Channel names and units, in the order of `load_pct`.
-const CHANNELS: [(&str, &str); 6] = [("Fx", "N"), ("Fy", "N"), ("Fz", "N"), ("Tx", "N·m"), ("Ty", "N·m"), ("Tz", "N·m")];
+const CHANNELS: [(&str, &str); 6] =
+    [("Fx", "N"), ("Fy", "N"), ("Fz", "N"), ("Tx", "N·m"), ("Ty", "N·m"), ("Tz", "N·m")];
 
 /// The channel nearest its rated load: its name, % of rated, the headroom
 /// left in % and in its unit. `null` when no channel's share is known.
@@ -329,27 +345,34 @@ mod tests {
         };
         let at = Step::At { q_psf: 5.508, holding: false, remaining_s: 20.0 };
         assert_eq!(
-            instruction(true, w(Phase::Opening, 4.2), true, at),
+            instruction("connected", w(Phase::Opening, 4.2), true, at),
             "keep the wind off 11 s more, then set q to 5.51 psf"
         );
         assert_eq!(
-            instruction(true, w(Phase::Opening, 4.2), true, Step::None),
+            instruction("connected", w(Phase::Opening, 4.2), true, Step::None),
             "keep the wind off 11 s more, then start the wind"
         );
-        assert_eq!(instruction(true, w(Phase::Opening, 15.0), true, at), "set q to 5.51 psf");
-        assert_eq!(instruction(true, None, false, at), "set q to 5.51 psf");
+        assert_eq!(instruction("connected", w(Phase::Opening, 15.0), true, at), "set q to 5.51 psf");
+        assert_eq!(instruction("connected", None, false, at), "set q to 5.51 psf");
         let holding = Step::At { q_psf: 5.508, holding: true, remaining_s: 11.3 };
-        assert_eq!(instruction(true, None, false, holding), "hold q at 5.51 psf: 12 s to go");
+        assert_eq!(instruction("connected", None, false, holding), "hold q at 5.51 psf: 12 s to go");
         assert_eq!(
-            instruction(true, w(Phase::Closing, 0.0), false, Step::Done),
+            instruction("connected", w(Phase::Closing, 0.0), false, Step::Done),
             "schedule done: wind off for 15 s (the closing zero), then stop"
         );
         assert_eq!(
-            instruction(true, w(Phase::Closing, 5.0), true, Step::Done),
+            instruction("connected", w(Phase::Closing, 5.0), true, Step::Done),
             "keep the wind off 10 s more, then stop"
         );
-        assert_eq!(instruction(true, w(Phase::Closing, 15.0), true, Step::None), "closing zero taken: stop the run");
-        assert_eq!(instruction(false, w(Phase::Opening, 1.0), true, at), "no tunnel data: check the tunnel's connection");
+        assert_eq!(
+            instruction("connected", w(Phase::Closing, 15.0), true, Step::None),
+            "closing zero taken: stop the run"
+        );
+        assert_eq!(instruction("waiting", None, false, at), "waiting for the tunnel's first sample");
+        assert_eq!(
+            instruction("stalled", w(Phase::Opening, 1.0), true, at),
+            "no tunnel data: check the tunnel's connection"
+        );
     }
 
     #[test]
@@ -369,7 +392,10 @@ mod tests {
     }
 
     /// A console for a tare run with this schedule (`None`: none) and meta keys.
-    fn console(schedule: Option<&str>, meta_of: impl FnOnce(&mut RunMeta)) -> std::sync::Arc<super::super::Console> {
+    fn console(
+        schedule: Option<&str>,
+        meta_of: impl FnOnce(&mut RunMeta),
+    ) -> std::sync::Arc<super::super::Console> {
         let mut meta = RunMeta::new("r1".parse().unwrap(), crate::record::RunKind::Tare, "sting");
         meta_of(&mut meta);
         let setup = super::super::ConsoleSetup {
@@ -377,7 +403,8 @@ mod tests {
             tunnel: crate::config::TunnelConfig::ncsu(),
             models: crate::config::ModelCatalogue::builtin(),
             tare: None,
-            schedule: schedule.map(|s| crate::plan::Schedule::parse(s, std::path::Path::new("s.toml")).unwrap()),
+            schedule: schedule
+                .map(|s| crate::plan::Schedule::parse(s, std::path::Path::new("s.toml")).unwrap()),
         };
         let stats = [std::sync::Arc::default(), std::sync::Arc::default()];
         super::super::Console::new(setup, crate::acquire::clock::RunClock::new(), stats)
@@ -388,7 +415,14 @@ mod tests {
         let n = (dur_s * 100.0).round() as usize;
         let k0 = (t0_s * 100.0).round() as usize;
         let tn: Vec<TunnelSample> = (k0..k0 + n)
-            .map(|k| TunnelSample { t_s: k as f64 * 0.01, seq: None, q_pa, t_k: 293.0, rho_kgm3: 1.2, v_ms: 1.0 })
+            .map(|k| TunnelSample {
+                t_s: k as f64 * 0.01,
+                seq: None,
+                q_pa,
+                t_k: 293.0,
+                rho_kgm3: 1.2,
+                v_ms: 1.0,
+            })
             .collect();
         let lc: Vec<crate::record::LoadcellSample> = (k0..k0 + n)
             .map(|k| crate::record::LoadcellSample {
@@ -424,10 +458,17 @@ mod tests {
         assert_eq!(lc["source"], "daqmx:Dev1/ai0:5", "{st}");
         assert_eq!(lc["source_kind"], "daqmx");
         assert_eq!(lc["device_rate_hz"], 1001.5, "the coerced clock, not the 1000 Hz asked for");
-        assert_eq!((tn["source"].as_str(), tn["source_kind"].as_str()), (Some("tcp://10.0.0.5:4001"), Some("tcp")));
+        assert_eq!(
+            (tn["source"].as_str(), tn["source_kind"].as_str()),
+            (Some("tcp://10.0.0.5:4001"), Some("tcp"))
+        );
         assert_eq!(tn["device_rate_hz"], 100.0);
         for s in [lc, tn] {
-            assert_eq!((s["state"].as_str(), s["connected"].as_bool()), (Some("waiting"), Some(false)), "{st}");
+            assert_eq!(
+                (s["state"].as_str(), s["connected"].as_bool()),
+                (Some("waiting"), Some(false)),
+                "{st}"
+            );
             assert!(s["silent_s"].is_null());
         }
         assert!(st["load_max"].is_null() && st["wind_off"].is_null(), "nothing known yet: {st}");
