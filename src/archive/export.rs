@@ -10,7 +10,7 @@
 //! renamed to it at the end, so a failed export leaves nothing under `--out`
 //! and a retry is not refused. An existing archive is never overwritten.
 //! Besides the streams, the archive carries the files `run.toml` names
-//! (`calibration`, `schedule`) and `campaign.toml` with the files it names.
+//! (`calibration`, `schedule`, the TDMS properties of an import) and `campaign.toml` with the files it names.
 
 use std::fs::File;
 use std::io::Read;
@@ -616,7 +616,7 @@ fn staged(
 }
 
 /// Copy the files each run's `run.toml` names (`calibration`, `schedule`,
-/// and the `schedule.toml` the recorder keeps beside it), so the archive's
+/// `tdms_loadcell_properties`, `tdms_tunnel_properties`, and the `schedule.toml` the recorder keeps beside it), so the archive's
 /// runs find them as the run folders' did: a file of the run folder goes to
 /// `<archive>/<run_id>/`, a file of the campaign folder to `<archive>/`.
 /// Absolute paths resolve the same from the archive and are left as they are.
@@ -637,6 +637,11 @@ fn copy_named_files(
                 named.push(("schedule", record::SCHEDULE_COPY.to_owned()))
             }
             None => {}
+        }
+        for (key, _) in record::TDMS_PROPERTIES {
+            if let Some(f) = m.extra.get(key).and_then(|v| v.as_str()) {
+                named.push((key, f.to_owned()));
+            }
         }
         for (key, rel) in named {
             let rel = Path::new(&rel);

@@ -114,8 +114,12 @@ timestamps as RFC 3339 strings, non-finite numbers as null) so any tool can chec
 With --out, write one stream of a wtdaq-run/1 run folder: --map names each run column's
 channel as GROUP/CHANNEL (fx_n=Load cell/Fx, q_pa=Tunnel/q, g0_v=Dev1/ai0, …); without --map,
 channel names that carry their unit map themselves. t_s is the first mapped channel's waveform
-timing: wf_start_offset + i·wf_increment; started_at is its wf_start_time. The mapped channels
-must share one rate. Gauge volts (g0_v … g5_v) take --cal FILE.cal [--bias start|V,…]; the
+timing: wf_start_offset + i·wf_increment; started_at is its wf_start_time. Or a time channel,
+t_s=GROUP/CHANNEL: float seconds (unit_string s or ms), or TDMS timestamps counted from the
+first (which is then started_at); one going backwards or not finite is refused, naming the
+sample. The mapped channels must share one rate; of unequal lengths, the samples they all have
+are imported, with a warning naming each channel's length. Every file, group and channel
+property (with its TDMS type) is kept in the run as tdms_<stream>_properties.json. Gauge volts (g0_v … g5_v) take --cal FILE.cal [--bias start|V,…]; the
 run.toml options, --run-toml, --force and the alignment onto an existing run's clock are as
 for lvm. A whole campaign: --campaign DIR --runs runs.csv (format tdms; see docs/import.md).";
 

@@ -157,6 +157,8 @@ pub struct RunImport {
     marks: usize,
     bias_note: Option<String>,
     bias_meta: Vec<(String, toml::Value)>,
+    /// Files the adapter keeps beside the stream: (run.toml key, file name, bytes).
+    kept: Vec<(String, String, Vec<u8>)>,
     warnings: Vec<ImportWarning>,
 }
 
@@ -255,6 +257,7 @@ impl RunImport {
             marks: 0,
             bias_note: None,
             bias_meta: Vec::new(),
+            kept: Vec::new(),
             warnings: Vec::new(),
         })
     }
@@ -415,6 +418,15 @@ impl RunImport {
     /// Note a warning of the reader's.
     pub fn warn(&mut self, w: ImportWarning) {
         self.warnings.push(w);
+    }
+
+    /// Keep `bytes` in the run as the file `name` (a plain file name), named in
+    /// `run.toml` by `key` (`key = "name"`), written with the stream and
+    /// renamed into place with it (so a failed import leaves no such file).
+    /// An existing file of that name is replaced: it belongs to the stream.
+    pub fn keep_file(&mut self, key: &str, name: &str, bytes: Vec<u8>) {
+        self.kept.retain(|(k, _, _)| k != key);
+        self.kept.push((key.to_owned(), name.to_owned(), bytes));
     }
 
     /// A `mark` event at `t_s` (a comment the file carries).
@@ -681,6 +693,12 @@ impl RunImport {
         }
         .meta()?;
         let kept_cal = self.keep_calibration(&mut meta)?;
+        let kept = std::mem::take(&mut self.kept);
+        for (key, name, bytes) in &kept {
+            let path = self.scratch.join(name);
+            std::fs::write(&path, bytes).map_err(io(&path))?;
+            meta.extra.insert(key.clone(), name.clone().into());
+        }
         let origin = format!("{} {source}", self.src.format.described());
         let events =
             meta::events(&self.run_dir, &origin, (t_first, t_last), std::mem::take(&mut self.events))?;
@@ -696,6 +714,7 @@ impl RunImport {
         if kept_cal {
             names.push(CALIBRATION_CAL);
         }
+        names.extend(kept.iter().map(|(_, name, _)| name.as_str()));
         for name in names {
             let (from, to) = (self.scratch.join(name), self.run_dir.join(name));
             std::fs::rename(&from, &to).map_err(io(&to))?;

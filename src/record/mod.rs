@@ -52,6 +52,13 @@ pub const CALIBRATION_CAL: &str = "calibration.cal";
 pub const CAMPAIGN_TOML: &str = "campaign.toml";
 /// The run's own copy of its schedule (docs/contracts.md §8).
 pub(crate) const SCHEDULE_COPY: &str = "schedule.toml";
+/// The sidecars an import from TDMS keeps in a run: every property of the
+/// source file (file, groups, channels, with their TDMS types), one per
+/// stream, as (`run.toml` key, file name); `run.toml` names each by its key.
+pub const TDMS_PROPERTIES: [(&str, &str); 2] = [
+    ("tdms_loadcell_properties", "tdms_loadcell_properties.json"),
+    ("tdms_tunnel_properties", "tdms_tunnel_properties.json"),
+];
 
 /// An error reading or writing a run. Every variant names the file.
 #[derive(Debug, thiserror::Error)]

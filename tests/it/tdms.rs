@@ -307,7 +307,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
     #[test]
-    fn mutated_fixtures_never_panic(pick in 0usize..6, edits in prop::collection::vec((any::<usize>(), any::<u8>()), 1..8)) {
+    fn mutated_fixtures_never_panic(pick in 0usize..64, edits in prop::collection::vec((any::<usize>(), any::<u8>()), 1..8)) {
         let all = fixtures();
         let (name, mut bytes) = all[pick % all.len()].clone();
         for (at, v) in edits {
@@ -548,4 +548,353 @@ fn a_crash_cut_file_imports_what_is_whole_with_a_warning() {
         i += 1;
     }
     assert_eq!(i, 12);
+}
+
+// ---- what an import from TDMS keeps, and where its time comes from ----
+
+use crate::support::tdms::{Chan, Data, P, Tdms, stamp, waveform};
+
+const GAUGE_MAP: &str =
+    "g0_v=Gauges/SG0,g1_v=Gauges/SG1,g2_v=Gauges/SG2,g3_v=Gauges/SG3,g4_v=Gauges/SG4,g5_v=Gauges/SG5";
+
+fn repo(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+fn loadcell_of(run: &Path) -> Vec<wtdaq::record::LoadcellSample> {
+    let mut r = wtdaq::record::LoadcellReader::open(&run.join("loadcell.csv")).unwrap();
+    let mut out = Vec::new();
+    while let Some(s) = r.next_sample().unwrap() {
+        out.push(s);
+    }
+    out
+}
+
+/// The calibration matrix of a `.cal`, read here from its XML (rows over their
+/// scales; the file has no tool transform and GainMultiplier 1), not by wtdaq.
+fn cal_matrix(cal: &Path) -> [[f64; 6]; 6] {
+    let xml = std::fs::read_to_string(cal).unwrap();
+    assert!(xml.contains("GainMultiplier=\"1\"") && xml.contains("Dx=\"0\" Dy=\"0\" Dz=\"0\""), "{xml}");
+    let mut m = [[0.0; 6]; 6];
+    for (i, axis) in ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"].iter().enumerate() {
+        let at = xml.find(&format!("<Axis Name=\"{axis}\"")).unwrap();
+        let el = &xml[at..at + xml[at..].find("/>").unwrap()];
+        let attr = |k: &str| {
+            let s = &el[el.find(&format!("{k}=\"")).unwrap() + k.len() + 2..];
+            s[..s.find('"').unwrap()].to_owned()
+        };
+        let scale: f64 = attr("scale").parse().unwrap();
+        for (j, v) in attr("values").split_whitespace().enumerate() {
+            m[i][j] = v.parse::<f64>().unwrap() / scale;
+        }
+    }
+    m
+}
+
+#[test]
+fn gauge_volts_from_tdms_through_a_cal_give_the_matrix_times_the_unbiased_volts() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("volts-a0");
+    let cal = repo("calibration/sim-gamma-si-130-10.cal");
+    let (ok, out, err) = tdms_cli(&[
+        fixture("gauges.tdms").to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--stream",
+        "loadcell",
+        "--map",
+        GAUGE_MAP,
+        "--cal",
+        cal.to_str().unwrap(),
+        "--bias",
+        "start",
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("240 samples") && out.contains("mean of the 100 samples"), "{out}");
+    // The volts as npTDMS read them (not through wtdaq's reader).
+    let want: J =
+        serde_json::from_str(&std::fs::read_to_string(fixture("gauges.expected.json")).unwrap()).unwrap();
+    let volts: Vec<Vec<f64>> = (0..6)
+        .map(|k| {
+            let c =
+                want["channels"].as_array().unwrap().iter().find(|c| c["name"] == format!("SG{k}")).unwrap();
+            c["values"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+        })
+        .collect();
+    // 200 Hz: the bias is the mean of the first round(0.5 × 200) = 100 samples.
+    let bias: Vec<f64> = volts.iter().map(|v| v[..100].iter().sum::<f64>() / 100.0).collect();
+    let m = cal_matrix(&cal);
+    let got = loadcell_of(&run);
+    assert_eq!(got.len(), 240);
+    for (i, s) in got.iter().enumerate() {
+        assert!((s.t_s - i as f64 * 0.005).abs() < 1e-9, "{i}: t_s {}", s.t_s);
+        for a in 0..6 {
+            let f: f64 = (0..6).map(|j| m[a][j] * (volts[j][i] - bias[j])).sum();
+            assert!((s.ft[a] - f).abs() < 2e-6, "sample {i} axis {a}: {} vs {f}", s.ft[a]);
+            assert!((s.gauges_v.unwrap()[a] - volts[a][i]).abs() < 1e-6, "the volts are kept");
+        }
+    }
+    // The generator's load (12, −1.5, 30 N; 0.4, −0.8, 0.1 N·m) on the hold, within its 20 µV noise.
+    let truth = [12.0, -1.5, 30.0, 0.4, -0.8, 0.1];
+    for s in &got[150..] {
+        for a in 0..6 {
+            assert!((s.ft[a] - truth[a]).abs() < if a < 3 { 0.01 } else { 1e-3 }, "{a}: {:?}", s.ft);
+        }
+    }
+    let meta = wtdaq::record::RunMeta::load(&run).unwrap();
+    assert_eq!(meta.calibration.as_deref(), Some("calibration.cal"));
+    assert_eq!(std::fs::read(run.join("calibration.cal")).unwrap(), std::fs::read(&cal).unwrap());
+    assert_eq!(meta.extra.get("bias_samples").and_then(|v| v.as_integer()), Some(100));
+    assert_eq!(meta.loadcell_rate_hz, 200.0);
+    // wf_start_time 1765000000.25 s after 1970.
+    assert!(meta.started_at.starts_with("2025-12-06T05:46:40.25"), "{}", meta.started_at);
+}
+
+/// The sidecar's property list as (name → (type, value)).
+fn sidecar_props(list: &J) -> std::collections::BTreeMap<String, (String, J)> {
+    list.as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["name"].as_str().unwrap().to_owned(),
+                (p["type"].as_str().unwrap().to_owned(), p["value"].clone()),
+            )
+        })
+        .collect()
+}
+
+/// A sidecar value against npTDMS's JSON of it.
+fn same_prop(got: &J, want: &J) -> bool {
+    match (got, want) {
+        (J::String(s), J::Null) => s == "NaN",
+        _ => same_json(got, want),
+    }
+}
+
+#[test]
+fn every_property_of_the_file_is_kept_with_its_type_in_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("props-a0");
+    let mut o = wtdaq::import::ImportOptions::new(
+        wtdaq::import::Stream::Loadcell,
+        wtdaq::import::parse_map(GAUGE_MAP).unwrap(),
+    );
+    o.gauge = Some(wtdaq::import::GaugeOptions {
+        cal: repo("calibration/sim-gamma-si-130-10.cal"),
+        bias: wtdaq::import::BiasChoice::Start,
+    });
+    wtdaq::import::tdms::import_tdms(&fixture("gauges.tdms"), &run, &o).unwrap();
+    let meta = wtdaq::record::RunMeta::load(&run).unwrap();
+    let named = meta.extra.get("tdms_loadcell_properties").and_then(|v| v.as_str());
+    assert_eq!(named, Some("tdms_loadcell_properties.json"));
+    let got: J = serde_json::from_str(&std::fs::read_to_string(run.join(named.unwrap())).unwrap()).unwrap();
+    assert_eq!(got["format"], "wtdaq-tdms-properties/1");
+    assert_eq!(got["source"], "gauges.tdms");
+    assert_eq!(got["imported"]["samples"], 240);
+    // Every property npTDMS reads, with the same value …
+    let want: J =
+        serde_json::from_str(&std::fs::read_to_string(fixture("gauges.expected.json")).unwrap()).unwrap();
+    let check = |what: &str, got: &J, want: &J| {
+        let g = sidecar_props(got);
+        let w = want.as_object().unwrap();
+        assert_eq!(g.len(), w.len(), "{what}: {g:?}");
+        for (k, wv) in w {
+            let (_, gv) = g.get(k).unwrap_or_else(|| panic!("{what}: {k} missing"));
+            assert!(same_prop(gv, wv), "{what}: {k}: {gv} vs npTDMS {wv}");
+        }
+        g
+    };
+    let file = check("file", &got["file"], &want["properties"]);
+    let group = check("group", &got["groups"][0]["properties"], &want["groups"][0]["properties"]);
+    assert_eq!(got["channels"].as_array().unwrap().len(), 6);
+    let mut chans = Vec::new();
+    for (g, w) in got["channels"].as_array().unwrap().iter().zip(want["channels"].as_array().unwrap()) {
+        assert_eq!(g["name"], w["name"]);
+        assert_eq!(g["len"], w["len"]);
+        assert_eq!(g["type"], "f64");
+        chans.push(check(g["name"].as_str().unwrap(), &g["properties"], &w["properties"]));
+    }
+    // … and the type the file stores it as (make_fixtures.py's `gauges()`).
+    let ty = |m: &std::collections::BTreeMap<String, (String, J)>, k: &str| m[k].0.clone();
+    for (k, t) in [
+        ("name", "string"),
+        ("datetime", "timestamp"),
+        ("fixture_version", "i32"),
+        ("sample_count", "u64"),
+        ("air_temperature_c", "f64"),
+        ("wind_on", "bool"),
+    ] {
+        assert_eq!(ty(&file, k), t, "file property {k}");
+    }
+    for (k, t) in [("excitation_v", "f64"), ("gauges", "u8"), ("lowpass_hz", "f32")] {
+        assert_eq!(ty(&group, k), t, "group property {k}");
+    }
+    for (k, t) in
+        [("wf_start_time", "timestamp"), ("wf_samples", "i32"), ("gauge", "i8"), ("zero_offset_v", "f64")]
+    {
+        assert_eq!(ty(&chans[3], k), t, "channel property {k}");
+    }
+    assert_eq!(chans[3]["gauge"].1, 3);
+    // Reading and reducing the run ignore the sidecar.
+    assert_eq!(loadcell_of(&run).len(), 240);
+}
+
+/// A load-cell log of `n` samples: fx … tz in N and N·m, linear in i, in group `Log`.
+fn force_channels(n: usize, props: Vec<(String, P)>) -> Vec<Chan> {
+    ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"]
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            Chan::f64("Log", name, props.clone(), (0..n).map(|i| (i * (k + 1)) as f64 * 0.01).collect())
+        })
+        .collect()
+}
+
+const LOG_MAP: &str = "fx_n=Log/Fx,fy_n=Log/Fy,fz_n=Log/Fz,tx_nm=Log/Tx,ty_nm=Log/Ty,tz_nm=Log/Tz";
+
+fn import_log(file: &Tdms, dir: &Path, run: &str, extra_map: &str) -> (bool, String, String, PathBuf) {
+    let path = dir.join(format!("{run}.tdms"));
+    file.write(&path);
+    let out = dir.join(run);
+    let map = format!("{LOG_MAP}{extra_map}");
+    let (ok, o, e) = tdms_cli(&[
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--stream",
+        "loadcell",
+        "--map",
+        &map,
+    ]);
+    (ok, o, e, out)
+}
+
+#[test]
+fn a_time_channel_of_seconds_or_timestamps_gives_t_s() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 300;
+    // Seconds, irregular (a software-timed loop), starting at 5 s, after wf_start_time.
+    let secs: Vec<f64> =
+        (0..n).map(|i| 5.0 + i as f64 * 0.01 + 0.003 * ((i as f64) * 0.7).sin().abs()).collect();
+    let mut channels = force_channels(n, vec![("unit_string".into(), P::Str("N".into()))]);
+    let mut tprops = waveform(0.01, 1_700_000_000, "s");
+    tprops.retain(|(k, _)| k != "wf_increment");
+    channels.push(Chan::f64("Log", "Time", tprops, secs.clone()));
+    let f = Tdms { channels, segment_len: 128, ..Tdms::default() };
+    let (ok, _, err, run) = import_log(&f, dir.path(), "secs", ",t_s=Log/Time");
+    assert!(ok, "{err}");
+    let got = loadcell_of(&run);
+    assert_eq!(got.len(), n);
+    for (i, s) in got.iter().enumerate() {
+        // loadcell.csv keeps t_s to 6 decimals.
+        assert!((s.t_s - (secs[i] - secs[0])).abs() < 1e-6, "{i}: {} vs {}", s.t_s, secs[i] - secs[0]);
+        assert!((s.ft[1] - i as f64 * 0.02).abs() < 1e-9);
+    }
+    let meta = wtdaq::record::RunMeta::load(&run).unwrap();
+    // wf_start_time (2023-11-14T22:13:20Z) plus the channel's first value, 5 s.
+    assert!(meta.started_at.starts_with("2023-11-14T22:13:25"), "{}", meta.started_at);
+
+    // Timestamps: 2 kHz from 2023-11-14T22:13:20.5Z, counted from the first one exactly.
+    let stamps: Vec<(i64, u64)> = (0..n)
+        .map(|i| {
+            let (s, f) = stamp(1_700_000_000 + (i / 1000) as i64, 0.5);
+            (s, f + ((i % 1000) as u64) * (u64::MAX / 2000))
+        })
+        .collect();
+    let mut channels = force_channels(n, Vec::new());
+    channels.push(Chan {
+        group: "Log".into(),
+        name: "When".into(),
+        props: Vec::new(),
+        data: Data::Time(stamps),
+    });
+    let f = Tdms { channels, segment_len: 100, ..Tdms::default() };
+    let (ok, _, err, run) = import_log(&f, dir.path(), "stamps", ",t_s=Log/When");
+    assert!(ok, "{err}");
+    let got = loadcell_of(&run);
+    assert_eq!(got.len(), n);
+    for (i, s) in got.iter().enumerate() {
+        assert!((s.t_s - i as f64 * 0.0005).abs() < 1e-9, "{i}: {}", s.t_s);
+    }
+    let meta = wtdaq::record::RunMeta::load(&run).unwrap();
+    assert!(meta.started_at.starts_with("2023-11-14T22:13:20.5"), "{}", meta.started_at);
+    let side: J =
+        serde_json::from_str(&std::fs::read_to_string(run.join("tdms_loadcell_properties.json")).unwrap())
+            .unwrap();
+    let cols = side["imported"]["columns"].as_array().unwrap();
+    assert!(cols.iter().any(|c| c["column"] == "t_s" && c["channel"] == "Log/When"), "{cols:?}");
+}
+
+#[test]
+fn a_time_channel_that_goes_backwards_or_is_not_finite_is_refused_naming_channel_and_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    for (run, bad_at, bad, what) in [
+        ("back", 137usize, 0.5, "goes backwards"),
+        ("nan", 42, f64::NAN, "NaN"),
+        ("inf", 250, f64::INFINITY, "inf"),
+    ] {
+        let mut secs: Vec<f64> = (0..300).map(|i| i as f64 * 0.01).collect();
+        secs[bad_at] = bad;
+        let mut channels = force_channels(300, Vec::new());
+        channels.push(Chan::f64("Log", "Time", Vec::new(), secs));
+        let f = Tdms { channels, segment_len: 100, ..Tdms::default() };
+        let (ok, _, err, out) = import_log(&f, dir.path(), run, ",t_s=Log/Time");
+        assert!(!ok, "{run}");
+        assert!(
+            err.contains("Log/Time") && err.contains(&format!("sample {bad_at}")) && err.contains(what),
+            "{run}: {err}"
+        );
+        assert!(!out.join("loadcell.csv").exists(), "{run}: nothing is written");
+    }
+    // A time channel of another unit is refused naming it.
+    let mut channels = force_channels(10, Vec::new());
+    channels.push(Chan::f64("Log", "Time", vec![("unit_string".into(), P::Str("V".into()))], vec![0.0; 10]));
+    let (ok, _, err, _) =
+        import_log(&Tdms { channels, ..Tdms::default() }, dir.path(), "unit", ",t_s=Log/Time");
+    assert!(!ok && err.contains("Log/Time") && err.contains("`V`"), "{err}");
+}
+
+#[test]
+fn channels_of_unequal_length_import_what_they_all_have_and_warn_naming_each() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut channels = force_channels(100, waveform(0.001, 1_700_000_000, "N"));
+    // Fy stopped 3 samples early, Tz 1 sample early (a log stopped between channels).
+    if let Data::F64(v) = &mut channels[1].data {
+        v.truncate(97);
+    }
+    if let Data::F64(v) = &mut channels[5].data {
+        v.truncate(99);
+    }
+    let f = Tdms {
+        props: vec![("name".into(), P::Str("unequal".into()))],
+        channels,
+        segment_len: 40,
+        ..Tdms::default()
+    };
+    let (ok, out, err, run) = import_log(&f, dir.path(), "uneq", "");
+    assert!(ok, "{err}");
+    assert!(out.contains("97 samples"), "{out}");
+    for c in ["Log/Fx 100 values", "Log/Fy 97 values", "Log/Tz 99 values", "Log/Fz 100 values"] {
+        assert!(err.contains(c), "the warning names {c}: {err}");
+    }
+    assert!(
+        err.contains("warning:")
+            && err.contains("the last 3 of Log/Fx")
+            && err.contains("the last 2 of Log/Tz"),
+        "{err}"
+    );
+    let got = loadcell_of(&run);
+    assert_eq!(got.len(), 97);
+    for (i, s) in got.iter().enumerate() {
+        for k in 0..6 {
+            assert!((s.ft[k] - (i * (k + 1)) as f64 * 0.01).abs() < 1e-9, "{i}/{k}");
+        }
+    }
+    let side: J =
+        serde_json::from_str(&std::fs::read_to_string(run.join("tdms_loadcell_properties.json")).unwrap())
+            .unwrap();
+    assert_eq!(side["imported"]["samples"], 97);
+    let fy = side["channels"].as_array().unwrap().iter().find(|c| c["name"] == "Fy").unwrap();
+    assert_eq!(fy["len"], 97, "the sidecar keeps each channel's length");
 }

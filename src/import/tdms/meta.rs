@@ -161,6 +161,8 @@ pub(crate) enum Kind {
 pub(crate) struct Object {
     pub(crate) kind: Kind,
     pub(crate) properties: Vec<(String, Value)>,
+    /// The TDMS type of each property as the file stores it, parallel to `properties`.
+    pub(crate) property_types: Vec<DataType>,
     prop_index: HashMap<String, usize>,
     last_index: Option<Arc<RawIndex>>,
     /// Slot in the current segment's object list, valid while `slot_gen` matches.
@@ -171,12 +173,16 @@ pub(crate) struct Object {
 }
 
 impl Object {
-    fn set_property(&mut self, name: String, value: Value) {
+    fn set_property(&mut self, name: String, ty: DataType, value: Value) {
         match self.prop_index.get(&name) {
-            Some(&i) => self.properties[i].1 = value,
+            Some(&i) => {
+                self.properties[i].1 = value;
+                self.property_types[i] = ty;
+            }
             None => {
                 self.prop_index.insert(name.clone(), self.properties.len());
                 self.properties.push((name, value));
+                self.property_types.push(ty);
             }
         }
     }
@@ -522,6 +528,7 @@ impl Pass {
         self.meta.objects.push(Object {
             kind,
             properties: Vec::new(),
+            property_types: Vec::new(),
             prop_index: HashMap::new(),
             last_index: None,
             slot: 0,
@@ -586,7 +593,7 @@ impl Pass {
                 let name = cur.string("property name")?;
                 let ty = cur.data_type("property type")?;
                 let value = cur.value(ty)?;
-                self.meta.objects[obj].set_property(name, value);
+                self.meta.objects[obj].set_property(name, ty, value);
             }
         }
         self.list = Some(list);

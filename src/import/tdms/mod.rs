@@ -90,6 +90,8 @@ pub struct Group {
     pub name: String,
     /// Its properties, in file order (a later segment's value replaces an earlier one).
     pub properties: Vec<(String, Value)>,
+    /// The TDMS type each property is stored as, parallel to `properties`.
+    pub property_types: Vec<DataType>,
 }
 
 /// A channel: where it is, what it holds, and how many.
@@ -111,6 +113,8 @@ pub struct Channel {
     pub scaled: bool,
     /// Its properties, in file order.
     pub properties: Vec<(String, Value)>,
+    /// The TDMS type each property is stored as, parallel to `properties`.
+    pub property_types: Vec<DataType>,
 }
 
 impl Channel {
@@ -137,6 +141,7 @@ pub struct TdmsFile {
     path: PathBuf,
     src: Source,
     properties: Vec<(String, Value)>,
+    property_types: Vec<DataType>,
     groups: Vec<Group>,
     channels: Vec<Channel>,
     plans: Vec<Plan>,
@@ -183,6 +188,11 @@ impl TdmsFile {
     /// The file's (root object's) properties.
     pub fn properties(&self) -> &[(String, Value)] {
         &self.properties
+    }
+
+    /// The TDMS type each file property is stored as, parallel to [`TdmsFile::properties`].
+    pub fn property_types(&self) -> &[DataType] {
+        &self.property_types
     }
 
     /// The groups, in the order they first appear.
@@ -299,20 +309,25 @@ impl TdmsFile {
 fn assemble(path: PathBuf, src: Source, meta: Metadata) -> TdmsFile {
     let Metadata { objects, warnings: mut warns, segment_starts, version, .. } = meta;
     let mut properties = Vec::new();
+    let mut property_types = Vec::new();
     let mut groups: Vec<Group> = Vec::new();
     let group_index = |groups: &mut Vec<Group>, name: &str| match groups.iter().position(|g| g.name == name) {
         Some(i) => i,
         None => {
-            groups.push(Group { name: name.to_string(), properties: Vec::new() });
+            groups.push(Group { name: name.to_string(), properties: Vec::new(), property_types: Vec::new() });
             groups.len() - 1
         }
     };
     for o in &objects {
         match &o.kind {
-            Kind::Root => properties = o.properties.clone(),
+            Kind::Root => {
+                properties = o.properties.clone();
+                property_types = o.property_types.clone();
+            }
             Kind::Group(g) => {
                 let i = group_index(&mut groups, g);
                 groups[i].properties = o.properties.clone();
+                groups[i].property_types = o.property_types.clone();
             }
             Kind::Channel(g, _) => {
                 group_index(&mut groups, g);
@@ -374,10 +389,22 @@ fn assemble(path: PathBuf, src: Source, meta: Metadata) -> TdmsFile {
             timing,
             scaled: scaling.is_some(),
             properties: o.properties,
+            property_types: o.property_types,
         });
         plans.push(Plan { sources, scaling });
     }
-    TdmsFile { path, src, properties, groups, channels, plans, warnings: warns, segment_starts, version }
+    TdmsFile {
+        path,
+        src,
+        properties,
+        property_types,
+        groups,
+        channels,
+        plans,
+        warnings: warns,
+        segment_starts,
+        version,
+    }
 }
 
 /// Streams channels as doubles, a bounded chunk at a time ([`TdmsFile::read_f64`]).

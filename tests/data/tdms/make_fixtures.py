@@ -326,6 +326,50 @@ def loadcell():
     write("loadcell.tdms", out)
 
 
+def gauges():
+    """Six bridge volts as a DAQ F/T set-up logs them (g0 … g5, float64, 200 Hz,
+    two segments, the second without metadata), made from a known load through
+    the inverse of calibration/sim-gamma-si-130-10.cal: 0.5 s wind off, a ramp,
+    then a steady load. Properties of every type a LabVIEW log carries."""
+    cal = os.path.join(HERE, "..", "..", "..", "calibration", "sim-gamma-si-130-10.cal")
+    text = open(cal, encoding="utf-8").read()
+    m = np.zeros((6, 6))
+    for i, axis in enumerate(["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"]):
+        el = text[text.index('<Axis Name="%s"' % axis):]
+        el = el[:el.index("/>")]
+        attr = lambda k: el[el.index(k + '="') + len(k) + 2:].split('"')[0]
+        m[i] = [float(v) / float(attr("scale")) for v in attr("values").split()]
+    rate, n = 200.0, 240
+    load = np.array([12.0, -1.5, 30.0, 0.4, -0.8, 0.1])  # N, N·m at the hold
+    bias = np.array([0.012, -0.034, 0.021, 0.005, -0.017, 0.029])  # V
+    rng = np.random.RandomState(7)
+    t = np.arange(n) / rate
+    ramp = np.clip((t - 0.5) / 0.2, 0.0, 1.0)
+    volts = bias + np.outer(ramp, np.linalg.solve(m, load)) + rng.normal(0.0, 20e-6, (n, 6))
+    start = 1765000000.25
+    s = Seg()
+    g = "/'Gauges'"
+    objs = [s.obj("/", None, [("name", T_STR, "gauges fixture"), ("author", T_STR, "wtdaq make_fixtures.py"),
+                              ("datetime", T_TS, start), ("fixture_version", T_I32, 1),
+                              ("sample_count", T_U64, n), ("air_temperature_c", T_F64, 21.5),
+                              ("wind_on", T_BOOL, True)]),
+            s.obj(g, None, [("description", T_STR, "SI-130-10 bridge outputs"), ("excitation_v", T_F64, 10.0),
+                            ("gauges", T_U8, 6), ("lowpass_hz", T_F32, 50.0)])]
+    half = n // 2
+    for k in range(6):
+        objs.append(s.obj(g + "/'SG%d'" % k, s.index(T_F64, half), [
+            ("unit_string", T_STR, "V"), ("wf_increment", T_F64, 1.0 / rate), ("wf_start_time", T_TS, start),
+            ("wf_start_offset", T_F64, 0.0), ("wf_samples", T_I32, half), ("NI_ChannelName", T_STR, "Dev1/ai%d" % k),
+            ("gauge", T_I8, k), ("zero_offset_v", T_F64, float("nan"))]))
+
+    def block(rows):
+        return b"".join(s.values(T_F64, list(volts[rows, k])) for k in range(6))
+
+    out = s.build(TOC_NEW_LIST, objs, block(slice(0, half)))
+    out += s.build(0, None, block(slice(half, n)))
+    write("gauges.tdms", out)
+
+
 def to_json_value(v):
     from nptdms.timestamp import TdmsTimestamp
     if isinstance(v, TdmsTimestamp):
@@ -391,6 +435,7 @@ def main():
     daqmx_digital()
     truncated()
     loadcell()
+    gauges()
     for name in sorted(os.listdir(HERE)):
         if name.endswith(".tdms"):
             expect(os.path.join(HERE, name))

@@ -16,6 +16,7 @@ pub mod cli;
 pub mod daqmx;
 pub mod live;
 pub mod styles;
+pub mod tdms;
 
 use std::path::{Path, PathBuf};
 use wtdaq::record::EventKind;
