@@ -898,3 +898,186 @@ fn channels_of_unequal_length_import_what_they_all_have_and_warn_naming_each() {
     let fy = side["channels"].as_array().unwrap().iter().find(|c| c["name"] == "Fy").unwrap();
     assert_eq!(fy["len"], 97, "the sidecar keeps each channel's length");
 }
+
+// ---- a campaign through TDMS reduces as the same data recorded directly ----
+
+/// The run's start (the synthesiser's `started_at`, 2019-03-14T10:00:00Z), Unix s.
+const SYNTH_START_UNIX_S: i64 = 1_552_557_600;
+
+/// A recorded run's two streams as one LabVIEW-style TDMS file: group `Load
+/// cell` (Fx … Tz in N, N·m) timed by waveform timing, or (`stamps`) by a
+/// timestamp channel `Time`; group `Tunnel` (q in Pa, T in °C, rho, v) with a
+/// float time channel `t` in s.
+fn run_as_tdms(run: &Path, to: &Path, stamps: bool) {
+    let lc = loadcell_of(run);
+    let meta = wtdaq::record::RunMeta::load(run).unwrap();
+    assert_eq!(meta.started_at, "2019-03-14T10:00:00Z");
+    let dt = 1.0 / meta.loadcell_rate_hz;
+    let mut channels = Vec::new();
+    for (k, (name, unit)) in
+        [("Fx", "N"), ("Fy", "N"), ("Fz", "N"), ("Tx", "N·m"), ("Ty", "N·m"), ("Tz", "N·m")]
+            .iter()
+            .enumerate()
+    {
+        let props = if stamps {
+            vec![("unit_string".to_string(), P::Str(unit.to_string()))]
+        } else {
+            waveform(dt, SYNTH_START_UNIX_S, unit)
+        };
+        channels.push(Chan::f64("Load cell", name, props, lc.iter().map(|s| s.ft[k]).collect()));
+    }
+    if stamps {
+        let rate = meta.loadcell_rate_hz.round() as i64;
+        let t: Vec<(i64, u64)> = lc
+            .iter()
+            .map(|s| {
+                let i = (s.t_s * rate as f64).round() as i64;
+                stamp(SYNTH_START_UNIX_S + i / rate, (i % rate) as f64 / rate as f64)
+            })
+            .collect();
+        channels.push(Chan {
+            group: "Load cell".into(),
+            name: "Time".into(),
+            props: Vec::new(),
+            data: Data::Time(t),
+        });
+    }
+    let mut r = wtdaq::record::TunnelReader::open(&run.join("tunnel.csv")).unwrap();
+    let mut tu = Vec::new();
+    while let Some(s) = r.next_sample().unwrap() {
+        tu.push(s);
+    }
+    let mut tp: Vec<(String, P)> = vec![("unit_string".into(), P::Str("s".into()))];
+    tp.push(("wf_start_time".into(), P::Time(SYNTH_START_UNIX_S + crate::support::tdms::LV_EPOCH_S, 0)));
+    channels.push(Chan::f64("Tunnel", "t", tp, tu.iter().map(|s| s.t_s).collect()));
+    for (name, unit) in [("q", "Pa"), ("T", "°C"), ("rho", "kg/m^3"), ("v", "m/s")] {
+        let v: Vec<f64> = tu
+            .iter()
+            .map(|s| match name {
+                "q" => s.q_pa,
+                "T" => wtdaq::units::k_to_degc(s.t_k),
+                "rho" => s.rho_kgm3,
+                _ => s.v_ms,
+            })
+            .collect();
+        channels.push(Chan::f64("Tunnel", name, vec![("unit_string".into(), P::Str(unit.into()))], v));
+    }
+    let file = Tdms {
+        props: vec![
+            ("name".into(), P::Str(meta.run_id.to_string())),
+            ("operator".into(), P::Str("test".into())),
+            ("run_number".into(), P::I32(7)),
+            ("started".into(), P::Time(SYNTH_START_UNIX_S + crate::support::tdms::LV_EPOCH_S, 0)),
+            ("samples".into(), P::U64(lc.len() as u64)),
+            ("wind_tunnel".into(), P::Bool(true)),
+        ],
+        groups: vec![
+            ("Load cell".into(), vec![("sensor".into(), P::Str("SI-130-10".into()))]),
+            ("Tunnel".into(), vec![("pitot_k".into(), P::F64(1.0))]),
+        ],
+        channels,
+        segment_len: 10_000,
+    };
+    file.write(to);
+}
+
+#[test]
+fn a_campaign_imported_from_tdms_reduces_to_the_points_recorded_directly() {
+    use crate::support::{RunSpec, SPHERE, write_run};
+    use wtdaq::import::campaign::{CampaignDefaults, import_campaign};
+    use wtdaq::import::{Format, ImportOptions, Stream};
+    use wtdaq::reduce::{ReduceOptions, reduce_campaign};
+    let (tmp, direct) = crate::support::campaign_dir("direct");
+    let mut tare = RunSpec::new("sting-a0", wtdaq::record::RunKind::Tare, "sting", None);
+    tare.loadcell_hz = 500.0;
+    tare.tunnel_hz = 50.0;
+    tare.seed = 31;
+    let mut sphere = RunSpec::new("sphere-a0", wtdaq::record::RunKind::Model, "sphere", Some(SPHERE));
+    sphere.loadcell_hz = 500.0;
+    sphere.tunnel_hz = 50.0;
+    sphere.tare_run = Some("sting-a0".into());
+    sphere.seed = 32;
+    write_run(&direct, &tare);
+    let truth = write_run(&direct, &sphere);
+    let files = tmp.path().join("tdms");
+    std::fs::create_dir_all(&files).unwrap();
+    run_as_tdms(&direct.join("sting-a0"), &files.join("sting.tdms"), true);
+    run_as_tdms(&direct.join("sphere-a0"), &files.join("sphere.tdms"), false);
+    let lc = "fx_n=Load cell/Fx,fy_n=Load cell/Fy,fz_n=Load cell/Fz,tx_nm=Load cell/Tx,ty_nm=Load cell/Ty,tz_nm=Load cell/Tz";
+    let tu = "q_pa=Tunnel/q,t_c=Tunnel/T,rho_kgm3=Tunnel/rho,v_ms=Tunnel/v,t_s=Tunnel/t";
+    let manifest = files.join("runs.csv");
+    std::fs::write(
+        &manifest,
+        format!(
+            "file,run_id,stream,format,kind,model,diameter_m,tare_run,map\n\
+             sting.tdms,sting-a0,loadcell,tdms,tare,sting,,,\"{lc},t_s=Load cell/Time\"\n\
+             sting.tdms,sting-a0,tunnel,tdms,,,,,\"{tu}\"\n\
+             sphere.tdms,sphere-a0,loadcell,tdms,model,sphere,0.08,sting-a0,\"{lc}\"\n\
+             sphere.tdms,sphere-a0,tunnel,tdms,,,,,\"{tu}\"\n"
+        ),
+    )
+    .unwrap();
+    let imported = tmp.path().join("imported");
+    let defaults = CampaignDefaults {
+        format: Format::Tdms,
+        opts: ImportOptions::new(Stream::Loadcell, Vec::new()),
+        csv: Default::default(),
+    };
+    let out = import_campaign(&manifest, &imported, &defaults, &wtdaq::progress::Progress::none()).unwrap();
+    for o in &out {
+        assert!(o.result.is_ok(), "{:?}: {:?}", o.row, o.result);
+    }
+    // The same samples, on the same clock.
+    for run in ["sting-a0", "sphere-a0"] {
+        let (a, b) = (loadcell_of(&direct.join(run)), loadcell_of(&imported.join(run)));
+        assert_eq!(a.len(), b.len(), "{run}");
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x.t_s - y.t_s).abs() < 1e-9, "{run}: t_s {} vs {}", x.t_s, y.t_s);
+        }
+        let meta = wtdaq::record::RunMeta::load(&imported.join(run)).unwrap();
+        assert!(meta.started_at.starts_with("2019-03-14T10:00:00"), "{run}: {}", meta.started_at);
+    }
+    let a = reduce_campaign(&direct, &ReduceOptions::default()).unwrap();
+    let b = reduce_campaign(&imported, &ReduceOptions::default()).unwrap();
+    let pa: Vec<_> = a.points.iter().filter(|p| p.run_id == "sphere-a0").collect();
+    let pb: Vec<_> = b.points.iter().filter(|p| p.run_id == "sphere-a0").collect();
+    assert_eq!(pa.len(), truth.len());
+    assert_eq!(pb.len(), pa.len());
+    for ((x, y), t) in pa.iter().zip(&pb).zip(&truth) {
+        assert!(((y.cd - t.cd) / t.cd).abs() < 0.01, "q {}: imported cd {} vs true {}", t.q_pa, y.cd, t.cd);
+        assert!((x.cd - y.cd).abs() < 1e-6, "direct {} vs imported {}", x.cd, y.cd);
+        assert!((x.q_pa - y.q_pa).abs() < 1e-6 * x.q_pa, "q {} vs {}", x.q_pa, y.q_pa);
+        assert!((x.t_start_s - y.t_start_s).abs() < 1e-6 && (x.t_end_s - y.t_end_s).abs() < 1e-6);
+    }
+
+    // The archive carries each run's TDMS properties, and reduces to the same points.
+    let arch = tmp.path().join("archive");
+    let o = crate::support::cli::run(&[
+        "export",
+        "parquet",
+        imported.to_str().unwrap(),
+        "--out",
+        arch.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for run in ["sting-a0", "sphere-a0"] {
+        for f in ["tdms_loadcell_properties.json", "tdms_tunnel_properties.json"] {
+            let (src, copy) = (imported.join(run).join(f), arch.join(run).join(f));
+            assert!(copy.is_file(), "the archive dropped {run}/{f}");
+            assert_eq!(std::fs::read(&copy).unwrap(), std::fs::read(&src).unwrap());
+        }
+    }
+    let side: J = serde_json::from_str(
+        &std::fs::read_to_string(imported.join("sting-a0/tdms_loadcell_properties.json")).unwrap(),
+    )
+    .unwrap();
+    let file = sidecar_props(&side["file"]);
+    assert_eq!(file["run_number"], ("i32".to_string(), J::from(7)));
+    assert_eq!(file["wind_tunnel"], ("bool".to_string(), J::Bool(true)));
+    let c = reduce_campaign(&arch, &ReduceOptions::default()).unwrap();
+    let pc: Vec<_> = c.points.iter().filter(|p| p.run_id == "sphere-a0").collect();
+    assert_eq!(pc.len(), pb.len());
+    for (y, z) in pb.iter().zip(&pc) {
+        assert!((y.cd - z.cd).abs() < 1e-9, "folder {} vs archive {}", y.cd, z.cd);
+    }
+}
