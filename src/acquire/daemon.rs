@@ -79,6 +79,18 @@ pub struct AcquireConfig {
     pub live: Option<(String, Option<String>)>,
     /// The `--schedule` file, copied into the run as `schedule.toml` (§8).
     pub schedule_file: Option<PathBuf>,
+    /// What the operator was warned of before recording (e.g. a tare run
+    /// that cannot be read): each is also written to `events.csv` as an
+    /// `info` event starting `warning:`, right after `start`.
+    pub warnings: Vec<String>,
+    /// The sources can wait (a virtual rig over TCP): when the recorder falls
+    /// behind, the streams wait for room instead of dropping samples, and the
+    /// instrument is held back by TCP's flow control.
+    pub lossless: bool,
+    /// End each stream once it has recorded up to this run time, s, and the
+    /// run when both have, with this stop reason (a virtual rig's schedule,
+    /// however slowly the machine records it); `--duration` stays the limit.
+    pub until: Option<(f64, String)>,
 }
 
 impl AcquireConfig {
@@ -100,6 +112,9 @@ impl AcquireConfig {
             console: None,
             live: None,
             schedule_file: None,
+            warnings: Vec::new(),
+            lossless: false,
+            until: None,
         }
     }
 }
@@ -342,6 +357,13 @@ pub async fn acquire(
     let mut meta = cfg.meta.clone();
     meta.run_id = run_id_of(&cfg.out)?;
 
+    // The console's listener is bound before anything is written: a bad
+    // `--live` or token never leaves a run folder behind.
+    let bound = match (&cfg.console, &cfg.live) {
+        (Some(_), Some((addr, token))) => Some(super::live::bind(addr, token.clone()).await?),
+        _ => None,
+    };
+
     let mut lc = plan(&cfg.loadcell, StreamKind::Loadcell, &meta, &cfg).await?;
     let mut tun = plan(&cfg.tunnel, StreamKind::Tunnel, &meta, &cfg).await?;
     bind_daqmx(&mut lc, &mut tun, cfg.stall_timeout)?;
@@ -381,9 +403,14 @@ pub async fn acquire(
                 c.meta.extra.insert(k.into(), v.clone());
             }
         }
-        Console::new(c, run.clone(), stats.clone())
+        let console = Console::new(c, run.clone(), stats.clone());
+        // The warnings written after `start` are the console's first events too.
+        for w in &cfg.warnings {
+            console.event(0.0, &EventKind::Info, &format!("warning: {w}"));
+        }
+        console
     });
-    let server = start_server(console.as_ref(), cfg.live.as_ref()).await?;
+    let server = start_server(console.as_ref(), bound).await?;
     let ctx = RecorderCtx {
         meta: meta.clone(),
         run: run.clone(),
@@ -401,7 +428,7 @@ pub async fn acquire(
     let tasks = [streams.spawn(lc, n1, stats[0].clone()), streams.spawn(tun, n2, stats[1].clone())];
     let ticker = spawn_timers(&tx, &trigger, cfg.duration, cfg.duration_reason.clone());
     let first_err = join_streams(tasks).await;
-    trigger.stop("the replayed streams ended");
+    trigger.stop(cfg.until.as_ref().map_or("the replayed streams ended", |(_, why)| why.as_str()));
     let _ = ticker.await;
     let reason = trigger.reason().unwrap_or_default();
     tracing::info!(reason = %reason, "stopping: the streams are drained; the recorder finishes the run");
@@ -462,11 +489,38 @@ fn describe_streams(meta: &mut RunMeta, lc: &Planned, tun: &Planned, schedule: b
     }
 }
 
-/// Create the run folder: `run.toml`, the CSV headers, the kept inputs and a `start` event.
+/// Create the run folder: `run.toml`, the CSV headers, the kept inputs and a
+/// `start` event. When any step fails, what it wrote is removed again (and
+/// the folder, if it made it), so a retry into the same `--out` starts clean.
 fn create_run(cfg: &AcquireConfig, meta: &RunMeta, lc: &Planned, tun: &Planned) -> anyhow::Result<RunWriter> {
-    let (units, status, gauges) = units_of(lc);
     // Again, in case a run appeared there while the instruments were reached.
     refuse_recorded(&cfg.out)?;
+    let kept = [crate::record::CALIBRATION_CAL, crate::record::SCHEDULE_COPY];
+    if let Some(f) = kept.iter().find(|f| std::fs::symlink_metadata(cfg.out.join(f)).is_ok()) {
+        anyhow::bail!(
+            "--out `{}` already holds {f}: a run folder is never overwritten; choose a new folder",
+            cfg.out.display()
+        );
+    }
+    let made_dir = !cfg.out.exists();
+    write_run_start(cfg, meta, lc, tun).inspect_err(|_| {
+        for f in RUN_FILES.iter().chain(&kept) {
+            let _ = std::fs::remove_file(cfg.out.join(f));
+        }
+        if made_dir {
+            // Only if empty: nothing but what this run wrote is ever removed.
+            let _ = std::fs::remove_dir(&cfg.out);
+        }
+    })
+}
+
+fn write_run_start(
+    cfg: &AcquireConfig,
+    meta: &RunMeta,
+    lc: &Planned,
+    tun: &Planned,
+) -> anyhow::Result<RunWriter> {
+    let (units, status, gauges) = units_of(lc);
     let mut writer = RunWriter::create(&cfg.out, meta, WriterOptions { units, status, gauges })?;
     super::live::keep_inputs(
         &cfg.out,
@@ -478,6 +532,9 @@ fn create_run(cfg: &AcquireConfig, meta: &RunMeta, lc: &Planned, tun: &Planned) 
         &EventKind::Start,
         &format!("loadcell {} ({} Hz), tunnel {} ({} Hz)", lc.uri, lc.rate_hz, tun.uri, tun.rate_hz),
     )?;
+    for w in &cfg.warnings {
+        writer.event(0.0, &EventKind::Info, &format!("warning: {w}"))?;
+    }
     writer.flush()?;
     tracing::info!(run = %cfg.out.display(), "run created");
     Ok(writer)
@@ -486,10 +543,10 @@ fn create_run(cfg: &AcquireConfig, meta: &RunMeta, lc: &Planned, tun: &Planned) 
 /// Serve the live console when there is one and an address for it.
 async fn start_server(
     console: Option<&Arc<Console>>,
-    live: Option<&(String, Option<String>)>,
+    bound: Option<super::live::Bound>,
 ) -> anyhow::Result<Option<LiveServer>> {
-    let (Some(c), Some((addr, token))) = (console, live) else { return Ok(None) };
-    let s = super::live::serve(c.clone(), addr, token.clone()).await?;
+    let (Some(c), Some(bound)) = (console, bound) else { return Ok(None) };
+    let s = super::live::serve(c.clone(), bound).await?;
     tracing::info!(url = %s.url, "live console started");
     // A line nobody can read (the terminal went away) is dropped: it must
     // never end the recording (docs/robustness.md §1).
@@ -539,8 +596,9 @@ impl Streams<'_> {
         {
             pipe.anchor_at(t);
         }
-        let lossless = p.source.is_replay();
-        let stall = if lossless { Duration::from_secs(3600 * 24) } else { self.cfg.stall_timeout };
+        let replay = p.source.is_replay();
+        let lossless = replay || self.cfg.lossless;
+        let stall = if replay { Duration::from_secs(3600 * 24) } else { self.cfg.stall_timeout };
         let task = StreamTask {
             src: p.source,
             pipe,
@@ -549,6 +607,7 @@ impl Streams<'_> {
             trigger: self.trigger.clone(),
             stall,
             stats,
+            until_t_s: self.cfg.until.as_ref().map(|(t, _)| *t),
         };
         tokio::spawn(run_stream(task))
     }

@@ -49,8 +49,8 @@ pub use daqmx::{
     Terminal, TunnelScale,
 };
 pub use live::{
-    ConsoleSetup, ConsoleSummary, DEFAULT_ADDR as DEFAULT_LIVE_ADDR, SetpointState, planned_vs_taken,
-    preflight,
+    ConsoleSetup, ConsoleSummary, DEFAULT_ADDR as DEFAULT_LIVE_ADDR, SetpointState, check_live,
+    planned_vs_taken, preflight,
 };
 pub use recorder::{Live, RecorderSummary};
 pub use status::StatsSnapshot;

@@ -131,6 +131,9 @@ pub struct RecorderSummary {
     pub loadcell: StatsSnapshot,
     /// Tunnel counters at the end.
     pub tunnel: StatsSnapshot,
+    /// The streams that delivered no sample (`loadcell`, `tunnel`), as
+    /// `run.toml [recorded] no_data` says: such a run is an error however it ended.
+    pub no_data: Vec<String>,
 }
 
 /// Consume the queue until every sender is gone; write, flush, sync.
@@ -344,6 +347,11 @@ impl Recorder {
         self.ctx.meta.extra.insert("recorded".into(), toml::Value::Table(recorded));
         self.w.update_meta(&self.ctx.meta)?;
         sum.stop_reason = stop_reason;
+        sum.no_data = [("loadcell", sum.loadcell_rows), ("tunnel", sum.tunnel_rows)]
+            .into_iter()
+            .filter(|(_, n)| *n == 0)
+            .map(|(s, _)| s.to_owned())
+            .collect();
         tracing::debug!("syncing the run's files");
         self.w.finish()?;
         Ok(sum)

@@ -362,6 +362,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "off" => None,
         addr => Some((addr.to_owned(), a.live_token.clone())),
     };
+    // The console's address and token too (the daemon binds before the run folder exists).
+    if let Some((addr, token)) = &live {
+        wtdaq::acquire::check_live(addr, token.as_deref())?;
+    }
     let sim = sim_config(&a, &meta, schedule.as_ref().filter(|_| !a.loadcell.contains("schedule=")))?;
     // Addresses are parsed (and their numbers checked) before the pre-flight too.
     for (role, text) in [("loadcell", &a.loadcell), ("tunnel", &a.tunnel)] {
@@ -383,10 +387,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut cfg = AcquireConfig::new(&lc, &tn, &a.out, meta);
     cfg.duration = limits.duration;
     if let (Some((r, speed)), None) = (&rig, cfg.duration) {
-        // The whole schedule less the last 2 s of the closing wind-off, in host time.
-        let host_s = (r.duration_s - 2.0).max(1.0) / speed;
-        cfg.duration = Some(num::seconds("the sim: schedule at this speed", host_s, num::MAX_SECONDS)?);
-        cfg.duration_reason = Some(format!("the sim: schedule ended ({:.1} s of run time)", r.duration_s));
+        // The whole schedule less the last 2 s of the closing wind-off, by the
+        // samples' clock (a busy machine records it later, not shorter); the
+        // rig waits for the recorder. Four times the schedule's host time is the limit.
+        let run_s = (r.duration_s - 2.0).max(1.0);
+        let limit_s = 4.0 * run_s / speed + 60.0;
+        cfg.until = Some((run_s, format!("the sim: schedule ended ({:.1} s of run time)", r.duration_s)));
+        cfg.lossless = true;
+        cfg.duration = Some(num::seconds("the sim: schedule at this speed", limit_s, num::MAX_SECONDS)?);
+        cfg.duration_reason =
+            Some(format!("the time limit of {limit_s:.0} s was reached before the sim: schedule ended"));
     }
     cfg.connect_timeout = limits.connect_timeout;
     cfg.stall_timeout = limits.stall_timeout;
@@ -398,6 +408,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     cfg.live = live;
     cfg.schedule_file = a.schedule.clone();
+    cfg.warnings = notes;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -456,5 +467,27 @@ fn finish(a: &Args, s: &AcquireSummary, schedule: Option<&wtdaq::plan::Schedule>
     if let (Some(l), Some(sched)) = (&s.live, schedule) {
         errln!("{}", wtdaq::acquire::planned_vs_taken(sched, l));
     }
-    Ok(())
+    no_data_is_an_error(s)
+}
+
+/// A run without a sample of an instrument is an error however it ended
+/// (`--duration`, a signal, the stall timeout): the exit status says so, as
+/// `run.toml [recorded] no_data` does.
+fn no_data_is_an_error(s: &AcquireSummary) -> anyhow::Result<()> {
+    if s.recorder.no_data.is_empty() {
+        return Ok(());
+    }
+    let names: Vec<&str> = s
+        .recorder
+        .no_data
+        .iter()
+        .map(|n| if n == "loadcell" { "the load cell" } else { "the tunnel" })
+        .collect();
+    anyhow::bail!(
+        "{}: no data from {} ({}); the run is kept and run.toml says [recorded] no_data = {:?}",
+        s.run_dir.display(),
+        names.join(" or "),
+        s.recorder.stop_reason,
+        s.recorder.no_data
+    )
 }

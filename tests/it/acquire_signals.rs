@@ -115,3 +115,109 @@ fn sigpipe_and_a_closed_output_pipe_never_end_a_recording() {
         });
     });
 }
+
+/// An instrument pair in this process, paced by the wall clock: gauge frames
+/// of 25 samples at 1 kHz and tunnel lines at 100 Hz, numbered from 0, until
+/// `stop` is set or the client leaves. Returns the two addresses.
+fn paced_instruments(stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> (String, String) {
+    use std::io::Write;
+    use std::sync::atomic::Ordering;
+    let cal = wtdaq::calibration::Calibration::load(std::path::Path::new(CAL)).unwrap();
+    let inv = support::acquire::inverse_of(&cal);
+    let lc = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let tn = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addrs = (lc.local_addr().unwrap().to_string(), tn.local_addr().unwrap().to_string());
+    let s1 = stop.clone();
+    std::thread::spawn(move || {
+        let Some(mut s) = support::acquire::accept_within(&lc, Duration::from_secs(20)) else { return };
+        let t0 = Instant::now();
+        let mut k = 0u64;
+        while !s1.load(Ordering::Acquire) {
+            let due = (t0.elapsed().as_secs_f64() * 1000.0) as u64 / 25 * 25;
+            while k < due {
+                let mut v = Vec::with_capacity(150);
+                for j in k..k + 25 {
+                    let g = support::acquire::gauges_with(&inv, support::acquire::load_at(j, 500), [0.01; 6]);
+                    v.extend(g.iter().map(|x| *x as f32));
+                }
+                if s.write_all(&wtdaq::protocol::gauge::encode_frame(k as u32, 6, &v)).is_err() {
+                    return;
+                }
+                k += 25;
+            }
+            // The instrument's own pace: a frame every 25 ms.
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    });
+    std::thread::spawn(move || {
+        let Some(mut s) = support::acquire::accept_within(&tn, Duration::from_secs(20)) else { return };
+        let t0 = Instant::now();
+        let mut k = 0u64;
+        while !stop.load(Ordering::Acquire) {
+            let due = (t0.elapsed().as_secs_f64() * 100.0) as u64;
+            while k < due {
+                let line = wtdaq::protocol::tunnel_text::format_line(&support::acquire::tunnel_sample(k));
+                if s.write_all(line.as_bytes()).is_err() {
+                    return;
+                }
+                k += 1;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    });
+    addrs
+}
+
+const CAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/calibration/sim-gamma-si-130-10.cal");
+
+/// Ctrl-Z and fg: the daemon stopped (SIGSTOP) for 3 s, three times its
+/// 1 s stall timeout, while the instruments in this process go on sending;
+/// after SIGCONT it reads what the sockets kept: no disconnect, no gap, no
+/// sample lost, every sequence number once.
+#[test]
+fn a_stopped_and_continued_daemon_keeps_what_the_instruments_sent() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("c").join("sting-a0");
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let (lc, tn) = paced_instruments(stop.clone());
+    let child = Command::new(support::cli::bin())
+        .args(["acquire", "--loadcell", &format!("tcp://{lc}?format=gauge-frames&cal={CAL}&rate=1000")])
+        .args(["--tunnel", &format!("tcp://{tn}?format=tunnel-text&rate=100")])
+        .args(["--out", run.to_str().unwrap(), "--kind", "tare", "--stall-timeout", "1"])
+        .args(["--live", "off", "--quiet"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_recording(&run, 20_000);
+    kill(&child, libc::SIGSTOP);
+    // Stopped longer than the stall timeout: the subject of the test.
+    std::thread::sleep(Duration::from_secs(3));
+    kill(&child, libc::SIGCONT);
+    // It records on: another 2 s of samples after what was buffered.
+    let after = std::fs::metadata(run.join("loadcell.csv")).unwrap().len();
+    wait_recording(&run, after + 150_000);
+    kill(&child, libc::SIGTERM);
+    let o = child.wait_with_output().unwrap();
+    stop.store(true, Ordering::Release);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let (ev, _) = read_events(&run.join("events.csv")).unwrap();
+    for kind in ["disconnect", "reconnect", "gap", "overrun", "error"] {
+        assert!(ev.iter().all(|e| e.kind != kind), "a `{kind}` after SIGCONT: {ev:?}");
+    }
+    let meta = RunMeta::load(&run).unwrap();
+    let rec = meta.extra["recorded"].as_table().unwrap();
+    for s in ["loadcell", "tunnel"] {
+        assert_eq!(rec[s]["lost"].as_integer(), Some(0), "{s}: {rec:?}");
+        assert_eq!(rec[s]["reconnects"].as_integer(), Some(0), "{s}: {rec:?}");
+    }
+    let (samples, _) = support::acquire::read_loadcell(&run);
+    // The 3 s it was stopped are in: what the socket kept was read.
+    assert!(samples.len() > 3000, "{} load-cell samples", samples.len());
+    for (i, w) in samples.windows(2).enumerate() {
+        assert_eq!(w[1].seq, w[0].seq + 1, "load-cell row {i}: seq {} then {}", w[0].seq, w[1].seq);
+    }
+}

@@ -17,6 +17,7 @@ mod acquire_loopback;
 mod acquire_nonfinite;
 mod acquire_process;
 mod acquire_signals;
+mod acquire_start;
 mod archive;
 mod calibration;
 mod cli_args;

@@ -52,7 +52,14 @@ use crate::reduce::live::{
 use crate::units;
 
 pub use schedule::planned_vs_taken;
-pub(crate) use server::{LiveServer, serve};
+pub(crate) use server::{Bound, LiveServer, bind, serve};
+
+/// Check a `--live` address and `--live-token` as the console would take
+/// them, without binding (for the checks made before anything starts).
+pub fn check_live(addr: &str, token: Option<&str>) -> anyhow::Result<()> {
+    server::resolve(addr)?;
+    token.map_or(Ok(()), server::check_token)
+}
 
 use crate::plan::setpoints_without;
 use schedule::steady_of;
@@ -122,20 +129,37 @@ impl ConsoleSetup {
         schedule: Option<Schedule>,
     ) -> anyhow::Result<(ConsoleSetup, Vec<String>)> {
         let campaign = run_dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        let (tunnel, models) = crate::reduce::live::campaign_config(campaign)?;
         let mut notes = Vec::new();
+        // Nothing the preview reads may stop a recording that could go on: a
+        // campaign file or a tare run that cannot be read is a warning.
+        let (tunnel, models) = match crate::reduce::live::campaign_config(campaign) {
+            Ok(c) => c,
+            Err(e) => {
+                notes.push(format!(
+                    "the campaign's tunnel or model file in {} cannot be read ({e:#}): the live \
+                     console uses the built-in ones (wtdaq reduce will need it fixed)",
+                    campaign.display()
+                ));
+                (TunnelConfig::ncsu(), ModelCatalogue::builtin())
+            }
+        };
         let mut tare = None;
         if meta.kind == RunKind::Model {
             match &meta.tare_run {
                 Some(id) => {
                     let dir = campaign.join(id);
                     if dir.join(crate::record::RUN_TOML).is_file() {
-                        tare = crate::reduce::live::tare_curve_of(&dir, &tunnel, &models)?;
-                        if tare.is_none() {
-                            notes.push(format!(
-                                "tare run `{id}` in {} is not a tare run: live points are shown without tare",
+                        match crate::reduce::live::tare_curve_of(&dir, &tunnel, &models) {
+                            Ok(Some(t)) => tare = Some(t),
+                            Ok(None) => notes.push(format!(
+                                "tare run `{id}` in {} is not a tare run: live points are shown flagged \"no tare\"",
                                 campaign.display()
-                            ));
+                            )),
+                            Err(e) => notes.push(format!(
+                                "tare run `{id}` in {} cannot be read ({e:#}): the run is recorded; live \
+                                 points are shown untared, flagged \"no tare\" (wtdaq reduce will need the tare run fixed)",
+                                campaign.display()
+                            )),
                         }
                     } else {
                         notes.push(format!(

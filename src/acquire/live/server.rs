@@ -71,35 +71,87 @@ fn random_token() -> String {
     format!("{:016x}{:016x}", rand::random::<u64>(), rand::random::<u64>())
 }
 
-/// Bind `addr` (`HOST:PORT`; a taken port falls back to a free one on the
-/// same host), start the publisher and serve until [`LiveServer::stop`].
-pub(crate) async fn serve(
-    console: Arc<Console>,
-    addr: &str,
+/// The longest `--live-token` taken, bytes.
+pub(crate) const MAX_TOKEN_LEN: usize = 256;
+
+/// Check a `--live-token`: printable, no spaces, at most [`MAX_TOKEN_LEN`] bytes.
+pub(crate) fn check_token(t: &str) -> anyhow::Result<()> {
+    if t.is_empty() {
+        anyhow::bail!("--live-token: expected a non-empty token");
+    }
+    if t.len() > MAX_TOKEN_LEN {
+        anyhow::bail!("--live-token: {} bytes long; expected at most {MAX_TOKEN_LEN}", t.len());
+    }
+    if let Some(c) = t.chars().find(|c| c.is_whitespace() || c.is_control()) {
+        anyhow::bail!("--live-token: holds {c:?}; expected printable characters without spaces");
+    }
+    Ok(())
+}
+
+/// The addresses `HOST:PORT` names (a host name is resolved); an error names
+/// `--live` and what it expects.
+pub(crate) fn resolve(addr: &str) -> anyhow::Result<Vec<SocketAddr>> {
+    use std::net::ToSocketAddrs;
+    let expected = "expected HOST:PORT (e.g. 127.0.0.1:8750, localhost:8750, [::1]:8750) with a port \
+                    from 0 to 65535, or `off`";
+    let found: Vec<SocketAddr> = match addr.to_socket_addrs() {
+        Ok(a) => a.collect(),
+        Err(e) => anyhow::bail!("--live `{addr}`: {e}; {expected}"),
+    };
+    if found.is_empty() {
+        anyhow::bail!("--live `{addr}`: the host name resolves to no address; {expected}");
+    }
+    Ok(found)
+}
+
+/// A console's listener, bound before the run folder is created (so that a
+/// bad `--live` never leaves a run behind), and the token marks need.
+pub(crate) struct Bound {
+    listener: tokio::net::TcpListener,
     token: Option<String>,
-) -> anyhow::Result<LiveServer> {
-    let want: SocketAddr = addr.parse().map_err(|_| {
-        anyhow::anyhow!(
-            "--live `{addr}`: expected HOST:PORT with a numeric address (e.g. 127.0.0.1:8750) or `off`"
-        )
-    })?;
-    let listener = match tokio::net::TcpListener::bind(want).await {
-        Ok(l) => l,
-        Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => {
-            let free = SocketAddr::new(want.ip(), 0);
-            tokio::net::TcpListener::bind(free)
-                .await
-                .with_context(|| format!("--live {addr}: the port is taken and no free one could be had"))?
+}
+
+/// Bind `addr` (`HOST:PORT`; a taken port falls back to a free one on the
+/// same host) and settle the token.
+pub(crate) async fn bind(addr: &str, token: Option<String>) -> anyhow::Result<Bound> {
+    if let Some(t) = &token {
+        check_token(t)?;
+    }
+    let mut last = None;
+    let mut listener = None;
+    for want in resolve(addr)? {
+        match tokio::net::TcpListener::bind(want).await {
+            Ok(l) => {
+                listener = Some(l);
+                break;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => {
+                let free = SocketAddr::new(want.ip(), 0);
+                listener = Some(tokio::net::TcpListener::bind(free).await.with_context(|| {
+                    format!("--live {addr}: the port is taken and no free one could be had")
+                })?);
+                break;
+            }
+            Err(e) => last = Some(e),
         }
-        Err(e) => return Err(anyhow::anyhow!("--live {addr}: cannot listen: {e}")),
+    }
+    let Some(listener) = listener else {
+        let e = last.map_or_else(|| "no address".to_owned(), |e| e.to_string());
+        anyhow::bail!("--live {addr}: cannot listen: {e}");
     };
     let bound = listener.local_addr().context("--live: the bound address")?;
     let token = match token {
-        Some(t) if t.is_empty() => anyhow::bail!("--live-token: expected a non-empty token"),
         Some(t) => Some(t),
         None if !bound.ip().is_loopback() => Some(random_token()),
         None => None,
     };
+    Ok(Bound { listener, token })
+}
+
+/// Start the publisher and serve on a [`bind`]'s listener until [`LiveServer::stop`].
+pub(crate) async fn serve(console: Arc<Console>, bound: Bound) -> anyhow::Result<LiveServer> {
+    let Bound { listener, token } = bound;
+    let bound = listener.local_addr().context("--live: the bound address")?;
     let (close, closed) = watch::channel(false);
     let state =
         AppState { console: console.clone(), token: token.clone().map(Into::into), closed: closed.clone() };

@@ -79,6 +79,8 @@ pub(crate) struct StreamTask<S: Source> {
     pub stall: Duration,
     /// The stream's counters.
     pub stats: Arc<StreamStats>,
+    /// The stream is done once it has recorded up to this run time, s.
+    pub until_t_s: Option<f64>,
 }
 
 /// Watches for an instrument that accepted the connection and never sent.
@@ -86,6 +88,47 @@ struct Silence {
     connected_at: Instant,
     after: Duration,
     watch: bool,
+}
+
+/// A read that saw no data for the stall timeout of running time.
+struct Stalled;
+
+/// Measures an instrument's silence in time this process ran: ticks come
+/// every `tick`; a gap between two ticks far longer than that means the
+/// process was stopped (SIGTSTP or SIGSTOP, then SIGCONT) or starved of
+/// the CPU, and restarts the count, so that what the instrument sent
+/// meanwhile (waiting in the socket) is read, not dropped with a reconnect.
+pub(crate) struct Watchdog {
+    stall: Duration,
+    tick: Duration,
+    last: Instant,
+    silent: Duration,
+}
+
+impl Watchdog {
+    /// A gap between ticks beyond this many ticks is time the process did not run.
+    const JUMP_TICKS: u32 = 5;
+
+    pub(crate) fn new(stall: Duration, now: Instant) -> Watchdog {
+        let tick = (stall / 10).clamp(Duration::from_millis(10), Duration::from_millis(250));
+        Watchdog { stall, tick, last: now, silent: Duration::ZERO }
+    }
+
+    /// A tick at `now`: true once the silence of running time reaches the stall timeout.
+    pub(crate) fn stalled(&mut self, now: Instant) -> bool {
+        let dt = now.saturating_duration_since(self.last);
+        self.last = now;
+        if dt > self.tick * Self::JUMP_TICKS {
+            tracing::info!(
+                gap_s = dt.as_secs_f64(),
+                "the process did not run for a while (stopped or starved): the stall timer restarts"
+            );
+            self.silent = Duration::ZERO;
+        } else {
+            self.silent += dt;
+        }
+        self.silent >= self.stall
+    }
 }
 
 /// How a reconnect ended.
@@ -116,15 +159,37 @@ impl<S: Source> StreamTask<S> {
             if let Some(e) = self.silent(&silence) {
                 break Err(e);
             }
-            let r = tokio::select! {
-                _ = self.shutdown.recv() => break Ok(()),
-                r = tokio::time::timeout(self.stall, self.src.read(&mut readings, &mut notes)) => r,
+            // The read is raced against the stall watchdog, which counts only
+            // the time this process runs (a Ctrl-Z is not the instrument's silence).
+            let mut watchdog = Watchdog::new(self.stall, Instant::now());
+            let r = {
+                let read = self.src.read(&mut readings, &mut notes);
+                tokio::pin!(read);
+                let mut tick = tokio::time::interval(watchdog.tick);
+                tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+                tick.tick().await;
+                loop {
+                    tokio::select! {
+                        biased;
+                        r = &mut read => break Some(Ok(r)),
+                        _ = self.shutdown.recv() => break None,
+                        now = tick.tick() => if watchdog.stalled(now.into_std()) { break Some(Err(Stalled)) },
+                    }
+                }
             };
+            let Some(r) = r else { break Ok(()) };
             self.pipe.ingest(&mut readings, Instant::now());
             for n in notes.drain(..) {
                 self.pipe.note(n);
             }
             self.sink.send(&mut self.pipe).await;
+            if let Some(until) = self.until_t_s
+                && self.pipe.has_data()
+                && self.pipe.last_t >= until
+            {
+                tracing::info!(stream = name, until_s = until, "recorded up to the run time asked for");
+                break Ok(());
+            }
             let why = match r {
                 Ok(Ok(true)) => continue,
                 Ok(Ok(false)) => {
@@ -142,7 +207,7 @@ impl<S: Source> StreamTask<S> {
                     break Err(self.fail(&e));
                 }
                 Ok(Err(e)) => e.to_string(),
-                Err(_) => format!("no data for {:.1} s", self.stall.as_secs_f64()),
+                Err(Stalled) => format!("no data for {:.1} s", self.stall.as_secs_f64()),
             };
             match self.reconnect(&why, &silence, &mut notes).await {
                 Reconnect::Back => {}
@@ -228,5 +293,34 @@ impl<S: Source> StreamTask<S> {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_watchdog_counts_running_time_only() {
+        let t0 = Instant::now();
+        let stall = Duration::from_secs(2);
+        let mut w = Watchdog::new(stall, t0);
+        assert_eq!(w.tick, Duration::from_millis(200));
+        // 1.8 s of ticks: silent, not yet stalled.
+        let mut t = t0;
+        for _ in 0..9 {
+            t += w.tick;
+            assert!(!w.stalled(t));
+        }
+        // Stopped for 10 s (Ctrl-Z, fg): not counted, the count restarts.
+        t += Duration::from_secs(10);
+        assert!(!w.stalled(t));
+        for _ in 0..9 {
+            t += w.tick;
+            assert!(!w.stalled(t));
+        }
+        // 2 s of running silence after the jump: stalled.
+        t += w.tick;
+        assert!(w.stalled(t));
     }
 }
