@@ -25,7 +25,7 @@ use crate::units;
 /// What the demo does.
 #[derive(Debug, Clone)]
 pub struct DemoOptions {
-    /// Campaign folder to record into (default `runs/demo`).
+    /// Campaign folder to record into (default `runs/demo`; its name is the campaign's).
     pub runs_dir: PathBuf,
     /// Report folder (default `reports/demo`).
     pub report_dir: PathBuf,
@@ -90,7 +90,9 @@ pub fn campaign() -> Vec<DemoRun> {
     vec![
         r("sting-a0", Tare, "sting", 0.0, 0.0, None, GaugeFrames),
         r("sphere-a0", Model, "sphere", 0.0, 0.0, Some("sting-a0"), GaugeFrames),
-        r("box-kite-a0", Model, "box-kite", 0.0, 0.0, Some("sting-a0"), NetFt),
+        // Gauge frames rather than Net F/T: a TCP stream lets the rig wait for
+        // a busy recorder; a UDP datagram with no room to go to is lost.
+        r("box-kite-a0", Model, "box-kite", 0.0, 0.0, Some("sting-a0"), GaugeFrames),
         r("ted1-a0", Model, "ted1", 0.0, 0.0, Some("sting-a0"), GaugeFrames),
         r("ted2-a0", Model, "ted2", 0.0, 0.0, Some("sting-a0"), GaugeFrames),
         r("ted3-a0", Model, "ted3", 0.0, 0.0, Some("sting-a0"), GaugeFrames),
@@ -109,6 +111,9 @@ pub fn schedule(n: usize, hold_s: f64) -> SimSchedule {
     SimSchedule { wind_off_s: 15.0, transition_s: 5.0, setpoints }
 }
 
+/// The demo campaign's folder name: `runs/demo`, or `DIR/demo` with `--out DIR`.
+pub const CAMPAIGN: &str = "demo";
+
 /// What the demo produced.
 #[derive(Debug)]
 pub struct DemoSummary {
@@ -118,6 +123,65 @@ pub struct DemoSummary {
     pub result: CampaignResult,
     /// The report.
     pub report: report::Report,
+    /// What was lost on the way, over every run.
+    pub losses: DemoLosses,
+    /// Planned set-points the reduction found no steady point for, as
+    /// `(run_id, 1-based index, q_pa)`.
+    pub missing: Vec<(String, usize, f64)>,
+}
+
+/// Samples lost over the whole demo, by how.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DemoLosses {
+    /// Samples missing from the sequence numbers (both streams).
+    pub lost: u64,
+    /// `gap` events.
+    pub gaps: u64,
+    /// Samples dropped because the recorder's queue was full.
+    pub overrun: u64,
+    /// Samples with a bad line, CRC or record.
+    pub bad: u64,
+}
+
+impl DemoLosses {
+    /// Nothing lost.
+    pub fn is_none(&self) -> bool {
+        *self == DemoLosses::default()
+    }
+}
+
+/// The losses of the runs recorded, with the `gap` events of their reductions.
+fn losses_of(runs: &[(String, AcquireSummary)], result: &CampaignResult) -> DemoLosses {
+    let mut l = DemoLosses::default();
+    for (_, a) in runs {
+        for s in [&a.recorder.loadcell, &a.recorder.tunnel] {
+            l.lost += s.lost;
+            l.overrun += s.overrun;
+            l.bad += s.bad_lines + s.crc_errors + s.bad_records;
+        }
+    }
+    l.gaps = result
+        .runs
+        .iter()
+        .flat_map(|r| &r.events)
+        .filter(|e| matches!(e.kind, crate::record::EventKind::Gap))
+        .count() as u64;
+    l
+}
+
+/// Every planned set-point of every run without a steady plateau at its q.
+fn missing_points(plan: &SimSchedule, result: &CampaignResult) -> Vec<(String, usize, f64)> {
+    let mut missing = Vec::new();
+    for r in &result.runs {
+        let q: Vec<f64> =
+            r.plateaus.iter().filter(|p| p.kind == reduce::PlateauKind::Point).map(|p| p.q_pa).collect();
+        for (i, &(sp, _)) in plan.setpoints.iter().enumerate() {
+            if !q.iter().any(|&x| crate::plan::at_setpoint(&result.tunnel, sp, x)) {
+                missing.push((r.meta.run_id.to_string(), i + 1, sp));
+            }
+        }
+    }
+    missing
 }
 
 async fn record_one(
@@ -152,11 +216,20 @@ async fn record_one(
         Some(format!("wtdaq demo: simulated {} at alpha {} beta {}", run.model, run.alpha_deg, run.beta_deg));
     let out = opts.runs_dir.join(run.run_id);
     let mut acfg = AcquireConfig::new(&rig.loadcell_uri, &rig.tunnel_uri, &out, meta);
-    // Stop just before the rig's schedule ends: the closing wind-off is 15 s.
+    // Stop just before the rig's schedule ends (the closing wind-off is 15 s),
+    // by the samples' own clock: a busy machine records the same run, later.
+    // The rig waits for the recorder (TCP's flow control) instead of the
+    // recorder dropping what it cannot take.
     let host_s = (rig.duration_s - 2.0).max(1.0) / opts.speed;
-    acfg.duration = Some(Duration::from_secs_f64(host_s));
-    acfg.duration_reason = Some("the rig's schedule ended".into());
+    acfg.until = Some(((rig.duration_s - 2.0).max(1.0), "the rig's schedule ended".into()));
+    acfg.lossless = true;
+    let limit_s = 4.0 * host_s + 60.0;
+    acfg.duration = Some(Duration::from_secs_f64(limit_s));
+    acfg.duration_reason =
+        Some(format!("the demo's limit of {limit_s:.0} s was reached before the rig's schedule ended"));
     acfg.signals = false;
+    // A busy machine may be slow to serve the rig's first samples.
+    acfg.connect_timeout = Duration::from_secs(15);
     let ticker = {
         let bar = bar.clone();
         let total = rig.duration_s;
@@ -221,5 +294,7 @@ pub fn run_demo(opts: &DemoOptions) -> anyhow::Result<DemoSummary> {
             ..Default::default()
         },
     )?;
-    Ok(DemoSummary { runs: results, result, report })
+    let losses = losses_of(&results, &result);
+    let missing = missing_points(&schedule(opts.setpoints, opts.hold_s), &result);
+    Ok(DemoSummary { runs: results, result, report, losses, missing })
 }

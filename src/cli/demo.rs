@@ -15,8 +15,10 @@ sting alone, the sphere, the Box Kite, TED I, II and III at alpha = beta = 0, an
 Box Kite with its own tare at alpha = 15, beta = 10 degrees. Time runs 20 times
 faster than in the tunnel. The campaign is then reduced and reported.
 
-Writes runs/demo/ (the recorded campaign) and reports/demo/ (report.html, figures/,
-results.csv, diagnostics.csv, runs.csv); with --out DIR, DIR/runs and DIR/report.
+Writes runs/demo/ (the recorded campaign, named demo) and reports/demo/ (report.html,
+figures/, results.csv, diagnostics.csv, runs.csv); with --out DIR, DIR/demo and DIR/report.
+The last lines say what was lost (samples, gaps, overrun); a planned set-point that
+yields no point is an error (exit status 1).
 
 Examples:
   cargo run --release -- demo
@@ -55,7 +57,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let base = DemoOptions::default();
     let (runs_dir, report_dir) = match &args.out {
-        Some(d) => (d.join("runs"), d.join("report")),
+        Some(d) => (d.join(demo::CAMPAIGN), d.join("report")),
         None => (base.runs_dir.clone(), base.report_dir.clone()),
     };
     num::positive("--speed", args.speed, num::MAX_SPEED, "device seconds per second")?;
@@ -93,14 +95,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for w in &s.result.warnings {
         errln!("warning: {w}");
     }
+    let l = s.losses;
+    let lost = if l.is_none() {
+        "nothing lost".to_owned()
+    } else {
+        format!("LOST {} samples in {} gaps, {} overrun, {} bad", l.lost, l.gaps, l.overrun, l.bad)
+    };
+    let planned = opts.setpoints * s.runs.len();
     outln!(
-        "demo: {} runs recorded into {}, {} points, {} figures, in {:.1} s",
+        "demo: {} runs recorded into {}, {} points, {} of {planned} planned set-points taken, {lost}, {} figures, in {:.1} s",
         s.runs.len(),
         opts.runs_dir.display(),
         s.result.points.len(),
+        planned - s.missing.len(),
         s.report.figures.len(),
         started.elapsed().as_secs_f64()
     );
     outln!("report: {}", s.report.html.display());
+    if !s.missing.is_empty() {
+        let which: Vec<String> =
+            s.missing.iter().map(|(run, i, q)| format!("{run} set-point {i} ({q:.1} Pa)")).collect();
+        anyhow::bail!(
+            "the demo is not whole: {} planned set-points yielded no point: {}",
+            s.missing.len(),
+            which.join(", ")
+        );
+    }
     Ok(())
 }

@@ -24,6 +24,7 @@ mod cli_args;
 mod cli_output;
 mod compare;
 mod daqmx;
+mod demo;
 mod e2e;
 mod examples;
 mod fuzz;
