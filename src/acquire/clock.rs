@@ -24,6 +24,15 @@
 //! stream delivered per host second before it (1 for a real instrument, 5
 //! for a rig simulated 5 times faster than real time). Events are stamped on
 //! that axis too ([`StreamClock::data_time_at`]), never in host seconds.
+//!
+//! Two streams read by one task of one device (a `daqmx:` load cell and
+//! tunnel on the same NI device) share a [`SharedAnchor`]: the run time of
+//! the device's scan 0, set by whichever stream stamps first. Each stream's
+//! times then follow from the one hardware scan counter and that anchor,
+//! `t_s = t0 + seq / rate + offset_s` (the tunnel's `offset_s` puts a
+//! block-mean sample at the centre of its scans), and a device that keeps
+//! counting through a restart keeps its numbers, so the two streams never
+//! drift apart, not even by their arrival jitter.
 
 use std::sync::{Arc, OnceLock};
 use std::time::{Instant, SystemTime};
@@ -61,6 +70,25 @@ impl RunClock {
     }
 }
 
+/// The run time of scan 0 of a device whose one task feeds two streams.
+#[derive(Debug, Default)]
+pub(super) struct SharedAnchor {
+    t0: OnceLock<f64>,
+}
+
+impl SharedAnchor {
+    /// An anchor not yet set (the first stream to stamp sets it).
+    pub(super) fn new() -> Arc<SharedAnchor> {
+        Arc::new(SharedAnchor::default())
+    }
+
+    /// The run time of the device's scan 0, once a stream has stamped.
+    #[cfg(test)]
+    pub(super) fn get(&self) -> Option<f64> {
+        self.t0.get().copied()
+    }
+}
+
 /// Maps one stream's device sequence numbers to recorded `seq` and `t_s`.
 #[derive(Debug)]
 pub(super) struct StreamClock {
@@ -81,6 +109,8 @@ pub(super) struct StreamClock {
     seg_span: Option<((f64, Instant), (f64, Instant))>,
     /// Data seconds and host seconds of the finished segments (outages excluded).
     paced: (f64, f64),
+    /// One device clock with another stream: its anchor and this stream's offset, s.
+    shared: Option<(Arc<SharedAnchor>, f64)>,
 }
 
 /// Host seconds of data needed before the stream's pace (data s per host s) is trusted.
@@ -105,7 +135,16 @@ impl StreamClock {
             first_arrival: None,
             seg_span: None,
             paced: (0.0, 0.0),
+            shared: None,
         }
+    }
+
+    /// Share a device's clock with another stream: `t_s = t0 + seq / rate +
+    /// offset_s` with `t0` the anchor's (set at the arrival of the first
+    /// sample of either stream), and the device's numbers kept through a
+    /// reconnect (its source counts on across a restart).
+    pub(super) fn share_anchor(&mut self, anchor: Arc<SharedAnchor>, offset_s: f64) {
+        self.shared = Some((anchor, offset_s));
     }
 
     /// Put the stream's first sample at `t_s` rather than at its arrival: a
@@ -146,17 +185,25 @@ impl StreamClock {
             None => {
                 // The arrival on the stream's time axis: host time since the run
                 // start for the first segment, the stream's own pace after that.
-                let a = match self.base {
-                    None => self.fixed_anchor.unwrap_or_else(|| self.run.since_start(arrived)),
-                    Some(_) => self.data_time_at(arrived).unwrap_or_else(|| self.run.since_start(arrived)),
+                let a = match (&self.shared, self.base) {
+                    (Some((anchor, offset_s)), None) => {
+                        let own = dev as f64 / self.rate_hz;
+                        *anchor.t0.get_or_init(|| self.run.since_start(arrived) - own) + own + offset_s
+                    }
+                    (None, None) => self.fixed_anchor.unwrap_or_else(|| self.run.since_start(arrived)),
+                    (_, Some(_)) => {
+                        self.data_time_at(arrived).unwrap_or_else(|| self.run.since_start(arrived))
+                    }
                 };
+                let last = self.last_out.map_or(0, |l| l + 1);
                 let out_first = match self.base {
+                    // One device clock: its numbers are the recorded ones, always.
+                    Some(_) if self.shared.is_some() && dev >= last => dev,
                     None => {
                         self.base = Some((a, dev));
                         dev
                     }
                     Some((a0, b0)) => {
-                        let last = self.last_out.map_or(0, |l| l + 1);
                         // Did the device keep counting through the outage?
                         let kept = self.previous.and_then(|(pd, po)| {
                             let out = po + dev.checked_sub(pd)?;
@@ -318,5 +365,35 @@ mod tests {
         // A segment that would overlap the last one is pushed after it.
         c.new_segment();
         assert_eq!(c.stamp(9, t0 + Duration::from_millis(10)).0, 206);
+    }
+
+    #[test]
+    fn streams_on_one_device_clock_share_its_anchor() {
+        // 10 kHz scans; the tunnel the means of 10 scans, arriving 30 ms after the load cell.
+        let run = RunClock::new();
+        let t0 = Instant::now();
+        let anchor = SharedAnchor::new();
+        let mut lc = StreamClock::new(10_000.0, run.clone());
+        let mut tun = StreamClock::new(1000.0, run.clone());
+        lc.share_anchor(anchor.clone(), 0.0);
+        tun.share_anchor(anchor.clone(), 4.5 / 10_000.0);
+        assert_eq!(lc.stamp(0, t0 + Duration::from_millis(20)), (0, 0.0));
+        assert_eq!(anchor.get(), Some(0.0));
+        let block_mean =
+            |lc: &mut StreamClock, k: u64| (0..10).map(|i| lc.stamp(10 * k + i, t0).1).sum::<f64>() / 10.0;
+        let (s, t) = tun.stamp(0, t0 + Duration::from_millis(50));
+        assert_eq!(s, 0);
+        assert!((t - block_mean(&mut lc, 0)).abs() < 1e-12, "{t}");
+        // Through a restart whose device count went on (the source counts on): numbers kept on both.
+        lc.new_segment();
+        tun.new_segment();
+        let (s, t) = tun.stamp(500, t0 + Duration::from_millis(900));
+        assert_eq!(s, 500);
+        let (sl, _) = lc.stamp(5000, t0 + Duration::from_millis(700));
+        assert_eq!(sl, 5000);
+        assert!((t - block_mean(&mut lc, 500)).abs() < 1e-12, "{t}");
+        // Without the shared anchor the tunnel would sit at its own arrival, 30 ms off.
+        let mut own = StreamClock::new(1000.0, run);
+        assert!((own.stamp(0, t0 + Duration::from_millis(50)).1 - 0.03).abs() < 1e-9);
     }
 }

@@ -141,6 +141,11 @@ impl Source for AnySource {
             AnySource::Daqmx(s) => s.read(out, notes).await,
         }
     }
+    async fn drain(&mut self, out: &mut Vec<Reading>, notes: &mut Vec<Note>) {
+        if let AnySource::Daqmx(s) = self {
+            s.drain(out, notes).await;
+        }
+    }
     async fn stop(&mut self) {
         match self {
             AnySource::Netft(s) => s.stop().await,
@@ -256,6 +261,8 @@ fn daqmx_table(i: &super::daqmx::DaqmxInfo) -> toml::Value {
     }
     t.insert("samples_averaged".into(), toml::Value::Integer(i.decimation as i64));
     t.insert("shared_clock".into(), toml::Value::Boolean(i.shared_clock));
+    // t_s = t0 + (samples_averaged · seq) / clock_hz + t_offset_s, t0 one per device.
+    t.insert("t_offset_s".into(), toml::Value::Float(i.t_offset_s()));
     t.insert("library".into(), toml::Value::String(i.library.clone()));
     toml::Value::Table(t)
 }
@@ -538,6 +545,11 @@ impl Streams<'_> {
             && let Some(t) = r.first_t_s
         {
             pipe.anchor_at(t);
+        }
+        if let AnySource::Daqmx(d) = &p.source
+            && let Some((anchor, offset_s)) = d.shared_anchor()
+        {
+            pipe.share_anchor(anchor, offset_s);
         }
         let lossless = p.source.is_replay();
         let stall = if lossless { Duration::from_secs(3600 * 24) } else { self.cfg.stall_timeout };

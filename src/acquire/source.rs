@@ -120,6 +120,13 @@ pub(super) trait Source: Send {
         notes: &mut Vec<Note>,
     ) -> impl Future<Output = Result<bool, SourceError>> + Send;
 
+    /// The run is stopping: append what the instrument already delivered
+    /// and the source holds (an NI-DAQmx device's queued blocks), then stop
+    /// it. Called once, on shutdown, before [`Source::stop`]; by default nothing.
+    fn drain(&mut self, _out: &mut Vec<Reading>, _notes: &mut Vec<Note>) -> impl Future<Output = ()> + Send {
+        async {}
+    }
+
     /// Tell the instrument to stop (best effort), before the source is dropped.
     fn stop(&mut self) -> impl Future<Output = ()> + Send {
         async {}

@@ -25,6 +25,9 @@
  *   stall@T+D        the clock stops at T for D device seconds: reads time out (-200284)
  *   error@T:CODE     a read returns CODE (negative: an error, positive: a warning)
  * WTDAQ_STUB_RESERVED=DEV: the device is in use by another program (-50103).
+ * WTDAQ_STUB_REPORT=FILE: when a task is cleared, the line "scans N" (the
+ * scans per channel its reads handed out) is appended to FILE, so a test can
+ * check that every scan read was recorded.
  */
 
 #include <math.h>
@@ -406,6 +409,14 @@ EXPORT int32 CALL DAQmxStopTask(TaskHandle taskHandle) {
 EXPORT int32 CALL DAQmxClearTask(TaskHandle taskHandle) {
     Task *t = task_of(taskHandle);
     if (!t) { set_error("Stand-in: invalid task."); return -200088; }
+    const char *report = getenv("WTDAQ_STUB_REPORT");
+    if (report && t->timed) {
+        FILE *f = fopen(report, "a");
+        if (f) {
+            fprintf(f, "scans %llu\n", (unsigned long long)t->read);
+            fclose(f);
+        }
+    }
     t->used = 0;
     t->running = 0;
     return 0;

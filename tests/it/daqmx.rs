@@ -128,12 +128,12 @@ fn forces_tunnel_and_shared_clock_against_an_independent_computation() {
         assert!((s.rho_kgm3 - rho).abs() < 1e-5);
         assert!((s.v_ms - (2.0 * q / rho).sqrt()).abs() < 1e-3);
     }
-    // Tunnel sample k and load-cell sample 10k are the same instant on the run's time axis.
-    let lc_t: std::collections::HashMap<u64, f64> = lc_rows.iter().map(|s| (s.seq, s.t_s)).collect();
-    let t = &tn_rows[100];
-    let dt = t.t_s - lc_t[&(10 * t.seq.unwrap())];
-    // Each stream is anchored at its first block's arrival: the same block, handed to two tasks.
-    assert!(dt.abs() < 0.05, "tunnel and load cell are {dt} s apart");
+    // One scan counter, one anchor: every tunnel sample's t_s is the mean t_s
+    // of the ten load-cell scans it averages, for the whole run.
+    assert_eq!(lc_rows[0].seq, 0);
+    assert_eq!(tn_rows[0].seq, Some(0));
+    let checked = assert_block_centres(&lc_rows, &tn_rows, 10);
+    assert_eq!(checked, tn_rows.len(), "every tunnel sample's scans are in loadcell.csv");
 
     // run.toml: one clock, the wiring, the coerced rate; the .cal kept in the run.
     let meta = run_toml(&out);
@@ -145,10 +145,39 @@ fn forces_tunnel_and_shared_clock_against_an_independent_computation() {
     assert_eq!(l["clock_hz"].as_float(), Some(10_000.0));
     let t = meta["tunnel_daqmx"].as_table().unwrap();
     assert_eq!((t["shared_clock"].as_bool(), t["samples_averaged"].as_integer()), (Some(true), Some(10)));
+    // A block-mean sample sits at the centre of its scans: (10 − 1) / (2 · 10 kHz).
+    assert_eq!(t["t_offset_s"].as_float(), Some(9.0 / 20_000.0));
+    assert_eq!(l["t_offset_s"].as_float(), Some(0.0));
     assert_eq!(meta["tunnel_rate_hz"].as_float(), Some(1000.0));
     assert_eq!(std::fs::read(out.join("calibration.cal")).unwrap(), std::fs::read(CAL).unwrap());
     let ev = events(&out);
     assert_eq!(count(&ev, "gap") + count(&ev, "error") + count(&ev, "disconnect"), 0, "{ev:#?}");
+}
+
+/// Every tunnel sample whose `n` load-cell scans (seq `n·k … n·k + n − 1`)
+/// are all recorded has the mean of their `t_s` as its own, to the files'
+/// microsecond; how many were checked.
+fn assert_block_centres(
+    lc: &[wtdaq::record::LoadcellSample],
+    tn: &[wtdaq::record::TunnelSample],
+    n: u64,
+) -> usize {
+    let lc_t: std::collections::HashMap<u64, f64> = lc.iter().map(|s| (s.seq, s.t_s)).collect();
+    let mut checked = 0;
+    for s in tn {
+        let k = s.seq.unwrap();
+        let ts: Option<Vec<f64>> = (n * k..n * k + n).map(|j| lc_t.get(&j).copied()).collect();
+        let Some(ts) = ts else { continue };
+        let mean = ts.iter().sum::<f64>() / n as f64;
+        // Each t_s is written to 1 µs: the two sides round by at most 0.5 µs each.
+        assert!(
+            (s.t_s - mean).abs() <= 1.0e-6 + 1e-12,
+            "tunnel seq {k}: t_s {} vs its scans' mean {mean}",
+            s.t_s
+        );
+        checked += 1;
+    }
+    checked
 }
 
 #[test]
@@ -179,6 +208,13 @@ fn an_overflow_is_a_gap_a_restart_and_the_recording_goes_on() {
     // The gap in seq is the lost count, and times follow seq.
     let jump = rows.windows(2).map(|w| w[1].seq - w[0].seq).max().unwrap();
     assert_eq!(jump - 1, l);
+    // The restarted task counts on: both streams stay on the one clock after the gap.
+    let (tn_rows, _) = read_tunnel(&out);
+    let gap_at = rows.windows(2).find(|w| w[1].seq - w[0].seq > 1).unwrap()[1].seq;
+    let after = tn_rows.iter().filter(|s| s.seq.unwrap() * 10 >= gap_at).count();
+    assert!(after > 500, "{after} tunnel samples after the restart");
+    let checked = assert_block_centres(&rows, &tn_rows, 10);
+    assert!(checked + 2 >= tn_rows.len(), "{checked} of {} tunnel samples checked", tn_rows.len());
     let summary = text(&o);
     assert!(summary.contains("lost"), "{summary}");
 }
@@ -225,6 +261,60 @@ fn the_coerced_rate_and_separate_devices_go_into_run_toml() {
     assert_eq!(meta["tunnel_daqmx"]["shared_clock"].as_bool(), Some(false));
     assert_eq!(meta["tunnel_daqmx"]["terminal"].as_str(), Some("pseudodiff"));
     assert_eq!(meta["tunnel_rate_hz"].as_float(), Some(20e6 / (20e6f64 / 700.0).round()));
+}
+
+/// Done when: 8 channels at 100 kS/s each (six gauges and q, T on one device,
+/// the tunnel averaged to 1 kHz) through the real `acquire` path lose
+/// nothing: every scan the stand-in handed out (its own count, written when
+/// the task is cleared) is in loadcell.csv once, in order, with its volts,
+/// and every whole block of 100 is a tunnel sample. Nothing here is timed.
+#[test]
+fn eight_channels_at_100_ks_per_channel_lose_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fast");
+    let report = dir.path().join("stub-report.txt");
+    let lc = format!("daqmx:Dev1/ai0:5?rate=100000&cal={CAL}");
+    let tn = "daqmx:Dev1/ai6:7?rate=1000&q_pa_per_v=250&t_c_per_v=10&p_pa=101325";
+    let env = [("WTDAQ_STUB_REPORT", report.to_str().unwrap())];
+    let o = acquire(&lc, tn, &out, 1.5, &env, &["--queue", "4096"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let tasks: Vec<u64> = std::fs::read_to_string(&report)
+        .unwrap()
+        .lines()
+        .map(|l| l.strip_prefix("scans ").unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(tasks.len(), 1, "one task ran both streams, never restarted: {tasks:?}");
+    let scans = tasks[0];
+    let ev = events(&out);
+    for k in ["gap", "overrun", "disconnect", "error"] {
+        assert_eq!(count(&ev, k), 0, "{k}: {ev:#?}");
+    }
+    let (rows, _) = read_loadcell(&out);
+    assert!(scans > 100_000, "the stand-in handed out {scans} scans");
+    assert_eq!(rows.len() as u64, scans, "every scan read is recorded");
+    for (i, s) in rows.iter().enumerate() {
+        assert_eq!(s.seq, i as u64);
+    }
+    // The stand-in's signal, channel c of scan k: 0.1 (c + 1) + 0.01 sin(2π k / 1000).
+    for s in rows.iter().step_by(997) {
+        let g = s.gauges_v.unwrap();
+        for c in 0..6 {
+            let want = 0.1 * (c + 1) as f64 + 0.01 * (std::f64::consts::TAU * s.seq as f64 / 1000.0).sin();
+            assert!((g[c] - want).abs() < 1e-6, "seq {} g{c}: {} vs {want}", s.seq, g[c]);
+        }
+    }
+    let (tn_rows, _) = read_tunnel(&out);
+    assert_eq!(tn_rows.len() as u64, scans / 100, "every whole block of 100 scans is a tunnel sample");
+    for (k, s) in tn_rows.iter().enumerate() {
+        assert_eq!(s.seq, Some(k as u64));
+    }
+    let meta = run_toml(&out);
+    let rec = meta["recorded"]["loadcell"].as_table().unwrap();
+    assert_eq!(rec["samples"].as_integer(), Some(scans as i64), "{rec:?}");
+    for k in ["lost", "overrun", "reconnects"] {
+        assert_eq!(rec[k].as_integer(), Some(0), "{k}: {rec:?}");
+    }
+    assert_eq!(assert_block_centres(&rows, &tn_rows, 100), tn_rows.len());
 }
 
 /// A run folder that was never created.

@@ -120,32 +120,45 @@ pub(crate) fn temperature_scale(per_v: f64, t0_c: f64) -> Scaled {
     Scaled::Channel { per_v, offset_v: -t0_c / per_v }
 }
 
-/// Means of consecutive blocks of `n` scans of `width` channels.
+/// Means of consecutive blocks of `n` scans of `width` channels, aligned to
+/// the device's scan counter: block `k` is scans `n·k … n·k + n − 1`, so a
+/// tunnel sample's number says which scans it averages, across restarts too.
 #[derive(Debug, Clone)]
 pub(crate) struct BlockMean {
     n: usize,
     sum: Vec<f64>,
     count: usize,
-    next_index: u64,
+    /// The scan number the next scan must have to continue the block.
+    next_scan: Option<u64>,
 }
 
 impl BlockMean {
     /// Blocks of `n` scans (1: every scan) of `width` channels.
     pub(crate) fn new(n: usize, width: usize) -> BlockMean {
-        BlockMean { n: n.max(1), sum: vec![0.0; width], count: 0, next_index: 0 }
+        BlockMean { n: n.max(1), sum: vec![0.0; width], count: 0, next_scan: None }
     }
 
-    /// Start again at block 0 (the task was restarted).
+    /// Drop a partial block (the task was restarted).
     pub(crate) fn reset(&mut self) {
         self.sum.iter_mut().for_each(|s| *s = 0.0);
         self.count = 0;
-        self.next_index = 0;
+        self.next_scan = None;
     }
 
-    /// Add interleaved scans; `out(index, means)` for each block completed.
-    pub(crate) fn push(&mut self, scans: &[f64], out: &mut impl FnMut(u64, &[f64])) {
-        let w = self.sum.len();
-        for scan in scans.chunks_exact(w) {
+    /// Add interleaved scans, the first being scan `scan0` of the device's
+    /// count; `out(k, means)` for each block `k` completed. Scans before the
+    /// first block boundary, and a block broken by a jump in the count, are
+    /// dropped (never averaged across a hole).
+    pub(crate) fn push(&mut self, scan0: u64, scans: &[f64], out: &mut impl FnMut(u64, &[f64])) {
+        let (w, n) = (self.sum.len(), self.n as u64);
+        if self.next_scan != Some(scan0) {
+            self.reset();
+        }
+        for (i, scan) in scans.chunks_exact(w).enumerate() {
+            let seq = scan0 + i as u64;
+            if self.count == 0 && !seq.is_multiple_of(n) {
+                continue;
+            }
             for (s, v) in self.sum.iter_mut().zip(scan) {
                 *s += v;
             }
@@ -153,12 +166,12 @@ impl BlockMean {
             if self.count == self.n {
                 let k = self.n as f64;
                 self.sum.iter_mut().for_each(|s| *s /= k);
-                out(self.next_index, &self.sum);
-                self.next_index += 1;
+                out(seq / n, &self.sum);
                 self.sum.iter_mut().for_each(|s| *s = 0.0);
                 self.count = 0;
             }
         }
+        self.next_scan = Some(scan0 + (scans.len() / w.max(1)) as u64);
     }
 }
 
@@ -193,18 +206,25 @@ mod tests {
     }
 
     #[test]
-    fn block_means_span_reads_and_restart() {
+    fn block_means_span_reads_and_follow_the_scan_count() {
         let mut b = BlockMean::new(3, 2);
         let mut got = Vec::new();
-        b.push(&[1.0, 10.0, 2.0, 20.0], &mut |i, m| got.push((i, m.to_vec())));
+        b.push(0, &[1.0, 10.0, 2.0, 20.0], &mut |i, m| got.push((i, m.to_vec())));
         assert!(got.is_empty(), "a block completes only with its third scan");
-        b.push(&[3.0, 30.0, 4.0, 40.0, 5.0, 50.0, 6.0, 60.0], &mut |i, m| got.push((i, m.to_vec())));
+        b.push(2, &[3.0, 30.0, 4.0, 40.0, 5.0, 50.0, 6.0, 60.0], &mut |i, m| got.push((i, m.to_vec())));
         assert_eq!(got, vec![(0, vec![2.0, 20.0]), (1, vec![5.0, 50.0])]);
-        b.push(&[7.0, 70.0], &mut |_, _| {});
+        b.push(6, &[7.0, 70.0], &mut |_, _| {});
+        // A restart that counts on from scan 10: the partial block 2 is dropped,
+        // scan 10 is not a block start, block 4 (scans 12..=14) is the next.
+        got.clear();
+        b.push(10, &[9.0, 9.0, 8.0, 8.0, 1.0, 1.0, 1.0, 1.0, 4.0, 4.0], &mut |i, m| {
+            got.push((i, m.to_vec()))
+        });
+        assert_eq!(got, vec![(4, vec![2.0, 2.0])], "blocks follow the device's count, never a hole");
         b.reset();
         got.clear();
-        b.push(&[1.0, 1.0, 1.0, 1.0, 4.0, 4.0], &mut |i, m| got.push((i, m.to_vec())));
-        assert_eq!(got, vec![(0, vec![2.0, 2.0])], "a restart drops the partial block and counts from 0");
+        b.push(15, &[3.0, 3.0, 3.0, 3.0, 3.0, 3.0], &mut |i, m| got.push((i, m.to_vec())));
+        assert_eq!(got, vec![(5, vec![3.0, 3.0])]);
     }
 
     #[test]

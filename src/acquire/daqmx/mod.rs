@@ -15,17 +15,27 @@
 //! **One device, one clock.** A device runs one analog-input task at a
 //! time. When the load cell and the tunnel name the same device, [`bind`]
 //! makes one [`Device`] with all channels at the load-cell rate; each
-//! stream's source receives its own channels, and the tunnel's samples are
-//! the means of `rate_loadcell / rate_tunnel` consecutive scans, so both
-//! streams share the device's hardware clock (run.toml says so).
+//! stream's source receives its own channels, and tunnel sample `k` is the
+//! mean of scans `n·k … n·k + n − 1` (`n = rate_loadcell / rate_tunnel`).
+//! Both streams' times come from the one scan counter and one anchor
+//! ([`SharedAnchor`]): load-cell scan `j` is at `t0 + j / clock_hz`, tunnel
+//! sample `k` at `t0 + (n·k + (n − 1)/2) / clock_hz`, the mean time of its
+//! scans, whichever stream's first block is processed first (run.toml says
+//! so: `shared_clock`, `t_offset_s`).
+//!
+//! **One count per device.** The device thread numbers scans on from where
+//! it was when it restarts the task (after an overflow, a timeout or an
+//! error): the scans the host clock says were missed are skipped, rounded
+//! up to a whole tunnel block, so `seq` never goes back, an outage is a
+//! `gap` of the scans missed, and a shared clock stays shared.
 //!
 //! **Off the async runtime.** `DAQmxReadAnalogF64` blocks; a device's task
 //! lives on its own thread, which reads blocks of about 20 ms and hands
 //! them to the streams over bounded channels. The thread starts, restarts
 //! and stops the task:
 //! - -200279 (the input buffer overflowed): the task is restarted at once;
-//!   the streams see the loss as a disconnect and a `gap` whose length the
-//!   run clock takes from the host clock (the restarted task counts from 0);
+//!   the streams see the loss as a disconnect and a `gap` whose length
+//!   comes from the host clock (the count goes on, above);
 //! - -200284 (a read timed out): a stall, handled the same way;
 //! - any other negative code: an `error` event with NI's extended message,
 //!   the task is cleared and the stream reconnects;
@@ -39,8 +49,9 @@ mod convert;
 mod ffi;
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc as std_mpsc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use tokio::sync::mpsc;
 
@@ -50,6 +61,7 @@ pub(crate) use convert::BlockMean;
 pub use convert::{Scaled, Terminal, TunnelScale};
 pub use ffi::{DaqmxError, LoadError};
 
+use super::clock::SharedAnchor;
 use super::source::{Note, Reading, Source, SourceError};
 use crate::protocol::gauge::GaugeReading;
 
@@ -140,6 +152,8 @@ struct TaskPlan {
     groups: Vec<Group>,
     rate_hz: f64,
     read_timeout_s: f64,
+    /// After a restart the count goes on from a multiple of this (the tunnel's block).
+    align: u64,
 }
 
 impl TaskPlan {
@@ -159,6 +173,8 @@ struct Consumer {
 #[derive(Debug)]
 struct Device {
     cmd: std::sync::Mutex<std_mpsc::Sender<Cmd>>,
+    /// The run is stopping: the device thread ending is no fault.
+    stopping: AtomicBool,
 }
 
 impl Device {
@@ -196,6 +212,14 @@ pub(crate) struct DaqmxInfo {
     pub(crate) library: String,
 }
 
+impl DaqmxInfo {
+    /// Seconds from the time of a sample's first scan to its time: the
+    /// centre of the `decimation` scans it averages, `(n − 1) / (2 clock_hz)`.
+    pub(crate) fn t_offset_s(&self) -> f64 {
+        self.clock_hz.map_or(0.0, |c| (self.decimation.max(1) - 1) as f64 / (2.0 * c))
+    }
+}
+
 /// What a source turns scans into.
 enum Convert {
     Gauges,
@@ -212,6 +236,8 @@ pub(in crate::acquire) struct DaqmxSource {
     pending: Option<DevMsg>,
     connect_wait: Duration,
     last_warning: Option<i32>,
+    /// The device clock shared with the other stream, if it is.
+    anchor: Option<Arc<SharedAnchor>>,
     /// What run.toml records.
     pub(in crate::acquire) info: DaqmxInfo,
 }
@@ -238,6 +264,7 @@ impl DaqmxSource {
             pending: None,
             connect_wait: Duration::from_secs(3),
             last_warning: None,
+            anchor: None,
             info,
         }
     }
@@ -245,6 +272,12 @@ impl DaqmxSource {
     /// The stream's sample rate once connected: the coerced clock over the decimation.
     pub(in crate::acquire) fn rate_hz(&self) -> Option<f64> {
         self.info.clock_hz.map(|c| c / self.info.decimation as f64)
+    }
+
+    /// The anchor this stream shares with the other on one device clock,
+    /// and its offset (the centre of a block-mean sample), once connected.
+    pub(in crate::acquire) fn shared_anchor(&self) -> Option<(Arc<SharedAnchor>, f64)> {
+        self.anchor.clone().map(|a| (a, self.info.t_offset_s()))
     }
 
     fn reset(&mut self) {
@@ -266,7 +299,7 @@ impl DaqmxSource {
                 }
             }
             Convert::Tunnel { scale, mean } => {
-                mean.push(volts, &mut |k, m| out.push(Reading::Tunnel(scale.sample(k, m))));
+                mean.push(seq0, volts, &mut |k, m| out.push(Reading::Tunnel(scale.sample(k, m))));
             }
         }
     }
@@ -345,6 +378,7 @@ pub(in crate::acquire) fn bind(pair: Pair<'_>) -> Result<(), SetupError> {
                 groups: vec![group(&lc.addr), group(&tn.addr)],
                 rate_hz: lc_hz,
                 read_timeout_s: timeout_s,
+                align: n as u64,
             };
             let (txa, rxa) = mpsc::channel(256);
             let (txb, rxb) = mpsc::channel(256);
@@ -357,8 +391,10 @@ pub(in crate::acquire) fn bind(pair: Pair<'_>) -> Result<(), SetupError> {
             if let Convert::Tunnel { scale, .. } = tn.convert {
                 tn.convert = Convert::Tunnel { scale, mean: BlockMean::new(n, scale.channels()) };
             }
+            let anchor = SharedAnchor::new();
             for (s, rx, dec) in [(&mut *lc, rxa, 1), (&mut *tn, rxb, n)] {
                 s.device = Some(dev.clone());
+                s.anchor = Some(anchor.clone());
                 s.rx = Some(rx);
                 s.connect_wait = wait;
                 s.info.decimation = dec;
@@ -368,7 +404,12 @@ pub(in crate::acquire) fn bind(pair: Pair<'_>) -> Result<(), SetupError> {
         }
         (lc, tn) => {
             for (s, hz) in [lc, tn].into_iter().flatten() {
-                let plan = TaskPlan { groups: vec![group(&s.addr)], rate_hz: hz, read_timeout_s: timeout_s };
+                let plan = TaskPlan {
+                    groups: vec![group(&s.addr)],
+                    rate_hz: hz,
+                    read_timeout_s: timeout_s,
+                    align: 1,
+                };
                 let (tx, rx) = mpsc::channel(256);
                 let consumers = vec![Consumer { offset: 0, width: s.addr.channels.len(), tx }];
                 s.device = Some(spawn_device(api.clone(), plan, consumers));
@@ -389,7 +430,7 @@ fn spawn_device(api: Arc<ffi::Api>, plan: TaskPlan, consumers: Vec<Consumer>) ->
     );
     // The thread ends on Stop, when the handle is dropped, or when no stream listens.
     let _ = std::thread::Builder::new().name(name).spawn(move || run_device(&api, &plan, &consumers, &rx));
-    Arc::new(Device { cmd: std::sync::Mutex::new(tx) })
+    Arc::new(Device { cmd: std::sync::Mutex::new(tx), stopping: AtomicBool::new(false) })
 }
 
 /// Create, configure and start the task; its coerced rate.
@@ -419,6 +460,9 @@ fn broadcast(consumers: &[Consumer], mut msg: impl FnMut() -> DevMsg) -> bool {
 fn run_device(api: &Arc<ffi::Api>, plan: &TaskPlan, consumers: &[Consumer], cmd: &std_mpsc::Receiver<Cmd>) {
     let width = plan.width();
     let mut restart = false;
+    // The device's scan count, on across restarts, and when the last scans came.
+    let mut seq = 0u64;
+    let mut last_data: Option<Instant> = None;
     'idle: loop {
         if !restart {
             match cmd.recv() {
@@ -436,13 +480,19 @@ fn run_device(api: &Arc<ffi::Api>, plan: &TaskPlan, consumers: &[Consumer], cmd:
                 continue 'idle;
             }
         };
-        tracing::info!(device = %plan.groups[0].physical.join(","), rate_hz, "NI-DAQmx task started");
+        if let Some(at) = last_data {
+            // The restarted task counts from 0: number on from where the device would be.
+            let missed = (at.elapsed().as_secs_f64() * rate_hz).round() as u64;
+            seq = (seq + missed).next_multiple_of(plan.align.max(1));
+            // Counted from here on: a restart that fails again is not counted twice.
+            last_data = Some(Instant::now());
+        }
+        tracing::info!(device = %plan.groups[0].physical.join(","), rate_hz, seq, "NI-DAQmx task started");
         if !broadcast(consumers, || DevMsg::Started { rate_hz }) {
             return;
         }
         let block = ((rate_hz * READ_BLOCK_S).ceil() as usize).max(1);
         let mut buf = vec![0.0f64; block * width];
-        let mut seq = 0u64;
         let mut last_warning = 0;
         loop {
             match cmd.try_recv() {
@@ -469,6 +519,7 @@ fn run_device(api: &Arc<ffi::Api>, plan: &TaskPlan, consumers: &[Consumer], cmd:
                     return;
                 }
                 seq += n as u64;
+                last_data = Some(Instant::now());
             }
             if code == 0 {
                 continue;
@@ -557,10 +608,14 @@ impl Source for DaqmxSource {
         };
         let mut msg = match self.pending.take() {
             Some(m) => m,
-            None => rx
-                .recv()
-                .await
-                .ok_or_else(|| SourceError::Fatal("the NI-DAQmx device thread ended".into()))?,
+            None => match rx.recv().await {
+                Some(m) => m,
+                // The other stream stopped the shared device for the run's end: so does this one.
+                None if self.device.as_ref().is_some_and(|d| d.stopping.load(Ordering::Relaxed)) => {
+                    std::future::pending().await
+                }
+                None => return Err(SourceError::Fatal("the NI-DAQmx device thread ended".into())),
+            },
         };
         // Take what is queued too, up to a batch.
         loop {
@@ -596,6 +651,37 @@ impl Source for DaqmxSource {
             match rx.try_recv() {
                 Ok(m) => msg = m,
                 Err(_) => return Ok(true),
+            }
+        }
+    }
+
+    async fn drain(&mut self, out: &mut Vec<Reading>, notes: &mut Vec<Note>) {
+        // Stop the task and take every block it read before it stopped: the
+        // scans queued for this stream are the run's, up to the last read.
+        let Some(dev) = self.device.clone() else { return };
+        dev.stopping.store(true, Ordering::Relaxed);
+        dev.send(Cmd::Stop);
+        let deadline = tokio::time::Instant::now() + self.connect_wait;
+        let mut next = self.pending.take();
+        loop {
+            let msg = match next.take() {
+                Some(m) => m,
+                None => {
+                    let Some(rx) = self.rx.as_mut() else { return };
+                    match tokio::time::timeout_at(deadline, rx.recv()).await {
+                        Ok(Some(m)) => m,
+                        // The thread ended (all is taken), or did not in time.
+                        Ok(None) | Err(_) => return,
+                    }
+                }
+            };
+            match msg {
+                DevMsg::Data { seq0, volts } => self.take(seq0, &volts, out),
+                DevMsg::Warning(code, text) if self.last_warning != Some(code) => {
+                    self.last_warning = Some(code);
+                    notes.push(Note::Info(format!("NI-DAQmx warning {code}: {text}")));
+                }
+                _ => {}
             }
         }
     }

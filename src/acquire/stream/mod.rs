@@ -343,6 +343,15 @@ impl Pipeline {
         self.clock.anchor_at(t_s);
     }
 
+    /// Share one device's clock with the other stream (see [`StreamClock::share_anchor`]).
+    pub(in crate::acquire) fn share_anchor(
+        &mut self,
+        anchor: Arc<super::clock::SharedAnchor>,
+        offset_s: f64,
+    ) {
+        self.clock.share_anchor(anchor, offset_s);
+    }
+
     /// Turn a source's note into counters and an event.
     pub fn note(&mut self, n: Note) {
         let t = self.now_t();

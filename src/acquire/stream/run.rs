@@ -112,12 +112,16 @@ impl<S: Source> StreamTask<S> {
             watch: !self.src.is_replay(),
         };
         let name = self.pipe.name();
+        let mut drain = false;
         let result = loop {
             if let Some(e) = self.silent(&silence) {
                 break Err(e);
             }
             let r = tokio::select! {
-                _ = self.shutdown.recv() => break Ok(()),
+                _ = self.shutdown.recv() => {
+                    drain = true;
+                    break Ok(());
+                }
                 r = tokio::time::timeout(self.stall, self.src.read(&mut readings, &mut notes)) => r,
             };
             self.pipe.ingest(&mut readings, Instant::now());
@@ -149,6 +153,14 @@ impl<S: Source> StreamTask<S> {
                 Reconnect::Over(r) => break r,
             }
         };
+        if drain {
+            // What the instrument delivered before the stop is the run's too.
+            self.src.drain(&mut readings, &mut notes).await;
+            self.pipe.ingest(&mut readings, Instant::now());
+            for n in notes.drain(..) {
+                self.pipe.note(n);
+            }
+        }
         self.pipe.finish();
         self.sink.send(&mut self.pipe).await;
         self.sink.close().await;
