@@ -103,8 +103,17 @@ pub(super) async fn serve_tcp(listener: TcpListener, stream: Stream) {
     }
 }
 
+/// Without Unix pseudo-terminals (Windows) the `pty` transport is refused;
+/// the virtual rig serves over TCP there.
+#[cfg(not(unix))]
+pub(super) fn spawn_pty(stream: Stream) -> anyhow::Result<(String, std::thread::JoinHandle<()>)> {
+    drop(stream);
+    anyhow::bail!("the pty transport needs a Unix pseudo-terminal; on this system use transport tcp")
+}
+
 /// A serial instrument on a pseudo-terminal, served from a thread of its own
 /// (pty writes block). Returns the slave's path for `serial://` URIs.
+#[cfg(unix)]
 pub(super) fn spawn_pty(stream: Stream) -> anyhow::Result<(String, std::thread::JoinHandle<()>)> {
     let Stream { mut src, mut inj, mut pacer, shared, tally } = stream;
     use std::io::Write;
