@@ -155,6 +155,7 @@ impl<S: Source> StreamTask<S> {
             watch: !self.src.is_replay(),
         };
         let name = self.pipe.name();
+        let mut drain = false;
         let result = loop {
             if let Some(e) = self.silent(&silence) {
                 break Err(e);
@@ -177,7 +178,10 @@ impl<S: Source> StreamTask<S> {
                     }
                 }
             };
-            let Some(r) = r else { break Ok(()) };
+            let Some(r) = r else {
+                drain = true;
+                break Ok(());
+            };
             self.pipe.ingest(&mut readings, Instant::now());
             for n in notes.drain(..) {
                 self.pipe.note(n);
@@ -214,6 +218,14 @@ impl<S: Source> StreamTask<S> {
                 Reconnect::Over(r) => break r,
             }
         };
+        if drain {
+            // What the instrument delivered before the stop is the run's too.
+            self.src.drain(&mut readings, &mut notes).await;
+            self.pipe.ingest(&mut readings, Instant::now());
+            for n in notes.drain(..) {
+                self.pipe.note(n);
+            }
+        }
         self.pipe.finish();
         self.sink.send(&mut self.pipe).await;
         self.sink.close().await;

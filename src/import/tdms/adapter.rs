@@ -32,10 +32,10 @@ use crate::import::{
 const CHUNK: usize = 1 << 16;
 
 /// The run column that names a time channel in `--map`.
-pub const TIME_COLUMN: &str = "t_s";
+pub(crate) const TIME_COLUMN: &str = "t_s";
 
 /// `format` of the properties sidecar.
-pub const PROPERTIES_FORMAT: &str = "wtdaq-tdms-properties/1";
+pub(crate) const PROPERTIES_FORMAT: &str = "wtdaq-tdms-properties/1";
 
 /// Where each sample's time comes from.
 #[derive(Clone, Copy)]
