@@ -206,7 +206,11 @@ fn marks_are_capped_tokens_encoded_and_the_last_mark_kept() {
     let (code, _, body) = http(base, "POST", &format!("/api/mark?token={token}"), &[], &"y".repeat(500));
     assert_eq!(code, 400);
     assert!(body.len() < 300, "a wrong kind is not echoed whole: {body}");
-    // The last mark, then SIGTERM at once.
+    // Both instruments have delivered (a run without data from one exits
+    // non-zero by design); then the last mark, and SIGTERM at once.
+    status_until(base, "samples from both instruments", |st| {
+        ["loadcell", "tunnel"].iter().all(|s| st[s]["samples"].as_u64().is_some_and(|n| n > 0))
+    });
     let (code, _, body) = http(base, "POST", &format!("/api/mark?kind=end&token={token}"), &[], "");
     assert_eq!(code, 200, "{body}");
     let t_end: f64 = serde_json::from_str::<Value>(&body).unwrap()["t_s"].as_f64().unwrap();
