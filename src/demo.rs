@@ -13,14 +13,61 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use anyhow::Context;
-
-use crate::acquire::{AcquireConfig, AcquireSummary, acquire};
-use crate::record::{RunKind, RunMeta};
-use crate::reduce::{self, CampaignResult, ReduceOptions};
-use crate::report::{self, ReportOptions};
-use crate::sim::{ClockStart, Faults, LoadcellProtocol, Rig, RigConfig, SimSchedule, Transport};
+use crate::acquire::{AcquireConfig, AcquireError, AcquireSummary, acquire};
+use crate::record::{RunIdError, RunKind, RunMeta};
+use crate::reduce::{self, CampaignResult, ReduceError, ReduceOptions};
+use crate::report::{self, ReferenceError, ReportError, ReportOptions};
+use crate::sim::{ClockStart, Faults, LoadcellProtocol, Rig, RigConfig, RigError, SimSchedule, Transport};
 use crate::units;
+
+/// What stops the demo: the step that failed, and the run it was recording.
+#[derive(Debug, thiserror::Error)]
+pub enum DemoError {
+    /// The runs folder cannot be cleared or created.
+    #[error("{path}: cannot {step}: {source}")]
+    Io {
+        /// The runs folder.
+        path: PathBuf,
+        /// What was being done.
+        step: &'static str,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The runtime the recordings run on cannot be started.
+    #[error("cannot start the demo's runtime: {0}")]
+    Runtime(#[source] std::io::Error),
+    /// A run's id is not valid.
+    #[error(transparent)]
+    RunId(#[from] RunIdError),
+    /// A run's virtual rig cannot start.
+    #[error("starting the virtual rig for {run_id}: {source}")]
+    Rig {
+        /// The run.
+        run_id: String,
+        /// Why.
+        source: RigError,
+    },
+    /// A run cannot be recorded.
+    #[error("recording {run_id}: {source}")]
+    Record {
+        /// The run.
+        run_id: String,
+        /// Why.
+        source: Box<AcquireError>,
+    },
+    /// A recording task panicked or was cancelled.
+    #[error("a recording task failed: {0}")]
+    Task(#[source] tokio::task::JoinError),
+    /// The campaign cannot be reduced.
+    #[error(transparent)]
+    Reduce(#[from] ReduceError),
+    /// The report cannot be written.
+    #[error(transparent)]
+    Report(#[from] ReportError),
+    /// A built-in reference data set is not valid.
+    #[error(transparent)]
+    Reference(#[from] ReferenceError),
+}
 
 /// What the demo does.
 #[derive(Debug, Clone)]
@@ -125,7 +172,7 @@ async fn record_one(
     opts: DemoOptions,
     seed: u64,
     bar: std::sync::Arc<crate::progress::Task>,
-) -> anyhow::Result<AcquireSummary> {
+) -> Result<AcquireSummary, DemoError> {
     let sched = schedule(opts.setpoints, opts.hold_s);
     let cfg = RigConfig {
         model: run.model.into(),
@@ -142,7 +189,7 @@ async fn record_one(
         clock: ClockStart::FirstConnect,
         ..RigConfig::default()
     };
-    let rig = Rig::start(cfg).with_context(|| format!("starting the virtual rig for {}", run.run_id))?;
+    let rig = Rig::start(cfg).map_err(|source| DemoError::Rig { run_id: run.run_id.to_owned(), source })?;
     let mut meta = RunMeta::new(run.run_id.parse()?, run.kind, run.model);
     meta.diameter_m = (run.kind == RunKind::Model).then_some(rig.diameter_m);
     meta.alpha_deg = run.alpha_deg;
@@ -169,7 +216,9 @@ async fn record_one(
             }
         })
     };
-    let summary = acquire(acfg, None).await.with_context(|| format!("recording {}", run.run_id));
+    let summary = acquire(acfg, None)
+        .await
+        .map_err(|e| DemoError::Record { run_id: run.run_id.to_owned(), source: Box::new(e) });
     ticker.abort();
     bar.finish();
     drop(rig);
@@ -177,15 +226,18 @@ async fn record_one(
 }
 
 /// Record, reduce and report the demo campaign.
-pub fn run_demo(opts: &DemoOptions) -> anyhow::Result<DemoSummary> {
+pub fn run_demo(opts: &DemoOptions) -> Result<DemoSummary, DemoError> {
+    let io = |step| move |source| DemoError::Io { path: opts.runs_dir.clone(), step, source };
     if opts.runs_dir.exists() {
-        std::fs::remove_dir_all(&opts.runs_dir)
-            .with_context(|| format!("{}: cannot clear the previous demo", opts.runs_dir.display()))?;
+        std::fs::remove_dir_all(&opts.runs_dir).map_err(io("clear the previous demo"))?;
     }
-    std::fs::create_dir_all(&opts.runs_dir)
-        .with_context(|| format!("{}: cannot create", opts.runs_dir.display()))?;
+    std::fs::create_dir_all(&opts.runs_dir).map_err(io("create"))?;
     let runs = campaign();
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(DemoError::Runtime)?;
     let total = schedule(opts.setpoints, opts.hold_s).duration_s();
     let mut results = Vec::new();
     for chunk in runs.chunks(opts.parallel.max(1)) {
@@ -203,7 +255,7 @@ pub fn run_demo(opts: &DemoOptions) -> anyhow::Result<DemoSummary> {
             })
             .collect();
         for (h, r) in handles.into_iter().zip(chunk) {
-            let s = rt.block_on(h).context("a recording task failed")??;
+            let s = rt.block_on(h).map_err(DemoError::Task)??;
             results.push((r.run_id.to_owned(), s));
         }
     }

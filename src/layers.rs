@@ -23,8 +23,8 @@ const LAYERS: &[&[&str]] = &[
     // Units and their conversions, under everything.
     &["units"],
     // Leaves: air physics, axes, published curves, hashing, progress,
-    // seeded randomness.
-    &["air", "frames", "correlations", "digest", "progress", "rng"],
+    // warnings, seeded randomness.
+    &["air", "frames", "correlations", "digest", "progress", "warning", "rng"],
     // Configuration files, calibration files, wire protocols.
     &["config", "calibration", "protocol"],
     // The run format: writing and reading runs, run discovery, file names.
@@ -329,38 +329,11 @@ fn the_scanner_finds_inline_paths_and_groups_but_not_comments() {
 
 /// `(file under src/, why)`: files still returning `Result<_, String>`,
 /// allowed for now. An entry no longer needed fails the test.
-const PENDING_STRING_ERRORS: &[(&str, &str)] = &[
-    ("import/map.rs", "the importers convert their own errors"),
-    ("import/lvm/read/segment.rs", "the importers convert their own errors"),
-    ("import/tdms/scale.rs", "to be converted"),
-    ("acquire/daqmx/address.rs", "to be converted"),
-];
+const PENDING_STRING_ERRORS: &[(&str, &str)] = &[];
 
 /// `(file under src/, why)`: library files still naming `anyhow`, allowed
 /// for now. An entry no longer needed fails the test.
-const PENDING_ANYHOW: &[(&str, &str)] = &[
-    ("demo.rs", "to be converted"),
-    ("acquire/daemon.rs", "to be converted"),
-    ("acquire/live/server.rs", "to be converted"),
-    ("acquire/live/mod.rs", "to be converted"),
-    ("acquire/stream/run.rs", "to be converted"),
-    ("report/reference.rs", "to be converted"),
-    ("report/figures/mod.rs", "the figures convert their own errors"),
-    ("report/mod.rs", "to be converted"),
-    ("report/manifest.rs", "to be converted"),
-    ("sim/rig/mod.rs", "to be converted"),
-    ("sim/rig/stream.rs", "to be converted"),
-    ("record/discover.rs", "to be converted"),
-    ("archive/export.rs", "to be converted"),
-    ("reduce/output.rs", "to be converted"),
-    ("reduce/tare_match.rs", "to be converted"),
-    ("reduce/inputs.rs", "to be converted"),
-    ("reduce/campaign_setup.rs", "to be converted"),
-    ("reduce/run_reduction.rs", "to be converted"),
-    ("reduce/campaign.rs", "to be converted"),
-    ("reduce/points.rs", "to be converted"),
-    ("reduce/live.rs", "to be converted"),
-];
+const PENDING_ANYHOW: &[(&str, &str)] = &[];
 
 /// The lines of `code` (comments and strings blanked) with a `Result<…>`
 /// whose error type is `String`, or a `type Err = String`.

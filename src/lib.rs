@@ -65,10 +65,31 @@
 //!  record             the run format: write, read, run discovery, file names
 //!  config  calibration  protocol
 //!                     tunnel and model files, ATI .cal files, wire protocols
-//!  air  frames  correlations  digest  progress  rng
-//!                     leaves: physics, axes, curves, hashing, progress, randomness
+//!  air  frames  correlations  digest  progress  warning  rng
+//!                     leaves: physics, axes, curves, hashing, progress,
+//!                     warnings, randomness
 //!  units              units and their conversions
 //! ```
+//!
+//! # Errors and warnings
+//!
+//! One error style: every library function that can fail returns a typed
+//! error of its layer or module (`thiserror`), each variant naming the
+//! file, line, field or option and what was expected, and keeping the
+//! underlying error as its source (`record::RecordError`,
+//! `reduce::ReduceError`, `report::ReportError`, `archive::ExportError`,
+//! `acquire::AcquireError`, `sim::RigError`, `demo::DemoError`, …). Only the
+//! binary's `cli/` uses `anyhow`, to add context; it prints an error once,
+//! with each of its causes said once. No library error is a bare `String`.
+//! `src/layers.rs` (`one_error_style`) checks both.
+//!
+//! One warning style: each layer's warnings are a type of their own with a
+//! kind and a sentence ([`warning::Warn`]: `reduce::Warning`,
+//! `plan::PlanWarning`, `report::ReportWarning`, `archive::ExportWarning`,
+//! `acquire::ConsoleWarning`, `import::ImportWarning`), and a person sees
+//! each as [`warning::line`] (`warning: SENTENCE`): every subcommand, the
+//! live console's pre-flight; the report page lists the sentences. The
+//! contract is docs/contracts.md §12.
 //!
 //! One edge is pending: `reduce` reads Parquet archives through
 //! `archive` (allowed below it) until reading every stream moves into
@@ -100,6 +121,7 @@ pub mod report;
 mod rng;
 pub mod sim;
 pub mod units;
+pub mod warning;
 
 #[cfg(test)]
 mod layers;

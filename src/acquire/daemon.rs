@@ -19,12 +19,12 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::Context;
 use tokio::sync::{broadcast, mpsc};
 
 use super::bytes::{ByteSource, Decoder, decoder_for};
 use super::clock::RunClock;
 use super::daqmx::{DaqmxRole, DaqmxSource};
+use super::error::AcquireError;
 use super::live::{Console, ConsoleSummary, LiveServer};
 use super::netft::NetftSource;
 use super::recorder::{Live, RecorderCtx, RecorderSummary, run_recorder};
@@ -171,19 +171,30 @@ struct Planned {
     cal: Option<CalFile>,
 }
 
-async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig) -> anyhow::Result<Planned> {
+async fn plan(
+    text: &str,
+    kind: StreamKind,
+    meta: &RunMeta,
+    cfg: &AcquireConfig,
+) -> Result<Planned, AcquireError> {
     let role = kind.name();
-    let uri = Uri::parse(text).map_err(|e| anyhow::anyhow!("--{role}: {e}"))?;
+    let uri = Uri::parse(text).map_err(|source| AcquireError::Address { option: role, source })?;
     match kind {
         StreamKind::Loadcell if !uri.is_loadcell() => {
-            anyhow::bail!(
-                "--loadcell `{uri}`: not a load-cell stream (expected netft://, format=ati-ascii, gauge-text, gauge-frames, daqmx: with cal=, or replay:)"
-            )
+            return Err(AcquireError::WrongStream {
+                option: role,
+                uri: uri.to_string(),
+                what: "load-cell",
+                expected: "netft://, format=ati-ascii, gauge-text, gauge-frames, daqmx: with cal=, or replay:",
+            });
         }
         StreamKind::Tunnel if !uri.is_tunnel() => {
-            anyhow::bail!(
-                "--tunnel `{uri}`: not a tunnel stream (expected format=tunnel-text, daqmx: with q_pa_per_v= or config=, or replay:)"
-            )
+            return Err(AcquireError::WrongStream {
+                option: role,
+                uri: uri.to_string(),
+                what: "tunnel",
+                expected: "format=tunnel-text, daqmx: with q_pa_per_v= or config=, or replay:",
+            });
         }
         _ => {}
     }
@@ -192,9 +203,12 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
         StreamKind::Tunnel => meta.tunnel_rate_hz,
     };
     if uri.rate_hz.is_none() && !(default_rate > 0.0 && default_rate <= MAX_RATE_HZ) {
-        anyhow::bail!(
-            "--{role} `{uri}`: `rate={default_rate}`: expected a sample rate above 0 and at most {MAX_RATE_HZ} Hz"
-        );
+        return Err(AcquireError::Rate {
+            option: role,
+            uri: uri.to_string(),
+            rate_hz: default_rate,
+            max_hz: MAX_RATE_HZ,
+        });
     }
     let gauge = match (&uri.instrument, uri.stream()) {
         (_, Some(StreamSetup::Gauge { cal, bias, tool, .. })) => Some((cal, *bias, *tool)),
@@ -205,14 +219,17 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
         _ => None,
     };
     let cal = match gauge {
-        Some((cal, bias, tool)) => {
-            Some(load_cal(cal, bias, tool).with_context(|| format!("--{role} `{uri}`: calibration"))?)
-        }
+        Some((cal, bias, tool)) => Some(load_cal(cal, bias, tool).map_err(|e| {
+            AcquireError::Calibration { option: role, uri: uri.to_string(), source: Box::new(e) }
+        })?),
         None => None,
     };
     let per_try = cfg.connect_timeout.min(Duration::from_secs(2));
-    let source =
-        open_source(&uri, kind, per_try).await.map_err(|e| anyhow::anyhow!("--{role} `{uri}`: {e}"))?;
+    let source = open_source(&uri, kind, per_try).await.map_err(|e| AcquireError::Open {
+        option: role,
+        uri: uri.to_string(),
+        source: Box::new(e),
+    })?;
     let rate_hz = match (&source, uri.rate_hz) {
         (_, Some(hz)) => hz,
         (AnySource::Replay(r), None) => r.rate_hz(),
@@ -224,7 +241,7 @@ async fn plan(text: &str, kind: StreamKind, meta: &RunMeta, cfg: &AcquireConfig)
 }
 
 /// Attach `daqmx:` streams to their device(s): one task when both name the same one.
-fn bind_daqmx(lc: &mut Planned, tun: &mut Planned, read_timeout: Duration) -> anyhow::Result<()> {
+fn bind_daqmx(lc: &mut Planned, tun: &mut Planned, read_timeout: Duration) -> Result<(), AcquireError> {
     let (lc_hz, tn_hz) = (lc.rate_hz, tun.rate_hz);
     let pair = super::daqmx::Pair {
         loadcell: match &mut lc.source {
@@ -265,7 +282,7 @@ fn load_cal(
     path: &Path,
     bias: BiasMode,
     tool: Option<crate::calibration::ToolTransform>,
-) -> anyhow::Result<CalFile> {
+) -> Result<CalFile, AcquireError> {
     let mut c = Calibration::load(path)?;
     if let Some(t) = tool {
         c = c.with_tool_transform(t);
@@ -337,7 +354,7 @@ pub struct AcquireSummary {
 pub async fn acquire(
     cfg: AcquireConfig,
     live: Option<broadcast::Sender<Live>>,
-) -> anyhow::Result<AcquireSummary> {
+) -> Result<AcquireSummary, AcquireError> {
     refuse_recorded(&cfg.out)?;
     let mut meta = cfg.meta.clone();
     meta.run_id = run_id_of(&cfg.out)?;
@@ -357,8 +374,8 @@ pub async fn acquire(
         connect_with_retry(&mut lc.source, cfg.connect_timeout, &mut s1),
         connect_with_retry(&mut tun.source, cfg.connect_timeout, &mut s2)
     );
-    let n1 = n1.context("load cell")?;
-    let n2 = n2.context("tunnel")?;
+    let n1 = n1.map_err(|e| AcquireError::Connect { stream: "load cell", source: Box::new(e) })?;
+    let n2 = n2.map_err(|e| AcquireError::Connect { stream: "tunnel", source: Box::new(e) })?;
     for p in [&mut lc, &mut tun] {
         // The device's coerced clock is the stream's rate.
         if let AnySource::Daqmx(s) = &p.source
@@ -395,7 +412,7 @@ pub async fn acquire(
     let recorder = std::thread::Builder::new()
         .name("recorder".into())
         .spawn(move || run_recorder(writer, rx, ctx))
-        .context("start the recorder thread")?;
+        .map_err(|source| AcquireError::Thread { what: "start the recorder thread", source })?;
 
     let streams = Streams { run: &run, tx: &tx, trigger: &trigger, cfg: &cfg };
     let tasks = [streams.spawn(lc, n1, stats[0].clone()), streams.spawn(tun, n2, stats[1].clone())];
@@ -409,30 +426,24 @@ pub async fn acquire(
     drop(tx);
     let summary = tokio::task::spawn_blocking(move || recorder.join())
         .await
-        .context("join the recorder")?
-        .map_err(|_| anyhow::anyhow!("the recorder thread panicked"))?
-        .with_context(|| format!("recording {}", cfg.out.display()))?;
+        .map_err(|source| AcquireError::Join { what: "join the recorder", source })?
+        .map_err(|_| AcquireError::RecorderPanicked)?
+        .map_err(|e| AcquireError::Recording { path: cfg.out.clone(), source: Box::new(e) })?;
     tracing::info!(run = %cfg.out.display(), "the run is written and synced");
     let live = finish_console(console, server).await?;
     if let Some(e) = first_err {
-        return Err(e.context(format!("the run in {} was stopped and kept", cfg.out.display())));
+        return Err(AcquireError::Stopped { path: cfg.out.clone(), source: Box::new(e) });
     }
     Ok(AcquireSummary { run_dir: cfg.out.clone(), recorder: summary, live })
 }
 
 /// The run_id: the `--out` folder's name (letters, digits, `.`, `_` or `-`).
-fn run_id_of(out: &Path) -> anyhow::Result<crate::record::RunId> {
+fn run_id_of(out: &Path) -> Result<crate::record::RunId, AcquireError> {
     let name = out
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
-        .ok_or_else(|| anyhow::anyhow!("--out `{}`: expected a run folder path", out.display()))?;
-    crate::record::RunId::parse(&name).map_err(|e| {
-        anyhow::anyhow!(
-            "--out `{}`: the folder name is the run_id and must be {}",
-            out.display(),
-            e.expected()
-        )
-    })
+        .ok_or_else(|| AcquireError::NoRunFolder { out: out.to_owned() })?;
+    crate::record::RunId::parse(&name).map_err(|error| AcquireError::RunId { out: out.to_owned(), error })
 }
 
 /// The streams' rates, addresses, calibration and bias, into the run's meta.
@@ -463,7 +474,12 @@ fn describe_streams(meta: &mut RunMeta, lc: &Planned, tun: &Planned, schedule: b
 }
 
 /// Create the run folder: `run.toml`, the CSV headers, the kept inputs and a `start` event.
-fn create_run(cfg: &AcquireConfig, meta: &RunMeta, lc: &Planned, tun: &Planned) -> anyhow::Result<RunWriter> {
+fn create_run(
+    cfg: &AcquireConfig,
+    meta: &RunMeta,
+    lc: &Planned,
+    tun: &Planned,
+) -> Result<RunWriter, AcquireError> {
     let (units, status, gauges) = units_of(lc);
     // Again, in case a run appeared there while the instruments were reached.
     refuse_recorded(&cfg.out)?;
@@ -487,7 +503,7 @@ fn create_run(cfg: &AcquireConfig, meta: &RunMeta, lc: &Planned, tun: &Planned) 
 async fn start_server(
     console: Option<&Arc<Console>>,
     live: Option<&(String, Option<String>)>,
-) -> anyhow::Result<Option<LiveServer>> {
+) -> Result<Option<LiveServer>, AcquireError> {
     let (Some(c), Some((addr, token))) = (console, live) else { return Ok(None) };
     let s = super::live::serve(c.clone(), addr, token.clone()).await?;
     tracing::info!(url = %s.url, "live console started");
@@ -521,7 +537,7 @@ impl Streams<'_> {
         p: Planned,
         notes: Vec<Note>,
         stats: Arc<StreamStats>,
-    ) -> tokio::task::JoinHandle<anyhow::Result<()>> {
+    ) -> tokio::task::JoinHandle<Result<(), AcquireError>> {
         let scfg = StreamCfg {
             kind: p.kind,
             rate_hz: p.rate_hz,
@@ -586,7 +602,7 @@ fn spawn_timers(
 }
 
 /// Wait for both stream tasks; the first error, if any.
-async fn join_streams(tasks: [tokio::task::JoinHandle<anyhow::Result<()>>; 2]) -> Option<anyhow::Error> {
+async fn join_streams(tasks: [tokio::task::JoinHandle<Result<(), AcquireError>>; 2]) -> Option<AcquireError> {
     let mut first_err = None;
     for t in tasks {
         match t.await {
@@ -595,7 +611,7 @@ async fn join_streams(tasks: [tokio::task::JoinHandle<anyhow::Result<()>>; 2]) -
                 first_err.get_or_insert(e);
             }
             Err(e) => {
-                first_err.get_or_insert(anyhow::anyhow!("a stream task failed: {e}"));
+                first_err.get_or_insert(AcquireError::Join { what: "a stream task failed", source: e });
             }
         }
     }
@@ -607,7 +623,7 @@ async fn join_streams(tasks: [tokio::task::JoinHandle<anyhow::Result<()>>; 2]) -
 async fn finish_console(
     console: Option<Arc<Console>>,
     server: Option<LiveServer>,
-) -> anyhow::Result<Option<ConsoleSummary>> {
+) -> Result<Option<ConsoleSummary>, AcquireError> {
     let url = server.as_ref().map(|s| s.url.clone());
     if let Some(s) = server {
         s.stop().await;
@@ -617,7 +633,7 @@ async fn finish_console(
         Some(c) => Ok(Some(
             tokio::task::spawn_blocking(move || c.finish(url))
                 .await
-                .context("the live console's last points")?,
+                .map_err(|source| AcquireError::Join { what: "the live console's last points", source })?,
         )),
         None => Ok(None),
     }
@@ -633,15 +649,11 @@ pub(super) const RUN_FILES: [&str; 4] = [
 ];
 
 /// Refuse a run folder that already holds any run file (even a dangling link to one).
-pub fn refuse_recorded(out: &Path) -> anyhow::Result<()> {
+pub fn refuse_recorded(out: &Path) -> Result<(), AcquireError> {
     let found: Vec<&str> =
         RUN_FILES.iter().copied().filter(|f| std::fs::symlink_metadata(out.join(f)).is_ok()).collect();
     if !found.is_empty() {
-        anyhow::bail!(
-            "--out `{}` already holds {}: a run folder is never overwritten; choose a new folder",
-            out.display(),
-            found.join(", ")
-        );
+        return Err(AcquireError::AlreadyRecorded { out: out.to_owned(), found: found.join(", ") });
     }
     Ok(())
 }

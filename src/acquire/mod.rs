@@ -32,6 +32,7 @@ mod bytes;
 mod clock;
 mod daemon;
 mod daqmx;
+mod error;
 pub(crate) mod live;
 mod netft;
 mod recorder;
@@ -42,12 +43,14 @@ mod source;
 mod status;
 mod stream;
 mod uri;
+mod warning;
 
 pub use daemon::{AcquireConfig, AcquireSummary, acquire, refuse_recorded};
 pub use daqmx::{
-    DaqmxAddress, DaqmxError, DaqmxRole, LoadError as DaqmxLoadError, Scaled, SetupError as DaqmxSetupError,
-    Terminal, TunnelScale,
+    AddressError as DaqmxAddressError, DaqmxAddress, DaqmxError, DaqmxRole, LoadError as DaqmxLoadError,
+    Scaled, SetupError as DaqmxSetupError, Terminal, TunnelScale,
 };
+pub use error::AcquireError;
 pub use live::{
     ConsoleSetup, ConsoleSummary, DEFAULT_ADDR as DEFAULT_LIVE_ADDR, SetpointState, planned_vs_taken,
     preflight,
@@ -55,6 +58,7 @@ pub use live::{
 pub use recorder::{Live, RecorderSummary};
 pub use status::StatsSnapshot;
 pub use uri::{BiasMode, Format, Instrument, NetftSetup, StreamSetup, Uri, UriError, sim_params};
+pub use warning::{ConsoleWarning, ConsoleWarningKind};
 
 /// The acquisition pipeline's pieces, without the sockets: the decoders,
 /// the readings and notes they yield, the run clock, the stream statistics

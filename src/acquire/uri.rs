@@ -362,7 +362,8 @@ fn daqmx(s: &str) -> Result<Uri, Problem> {
         if params.get("cal").is_some() { &super::daqmx::LOADCELL_KEYS } else { &super::daqmx::TUNNEL_KEYS };
     allowed.extend(keys);
     params.only(&allowed)?;
-    let addr = super::daqmx::parse_address(&path, &|k| params.get(k).map(str::to_owned))?;
+    let addr = super::daqmx::parse_address(&path, &|k| params.get(k).map(str::to_owned))
+        .map_err(|e| e.to_string())?;
     let (rate_hz, window) = common(&params)?;
     Ok(Uri { text: s.to_owned(), instrument: Instrument::Daqmx(Box::new(addr)), rate_hz, window })
 }

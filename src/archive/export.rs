@@ -18,7 +18,6 @@ use std::path::{Component, Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use anyhow::{Context, bail};
 use arrow_array::builder::StringBuilder;
 use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
@@ -30,8 +29,12 @@ use parquet::file::properties::WriterProperties;
 use parquet::schema::types::ColumnPath;
 use rayon::prelude::*;
 
+use super::error::ExportError;
 use super::{FORMAT, FORMAT_KEY, RUNS_PARQUET, part_path};
 use crate::record::{self, RecordError, RunMeta};
+
+/// The result of an export step.
+type AResult<T> = Result<T, ExportError>;
 
 /// Rows per batch handed to the writer.
 const BATCH_ROWS: usize = 65_536;
@@ -72,7 +75,41 @@ pub struct ExportSummary {
     /// Files written.
     pub files: Vec<PathBuf>,
     /// Things worth saying (partial last lines), each naming its file.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<ExportWarning>,
+}
+
+/// Which thing about an export an [`ExportWarning`] is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExportWarningKind {
+    /// A CSV ends in a partial line; it is exported up to its last whole line.
+    PartialLastLine,
+    /// A file a run names is in neither the run nor the campaign folder; the archive lacks it.
+    FileNotCarried,
+}
+
+/// Something worth saying about an export: its kind, and the sentence
+/// (naming the file) as [`Display`](std::fmt::Display).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ExportWarning {
+    /// What it is about.
+    pub kind: ExportWarningKind,
+    /// The sentence.
+    pub message: String,
+}
+
+impl std::fmt::Display for ExportWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl crate::warning::Warn for ExportWarning {
+    fn kind(&self) -> &'static str {
+        match self.kind {
+            ExportWarningKind::PartialLastLine => "partial-last-line",
+            ExportWarningKind::FileNotCarried => "file-not-carried",
+        }
+    }
 }
 
 /// Which CSV of a run.
@@ -162,9 +199,9 @@ impl Column {
 /// squeeze and to expand again on every read. On the bench campaign this
 /// made the archive 3x smaller and its reduction 2x cheaper
 /// (docs/performance.md).
-fn properties(schema: &Schema, level: i32, source: &str) -> anyhow::Result<WriterProperties> {
+fn properties(schema: &Schema, level: i32, source: &str) -> AResult<WriterProperties> {
     let mut b = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(level).context("zstd level")?))
+        .set_compression(Compression::ZSTD(zstd(level)?))
         .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
         .set_dictionary_page_size_limit(DICTIONARY_PAGE_BYTES)
         .set_key_value_metadata(Some(vec![
@@ -190,6 +227,36 @@ fn properties(schema: &Schema, level: i32, source: &str) -> anyhow::Result<Write
     Ok(b.build())
 }
 
+/// The zstd level `level`, checked.
+fn zstd(level: i32) -> AResult<ZstdLevel> {
+    ZstdLevel::try_new(level).map_err(|source| ExportError::ZstdLevel { level, source })
+}
+
+/// The error of an I/O `step` on `path`.
+fn io(path: &Path, step: &'static str) -> impl FnOnce(std::io::Error) -> ExportError {
+    let path = path.to_owned();
+    move |source| ExportError::Io { path, step, source }
+}
+
+/// The error of a Parquet `step` on `path`.
+fn pq(path: &Path, step: &'static str) -> impl FnOnce(parquet::errors::ParquetError) -> ExportError {
+    let path = path.to_owned();
+    move |source| ExportError::Parquet { path, step, source }
+}
+
+/// Copy `from` to `to`, making `to`'s folder.
+fn copy_into(from: &Path, to: &Path) -> AResult<()> {
+    if let Some(d) = to.parent() {
+        std::fs::create_dir_all(d).map_err(io(d, "create the folder"))?;
+    }
+    std::fs::copy(from, to).map_err(|source| ExportError::Copy {
+        from: from.to_owned(),
+        to: to.to_owned(),
+        source,
+    })?;
+    Ok(())
+}
+
 /// A file being written under `<name>.partial`, renamed on [`Partial::commit`]
 /// and removed if dropped before (an export that failed half-way).
 struct Partial {
@@ -207,27 +274,25 @@ impl Drop for Partial {
 }
 
 impl Partial {
-    fn create(dest: &Path) -> anyhow::Result<(Partial, File)> {
+    fn create(dest: &Path) -> AResult<(Partial, File)> {
         if dest.exists() {
-            bail!("{}: already exists; an archive is never overwritten", dest.display());
+            return Err(ExportError::Exists { path: dest.to_owned() });
         }
         if let Some(d) = dest.parent() {
-            std::fs::create_dir_all(d)
-                .with_context(|| format!("{}: cannot create the folder", d.display()))?;
+            std::fs::create_dir_all(d).map_err(io(d, "create the folder"))?;
         }
         let mut tmp = dest.as_os_str().to_owned();
         tmp.push(".partial");
         let tmp = PathBuf::from(tmp);
-        let f = File::options()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-            .with_context(|| format!("{}: cannot create", tmp.display()))?;
+        let f = File::options().write(true).create_new(true).open(&tmp).map_err(io(&tmp, "create"))?;
         Ok((Partial { tmp, dest: dest.to_owned(), done: false }, f))
     }
-    fn commit(mut self) -> anyhow::Result<u64> {
-        std::fs::rename(&self.tmp, &self.dest)
-            .with_context(|| format!("{}: cannot rename to {}", self.tmp.display(), self.dest.display()))?;
+    fn commit(mut self) -> AResult<u64> {
+        std::fs::rename(&self.tmp, &self.dest).map_err(|source| ExportError::Rename {
+            from: self.tmp.clone(),
+            to: self.dest.clone(),
+            source,
+        })?;
         self.done = true;
         Ok(std::fs::metadata(&self.dest).map_or(0, |m| m.len()))
     }
@@ -239,7 +304,7 @@ struct StreamOut {
     csv_bytes: u64,
     parquet_bytes: u64,
     file: PathBuf,
-    warning: Option<String>,
+    warning: Option<ExportWarning>,
 }
 
 fn bad_field(path: &Path, line: u64, column: &str, expected: &str, found: &[u8]) -> RecordError {
@@ -259,11 +324,11 @@ struct CsvIn {
     rdr: csv::Reader<Box<dyn Read + Send>>,
     headers: Vec<String>,
     len: u64,
-    warning: Option<String>,
+    warning: Option<ExportWarning>,
 }
 
 impl CsvIn {
-    fn open(csv_path: &Path, stream: Stream) -> anyhow::Result<CsvIn> {
+    fn open(csv_path: &Path, stream: Stream) -> AResult<CsvIn> {
         // The readers resolve the columns the reduction needs: a file they
         // would refuse is refused here, with their message.
         match stream {
@@ -278,12 +343,13 @@ impl CsvIn {
         let mut file = File::open(csv_path).map_err(|e| RecordError::io(csv_path, e))?;
         let len = file.metadata().map_err(|e| RecordError::io(csv_path, e))?.len();
         let whole = record::read::whole_lines_len(&mut file).map_err(|e| RecordError::io(csv_path, e))?;
-        let warning = (whole < len).then(|| {
-            format!(
+        let warning = (whole < len).then(|| ExportWarning {
+            kind: ExportWarningKind::PartialLastLine,
+            message: format!(
                 "{}: ends in a partial line ({} bytes, the writer was stopped mid-line); exported up to the last whole line",
                 csv_path.display(),
                 len - whole
-            )
+            ),
         });
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(true)
@@ -291,16 +357,16 @@ impl CsvIn {
             .from_reader(Box::new(file.take(whole)) as Box<dyn Read + Send>);
         let headers: Vec<String> = rdr
             .headers()
-            .map_err(|e| anyhow::anyhow!("{}: line 1 (header): {e}", csv_path.display()))?
+            .map_err(|source| ExportError::Header { path: csv_path.to_owned(), source })?
             .iter()
             .map(|h| h.trim().to_ascii_lowercase())
             .collect();
         for (i, h) in headers.iter().enumerate() {
             if h.is_empty() {
-                bail!("{}: line 1 (header): column {} has no name", csv_path.display(), i + 1);
+                return Err(ExportError::UnnamedColumn { path: csv_path.to_owned(), column: i + 1 });
             }
             if headers[..i].contains(h) {
-                bail!("{}: line 1 (header): column `{h}` appears twice", csv_path.display());
+                return Err(ExportError::DuplicateColumn { path: csv_path.to_owned(), name: h.clone() });
             }
         }
         Ok(CsvIn { rdr, headers, len, warning })
@@ -407,9 +473,10 @@ impl<'a> Rows<'a> {
     }
 
     /// The batch so far, as arrays of `schema`; the columns start again empty.
-    fn take(&mut self, schema: &SchemaRef) -> anyhow::Result<RecordBatch> {
+    fn take(&mut self, schema: &SchemaRef, dest: &Path) -> AResult<RecordBatch> {
         let arrays: Vec<ArrayRef> = self.cols.iter_mut().map(Column::take).collect();
-        Ok(RecordBatch::try_new(schema.clone(), arrays)?)
+        RecordBatch::try_new(schema.clone(), arrays)
+            .map_err(|source| ExportError::Batch { path: dest.to_owned(), source })
     }
 }
 
@@ -420,7 +487,7 @@ fn export_stream(
     dest: &Path,
     opts: &ExportOptions,
     progress: &(dyn Fn(u64) + Sync),
-) -> anyhow::Result<StreamOut> {
+) -> AResult<StreamOut> {
     let CsvIn { mut rdr, headers, len, warning } = CsvIn::open(csv_path, stream)?;
     let kinds: Vec<Kind> = headers.iter().map(|h| kind_of(stream, h)).collect();
     let schema = schema_of(&headers, &kinds);
@@ -428,17 +495,18 @@ fn export_stream(
     let (partial, out) = Partial::create(dest)?;
     let mut w =
         ArrowWriter::try_new(out, schema.clone(), Some(properties(&schema, opts.zstd_level, &source)?))
-            .with_context(|| format!("{}: cannot start the Parquet file", dest.display()))?;
+            .map_err(pq(dest, "start the Parquet file"))?;
     let mut batch = Rows::new(csv_path, stream, &headers, &kinds);
     let mut rec = ByteRecord::new();
     let (mut rows, mut in_batch, mut reported) = (0u64, 0usize, 0u64);
-    let flush = |w: &mut ArrowWriter<File>, batch: &mut Rows<'_>| -> anyhow::Result<()> {
-        w.write(&batch.take(&schema)?).with_context(|| format!("{}: cannot write", dest.display()))
+    let flush = |w: &mut ArrowWriter<File>, batch: &mut Rows<'_>| -> AResult<()> {
+        w.write(&batch.take(&schema, dest)?).map_err(pq(dest, "write"))
     };
     loop {
-        let more = rdr.read_byte_record(&mut rec).map_err(|e| {
-            let line = e.position().map_or(0, |p| p.line());
-            anyhow::anyhow!("{}: line {line}: {e}", csv_path.display())
+        let more = rdr.read_byte_record(&mut rec).map_err(|source| ExportError::Csv {
+            path: csv_path.to_owned(),
+            line: source.position().map_or(0, |p| p.line()),
+            source,
         })?;
         if !more {
             break;
@@ -457,7 +525,7 @@ fn export_stream(
     if in_batch > 0 || rows == 0 {
         flush(&mut w, &mut batch)?;
     }
-    w.close().with_context(|| format!("{}: cannot finish the Parquet file", dest.display()))?;
+    w.close().map_err(pq(dest, "finish the Parquet file"))?;
     progress(len.saturating_sub(reported));
     let parquet_bytes = partial.commit()?;
     Ok(StreamOut { rows, csv_bytes: len, parquet_bytes, file: dest.to_owned(), warning })
@@ -471,13 +539,16 @@ fn parse_i64(field: &[u8]) -> Option<i64> {
 /// Write `runs.parquet`: one row per run, the keys of its `run.toml` (with
 /// the campaign's defaults) as columns, and the whole table as `run_toml`
 /// so that keys wtdaq does not know survive the trip.
-fn write_runs(out: &Path, metas: &[RunMeta], opts: &ExportOptions) -> anyhow::Result<u64> {
+fn write_runs(out: &Path, metas: &[RunMeta], opts: &ExportOptions) -> AResult<u64> {
     let run_tomls = metas
         .iter()
         .map(|m| {
-            m.to_toml_string().map(Some).with_context(|| format!("run `{}`: run.toml as TOML", m.run_id))
+            m.to_toml_string()
+                .map(Some)
+                .map_err(|source| ExportError::RunToml { run_id: m.run_id.to_string(), source })
         })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .collect::<AResult<Vec<_>>>()?;
+    let dest = out.join(RUNS_PARQUET);
     let s = |f: &dyn Fn(&RunMeta) -> Option<String>| -> ArrayRef {
         Arc::new(StringArray::from(metas.iter().map(f).collect::<Vec<_>>()))
     };
@@ -505,22 +576,22 @@ fn write_runs(out: &Path, metas: &[RunMeta], opts: &ExportOptions) -> anyhow::Re
     let schema = Arc::new(Schema::new(
         cols.iter().map(|(n, t, null, _)| Field::new(*n, t.clone(), *null)).collect::<Vec<_>>(),
     ));
-    let batch = RecordBatch::try_new(schema.clone(), cols.into_iter().map(|c| c.3).collect())?;
-    let dest = out.join(RUNS_PARQUET);
+    let batch = RecordBatch::try_new(schema.clone(), cols.into_iter().map(|c| c.3).collect())
+        .map_err(|source| ExportError::Batch { path: dest.clone(), source })?;
     let (partial, f) = Partial::create(&dest)?;
     let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(opts.zstd_level)?))
+        .set_compression(Compression::ZSTD(zstd(opts.zstd_level)?))
         .set_key_value_metadata(Some(vec![KeyValue::new(FORMAT_KEY.to_owned(), FORMAT.to_owned())]))
         .build();
-    let mut w = ArrowWriter::try_new(f, schema, Some(props))?;
-    w.write(&batch).with_context(|| format!("{}: cannot write", dest.display()))?;
-    w.close().with_context(|| format!("{}: cannot finish the Parquet file", dest.display()))?;
+    let mut w = ArrowWriter::try_new(f, schema, Some(props)).map_err(pq(&dest, "start the Parquet file"))?;
+    w.write(&batch).map_err(pq(&dest, "write"))?;
+    w.close().map_err(pq(&dest, "finish the Parquet file"))?;
     partial.commit()
 }
 
 /// Copy `campaign.toml` and the files it names (`tunnel`, `models`), so the
 /// archive reduces with the same configuration.
-fn copy_campaign_config(campaign: &Path, out: &Path, files: &mut Vec<PathBuf>) -> anyhow::Result<()> {
+fn copy_campaign_config(campaign: &Path, out: &Path, files: &mut Vec<PathBuf>) -> AResult<()> {
     let src = campaign.join(record::CAMPAIGN_TOML);
     if !src.is_file() {
         return Ok(());
@@ -534,38 +605,32 @@ fn copy_campaign_config(campaign: &Path, out: &Path, files: &mut Vec<PathBuf>) -
             continue; // resolves the same from the archive
         }
         if rel.components().any(|c| !matches!(c, Component::Normal(_) | Component::CurDir)) {
-            bail!(
-                "{}: key `{key}` names `{}`, outside the campaign folder; an archive must carry its configuration, so copy that file into the campaign and name it from there",
-                src.display(),
-                rel.display()
-            );
+            return Err(ExportError::Outside {
+                path: src.clone(),
+                key,
+                named: rel.to_owned(),
+                outside: "campaign folder",
+                what: "its configuration, so copy that file into the campaign and name it from there",
+            });
         }
         copies.push((campaign.join(rel), out.join(rel)));
     }
     for (from, to) in copies {
         if to.exists() {
-            bail!("{}: already exists; an archive is never overwritten", to.display());
+            return Err(ExportError::Exists { path: to });
         }
-        if let Some(d) = to.parent() {
-            std::fs::create_dir_all(d)
-                .with_context(|| format!("{}: cannot create the folder", d.display()))?;
-        }
-        std::fs::copy(&from, &to)
-            .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+        copy_into(&from, &to)?;
         files.push(to);
     }
     Ok(())
 }
 
 /// Refuse an output folder that is not empty.
-fn check_out(out: &Path) -> anyhow::Result<()> {
+fn check_out(out: &Path) -> AResult<()> {
     if std::fs::symlink_metadata(out).is_ok() {
         let empty = out.is_dir() && std::fs::read_dir(out).map(|mut d| d.next().is_none()).unwrap_or(false);
         if !empty {
-            bail!(
-                "{}: already exists and is not empty; an archive is never overwritten (choose a new --out)",
-                out.display()
-            );
+            return Err(ExportError::OutNotEmpty { path: out.to_owned() });
         }
     }
     Ok(())
@@ -582,26 +647,23 @@ fn staging_of(out: &Path) -> PathBuf {
 /// rename it to `out` when every file is written: a failed export leaves
 /// nothing under `out` (so a retry is not refused), only the staging
 /// folder, which it removes.
-fn staged(
-    out: &Path,
-    write: impl FnOnce(&Path) -> anyhow::Result<ExportSummary>,
-) -> anyhow::Result<ExportSummary> {
+fn staged(out: &Path, write: impl FnOnce(&Path) -> AResult<ExportSummary>) -> AResult<ExportSummary> {
     check_out(out)?;
     let stage = staging_of(out);
     if std::fs::symlink_metadata(&stage).is_ok() {
         // A staging folder is only ever this export's own, left by one that was killed.
-        std::fs::remove_dir_all(&stage)
-            .with_context(|| format!("{}: cannot remove an earlier export's leftovers", stage.display()))?;
+        std::fs::remove_dir_all(&stage).map_err(io(&stage, "remove an earlier export's leftovers"))?;
     }
-    std::fs::create_dir_all(&stage)
-        .with_context(|| format!("{}: cannot create the folder", stage.display()))?;
+    std::fs::create_dir_all(&stage).map_err(io(&stage, "create the folder"))?;
     let done = write(&stage).and_then(|mut sum| {
         if out.is_dir() {
-            std::fs::remove_dir(out)
-                .with_context(|| format!("{}: cannot replace the empty folder", out.display()))?;
+            std::fs::remove_dir(out).map_err(io(out, "replace the empty folder"))?;
         }
-        std::fs::rename(&stage, out)
-            .with_context(|| format!("{}: cannot rename to {}", stage.display(), out.display()))?;
+        std::fs::rename(&stage, out).map_err(|source| ExportError::Rename {
+            from: stage.clone(),
+            to: out.to_owned(),
+            source,
+        })?;
         for f in &mut sum.files {
             if let Ok(rel) = f.strip_prefix(&stage) {
                 *f = out.join(rel);
@@ -625,7 +687,7 @@ fn copy_named_files(
     metas: &[RunMeta],
     out: &Path,
     sum: &mut ExportSummary,
-) -> anyhow::Result<()> {
+) -> AResult<()> {
     for (dir, m) in run_dirs.iter().zip(metas) {
         let mut named: Vec<(&str, String)> = Vec::new();
         if let Some(c) = &m.calibration {
@@ -644,11 +706,13 @@ fn copy_named_files(
                 continue;
             }
             if rel.components().any(|c| !matches!(c, Component::Normal(_) | Component::CurDir)) {
-                bail!(
-                    "{}: key `{key}` names `{}`, outside the run and campaign folders; an archive must carry it, so copy it into the run folder and name it from there",
-                    dir.join(record::RUN_TOML).display(),
-                    rel.display()
-                );
+                return Err(ExportError::Outside {
+                    path: dir.join(record::RUN_TOML),
+                    key,
+                    named: rel.to_owned(),
+                    outside: "run and campaign folders",
+                    what: "it, so copy it into the run folder and name it from there",
+                });
             }
             let in_run = dir.join(rel);
             let (from, to) = if in_run.is_file() {
@@ -657,11 +721,14 @@ fn copy_named_files(
                 match dir.parent().map(|p| p.join(rel)).filter(|p| p.is_file()) {
                     Some(from) => (from, out.join(rel)),
                     None => {
-                        sum.warnings.push(format!(
-                            "{}: key `{key}` names `{}`, which is neither in the run folder nor in the campaign folder; the archive does not carry it",
-                            dir.join(record::RUN_TOML).display(),
-                            rel.display()
-                        ));
+                        sum.warnings.push(ExportWarning {
+                            kind: ExportWarningKind::FileNotCarried,
+                            message: format!(
+                                "{}: key `{key}` names `{}`, which is neither in the run folder nor in the campaign folder; the archive does not carry it",
+                                dir.join(record::RUN_TOML).display(),
+                                rel.display()
+                            ),
+                        });
                         continue;
                     }
                 }
@@ -670,12 +737,7 @@ fn copy_named_files(
                 continue; // one campaign file named by several runs
             }
             record::check_regular_file(&from)?;
-            if let Some(d) = to.parent() {
-                std::fs::create_dir_all(d)
-                    .with_context(|| format!("{}: cannot create the folder", d.display()))?;
-            }
-            std::fs::copy(&from, &to)
-                .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+            copy_into(&from, &to)?;
             sum.files.push(to);
         }
     }
@@ -684,7 +746,7 @@ fn copy_named_files(
 }
 
 /// Export run folders (`run_dirs`) into archive `out`.
-fn export_runs(run_dirs: &[PathBuf], out: &Path, opts: &ExportOptions) -> anyhow::Result<ExportSummary> {
+fn export_runs(run_dirs: &[PathBuf], out: &Path, opts: &ExportOptions) -> AResult<ExportSummary> {
     let metas: Vec<RunMeta> = run_dirs.iter().map(|r| RunMeta::load(r)).collect::<Result<_, _>>()?;
     let jobs: Vec<(PathBuf, Stream, PathBuf)> = run_dirs
         .iter()
@@ -712,7 +774,7 @@ fn export_runs(run_dirs: &[PathBuf], out: &Path, opts: &ExportOptions) -> anyhow
             let (csv, s, dest) = &jobs[i];
             export_stream(csv, *s, dest, opts, &progress)
         })
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<AResult<_>>()?;
     bar.finish();
     let mut sum = ExportSummary { runs: metas.len(), ..Default::default() };
     for o in outs {
@@ -729,9 +791,9 @@ fn export_runs(run_dirs: &[PathBuf], out: &Path, opts: &ExportOptions) -> anyhow
 }
 
 /// Export a campaign folder of CSV runs into a new archive folder `out`.
-pub fn export_campaign(campaign: &Path, out: &Path, opts: &ExportOptions) -> anyhow::Result<ExportSummary> {
+pub fn export_campaign(campaign: &Path, out: &Path, opts: &ExportOptions) -> AResult<ExportSummary> {
     if super::is_archive(campaign) {
-        bail!("{}: is already a Parquet archive (it holds runs.parquet)", campaign.display());
+        return Err(ExportError::AlreadyAnArchive { path: campaign.to_owned() });
     }
     let (run_dirs, _) = record::find_run_folders(campaign)?;
     staged(out, |stage| {
@@ -743,9 +805,9 @@ pub fn export_campaign(campaign: &Path, out: &Path, opts: &ExportOptions) -> any
 
 /// Export one run folder into a new archive folder `out` holding that run
 /// alone (what `wtdaq acquire --export-parquet` writes beside the CSV).
-pub fn export_run(run_dir: &Path, out: &Path, opts: &ExportOptions) -> anyhow::Result<ExportSummary> {
+pub fn export_run(run_dir: &Path, out: &Path, opts: &ExportOptions) -> AResult<ExportSummary> {
     if !run_dir.join(record::RUN_TOML).is_file() {
-        bail!("{}: not a run folder (no run.toml)", run_dir.display());
+        return Err(ExportError::NotARun { path: run_dir.to_owned() });
     }
     staged(out, |stage| export_runs(&[run_dir.to_owned()], stage, opts))
 }

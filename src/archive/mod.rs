@@ -26,9 +26,13 @@
 //! and `wtdaq report`, which accept an archive folder as a campaign and give
 //! the same points, bit for bit, as from the CSV runs.
 
+mod error;
 mod export;
 
-pub use export::{ExportOptions, ExportSummary, export_campaign, export_run};
+pub use error::ExportError;
+pub use export::{
+    ExportOptions, ExportSummary, ExportWarning, ExportWarningKind, export_campaign, export_run,
+};
 // The layout is read by the record layer (reading a run from an archive);
 // the export writes it.
 pub use crate::record::read::parquet::{

@@ -314,10 +314,13 @@ fn check_model(a: &Args, m: &RunMeta) -> anyhow::Result<()> {
             m.model
         ),
         (_, d) => errln!(
-            "warning: {from} `{}` is not in the model catalogue (known: {known}); recording anyway{}. \
-             Add it to the campaign's models.toml so that `wtdaq reduce` knows it.",
-            m.model,
-            d.map_or(String::new(), |d| format!(" with diameter {d} m"))
+            "{}",
+            wtdaq::warning::line(&format_args!(
+                "{from} `{}` is not in the model catalogue (known: {known}); recording anyway{}. \
+                 Add it to the campaign's models.toml so that `wtdaq reduce` knows it.",
+                m.model,
+                d.map_or(String::new(), |d| format!(" with diameter {d} m"))
+            ))
         ),
     }
     Ok(())
@@ -444,7 +447,7 @@ fn finish(a: &Args, s: &AcquireSummary, schedule: Option<&wtdaq::plan::Schedule>
     }
     if let Some((out, sum)) = exported {
         for w in &sum.warnings {
-            errln!("warning: {w}");
+            errln!("{}", wtdaq::warning::line(w));
         }
         errln!(
             "exported to {}: {:.1} MB of CSV as {:.1} MB of Parquet",

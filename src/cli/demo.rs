@@ -91,7 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     for w in &s.result.warnings {
-        errln!("warning: {w}");
+        errln!("{}", wtdaq::warning::line(w));
     }
     outln!(
         "demo: {} runs recorded into {}, {} points, {} figures, in {:.1} s",

@@ -61,7 +61,7 @@ fn parquet(a: ParquetArgs) -> anyhow::Result<()> {
         .with_context(|| format!("exporting {} to {}", a.campaign.display(), a.out.display()))?;
     // Warnings are never quiet: `-q` drops the summary only.
     for w in &sum.warnings {
-        errln!("warning: {w}");
+        errln!("{}", wtdaq::warning::line(w));
     }
     if !a.quiet {
         let secs = started.elapsed().as_secs_f64();

@@ -331,7 +331,7 @@ fn options(r: &RunArgs, utc_offset: f64) -> anyhow::Result<ImportOptions> {
 /// Print what one import did.
 fn print_summary(s: &ImportSummary) -> anyhow::Result<()> {
     for w in &s.warnings {
-        errln!("warning: {w}");
+        errln!("{}", wtdaq::warning::line(w));
     }
     outln!(
         "{}: {} samples from {} segment(s), t_s {:.6} … {:.6} s, {:.6} Hz, started_at {}{}{}{}",
@@ -392,7 +392,7 @@ fn lvm(a: LvmArgs) -> anyhow::Result<()> {
         let Some(file) = &a.file else { anyhow::bail!("--channels-json needs a FILE") };
         let f = wtdaq::import::lvm::read_all(file)?;
         for w in &f.warnings {
-            errln!("warning: {}: {w}", file.display());
+            errln!("{}", wtdaq::warning::line(&format_args!("{}: {w}", file.display())));
         }
         outln!("{}", serde_json::to_string_pretty(&f.to_json())?);
         return Ok(());
@@ -444,7 +444,7 @@ fn tdms(a: TdmsArgs) -> anyhow::Result<()> {
         let Some(file) = &a.file else { anyhow::bail!("--channels-json needs a FILE") };
         let f = wtdaq::import::tdms::TdmsFile::open(file)?;
         for w in f.warnings() {
-            errln!("warning: {}: {w}", file.display());
+            errln!("{}", wtdaq::warning::line(&format_args!("{}: {w}", file.display())));
         }
         outln!("{}", serde_json::to_string_pretty(&tdms_json(&f)?)?);
         return Ok(());

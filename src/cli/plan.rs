@@ -157,16 +157,19 @@ fn short_holds(schedule: &plan::Schedule, tunnel: &TunnelConfig) {
     let need = short.iter().map(|s| s.2).fold(0.0, f64::max);
     let which: Vec<String> = short.iter().map(|(k, h, _)| format!("{k} ({h} s)")).collect();
     errln!(
-        "warning: {} of {} holds are shorter than the reduction needs and can never make a point: set-point{} {}; \
-         the shortest hold that makes a point is {need:.1} s (the tunnel's settle_s = {} s at each end, \
-         min_hold_s = {} s, the steady-q window and the batch means); give --hold-s {} or more",
-        short.len(),
-        schedule.setpoints.len(),
-        if short.len() == 1 { "" } else { "s" },
-        which.join(", "),
-        tunnel.settle_s,
-        tunnel.min_hold_s,
-        need.ceil()
+        "{}",
+        wtdaq::warning::line(&format_args!(
+            "{} of {} holds are shorter than the reduction needs and can never make a point: set-point{} {}; \
+             the shortest hold that makes a point is {need:.1} s (the tunnel's settle_s = {} s at each end, \
+             min_hold_s = {} s, the steady-q window and the batch means); give --hold-s {} or more",
+            short.len(),
+            schedule.setpoints.len(),
+            if short.len() == 1 { "" } else { "s" },
+            which.join(", "),
+            tunnel.settle_s,
+            tunnel.min_hold_s,
+            need.ceil()
+        ))
     );
 }
 

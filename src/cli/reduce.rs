@@ -40,7 +40,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let paths = reduce::write_all(&res, &out)?;
     // Warnings are never quiet: `-q` drops the table and the summary only.
     for w in &res.warnings {
-        errln!("warning: {w}");
+        errln!("{}", wtdaq::warning::line(w));
     }
     if !args.c.quiet {
         out!("{}", reduce::summary_table(&res));

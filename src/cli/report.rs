@@ -57,7 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     // Reference files first: a malformed one stops before the long reduction.
     let references =
-        args.references.iter().map(|p| report::load_reference(p)).collect::<anyhow::Result<Vec<_>>>()?;
+        args.references.iter().map(|p| report::load_reference(p)).collect::<Result<Vec<_>, _>>()?;
     let (res, out) = args.c.reduce(true)?;
     let rep = report::write_report(
         &res,
@@ -71,9 +71,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )
     .with_context(|| format!("writing the report into {}", out.display()))?;
     // Warnings are never quiet: `-q` drops the summary only.
-    let warnings = res.warnings.iter().map(ToString::to_string).chain(rep.warnings.iter().cloned());
-    for w in warnings {
-        errln!("warning: {w}");
+    for w in &res.warnings {
+        errln!("{}", wtdaq::warning::line(w));
+    }
+    for w in &rep.warnings {
+        errln!("{}", wtdaq::warning::line(w));
     }
     if !args.c.quiet {
         outln!(

@@ -382,18 +382,41 @@ fn same_quantity_col(stream: Stream, a: &str, b: &str) -> bool {
     }
 }
 
+/// A channel name (`--map`, `--time-column`) that names no one channel of the source.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub(crate) enum NoChannel {
+    /// `#k` beyond the last channel.
+    #[error("there is no channel {name}; the source has {count} (#0 … #{})", .count.saturating_sub(1))]
+    Index {
+        /// The name as given (`#k`).
+        name: String,
+        /// How many channels there are.
+        count: usize,
+    },
+    /// No channel of that name.
+    #[error("there is no channel `{name}`")]
+    Name {
+        /// The name as given.
+        name: String,
+    },
+    /// Several channels of that name (without units, in any case).
+    #[error("`{name}` could be any of {candidates}; name one exactly or by #k")]
+    Ambiguous {
+        /// The name as given.
+        name: String,
+        /// The channels it could be, listed.
+        candidates: String,
+    },
+}
+
 /// Find the channel `source` names among `channels`: `#k`, the exact name,
 /// or the name without its unit (`Fx` for `Fx (N)`, any case) if that is one channel.
-pub(super) fn find_channel(channels: &[ChannelInfo], source: &str) -> Result<usize, String> {
+pub(super) fn find_channel(channels: &[ChannelInfo], source: &str) -> Result<usize, NoChannel> {
     if let Some(k) = source.strip_prefix('#').and_then(|k| k.parse::<usize>().ok()) {
         return if k < channels.len() {
             Ok(k)
         } else {
-            Err(format!(
-                "there is no channel {source}; the source has {} (#0 … #{})",
-                channels.len(),
-                channels.len().saturating_sub(1)
-            ))
+            Err(NoChannel::Index { name: source.to_owned(), count: channels.len() })
         };
     }
     if let Some(k) = channels.iter().position(|c| c.name == source) {
@@ -410,8 +433,8 @@ pub(super) fn find_channel(channels: &[ChannelInfo], source: &str) -> Result<usi
         .collect();
     match hits.as_slice() {
         [k] => Ok(*k),
-        [] => Err(format!("there is no channel `{source}`")),
-        _ => Err(format!("`{source}` could be any of {}; name one exactly or by #k", list(channels, &hits))),
+        [] => Err(NoChannel::Name { name: source.to_owned() }),
+        _ => Err(NoChannel::Ambiguous { name: source.to_owned(), candidates: list(channels, &hits) }),
     }
 }
 
@@ -569,7 +592,7 @@ mod tests {
         let chans: Vec<_> = ["t", "Fx (N)", "A", "B", "C", "D", "E"].iter().map(|n| ch(n)).collect();
         assert_eq!(find_channel(&chans, "Fx"), Ok(1));
         assert_eq!(find_channel(&chans, "#3"), Ok(3));
-        assert!(find_channel(&chans, "#9").unwrap_err().contains("#0 … #6"));
+        assert!(find_channel(&chans, "#9").unwrap_err().to_string().contains("#0 … #6"));
         assert!(find_channel(&chans, "Fy").is_err());
         let s = suggest(Stream::Loadcell, &chans, Some(0), false).unwrap();
         assert_eq!(s, "fx_n=#1,fy_n=A,fz_n=B,tx_nm=C,ty_nm=D,tz_nm=E", "a name with spaces by its index");

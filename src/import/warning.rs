@@ -45,6 +45,16 @@ pub enum ImportWarning {
     },
 }
 
+impl crate::warning::Warn for ImportWarning {
+    fn kind(&self) -> &'static str {
+        match self {
+            ImportWarning::Reader { .. } => "reader",
+            ImportWarning::Note { .. } => "note",
+            ImportWarning::UnitLabel { .. } => "unit-label",
+        }
+    }
+}
+
 impl std::fmt::Display for ImportWarning {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {

@@ -378,8 +378,58 @@ pub struct Plan {
     pub hold_s: f64,
     /// The set-points, log-spaced in q (and so in v and Re).
     pub setpoints: Vec<PlannedSetpoint>,
-    /// Things the operator should know, in words.
-    pub warnings: Vec<String>,
+    /// Things the operator should know.
+    pub warnings: Vec<PlanWarning>,
+}
+
+/// Which thing about a plan a [`PlanWarning`] is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanWarningKind {
+    /// Set-points need more q than the tunnel gives (`max_q_psf`).
+    OverMaxQ,
+    /// The blockage ratio is above 1 %.
+    Blockage,
+    /// Set-points are below the tunnel's minimum q.
+    BelowMinQ,
+    /// Set-points exceed the load cell's drag range.
+    OverRange,
+    /// Set-points have a resolution-limited u(C_D) above the limit.
+    ResolutionLimited,
+}
+
+/// Something the operator should know about a plan: its kind, and the
+/// sentence (with the numbers) as [`Display`](std::fmt::Display).
+/// Serialised as the sentence.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlanWarning {
+    /// What it is about.
+    pub kind: PlanWarningKind,
+    /// The sentence.
+    pub message: String,
+}
+
+impl std::fmt::Display for PlanWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl crate::warning::Warn for PlanWarning {
+    fn kind(&self) -> &'static str {
+        match self.kind {
+            PlanWarningKind::OverMaxQ => "over-max-q",
+            PlanWarningKind::Blockage => "blockage",
+            PlanWarningKind::BelowMinQ => "below-min-q",
+            PlanWarningKind::OverRange => "over-range",
+            PlanWarningKind::ResolutionLimited => "resolution-limited",
+        }
+    }
+}
+
+impl Serialize for PlanWarning {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&self.message)
+    }
 }
 
 fn positive(what: &'static str, unit: &'static str, v: f64) -> Result<(), PlanError> {
@@ -592,54 +642,70 @@ fn check_outcome(setpoints: &[PlannedSetpoint], blockage: f64, d_m: f64, c_m2: f
     Ok(())
 }
 
-/// What the operator should know about a plan, in words.
-fn warnings(input: &PlanInput, plan: &Plan) -> Vec<String> {
+/// What the operator should know about a plan.
+fn warnings(input: &PlanInput, plan: &Plan) -> Vec<PlanWarning> {
     let n = input.points;
     let setpoints = &plan.setpoints;
     let blockage = plan.blockage_pct / 100.0;
     let mut warnings = Vec::new();
+    let mut warn = |kind, message| warnings.push(PlanWarning { kind, message });
     let max_q_pa = input.tunnel.max_q_pa();
     let over_q = setpoints.iter().filter(|p| p.q_pa > max_q_pa).count();
     if over_q > 0 {
-        warnings.push(format!(
-            "{over_q} of {n} set-points need more than the tunnel's highest q of {:.1} psf (`max_q_psf`); \
+        warn(
+            PlanWarningKind::OverMaxQ,
+            format!(
+                "{over_q} of {n} set-points need more than the tunnel's highest q of {:.1} psf (`max_q_psf`); \
              the highest needs {:.1} psf: use a larger model or a lower wind",
-            units::pa_to_psf(max_q_pa),
-            units::pa_to_psf(setpoints.iter().map(|p| p.q_pa).fold(0.0, f64::max))
-        ));
+                units::pa_to_psf(max_q_pa),
+                units::pa_to_psf(setpoints.iter().map(|p| p.q_pa).fold(0.0, f64::max))
+            ),
+        );
     }
     if blockage > BLOCKAGE_WARN_FRAC {
-        warnings.push(format!(
-            "blockage ratio {:.2} % is above 1 %: correct C_D for blockage (Maskell estimate {:+.2} %)",
-            100.0 * blockage,
-            plan.maskell_cd_effect_pct
-        ));
+        warn(
+            PlanWarningKind::Blockage,
+            format!(
+                "blockage ratio {:.2} % is above 1 %: correct C_D for blockage (Maskell estimate {:+.2} %)",
+                100.0 * blockage,
+                plan.maskell_cd_effect_pct
+            ),
+        );
     }
     let below = setpoints.iter().filter(|p| p.below_min_q).count();
     if below > 0 {
-        warnings.push(format!(
-            "{below} of {n} set-points are below the tunnel's minimum q of {} psf; the reduction discards \
+        warn(
+            PlanWarningKind::BelowMinQ,
+            format!(
+                "{below} of {n} set-points are below the tunnel's minimum q of {} psf; the reduction discards \
              them, so full-scale Re below {:.0} (wind {:.2} m/s) cannot be tested here",
-            input.tunnel.min_q_psf, plan.re_eff_at_min_q, plan.wind_full_at_min_q_ms
-        ));
+                input.tunnel.min_q_psf, plan.re_eff_at_min_q, plan.wind_full_at_min_q_ms
+            ),
+        );
     }
     let over = setpoints.iter().filter(|p| p.over_range).count();
     if over > 0 {
-        warnings.push(format!(
-            "{over} set-points exceed the {} range of {} N on {}",
-            input.load_cell.name, plan.drag_range_n, AXIS_NAMES[DRAG_AXIS]
-        ));
+        warn(
+            PlanWarningKind::OverRange,
+            format!(
+                "{over} set-points exceed the {} range of {} N on {}",
+                input.load_cell.name, plan.drag_range_n, AXIS_NAMES[DRAG_AXIS]
+            ),
+        );
     }
     let coarse = setpoints.iter().filter(|p| p.resolution_limited).count();
     if coarse > 0 {
-        warnings.push(format!(
-            "{coarse} set-points have a resolution-limited u(C_D) above {:.0} %; q must be at least \
+        warn(
+            PlanWarningKind::ResolutionLimited,
+            format!(
+                "{coarse} set-points have a resolution-limited u(C_D) above {:.0} %; q must be at least \
              {:.1} Pa ({:.3} psf) for the balance to resolve C_D to {:.0} %",
-            100.0 * MAX_U_CD_REL,
-            plan.q_for_u_limit_pa,
-            plan.q_for_u_limit_psf,
-            100.0 * MAX_U_CD_REL
-        ));
+                100.0 * MAX_U_CD_REL,
+                plan.q_for_u_limit_pa,
+                plan.q_for_u_limit_psf,
+                100.0 * MAX_U_CD_REL
+            ),
+        );
     }
     warnings
 }

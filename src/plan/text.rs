@@ -75,7 +75,7 @@ impl Plan {
         let _ = writeln!(w);
         self.write_table(w);
         for warning in &self.warnings {
-            let _ = writeln!(w, "\nwarning: {warning}");
+            let _ = writeln!(w, "\n{}", crate::warning::line(warning));
         }
         o
     }

@@ -11,7 +11,8 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-/// A campaign path that cannot be used.
+/// A campaign path that cannot be used: it names no folder, or a folder
+/// that holds no run (from [`distinct_campaigns`] and run discovery).
 #[derive(Debug, thiserror::Error)]
 pub enum CampaignPathError {
     /// Nothing is there.
@@ -29,6 +30,26 @@ pub enum CampaignPathError {
         path: PathBuf,
         /// The cause.
         source: std::io::Error,
+    },
+    /// The path is there but is not a folder.
+    #[error("{path}: not a campaign folder (expected a folder of runs, each with a run.toml)")]
+    NotAFolder {
+        /// The path as given.
+        path: PathBuf,
+    },
+    /// The folder cannot be listed.
+    #[error("{path}: cannot list: {source}")]
+    CannotList {
+        /// The folder.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The folder holds no run.
+    #[error("{path}: no runs found (expected sub-folders with a run.toml)")]
+    NoRuns {
+        /// The folder.
+        path: PathBuf,
     },
 }
 

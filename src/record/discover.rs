@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
+use super::CampaignPathError;
 
 /// A sub-folder that is not a run, and what its `run.toml` is when it is
 /// there but not a regular file (`None`: there is no `run.toml`).
@@ -17,20 +17,19 @@ pub(crate) type NotARunFolder = (PathBuf, Option<&'static str>);
 /// The run folders of the campaign folder `dir`, sorted by name, and every
 /// other sub-folder, sorted by name. Fails when `dir` is not a folder or
 /// holds no run.
-pub(crate) fn find_run_folders(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<NotARunFolder>)> {
+pub(crate) fn find_run_folders(dir: &Path) -> Result<(Vec<PathBuf>, Vec<NotARunFolder>), CampaignPathError> {
+    let path = || dir.to_owned();
     if std::fs::symlink_metadata(dir).is_err() {
-        bail!(
-            "{}: does not exist (expected a campaign folder of runs, each with a run.toml, or a Parquet archive)",
-            dir.display()
-        );
+        return Err(CampaignPathError::Missing { path: path() });
     }
     if !dir.is_dir() {
-        bail!("{}: not a campaign folder (expected a folder of runs, each with a run.toml)", dir.display());
+        return Err(CampaignPathError::NotAFolder { path: path() });
     }
+    let list = |source| CampaignPathError::CannotList { path: path(), source };
     let mut runs = Vec::new();
     let mut skipped = Vec::new();
-    for e in std::fs::read_dir(dir).with_context(|| format!("{}: cannot list", dir.display()))? {
-        let p = e.with_context(|| format!("{}: cannot list", dir.display()))?.path();
+    for e in std::fs::read_dir(dir).map_err(list)? {
+        let p = e.map_err(list)?.path();
         if !p.is_dir() {
             continue;
         }
@@ -45,7 +44,7 @@ pub(crate) fn find_run_folders(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<
     runs.sort();
     skipped.sort_by(|a, b| a.0.cmp(&b.0));
     if runs.is_empty() {
-        bail!("{}: no runs found (expected sub-folders with a run.toml)", dir.display());
+        return Err(CampaignPathError::NoRuns { path: path() });
     }
     Ok((runs, skipped))
 }

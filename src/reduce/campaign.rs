@@ -12,13 +12,13 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use anyhow::bail;
 use rayon::prelude::*;
 
 use crate::config::TunnelConfig;
 
 use super::bins;
 use super::coefficients::PointResult;
+use super::error::ReduceError;
 use super::tare_match::{self, Override};
 use super::warning::Warning;
 
@@ -83,7 +83,7 @@ pub struct CampaignResult {
 }
 
 /// Reduce a whole campaign folder.
-pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> anyhow::Result<CampaignResult> {
+pub fn reduce_campaign(dir: &Path, opts: &ReduceOptions) -> Result<CampaignResult, ReduceError> {
     reduce_campaigns(&[dir.to_owned()], opts)
 }
 
@@ -100,15 +100,15 @@ pub(super) struct Loaded {
 /// Reduce several campaign folders together: each is reduced as by
 /// [`reduce_campaign`] (its own tunnel, catalogue and tares), and the
 /// results are joined, every point and run tagged with its campaign.
-pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> anyhow::Result<CampaignResult> {
+pub fn reduce_campaigns(dirs: &[PathBuf], opts: &ReduceOptions) -> Result<CampaignResult, ReduceError> {
     // One folder is one campaign, however it is spelled.
     let (dirs, same) = crate::record::distinct_campaigns(dirs)?;
     let Some((first_dir, more_dirs)) = dirs.split_first() else {
-        bail!("no campaign folder given (expected at least one folder of runs)");
+        return Err(ReduceError::NoCampaign);
     };
     let bin_s = opts.bin_s.unwrap_or(bins::DEFAULT_BIN_S);
     if !(bin_s.is_finite() && (0.001..=10.0).contains(&bin_s)) {
-        bail!("the bin width must be a number of seconds from 0.001 to 10, found {bin_s}");
+        return Err(ReduceError::BinWidth { bin_s });
     }
     let (first, more, mut read_warnings) = load(first_dir, more_dirs, opts, bin_s)?;
     let mut warnings: Vec<Warning> = same.into_iter().map(Warning::SameCampaign).collect();
@@ -143,7 +143,7 @@ fn load(
     more_dirs: &[PathBuf],
     opts: &ReduceOptions,
     bin_s: f64,
-) -> anyhow::Result<(Loaded, Vec<Loaded>, Vec<Warning>)> {
+) -> Result<(Loaded, Vec<Loaded>, Vec<Warning>), ReduceError> {
     let (first_runs, mut skipped) = find_runs_explained(first_dir)?;
     let mut more_runs: Vec<Vec<PathBuf>> = Vec::new();
     for d in more_dirs {
@@ -164,13 +164,13 @@ fn load(
         bar.set_position(d.min(total));
     };
     let mut names: Vec<String> = Vec::new();
-    let mut read = |dir: &Path, rdirs: &[PathBuf]| -> anyhow::Result<Loaded> {
+    let mut read = |dir: &Path, rdirs: &[PathBuf]| -> Result<Loaded, ReduceError> {
         let (tunnel, tunnel_source, models) = campaign_config(dir, opts)?;
         let name = unique_name(dir, &mut names);
         let mut runs: Vec<RunReduction> = rdirs
             .par_iter()
             .map(|r| reduce_run(r, &tunnel, &models, bin_s, &progress))
-            .collect::<anyhow::Result<_>>()?;
+            .collect::<Result<_, ReduceError>>()?;
         for r in &mut runs {
             r.campaign = name.clone();
         }
@@ -212,7 +212,7 @@ fn campaign_points(
     overrides: &[Override],
     bin_s: f64,
     out: &mut Vec<Warning>,
-) -> anyhow::Result<Vec<PointResult>> {
+) -> Result<Vec<PointResult>, ReduceError> {
     let l = &loaded[ci];
     let tunnel = &l.tunnel;
     let mut warnings = Vec::new();

@@ -12,18 +12,17 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::bail;
-
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::record::{self, RunMeta};
 
 use super::campaign::ReduceOptions;
+use super::error::ReduceError;
 use super::warning::{NotARun, Warning};
 
 /// The run folders of a campaign, sorted by name, and a warning for each
 /// other sub-folder (one without a `run.toml`, or whose `run.toml` is not a
 /// regular file), naming it: a run that is not reduced is never silent.
-pub(crate) fn find_runs_explained(dir: &Path) -> anyhow::Result<(Vec<PathBuf>, Vec<Warning>)> {
+pub(crate) fn find_runs_explained(dir: &Path) -> Result<(Vec<PathBuf>, Vec<Warning>), ReduceError> {
     if let Some(runs) = crate::record::read::parquet::run_dirs(dir)? {
         return Ok((runs, Vec::new())); // a Parquet archive: `<archive>/<run_id>` per run
     }
@@ -74,19 +73,20 @@ pub(super) fn loadcell_range(
 pub(crate) fn campaign_config(
     dir: &Path,
     opts: &ReduceOptions,
-) -> anyhow::Result<(TunnelConfig, String, ModelCatalogue)> {
+) -> Result<(TunnelConfig, String, ModelCatalogue), ReduceError> {
     let ctoml = dir.join(record::CAMPAIGN_TOML);
     let table = if ctoml.exists() { Some(record::read_table(&ctoml)?) } else { None };
     for k in ["tunnel", "models"] {
         if let Some(v) = table.as_ref().and_then(|t| t.get(k))
             && !v.is_str()
         {
-            bail!(
-                "{}: key `{k}` is a {} (`{v}`), expected a string: the path of the {} file, relative to the campaign folder",
-                ctoml.display(),
-                v.type_str(),
-                if k == "tunnel" { "tunnel" } else { "model catalogue" }
-            );
+            return Err(ReduceError::CampaignKey {
+                path: ctoml,
+                key: k,
+                found: v.type_str(),
+                value: v.to_string(),
+                what: if k == "tunnel" { "tunnel" } else { "model catalogue" },
+            });
         }
     }
     let key = |k: &str| table.as_ref().and_then(|t| t.get(k)).and_then(|v| v.as_str()).map(|s| dir.join(s));

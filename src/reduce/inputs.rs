@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use crate::record;
 
 use super::campaign::Loaded;
+use super::error::ReduceError;
 
 /// A file the results depend on, with its hash (provenance).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -23,7 +24,7 @@ pub struct InputFile {
 
 impl InputFile {
     /// The file at `path`, hashed (with [`crate::digest::sha256_file`]).
-    pub(crate) fn hashed(path: &Path) -> anyhow::Result<InputFile> {
+    pub(crate) fn hashed(path: &Path) -> Result<InputFile, crate::digest::HashError> {
         let (sha256, bytes) = crate::digest::sha256_file(path)?;
         Ok(InputFile { path: path.to_owned(), bytes, sha256 })
     }
@@ -36,7 +37,7 @@ pub(super) fn input_files(
     tunnel: Option<&Path>,
     loaded: &[Loaded],
     hash: bool,
-) -> anyhow::Result<Vec<InputFile>> {
+) -> Result<Vec<InputFile>, ReduceError> {
     let mut files: Vec<PathBuf> = tunnel.map(Path::to_owned).into_iter().collect();
     for l in loaded {
         let ctoml = l.source.dir.join(record::CAMPAIGN_TOML);
@@ -57,7 +58,7 @@ pub(super) fn input_files(
         }
     }
     if hash {
-        return files.par_iter().map(|p| InputFile::hashed(p)).collect();
+        return Ok(files.par_iter().map(|p| InputFile::hashed(p)).collect::<Result<_, _>>()?);
     }
     Ok(files
         .into_iter()

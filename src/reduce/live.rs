@@ -14,6 +14,7 @@ use crate::record::{EventRow, RunKind, RunMeta};
 
 pub(crate) use super::bins::{Binned, DEFAULT_BIN_S, LoadcellBin, TunnelBin, bin_index};
 pub(crate) use super::coefficients::PointResult;
+pub(crate) use super::error::ReduceError;
 pub(crate) use super::plateau::MarkMode;
 pub(crate) use super::tare::TareCurve;
 
@@ -21,7 +22,7 @@ use super::campaign::{PointGeometry, ReadRun, RunContext, model_points, moment_c
 
 /// The tunnel and model catalogue of the campaign folder `campaign`, found
 /// as `wtdaq reduce` finds them with its default options.
-pub(crate) fn campaign_config(campaign: &Path) -> anyhow::Result<(TunnelConfig, ModelCatalogue)> {
+pub(crate) fn campaign_config(campaign: &Path) -> Result<(TunnelConfig, ModelCatalogue), ReduceError> {
     let opts = super::ReduceOptions::default();
     let (tunnel, _, models) = super::campaign::campaign_config(campaign, &opts)?;
     Ok((tunnel, models))
@@ -33,7 +34,7 @@ pub(crate) fn tare_curve_of(
     dir: &Path,
     tunnel: &TunnelConfig,
     models: &ModelCatalogue,
-) -> anyhow::Result<Option<TareCurve>> {
+) -> Result<Option<TareCurve>, ReduceError> {
     Ok(super::reduce_run(dir, tunnel, models, DEFAULT_BIN_S, &|_| {})?.tare_curve)
 }
 

@@ -23,7 +23,7 @@
 //! the runs and the configuration, `run` reduces each run (in parallel),
 //! `tare_match` gives each model run its tare, `points` its points, and
 //! `inputs` lists the files for provenance. What is worth saying is a
-//! typed [`Warning`]. `output` writes `results.csv` and `diagnostics.csv` ([`write_all`]).
+//! typed [`Warning`]; what stops it is a typed [`ReduceError`]. `output` writes `results.csv` and `diagnostics.csv` ([`write_all`]).
 
 pub(crate) mod bins;
 pub(crate) mod campaign;
@@ -31,6 +31,7 @@ mod campaign_setup;
 mod clock;
 mod coefficients;
 mod drift;
+mod error;
 mod hold;
 mod inputs;
 pub(crate) mod live;
@@ -47,6 +48,7 @@ pub use bins::{Binned, Gap, LoadcellBin, Rejected, TunnelBin};
 pub use campaign::{CampaignResult, CampaignSource, ReduceOptions, reduce_campaign, reduce_campaigns};
 pub use coefficients::PointResult;
 pub use drift::{DriftLine, Zero};
+pub use error::ReduceError;
 pub use hold::shortest_hold_s;
 pub use inputs::InputFile;
 pub use output::{RESULTS_COLUMNS, summary_table, write_all};

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use super::error::ReduceError;
 
 use super::PointResult;
 use super::campaign::{CampaignResult, RunReduction};
@@ -114,14 +114,19 @@ pub(crate) fn result_row(p: &super::PointResult) -> Vec<String> {
     ]
 }
 
+/// The error of a table at `path` that cannot be created or written.
+fn table<'a>(path: &'a Path, step: &'static str) -> impl Fn(csv::Error) -> ReduceError + 'a {
+    move |source| ReduceError::Table { path: path.to_owned(), step, source }
+}
+
 /// Write `results.csv`.
-pub(crate) fn write_results(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("{}: cannot create", path.display()))?;
-    w.write_record(RESULTS_COLUMNS)?;
+pub(crate) fn write_results(res: &CampaignResult, path: &Path) -> Result<(), ReduceError> {
+    let mut w = csv::Writer::from_path(path).map_err(table(path, "create"))?;
+    w.write_record(RESULTS_COLUMNS).map_err(table(path, "write"))?;
     for p in &res.points {
-        w.write_record(result_row(p))?;
+        w.write_record(result_row(p)).map_err(table(path, "write"))?;
     }
-    w.flush()?;
+    w.flush().map_err(|source| ReduceError::Write { path: path.to_owned(), step: "write", source })?;
     Ok(())
 }
 
@@ -157,10 +162,14 @@ pub(crate) fn results_json(res: &CampaignResult) -> serde_json::Value {
 }
 
 /// Write `results.json` (see [`results_json`]).
-pub(crate) fn write_results_json(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
+pub(crate) fn write_results_json(res: &CampaignResult, path: &Path) -> Result<(), ReduceError> {
     let text = serde_json::to_string_pretty(&results_json(res))
-        .with_context(|| format!("{}: cannot write the results as JSON", path.display()))?;
-    std::fs::write(path, text + "\n").with_context(|| format!("{}: cannot write", path.display()))
+        .map_err(|source| ReduceError::Json { path: path.to_owned(), source })?;
+    std::fs::write(path, text + "\n").map_err(|source| ReduceError::Write {
+        path: path.to_owned(),
+        step: "write",
+        source,
+    })
 }
 
 /// The columns of `diagnostics.csv`.
@@ -201,15 +210,15 @@ const DIAGNOSTICS_COLUMNS: [&str; 33] = [
 ];
 
 /// Write `diagnostics.csv`: every plateau of every run, with what was done to it.
-pub(crate) fn write_diagnostics(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("{}: cannot create", path.display()))?;
-    w.write_record(DIAGNOSTICS_COLUMNS)?;
+pub(crate) fn write_diagnostics(res: &CampaignResult, path: &Path) -> Result<(), ReduceError> {
+    let mut w = csv::Writer::from_path(path).map_err(table(path, "create"))?;
+    w.write_record(DIAGNOSTICS_COLUMNS).map_err(table(path, "write"))?;
     for run in &res.runs {
         for (i, p) in run.plateaus.iter().enumerate() {
-            w.write_record(diagnostics_row(res, run, i, p))?;
+            w.write_record(diagnostics_row(res, run, i, p)).map_err(table(path, "write"))?;
         }
     }
-    w.flush()?;
+    w.flush().map_err(|source| ReduceError::Write { path: path.to_owned(), step: "write", source })?;
     Ok(())
 }
 
@@ -288,8 +297,8 @@ fn point_diagnostics(res: &CampaignResult, r: &PointResult, gaps: usize) -> [Str
 }
 
 /// Write `runs.csv`: the inventory of every run.
-pub(crate) fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("{}: cannot create", path.display()))?;
+pub(crate) fn write_inventory(res: &CampaignResult, path: &Path) -> Result<(), ReduceError> {
+    let mut w = csv::Writer::from_path(path).map_err(table(path, "create"))?;
     w.write_record([
         "run_id",
         "kind",
@@ -318,7 +327,8 @@ pub(crate) fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Resu
         "events",
         "blockage_pct",
         "campaign",
-    ])?;
+    ])
+    .map_err(table(path, "write"))?;
     for r in &res.runs {
         let inv = &r.inventory;
         let drift_fy = match (r.drift.start, r.drift.end) {
@@ -358,15 +368,20 @@ pub(crate) fn write_inventory(res: &CampaignResult, path: &Path) -> anyhow::Resu
             events,
             r.blockage_pct.map(|b| format!("{b:.3}")).unwrap_or_default(),
             r.campaign.clone(),
-        ])?;
+        ])
+        .map_err(table(path, "write"))?;
     }
-    w.flush()?;
+    w.flush().map_err(|source| ReduceError::Write { path: path.to_owned(), step: "write", source })?;
     Ok(())
 }
 
 /// Write all three tables into `out`; returns their paths.
-pub fn write_all(res: &CampaignResult, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+pub fn write_all(res: &CampaignResult, out: &Path) -> Result<Vec<PathBuf>, ReduceError> {
+    std::fs::create_dir_all(out).map_err(|source| ReduceError::Write {
+        path: out.to_owned(),
+        step: "create",
+        source,
+    })?;
     let paths = [
         out.join("results.csv"),
         out.join("diagnostics.csv"),

@@ -6,12 +6,11 @@
 //! [`model_points`], so the console shows the very numbers the reduction
 //! will give.
 
-use anyhow::bail;
-
 use crate::config::TunnelConfig;
 use crate::record;
 
 use super::coefficients::{self, PointInputs, PointResult};
+use super::error::ReduceError;
 use super::plateau::PlateauKind;
 use super::run_reduction::{ModelGeometry, RunReduction};
 use super::tare::TareCurve;
@@ -38,15 +37,14 @@ impl ModelGeometry {
 }
 
 /// The moment centre of a run (`moment_centre_m` in run.toml, default 0).
-pub(crate) fn moment_centre_of(run: &RunReduction) -> anyhow::Result<f64> {
+pub(crate) fn moment_centre_of(run: &RunReduction) -> Result<f64, ReduceError> {
     match run.meta.extra.get("moment_centre_m") {
         None => Ok(0.0),
         Some(v) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
             Some(h) if h.is_finite() && h.abs() < 100.0 => Ok(h),
-            _ => bail!(
-                "{}: key `moment_centre_m` is {v}, expected a distance in metres along the load cell's z axis",
-                run.dir.join(record::RUN_TOML).display()
-            ),
+            _ => {
+                Err(ReduceError::MomentCentre { path: run.dir.join(record::RUN_TOML), value: v.to_string() })
+            }
         },
     }
 }

@@ -9,8 +9,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::bail;
-
 use crate::air;
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::record::{self, EventRow, RunKind, RunMeta};
@@ -19,6 +17,7 @@ use super::bins::{self, Binned, LoadcellBin, SampleLimits, TunnelBin};
 use super::campaign_setup::loadcell_range;
 use super::coefficients;
 use super::drift::{self, DriftLine};
+use super::error::ReduceError;
 use super::plateau::{self, Plateau, PlateauKind};
 use super::tare::TareCurve;
 use super::warning::{MissingZero, RunRef, Stream, Warning};
@@ -186,7 +185,7 @@ pub fn reduce_run(
     models: &ModelCatalogue,
     bin_s: f64,
     progress: &(dyn Fn(u64) + Sync),
-) -> anyhow::Result<RunReduction> {
+) -> Result<RunReduction, ReduceError> {
     // A run folder of CSV files, or a run of a Parquet archive (docs/archive.md).
     super::clock::check_run_files(run_dir)?;
     let clock = super::clock::tunnel_clock(run_dir);
@@ -227,7 +226,7 @@ pub fn reduce_run(
 /// A run already binned, reduced: plateaus, zeros, tare curve, geometry,
 /// inventory and warnings. [`reduce_run`] calls it after reading the files;
 /// the live console (docs/contracts.md §7) calls it on the bins recorded so far.
-pub(crate) fn reduce_binned(read: ReadRun, ctx: &RunContext) -> anyhow::Result<RunReduction> {
+pub(crate) fn reduce_binned(read: ReadRun, ctx: &RunContext) -> Result<RunReduction, ReduceError> {
     let ReadRun { meta, loadcell: lc, tunnel: tn, events } = read;
     let at = RunRef::new(&meta.run_id);
     let mut warnings = Vec::new();
@@ -322,7 +321,7 @@ struct Geometry {
 /// The run's diameter and area from run.toml, else the catalogue: an error
 /// for a model run without a diameter or too big for the tunnel, a warning
 /// for a model the catalogue does not know.
-fn geometry(meta: &RunMeta, ctx: &RunContext) -> anyhow::Result<(Geometry, Option<Warning>)> {
+fn geometry(meta: &RunMeta, ctx: &RunContext) -> Result<(Geometry, Option<Warning>), ReduceError> {
     let spec = ctx.models.get(&meta.model);
     let unknown = spec.is_none().then(|| Warning::UnknownModel {
         run: RunRef::new(&meta.run_id),
@@ -338,20 +337,18 @@ fn geometry(meta: &RunMeta, ctx: &RunContext) -> anyhow::Result<(Geometry, Optio
         (RunKind::Tare, ..) => None,
         (RunKind::Model, Some(d_m), Some(area_m2)) => {
             if area_m2 >= ctx.tunnel.section_area_m2() {
-                bail!(
-                    "{}: the model's reference area {area_m2} m² (key `{}`) is not smaller than the test section's {:.4} m²; expected a model that fits in the tunnel",
-                    toml().display(),
-                    if meta.reference_area_m2.is_some() { "reference_area_m2" } else { "diameter_m" },
-                    ctx.tunnel.section_area_m2()
-                );
+                return Err(ReduceError::ModelTooBig {
+                    path: toml(),
+                    area_m2,
+                    key: if meta.reference_area_m2.is_some() { "reference_area_m2" } else { "diameter_m" },
+                    section_m2: ctx.tunnel.section_area_m2(),
+                });
             }
             Some(ModelGeometry { d_m, u_d_m: spec.map_or(0.0, |s| s.diameter_u_m), area_m2 })
         }
-        (RunKind::Model, ..) => bail!(
-            "{}: key `diameter_m` is missing and model `{}` is not in the catalogue (expected the reference diameter in metres)",
-            toml().display(),
-            meta.model
-        ),
+        (RunKind::Model, ..) => {
+            return Err(ReduceError::NoDiameter { path: toml(), model: meta.model.clone() });
+        }
     };
     Ok((Geometry { diameter_m, area_m2, model }, unknown))
 }

@@ -8,11 +8,10 @@
 //! model run untared (every point flagged `missing`), with a warning: a
 //! model run is never tared by a guess.
 
-use anyhow::bail;
-
 use crate::record::{self, RunKind};
 
 use super::campaign::Loaded;
+use super::error::ReduceError;
 use super::run_reduction::RunReduction;
 use super::warning::{RunRef, TareSource, Warning};
 
@@ -40,7 +39,7 @@ fn tares_of(l: &Loaded) -> impl Iterator<Item = &RunReduction> {
 }
 
 /// The `--tare` pairs resolved: every MODEL_RUN must be a model run of the campaigns.
-pub(super) fn overrides(loaded: &[Loaded], tares: &[(String, String)]) -> anyhow::Result<Vec<Override>> {
+pub(super) fn overrides(loaded: &[Loaded], tares: &[(String, String)]) -> Result<Vec<Override>, ReduceError> {
     let multi = loaded.len() > 1;
     let mut out = Vec::new();
     for (model_ref, tare_ref) in tares {
@@ -65,22 +64,30 @@ pub(super) fn overrides(loaded: &[Loaded], tares: &[(String, String)]) -> anyhow
                     })
                 })
                 .collect();
-            bail!(
-                "--tare {model_ref}={tare_ref}: `{model_ref}` is not a model run of the campaigns given (model runs: {})",
-                if known.is_empty() { "none".to_owned() } else { known.join(", ") }
-            );
+            return Err(ReduceError::TareNotAModelRun {
+                model_ref: model_ref.clone(),
+                tare_ref: tare_ref.clone(),
+                known: if known.is_empty() { "none".to_owned() } else { known.join(", ") },
+            });
         }
         for campaign in hits {
             let o = Override { campaign, run_id: id.to_owned(), tare: tare_ref.clone() };
             // The same pair twice is one; two tares for one model run is a contradiction.
             match out.iter().find(|p: &&Override| p.campaign == o.campaign && p.run_id == o.run_id) {
                 Some(p) if p.tare == o.tare => {}
-                Some(p) => bail!(
-                    "--tare {model_ref}={tare_ref}: model run `{}` already has --tare {}={}; give one tare per model run",
-                    if multi { format!("{}/{}", loaded[campaign].source.name, id) } else { id.to_owned() },
-                    id,
-                    p.tare
-                ),
+                Some(p) => {
+                    return Err(ReduceError::TwoTares {
+                        model_ref: model_ref.clone(),
+                        tare_ref: tare_ref.clone(),
+                        model_run: if multi {
+                            format!("{}/{}", loaded[campaign].source.name, id)
+                        } else {
+                            id.to_owned()
+                        },
+                        run_id: id.to_owned(),
+                        other_tare: p.tare.clone(),
+                    });
+                }
                 None => out.push(o),
             }
         }

@@ -395,6 +395,37 @@ fn fmt_tare_not_found(
     )
 }
 
+impl crate::warning::Warn for Warning {
+    fn kind(&self) -> &'static str {
+        match self {
+            Warning::SameCampaign(..) => "same-campaign",
+            Warning::FolderNotReduced { .. } => "folder-not-reduced",
+            Warning::NonPhysicalSamples { .. } => "non-physical-samples",
+            Warning::LimitsFromTunnelFile { .. } => "limits-from-tunnel-file",
+            Warning::Plateau { .. } => "plateau",
+            Warning::MissingZero { .. } => "missing-zero",
+            Warning::PartialLastLine { .. } => "partial-last-line",
+            Warning::SamplesLost { .. } => "samples-lost",
+            Warning::UnknownModel { .. } => "unknown-model",
+            Warning::Saturation { .. } => "saturation",
+            Warning::TareWithoutPlateaus { .. } => "tare-without-plateaus",
+            Warning::Blockage { .. } => "blockage",
+            Warning::TooFewSamples { .. } => "too-few-samples",
+            Warning::BelowMinQ { .. } => "below-min-q",
+            Warning::TareNotFound { .. } => "tare-not-found",
+            Warning::NoTareAtAttitude { .. } => "no-tare-at-attitude",
+            Warning::MissingTare { .. } => "missing-tare",
+            Warning::TareAtOtherAttitude { .. } => "tare-at-other-attitude",
+            Warning::NoPoint { .. } => "no-point",
+            Warning::NoPointBadClock { .. } => "no-point-bad-clock",
+            Warning::Clock { .. } => "clock",
+            Warning::ExtrapolatedTare { .. } => "extrapolated-tare",
+            Warning::ScheduleUnreadable { .. } => "schedule-unreadable",
+            Warning::SetpointWithoutPoint { .. } => "setpoint-without-point",
+        }
+    }
+}
+
 impl fmt::Display for Warning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if let Some(run) = self.run() {

@@ -36,7 +36,7 @@ pub struct FullScaleChoice {
     /// Where it came from.
     pub source: FullScaleSource,
     /// Set when the runs' schedules name different bodies.
-    pub warning: Option<String>,
+    pub warning: Option<super::ReportWarning>,
 }
 
 /// The axis a body in a schedule asks for (thesis Table 3.1 air of its planet).
@@ -99,12 +99,15 @@ pub fn choose(given: Option<FullScale>, runs: &[RunReduction]) -> FullScaleChoic
             FullScaleChoice {
                 full_scale: default,
                 source: FullScaleSource::Default,
-                warning: Some(format!(
-                    "the runs' schedules name different full-scale bodies: {}; none of them is used, \
-                     the top axis shows the default ({}); give --full-scale to choose",
-                    listed.join("; "),
-                    default.spelled()
-                )),
+                warning: Some(super::ReportWarning {
+                    kind: super::ReportWarningKind::FullScaleBodies,
+                    message: format!(
+                        "the runs' schedules name different full-scale bodies: {}; none of them is used, \
+                         the top axis shows the default ({}); give --full-scale to choose",
+                        listed.join("; "),
+                        default.spelled()
+                    ),
+                }),
             }
         }
     }

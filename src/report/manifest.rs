@@ -18,7 +18,7 @@
 use std::collections::BTreeSet;
 use std::path::{Component, Path};
 
-use anyhow::{Context, bail};
+use super::error::ReportError;
 
 /// The manifest's file name.
 pub const NAME: &str = "report-files.txt";
@@ -36,7 +36,7 @@ fn safe(rel: &str) -> bool {
 }
 
 /// The paths an earlier report listed (unsafe entries are ignored, never removed).
-fn read(dir: &Path) -> anyhow::Result<BTreeSet<String>> {
+fn read(dir: &Path) -> Result<BTreeSet<String>, ReportError> {
     let path = dir.join(NAME);
     match std::fs::read_to_string(&path) {
         Ok(text) => Ok(text
@@ -46,19 +46,18 @@ fn read(dir: &Path) -> anyhow::Result<BTreeSet<String>> {
             .map(str::to_owned)
             .collect()),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(BTreeSet::new()),
-        Err(e) => Err(e)
-            .with_context(|| format!("{}: cannot read the earlier report's list of files", path.display())),
+        Err(source) => Err(ReportError::Io { path, step: "read the earlier report's list of files", source }),
     }
 }
 
-fn write(dir: &Path, files: &BTreeSet<String>) -> anyhow::Result<()> {
+fn write(dir: &Path, files: &BTreeSet<String>) -> Result<(), ReportError> {
     let path = dir.join(NAME);
     let mut text = String::from(HEADER);
     for f in files {
         text.push_str(f);
         text.push('\n');
     }
-    std::fs::write(&path, text).with_context(|| format!("{}: cannot write", path.display()))
+    std::fs::write(&path, text).map_err(|source| ReportError::Io { path, step: "write", source })
 }
 
 /// The tables `wtdaq reduce --out` writes, which a report into the same
@@ -68,9 +67,9 @@ const REDUCE_TABLES: &[&str] = &["results.csv", "results.json", "diagnostics.csv
 /// Make `dir` ready for a report that writes `planned` (relative paths):
 /// refuse a file that is in the way and not an earlier report's, then list
 /// old and new files in the manifest and remove the old ones.
-pub(super) fn prepare(dir: &Path, planned: &[String]) -> anyhow::Result<()> {
+pub(super) fn prepare(dir: &Path, planned: &[String]) -> Result<(), ReportError> {
     if dir.exists() && !dir.is_dir() {
-        bail!("{}: exists and is not a folder", dir.display());
+        return Err(ReportError::NotAFolder { path: dir.to_owned() });
     }
     let old = read(dir)?;
     // The reduction's own tables (what `wtdaq reduce --out` writes there) are
@@ -90,20 +89,13 @@ pub(super) fn prepare(dir: &Path, planned: &[String]) -> anyhow::Result<()> {
     }
     if !in_the_way.is_empty() {
         in_the_way.sort();
-        let n = in_the_way.len();
-        let shown: Vec<&str> = in_the_way.iter().take(5).map(String::as_str).collect();
-        bail!(
-            "{}: holds {n} file{} that no earlier `wtdaq report` wrote there ({}{}; it has no {NAME} listing {}): \
-             a report folder holds only its report. Move {} away, or choose another --out folder",
-            dir.display(),
-            if n == 1 { "" } else { "s" },
-            shown.join(", "),
-            if n > 5 { ", …" } else { "" },
-            if n == 1 { "it" } else { "them" },
-            if n == 1 { "it" } else { "them" },
-        );
+        return Err(ReportError::FilesInTheWay { dir: dir.to_owned(), files: in_the_way });
     }
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
+        path: dir.to_owned(),
+        step: "create",
+        source,
+    })?;
     let mut both = old.clone();
     both.extend(planned.iter().cloned());
     write(dir, &both)?;
@@ -111,8 +103,11 @@ pub(super) fn prepare(dir: &Path, planned: &[String]) -> anyhow::Result<()> {
         let p = dir.join(rel);
         // Only files (or links, not what they point to); a folder is never removed.
         match p.symlink_metadata() {
-            Ok(m) if !m.is_dir() => std::fs::remove_file(&p)
-                .with_context(|| format!("{}: cannot remove the earlier report's file", p.display()))?,
+            Ok(m) if !m.is_dir() => std::fs::remove_file(&p).map_err(|source| ReportError::Io {
+                path: p.clone(),
+                step: "remove the earlier report's file",
+                source,
+            })?,
             _ => {}
         }
     }
@@ -120,7 +115,7 @@ pub(super) fn prepare(dir: &Path, planned: &[String]) -> anyhow::Result<()> {
 }
 
 /// List exactly the files this report wrote.
-pub(super) fn finish(dir: &Path, written: &[String]) -> anyhow::Result<()> {
+pub(super) fn finish(dir: &Path, written: &[String]) -> Result<(), ReportError> {
     write(dir, &written.iter().cloned().collect())
 }
 

@@ -19,6 +19,7 @@
 //!   into the same folder removes exactly those and nothing else.
 
 mod analysis;
+mod error;
 mod figures;
 mod full_scale;
 mod html;
@@ -27,10 +28,10 @@ pub(crate) mod reference;
 mod style;
 mod svgtext;
 mod typeset;
+mod warning;
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use rayon::prelude::*;
 
 use crate::correlations::SPHERE_CORRELATIONS;
@@ -38,11 +39,13 @@ use crate::record::RunKind;
 use crate::reduce::{CampaignResult, PointResult};
 
 pub use analysis::{Deviation, FullScale, FullScaleError, deviation, mars_speed_ms};
+pub use error::ReportError;
 pub use figures::{BarLog, Drawn, Figure, FigureFile, RefSeries};
 pub use full_scale::{FullScaleChoice, FullScaleSource, choose as choose_full_scale};
 pub use manifest::NAME as MANIFEST;
-pub use reference::{RefPoint, Reference, load as load_reference};
+pub use reference::{RefPoint, Reference, ReferenceError, load as load_reference};
 pub use typeset::{DrawLog, DrawnLine, DrawnText};
+pub use warning::{ReportWarning, ReportWarningKind};
 
 /// How to write a report.
 #[derive(Debug, Clone, Default)]
@@ -70,7 +73,7 @@ pub struct Report {
     /// The top axis drawn, and where it came from.
     pub full_scale: full_scale::FullScaleChoice,
     /// What the report itself warns about (besides the reduction's warnings).
-    pub warnings: Vec<String>,
+    pub warnings: Vec<ReportWarning>,
 }
 
 /// Models in the order a report shows them: the sphere first, then the Box
@@ -190,7 +193,7 @@ pub const MAX_CITATION_CHARS: usize = 1000;
 /// The published data with labels and citations cut to their caps, and a
 /// warning for each one cut (a megabyte-long label would otherwise be drawn
 /// on every figure and printed in every caption).
-fn capped_references(refs: &[reference::Reference]) -> (Vec<reference::Reference>, Vec<String>) {
+fn capped_references(refs: &[reference::Reference]) -> (Vec<reference::Reference>, Vec<ReportWarning>) {
     let mut warnings = Vec::new();
     let out = refs
         .iter()
@@ -204,20 +207,26 @@ fn capped_references(refs: &[reference::Reference]) -> (Vec<reference::Reference
                     p.label = typeset::cap(&p.label, MAX_LABEL_CHARS).into_owned();
                     if !cut.contains(&n) {
                         cut.push(n);
-                        warnings.push(format!(
-                            "{shown}: a label of {n} characters is cut to its first {} on the figures and the page",
-                            MAX_LABEL_CHARS - 1
-                        ));
+                        warnings.push(ReportWarning {
+                            kind: ReportWarningKind::LabelCut,
+                            message: format!(
+                                "{shown}: a label of {n} characters is cut to its first {} on the figures and the page",
+                                MAX_LABEL_CHARS - 1
+                            ),
+                        });
                     }
                 }
             }
             let n = r.citation.chars().count();
             if n > MAX_CITATION_CHARS {
                 r.citation = typeset::cap(&r.citation, MAX_CITATION_CHARS).into_owned();
-                warnings.push(format!(
-                    "{shown}: the citation of {n} characters is cut to its first {} on the page",
-                    MAX_CITATION_CHARS - 1
-                ));
+                warnings.push(ReportWarning {
+                    kind: ReportWarningKind::CitationCut,
+                    message: format!(
+                        "{shown}: the citation of {n} characters is cut to its first {} on the page",
+                        MAX_CITATION_CHARS - 1
+                    ),
+                });
             }
             r
         })
@@ -250,7 +259,7 @@ fn unique_stems(figs: &[Figure<'_>]) -> Vec<String> {
 /// its manifest ([`MANIFEST`]) are removed first, and a folder that
 /// holds a file of the report's names (or anything in `figures/`) that no
 /// earlier report wrote is refused, before anything is written.
-pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> anyhow::Result<Report> {
+pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> Result<Report, ReportError> {
     let choice = full_scale::choose(opts.full_scale, &res.runs);
     let (references, ref_warnings) = capped_references(&opts.references);
     let figs = figure_list_with(res, &references, choice.full_scale);
@@ -264,7 +273,11 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
     manifest::prepare(out, &planned)?;
     let tables = crate::reduce::output::write_all(res, out)?;
     let fig_dir = out.join("figures");
-    std::fs::create_dir_all(&fig_dir).with_context(|| format!("{}: cannot create", fig_dir.display()))?;
+    std::fs::create_dir_all(&fig_dir).map_err(|source| ReportError::Io {
+        path: fig_dir.clone(),
+        step: "create",
+        source,
+    })?;
     let bar = opts.progress.task("drawing", figs.len() as u64, crate::progress::Unit::Figures);
     style::register_fonts();
     let files = figs
@@ -275,14 +288,18 @@ pub fn write_report(res: &CampaignResult, out: &Path, opts: &ReportOptions) -> a
             bar.inc(1);
             r
         })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .collect::<Result<Vec<_>, ReportError>>()?;
     bar.finish();
     let models = opts.models_override.as_ref().map(|p| p.display().to_string());
-    let mut warnings: Vec<String> = choice.warning.iter().cloned().collect();
+    let mut warnings: Vec<ReportWarning> = choice.warning.iter().cloned().collect();
     warnings.extend(ref_warnings);
     let page = html::render_full(res, &files, models.as_deref(), &references, choice.full_scale, &warnings);
     let html_path = out.join("report.html");
-    std::fs::write(&html_path, page).with_context(|| format!("{}: cannot write", html_path.display()))?;
+    std::fs::write(&html_path, page).map_err(|source| ReportError::Io {
+        path: html_path.clone(),
+        step: "write",
+        source,
+    })?;
     let mut written: Vec<String> = tables
         .iter()
         .filter_map(|t| t.strip_prefix(out).ok().map(|p| p.to_string_lossy().into_owned()))

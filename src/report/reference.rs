@@ -13,8 +13,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
-
 /// One reference point.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RefPoint {
@@ -77,18 +75,121 @@ pub(crate) const BUILTIN: [(&str, &str); 2] = [
     ),
 ];
 
+/// A reference file that cannot be read: names the file, and the line and
+/// column when the fault is in a row.
+#[derive(Debug, thiserror::Error)]
+pub enum ReferenceError {
+    /// The path is a FIFO, a device or a folder (refused before it is opened).
+    #[error("{source} (expected a reference CSV file)")]
+    NotRegular {
+        /// What the path is.
+        source: crate::record::RecordError,
+    },
+    /// The file cannot be read.
+    #[error("{path}: cannot read the reference file: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file is not UTF-8 text.
+    #[error("{path}: not a text file (expected a UTF-8 CSV table with columns re and cd)")]
+    NotText {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The header row cannot be read.
+    #[error("{path}: cannot read the header row: {source}")]
+    Header {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: csv::Error,
+    },
+    /// There is no header row.
+    #[error("{path}: no header row (expected columns re (or re_eff) and cd, optionally u_cd, model, label)")]
+    NoHeader {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A required column is not in the header row.
+    #[error("{path}: the header row has no column {expected} (found: {found})")]
+    MissingColumn {
+        /// The file.
+        path: PathBuf,
+        /// The column expected, e.g. "`cd`".
+        expected: &'static str,
+        /// The columns there are, `, `-separated.
+        found: String,
+    },
+    /// A row is not a row of the table (a wrong number of fields …).
+    #[error("{path}: line {line}: not a row of the table ({source}); expected {fields} fields")]
+    BadRow {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// The number of fields of the header row.
+        fields: usize,
+        /// What the CSV reader said.
+        source: csv::Error,
+    },
+    /// A quote opens a field and does not close on its line.
+    #[error(
+        "{path}: line {line}: field {field} opens a quote (\") that does not close on its line, which would swallow the rows after it; expected one row per line"
+    )]
+    OpenQuote {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// 1-based field.
+        field: usize,
+    },
+    /// A field is not the number it must be.
+    #[error("{path}: line {line}: `{column}` is \"{found}\", expected {expected}")]
+    BadNumber {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// The column's name.
+        column: String,
+        /// What was there.
+        found: String,
+        /// What was expected, e.g. "a finite positive number".
+        expected: &'static str,
+    },
+    /// An uncertainty below zero.
+    #[error("{path}: line {line}: `u_cd` is {u_cd}, expected an uncertainty >= 0")]
+    NegativeUncertainty {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// The value found.
+        u_cd: f64,
+    },
+    /// The table has no rows.
+    #[error("{path}: the table has no rows (expected at least one re, cd pair)")]
+    NoRows {
+        /// The file.
+        path: PathBuf,
+    },
+}
+
 /// The shipped data sets, parsed.
-pub(crate) fn builtin() -> anyhow::Result<Vec<Reference>> {
+pub(crate) fn builtin() -> Result<Vec<Reference>, ReferenceError> {
     BUILTIN.iter().map(|(p, t)| parse(t.as_bytes(), Path::new(p))).collect()
 }
 
 /// Read a reference file.
-pub fn load(path: &Path) -> anyhow::Result<Reference> {
+pub fn load(path: &Path) -> Result<Reference, ReferenceError> {
     // A FIFO would wait for a writer forever: refused before it is opened.
-    crate::record::check_regular_file(path)
-        .map_err(|e| anyhow::anyhow!("{e} (expected a reference CSV file)"))?;
+    crate::record::check_regular_file(path).map_err(|source| ReferenceError::NotRegular { source })?;
     let bytes =
-        std::fs::read(path).with_context(|| format!("{}: cannot read the reference file", path.display()))?;
+        std::fs::read(path).map_err(|source| ReferenceError::Read { path: path.to_owned(), source })?;
     parse(&bytes, path)
 }
 
@@ -114,64 +215,60 @@ fn split_comments(text: &str) -> (Vec<&str>, String) {
 }
 
 /// Parse a reference file's bytes; `path` names it in errors.
-pub(crate) fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
-    let shown = path.display();
+pub(crate) fn parse(bytes: &[u8], path: &Path) -> Result<Reference, ReferenceError> {
+    let at = || path.to_owned();
     let Ok(text) = std::str::from_utf8(bytes) else {
-        bail!("{shown}: not a text file (expected a UTF-8 CSV table with columns re and cd)");
+        return Err(ReferenceError::NotText { path: at() });
     };
     let stem = path.file_stem().map_or_else(|| "reference".into(), |s| s.to_string_lossy().into_owned());
     let (citation, table) = split_comments(text);
     let mut rdr =
         csv::ReaderBuilder::new().flexible(false).trim(csv::Trim::All).from_reader(table.as_bytes());
-    let headers = rdr.headers().with_context(|| format!("{shown}: cannot read the header row"))?.clone();
+    let headers = rdr.headers().map_err(|source| ReferenceError::Header { path: at(), source })?.clone();
     if headers.is_empty() || headers.iter().all(|h| h.is_empty()) {
-        bail!(
-            "{shown}: no header row (expected columns re (or re_eff) and cd, optionally u_cd, model, label)"
-        );
+        return Err(ReferenceError::NoHeader { path: at() });
     }
+    let missing = |expected| ReferenceError::MissingColumn {
+        path: at(),
+        expected,
+        found: headers.iter().collect::<Vec<_>>().join(", "),
+    };
     let col = |names: &[&str]| headers.iter().position(|h| names.contains(&h.to_ascii_lowercase().as_str()));
     let Some(i_re) = col(&["re", "re_eff"]) else {
-        bail!(
-            "{shown}: the header row has no column `re` or `re_eff` (found: {})",
-            headers.iter().collect::<Vec<_>>().join(", ")
-        );
+        return Err(missing("`re` or `re_eff`"));
     };
     let Some(i_cd) = col(&["cd"]) else {
-        bail!(
-            "{shown}: the header row has no column `cd` (found: {})",
-            headers.iter().collect::<Vec<_>>().join(", ")
-        );
+        return Err(missing("`cd`"));
     };
     let (i_u, i_model, i_label) = (col(&["u_cd"]), col(&["model"]), col(&["label"]));
     let mut points = Vec::new();
     for rec in rdr.records() {
-        let rec = rec.map_err(|e| {
-            let line = e.position().map_or(0, |p| p.line());
-            anyhow::anyhow!(
-                "{shown}: line {line}: not a row of the table ({e}); expected {} fields",
-                headers.len()
-            )
+        let rec = rec.map_err(|source| ReferenceError::BadRow {
+            path: at(),
+            line: source.position().map_or(0, |p| p.line()),
+            fields: headers.len(),
+            source,
         })?;
         let line = rec.position().map_or(0, |p| p.line());
         // A quote that opens a field and never closes on its line swallows
         // the rows after it into one field: said, with the line it opened on.
         if let Some(i) = rec.iter().position(|f| f.contains(['\n', '\r'])) {
-            bail!(
-                "{shown}: line {line}: field {} opens a quote (\") that does not close on its line, which would swallow the rows after it; expected one row per line",
-                i + 1
-            );
+            return Err(ReferenceError::OpenQuote { path: at(), line, field: i + 1 });
         }
         if rec.iter().all(|f| f.is_empty()) {
             continue;
         }
-        let num = |i: usize, name: &str, positive: bool| -> anyhow::Result<f64> {
+        let num = |i: usize, name: &str, positive: bool| -> Result<f64, ReferenceError> {
             let f = rec.get(i).unwrap_or("");
             match f.parse::<f64>() {
                 Ok(x) if x.is_finite() && (!positive || x > 0.0) => Ok(x),
-                _ => bail!(
-                    "{shown}: line {line}: `{name}` is \"{f}\", expected a finite {}number",
-                    if positive { "positive " } else { "" }
-                ),
+                _ => Err(ReferenceError::BadNumber {
+                    path: at(),
+                    line,
+                    column: name.to_owned(),
+                    found: f.to_owned(),
+                    expected: if positive { "a finite positive number" } else { "a finite number" },
+                }),
             }
         };
         let re = num(i_re, headers.get(i_re).unwrap_or("re"), true)?;
@@ -180,7 +277,7 @@ pub(crate) fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
             Some(i) if !rec.get(i).unwrap_or("").is_empty() => {
                 let u = num(i, "u_cd", false)?;
                 if u < 0.0 {
-                    bail!("{shown}: line {line}: `u_cd` is {u}, expected an uncertainty >= 0");
+                    return Err(ReferenceError::NegativeUncertainty { path: at(), line, u_cd: u });
                 }
                 u
             }
@@ -197,7 +294,7 @@ pub(crate) fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
         });
     }
     if points.is_empty() {
-        bail!("{shown}: the table has no rows (expected at least one re, cd pair)");
+        return Err(ReferenceError::NoRows { path: at() });
     }
     let sha256 = crate::digest::sha256_hex(bytes);
     Ok(Reference {
@@ -213,7 +310,7 @@ pub(crate) fn parse(bytes: &[u8], path: &Path) -> anyhow::Result<Reference> {
 mod tests {
     use super::*;
 
-    fn p(s: &str) -> anyhow::Result<Reference> {
+    fn p(s: &str) -> Result<Reference, ReferenceError> {
         parse(s.as_bytes(), Path::new("data/ref-1.csv"))
     }
 

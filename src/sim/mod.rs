@@ -33,7 +33,9 @@ pub(crate) use crate::rng;
 pub use calfile::{sim_cal_xml, write_sim_cal};
 pub use faults::{FaultCounts, Faults, FaultsError};
 pub use loadcell::LOADCELL_RATE_HZ;
-pub use rig::{ClockStart, LoadcellProtocol, Rig, RigConfig, RigHandle, RigReport, Transport, UnknownChoice};
+pub use rig::{
+    ClockStart, LoadcellProtocol, Rig, RigConfig, RigError, RigHandle, RigReport, Transport, UnknownChoice,
+};
 pub use tunnel::{AirModel, FlowState, ScheduleError, SimSchedule, TUNNEL_RATE_HZ, TunnelModel, re_eff};
 
 /// The simulator's sample generators and its seeded generator, without the

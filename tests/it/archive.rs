@@ -290,7 +290,7 @@ fn bad_csv_is_named_by_line_and_column_and_leaves_no_final_file() {
     std::fs::write(&p, text.clone() + "99.5,99").unwrap();
     let out2 = dir.parent().unwrap().join("archive2");
     let sum = archive::export_campaign(&dir, &out2, &ExportOptions::default()).unwrap();
-    assert!(sum.warnings.iter().any(|w| w.contains("partial line")), "{:?}", sum.warnings);
+    assert!(sum.warnings.iter().any(|w| w.message.contains("partial line")), "{:?}", sum.warnings);
     let pq = reduce::reduce_campaign(&out2, &ReduceOptions::default()).unwrap();
     let csv = reduce::reduce_campaign(&dir, &ReduceOptions::default()).unwrap();
     assert_eq!(without_campaign(&pq.points), without_campaign(&csv.points));

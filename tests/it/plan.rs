@@ -117,7 +117,7 @@ fn forces_uncertainty_and_flags() {
     // The thesis's lowest speeds cannot be held (2.93 Pa < 57.5 Pa) nor resolved (u > 100 %).
     assert!(p.setpoints[0].below_min_q && p.setpoints[0].u_cd_pct > 100.0);
     assert!(!p.setpoints.last().unwrap().below_min_q);
-    assert!(p.warnings.iter().any(|w| w.contains("minimum q")));
+    assert!(p.warnings.iter().any(|w| w.message.contains("minimum q")));
     // The q at which u(C_D) reaches 5 % exactly.
     assert_relative_eq!(u_f / (p.q_for_u_limit_pa * s_ref) / 0.5, 0.05, max_relative = 1e-12);
     // The tunnel's minimum q: v = √(2q/ρ), Re_eff = TF ρ v d / μ.
@@ -148,7 +148,7 @@ fn maskell_and_blockage_warning() {
         max_relative = 1e-12
     );
     assert!(p.blockage_warning);
-    assert!(p.warnings.iter().any(|w| w.contains("blockage")), "{:?}", p.warnings);
+    assert!(p.warnings.iter().any(|w| w.message.contains("blockage")), "{:?}", p.warnings);
     assert!(p.maskell_cd_effect_pct < -5.0);
 }
 
@@ -162,7 +162,7 @@ fn over_range_is_flagged() {
     let last = p.setpoints.last().unwrap();
     assert!(last.over_range && last.drag_n > 2.0);
     assert!(!p.setpoints[0].over_range);
-    assert!(p.warnings.iter().any(|w| w.contains("exceed")));
+    assert!(p.warnings.iter().any(|w| w.message.contains("exceed")));
     // Resolution scales with range: 2/130 of 1/40 N.
     assert_relative_eq!(p.drag_resolution_n, 0.025 * 2.0 / 130.0, max_relative = 1e-12);
 }

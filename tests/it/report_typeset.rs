@@ -449,11 +449,15 @@ fn a_megabyte_label_is_capped_with_a_warning() {
     let html = std::fs::metadata(&rep.html).unwrap().len();
     assert!(html < 3_000_000, "report.html is {html} bytes");
     assert!(
-        rep.warnings.iter().any(|w| w.contains("1048576 characters") && w.contains("cut")),
+        rep.warnings.iter().any(|w| w.message.contains("1048576 characters") && w.message.contains("cut")),
         "{:?}",
         rep.warnings
     );
-    assert!(rep.warnings.iter().any(|w| w.contains("citation of 100000 characters")), "{:?}", rep.warnings);
+    assert!(
+        rep.warnings.iter().any(|w| w.message.contains("citation of 100000 characters")),
+        "{:?}",
+        rep.warnings
+    );
     let page = std::fs::read_to_string(&rep.html).unwrap();
     assert!(page.contains(&format!("{}…", "L".repeat(wtdaq::report::MAX_LABEL_CHARS - 1))));
     assert!(!page.contains(&"L".repeat(wtdaq::report::MAX_LABEL_CHARS)));

@@ -44,7 +44,7 @@ use std::time::Duration;
 
 use tokio::sync::mpsc;
 
-pub use address::{DaqmxAddress, DaqmxRole};
+pub use address::{AddressError, DaqmxAddress, DaqmxRole};
 pub(in crate::acquire) use address::{LOADCELL_KEYS, TUNNEL_KEYS, parse as parse_address};
 pub(crate) use convert::BlockMean;
 pub use convert::{Scaled, Terminal, TunnelScale};
@@ -312,7 +312,7 @@ pub(in crate::acquire) fn bind(pair: Pair<'_>) -> Result<(), SetupError> {
             Some(p) => Some(crate::config::TunnelConfig::load(p).map_err(|e| bad(e.to_string()))?),
             None => None,
         };
-        let scale = t.addr.tunnel_scale(file.as_ref()).map_err(bad)?;
+        let scale = t.addr.tunnel_scale(file.as_ref()).map_err(|e| bad(e.to_string()))?;
         if scale.channels() != t.addr.channels.len() {
             return Err(bad(format!(
                 "{} channels named but the transducers describe {}",

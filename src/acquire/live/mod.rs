@@ -39,7 +39,9 @@ use serde_json::{Value, json};
 use tokio::sync::broadcast;
 
 use super::clock::RunClock;
+use super::error::AcquireError;
 use super::status::StreamStats;
+use super::warning::{ConsoleWarning, ConsoleWarningKind};
 use crate::config::{ModelCatalogue, TunnelConfig};
 use crate::plan::Schedule;
 use crate::record::{
@@ -79,19 +81,23 @@ pub(crate) fn keep_inputs(
     run_dir: &Path,
     calibration: Option<&Path>,
     schedule: Option<&Path>,
-) -> anyhow::Result<()> {
+) -> Result<(), AcquireError> {
+    let keep = |path: &Path, step| {
+        let path = path.to_owned();
+        move |source| AcquireError::KeepInput { path, step, source }
+    };
     for (src, name) in [(calibration, CALIBRATION_CAL), (schedule, SCHEDULE_COPY)] {
         let Some(src) = src else { continue };
         let dst = run_dir.join(name);
-        let bytes = std::fs::read(src).map_err(|e| {
-            anyhow::anyhow!("{}: cannot read it to keep a copy in the run: {e}", src.display())
-        })?;
-        let mut f = std::fs::OpenOptions::new().write(true).create_new(true).open(&dst).map_err(|e| {
-            anyhow::anyhow!("{}: cannot create it (nothing is overwritten): {e}", dst.display())
-        })?;
+        let bytes = std::fs::read(src).map_err(keep(src, "read it to keep a copy in the run"))?;
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&dst)
+            .map_err(keep(&dst, "create it (nothing is overwritten)"))?;
         std::io::Write::write_all(&mut f, &bytes)
             .and_then(|_| f.sync_all())
-            .map_err(|e| anyhow::anyhow!("{}: cannot write it: {e}", dst.display()))?;
+            .map_err(keep(&dst, "write it"))?;
     }
     Ok(())
 }
@@ -120,7 +126,7 @@ impl ConsoleSetup {
         meta: &RunMeta,
         run_dir: &Path,
         schedule: Option<Schedule>,
-    ) -> anyhow::Result<(ConsoleSetup, Vec<String>)> {
+    ) -> Result<(ConsoleSetup, Vec<ConsoleWarning>), AcquireError> {
         let campaign = run_dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         let (tunnel, models) = crate::reduce::live::campaign_config(campaign)?;
         let mut notes = Vec::new();
@@ -132,19 +138,28 @@ impl ConsoleSetup {
                     if dir.join(crate::record::RUN_TOML).is_file() {
                         tare = crate::reduce::live::tare_curve_of(&dir, &tunnel, &models)?;
                         if tare.is_none() {
-                            notes.push(format!(
-                                "tare run `{id}` in {} is not a tare run: live points are shown without tare",
-                                campaign.display()
-                            ));
+                            notes.push(ConsoleWarning {
+                                kind: ConsoleWarningKind::NotATareRun,
+                                message: format!(
+                                    "tare run `{id}` in {} is not a tare run: live points are shown without tare",
+                                    campaign.display()
+                                ),
+                            });
                         }
                     } else {
-                        notes.push(format!(
-                            "tare run `{id}` is not yet in {}: live points are shown flagged \"no tare\" (wtdaq reduce will need it)",
-                            campaign.display()
-                        ));
+                        notes.push(ConsoleWarning {
+                            kind: ConsoleWarningKind::TareRunMissing,
+                            message: format!(
+                                "tare run `{id}` is not yet in {}: live points are shown flagged \"no tare\" (wtdaq reduce will need it)",
+                                campaign.display()
+                            ),
+                        });
                     }
                 }
-                None => notes.push("no --tare-run: live points are shown flagged \"no tare\"".into()),
+                None => notes.push(ConsoleWarning {
+                    kind: ConsoleWarningKind::NoTareRun,
+                    message: "no --tare-run: live points are shown flagged \"no tare\"".into(),
+                }),
             }
         }
         Ok((ConsoleSetup { meta: meta.clone(), tunnel, models, tare, schedule }, notes))
@@ -220,7 +235,7 @@ pub fn preflight(
     tunnel: &str,
     schedule: Option<&Schedule>,
     live: bool,
-    notes: &[String],
+    notes: &[ConsoleWarning],
 ) -> String {
     let mut out = String::from("pre-flight: will record\n");
     let what = match meta.kind {
@@ -260,7 +275,8 @@ pub fn preflight(
         out.push_str("  marks: marked windows REPLACE the detected points (--marks replace)\n");
     }
     for n in notes {
-        out.push_str(&format!("warning: {n}\n"));
+        out.push_str(&crate::warning::line(n));
+        out.push('\n');
     }
     out
 }

@@ -19,7 +19,6 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::Context;
 use axum::Router;
 use axum::body::{Body, Bytes};
 use axum::extract::DefaultBodyLimit;
@@ -30,6 +29,7 @@ use axum::routing::{get, post};
 use tokio::sync::watch;
 
 use super::Console;
+use crate::acquire::error::AcquireError;
 
 /// The page, embedded in the binary.
 pub(super) const PAGE_HTML: &str = include_str!("page.html");
@@ -77,25 +77,22 @@ pub(crate) async fn serve(
     console: Arc<Console>,
     addr: &str,
     token: Option<String>,
-) -> anyhow::Result<LiveServer> {
-    let want: SocketAddr = addr.parse().map_err(|_| {
-        anyhow::anyhow!(
-            "--live `{addr}`: expected HOST:PORT with a numeric address (e.g. 127.0.0.1:8750) or `off`"
-        )
-    })?;
+) -> Result<LiveServer, AcquireError> {
+    let want: SocketAddr = addr.parse().map_err(|_| AcquireError::LiveAddress { addr: addr.to_owned() })?;
+    let listen = |what| move |source| AcquireError::Listen { addr: addr.to_owned(), what, source };
     let listener = match tokio::net::TcpListener::bind(want).await {
         Ok(l) => l,
         Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => {
             let free = SocketAddr::new(want.ip(), 0);
             tokio::net::TcpListener::bind(free)
                 .await
-                .with_context(|| format!("--live {addr}: the port is taken and no free one could be had"))?
+                .map_err(listen("the port is taken and no free one could be had"))?
         }
-        Err(e) => return Err(anyhow::anyhow!("--live {addr}: cannot listen: {e}")),
+        Err(e) => return Err(listen("cannot listen")(e)),
     };
-    let bound = listener.local_addr().context("--live: the bound address")?;
+    let bound = listener.local_addr().map_err(listen("the bound address"))?;
     let token = match token {
-        Some(t) if t.is_empty() => anyhow::bail!("--live-token: expected a non-empty token"),
+        Some(t) if t.is_empty() => return Err(AcquireError::EmptyToken),
         Some(t) => Some(t),
         None if !bound.ip().is_loopback() => Some(random_token()),
         None => None,

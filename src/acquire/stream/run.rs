@@ -16,6 +16,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::{Pipeline, Sink};
+use crate::acquire::error::AcquireError;
 use crate::acquire::shutdown::{Shutdown, Trigger};
 use crate::acquire::source::{Note, Reading, Source, SourceError};
 use crate::acquire::status::StreamStats;
@@ -26,7 +27,7 @@ pub(crate) async fn connect_with_retry<S: Source>(
     src: &mut S,
     timeout: Duration,
     shutdown: &mut Shutdown,
-) -> anyhow::Result<Vec<Note>> {
+) -> Result<Vec<Note>, AcquireError> {
     let start = Instant::now();
     let mut backoff = Duration::from_millis(50);
     let mut attempt = 1u32;
@@ -34,7 +35,7 @@ pub(crate) async fn connect_with_retry<S: Source>(
         let mut notes = Vec::new();
         tracing::debug!(source = %src.describe(), attempt, "connecting");
         let r = tokio::select! {
-            _ = shutdown.recv() => anyhow::bail!("{}: stopped before it answered", src.describe()),
+            _ = shutdown.recv() => return Err(AcquireError::StoppedBeforeAnswer { source_name: src.describe() }),
             r = src.connect(&mut notes) => r,
         };
         match r {
@@ -42,18 +43,20 @@ pub(crate) async fn connect_with_retry<S: Source>(
                 tracing::info!(source = %src.describe(), attempt, "connected");
                 return Ok(notes);
             }
-            Err(SourceError::Fatal(e)) => anyhow::bail!("{}: {e}", src.describe()),
+            Err(SourceError::Fatal(message)) => {
+                return Err(AcquireError::Fatal { source_name: src.describe(), message });
+            }
             Err(e) => {
                 if start.elapsed() + backoff >= timeout || src.is_replay() {
-                    anyhow::bail!(
-                        "{}: no answer after {:.1} s (last error: {e}); is the instrument on and the address right?",
-                        src.describe(),
-                        start.elapsed().as_secs_f64()
-                    );
+                    return Err(AcquireError::NoAnswer {
+                        source_name: src.describe(),
+                        after_s: start.elapsed().as_secs_f64(),
+                        last: e.to_string(),
+                    });
                 }
                 tracing::debug!(source = %src.describe(), attempt, error = %e, retry_in_ms = backoff.as_millis() as u64, "no answer yet");
                 tokio::select! {
-                    _ = shutdown.recv() => anyhow::bail!("{}: stopped before it answered", src.describe()),
+                    _ = shutdown.recv() => return Err(AcquireError::StoppedBeforeAnswer { source_name: src.describe() }),
                     _ = tokio::time::sleep(backoff) => {}
                 }
                 backoff = (backoff * 2).min(Duration::from_secs(1));
@@ -93,17 +96,17 @@ enum Reconnect {
     /// The instrument is back.
     Back,
     /// The stream is over, with this result.
-    Over(anyhow::Result<()>),
+    Over(Result<(), AcquireError>),
 }
 
 /// Drive a connected source until shutdown or its end.
-pub(crate) async fn run_stream<S: Source>(task: StreamTask<S>) -> anyhow::Result<()> {
+pub(crate) async fn run_stream<S: Source>(task: StreamTask<S>) -> Result<(), AcquireError> {
     task.run().await
 }
 
 impl<S: Source> StreamTask<S> {
     /// Read until shutdown, the end of a replay or a fatal error; then drain.
-    pub(crate) async fn run(mut self) -> anyhow::Result<()> {
+    pub(crate) async fn run(mut self) -> Result<(), AcquireError> {
         let mut readings: Vec<Reading> = Vec::with_capacity(8192);
         let mut notes: Vec<Note> = Vec::new();
         let silence = Silence {
@@ -158,30 +161,33 @@ impl<S: Source> StreamTask<S> {
     }
 
     /// A fatal error: stop the run, and the error to return.
-    fn fail(&self, e: &str) -> anyhow::Error {
+    fn fail(&self, e: &str) -> AcquireError {
         let name = self.pipe.name();
         tracing::warn!(stream = name, error = e, "instrument failed");
         self.trigger.stop(&format!("{name} failed: {e}"));
-        anyhow::anyhow!("{name} {}: {e}", self.src.describe())
+        AcquireError::InstrumentFailed {
+            stream: name,
+            source_name: self.src.describe(),
+            message: e.to_owned(),
+        }
     }
 
     /// The error once the instrument has been connected and silent too long.
-    fn silent(&mut self, s: &Silence) -> Option<anyhow::Error> {
+    fn silent(&mut self, s: &Silence) -> Option<AcquireError> {
         if !s.watch || self.pipe.has_data() || s.connected_at.elapsed() < s.after {
             return None;
         }
         let name = self.pipe.name();
-        let msg = format!(
-            "{} accepted the connection but sent no data in {:.1} s (the connect and stall timeouts); \
-             the run holds no {name} data",
-            self.src.describe(),
-            s.connected_at.elapsed().as_secs_f64()
-        );
+        let e = AcquireError::NoData {
+            stream: name,
+            source_name: self.src.describe(),
+            after_s: s.connected_at.elapsed().as_secs_f64(),
+        };
         let t = self.pipe.now_t();
-        self.pipe.event(t, EventKind::Error, format!("{name}: {msg}"));
-        tracing::warn!(stream = name, "{msg}");
+        self.pipe.event(t, EventKind::Error, e.to_string());
+        tracing::warn!(stream = name, "{e}");
         self.trigger.stop(&format!("{name} sent no data"));
-        Some(anyhow::anyhow!("{name}: {msg}"))
+        Some(e)
     }
 
     /// The instrument went away: keep what we have, then reconnect with backoff.

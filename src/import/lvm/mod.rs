@@ -26,7 +26,8 @@ pub use crate::import::{
 };
 pub use import::import_lvm;
 pub use read::{
-    ChannelHeader, FileHeader, LvmReader, LvmWarning, MAX_LINE_BYTES, Row, SegmentHeader, Tag, XColumns,
+    ChannelHeader, FileHeader, FindChannelError, LvmReader, LvmWarning, MAX_LINE_BYTES, Row, SegmentHeader,
+    Tag, XColumns,
 };
 
 /// An error reading a `.lvm` file. Every variant names the file.

@@ -54,10 +54,31 @@ fn get<'a>(props: &'a [(String, Value)], name: &str) -> Option<&'a Value> {
     props.iter().find(|(n, _)| n == name).map(|(_, v)| v)
 }
 
-fn num(props: &[(String, Value)], name: &str) -> Result<f64, String> {
-    get(props, name)
-        .and_then(Value::as_f64)
-        .ok_or_else(|| format!("property {name} is missing or not a number"))
+/// Why a channel's scaling cannot be applied (said in the import's warning).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+enum Unsupported {
+    /// A property the scale needs is missing or not a number.
+    #[error("property {name} is missing or not a number")]
+    NotANumber { name: String },
+    /// The polynomial's size is not a number.
+    #[error("Polynomial_Coefficients_Size is not a number")]
+    SizeNotANumber,
+    /// The polynomial claims more coefficients than the properties hold.
+    #[error("scale {scale} claims {size} polynomial coefficients")]
+    TooManyCoefficients { scale: usize, size: usize },
+    /// A scale of a type the reader does not apply.
+    #[error("scale {scale} is of type {kind:?}, which this reader does not apply")]
+    UnknownType { scale: usize, kind: String },
+    /// The scales' inputs form a cycle.
+    #[error("scale {scale} depends on itself")]
+    Cycle { scale: usize },
+    /// A scale takes its input from a scale that is not there.
+    #[error("scale {scale} takes its input from scale {input}, which does not exist")]
+    NoInput { scale: usize, input: usize },
+}
+
+fn num(props: &[(String, Value)], name: &str) -> Result<f64, Unsupported> {
+    get(props, name).and_then(Value::as_f64).ok_or_else(|| Unsupported::NotANumber { name: name.to_owned() })
 }
 
 fn source(props: &[(String, Value)], name: &str) -> u32 {
@@ -117,11 +138,11 @@ fn from_properties(props: &[(String, Value)]) -> Found {
             })(),
             Some("Polynomial") => (|| {
                 let size = match get(props, &p("Polynomial_Coefficients_Size")) {
-                    Some(v) => v.as_f64().ok_or("Polynomial_Coefficients_Size is not a number")? as usize,
+                    Some(v) => v.as_f64().ok_or(Unsupported::SizeNotANumber)? as usize,
                     None => 4,
                 };
                 if size > props.len() {
-                    return Err(format!("scale {i} claims {size} polynomial coefficients"));
+                    return Err(Unsupported::TooManyCoefficients { scale: i, size });
                 }
                 let coefficients = (0..size)
                     .map(|k| num(props, &p(&format!("Polynomial_Coefficients[{k}]"))))
@@ -139,23 +160,23 @@ fn from_properties(props: &[(String, Value)]) -> Found {
             Some("AdvancedAPI") => {
                 Ok(Scale::PassThrough { input: source(props, &p("AdvancedAPI_Input_Source")) })
             }
-            Some(other) => Err(format!("scale {i} is of type {other:?}, which this reader does not apply")),
+            Some(other) => Err(Unsupported::UnknownType { scale: i, kind: other.to_owned() }),
         };
         match scale {
             Ok(s) => scales.push(s),
-            Err(why) => return Found::Unsupported(why),
+            Err(why) => return Found::Unsupported(why.to_string()),
         }
     }
     let scaling = Scaling { scales };
     if let Err(why) = scaling.check() {
-        return Found::Unsupported(why);
+        return Found::Unsupported(why.to_string());
     }
     Found::Some(scaling)
 }
 
 impl Scaling {
     /// Every input names the raw data or an earlier-evaluable scale, with no cycle.
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), Unsupported> {
         let n = self.scales.len();
         // 0 = unvisited, 1 = in progress, 2 = done
         let mut state = vec![0u8; n];
@@ -167,7 +188,7 @@ impl Scaling {
             }
             match state[i] {
                 2 => continue,
-                1 => return Err(format!("scale {i} depends on itself")),
+                1 => return Err(Unsupported::Cycle { scale: i }),
                 _ => {}
             }
             state[i] = 1;
@@ -178,10 +199,10 @@ impl Scaling {
                 }
                 let j = input as usize;
                 if j >= n {
-                    return Err(format!("scale {i} takes its input from scale {j}, which does not exist"));
+                    return Err(Unsupported::NoInput { scale: i, input: j });
                 }
                 if state[j] == 1 {
-                    return Err(format!("scale {i} depends on itself"));
+                    return Err(Unsupported::Cycle { scale: i });
                 }
                 stack.push((j, false));
             }

@@ -20,13 +20,13 @@
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::element::EmptyElement;
 use plotters::prelude::*;
 
 use super::analysis::{self, Deviation, FullScale};
+use super::error::ReportError;
 use super::reference::RefPoint;
 use super::style::{self, colour};
 use super::svgtext::{GlyphSink, OutlineSvg};
@@ -453,27 +453,34 @@ impl Figure<'_> {
     }
 
     /// Write `<dir>/<stem>.png` and `.svg` under the figure's own stem.
-    pub fn write(&self, dir: &Path) -> anyhow::Result<FigureFile> {
+    pub fn write(&self, dir: &Path) -> Result<FigureFile, ReportError> {
         self.write_as(dir, &self.stem())
     }
 
     /// Write `<dir>/<stem>.png` and `.svg`.
-    pub fn write_as(&self, dir: &Path, stem: &str) -> anyhow::Result<FigureFile> {
+    pub fn write_as(&self, dir: &Path, stem: &str) -> Result<FigureFile, ReportError> {
         style::register_fonts();
         let stem = stem.to_owned();
         let size = self.size();
         let png = dir.join(format!("{stem}.png"));
+        let figure = |e: &dyn std::fmt::Display| ReportError::Figure {
+            what: format!("figure {stem}"),
+            message: e.to_string(),
+        };
         {
             let root = Typeset::new(BitMapBackend::new(&png, size)).into_drawing_area();
-            self.draw(&root).map_err(|e| anyhow::anyhow!("figure {stem}: {e}"))?;
-            root.present().map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", png.display()))?;
+            self.draw(&root).map_err(|e| figure(&e))?;
+            root.present().map_err(|e| ReportError::Figure {
+                what: format!("{}: cannot write", png.display()),
+                message: e.to_string(),
+            })?;
         }
         let sink = RefCell::new(GlyphSink::new(&format!("{stem}-")));
         let mut doc = String::new();
         {
             let root = Typeset::new(OutlineSvg::new(&mut doc, size, &sink)).into_drawing_area();
-            self.draw(&root).map_err(|e| anyhow::anyhow!("figure {stem}: {e}"))?;
-            root.present().map_err(|e| anyhow::anyhow!("figure {stem}: {e}"))?;
+            self.draw(&root).map_err(|e| figure(&e))?;
+            root.present().map_err(|e| figure(&e))?;
         }
         let mut svg_text = sink.into_inner().finish(doc);
         // An accessible name: the title, escaped (it may carry run ids and model names).
@@ -482,7 +489,11 @@ impl Figure<'_> {
             svg_text.insert_str(end, &title);
         }
         let svg = dir.join(format!("{stem}.svg"));
-        std::fs::write(&svg, &svg_text).with_context(|| format!("{}: cannot write", svg.display()))?;
+        std::fs::write(&svg, &svg_text).map_err(|source| ReportError::Io {
+            path: svg.clone(),
+            step: "write",
+            source,
+        })?;
         Ok(FigureFile { stem, kind: self.kind(), title: self.title(), png, svg, svg_text })
     }
 }

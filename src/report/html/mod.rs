@@ -149,7 +149,7 @@ pub(super) fn render_full(
     models_override: Option<&str>,
     refs: &[Reference],
     fs: FullScale,
-    report_warnings: &[String],
+    report_warnings: &[super::ReportWarning],
 ) -> String {
     let sphere = super::sphere_points(res);
     let devs: Vec<Option<Deviation>> =

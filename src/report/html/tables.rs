@@ -385,15 +385,16 @@ pub(super) fn blockage(res: &CampaignResult) -> Markup {
 
 /// The reduction's warnings, then the report's own (e.g. runs whose
 /// schedules name different full-scale bodies).
-pub(super) fn warnings(res: &CampaignResult, report_warnings: &[String]) -> Markup {
+pub(super) fn warnings(res: &CampaignResult, report_warnings: &[crate::report::ReportWarning]) -> Markup {
+    use crate::warning::Warn;
     html! {
         h2 id="warnings" { "Warnings" }
         @if res.warnings.is_empty() && report_warnings.is_empty() {
             p { "None." }
         } @else {
             ul.warn {
-                @for w in &res.warnings { li { (w) } }
-                @for w in report_warnings { li { (w) } }
+                @for w in &res.warnings { li data-kind=(w.kind()) { (w) } }
+                @for w in report_warnings { li data-kind=(w.kind()) { (w) } }
             }
         }
     }

@@ -19,6 +19,7 @@
 //! instruments fall silent.
 
 mod clock;
+mod error;
 mod netft;
 mod source;
 mod stream;
@@ -29,11 +30,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 
-use anyhow::{Context, bail};
 use tokio::net::{TcpListener, UdpSocket};
 use tokio::sync::watch;
 
 use self::clock::{Clock, Pacer};
+pub use self::error::RigError;
+use self::error::io;
 use self::netft::{NetFtServer, serve_calinfo};
 use self::source::{GaugeSource, LcFormat, Source, TunnelSource};
 use self::stream::{Stream, serve_tcp, spawn_pty};
@@ -195,14 +197,14 @@ impl Default for RigConfig {
 
 impl RigConfig {
     /// The model diameter: the configured one or the catalogue's.
-    pub fn resolved_diameter_m(&self) -> anyhow::Result<f64> {
+    pub fn resolved_diameter_m(&self) -> Result<f64, RigError> {
         if let Some(d) = self.diameter_m {
             return Ok(d);
         }
         let cat = crate::config::ModelCatalogue::builtin();
         Ok(cat
             .get(&self.model)
-            .with_context(|| format!("model {:?} is not in the catalogue", self.model))?
+            .ok_or_else(|| RigError::UnknownModel { model: self.model.clone() })?
             .diameter_m)
     }
 }
@@ -294,7 +296,7 @@ pub struct Rig;
 
 impl Rig {
     /// Build the physics, start the servers, return their URIs.
-    pub fn start(cfg: RigConfig) -> anyhow::Result<RigHandle> {
+    pub fn start(cfg: RigConfig) -> Result<RigHandle, RigError> {
         check_config(&cfg)?;
         let d = cfg.resolved_diameter_m()?;
         let tm = TunnelModel::new(&cfg.schedule, cfg.air, cfg.turbulence_rms, cfg.seed);
@@ -313,7 +315,7 @@ impl Rig {
         let tunnel_tally = Arc::new(FaultTally::default());
         let finished = Arc::new(AtomicBool::new(false));
 
-        let (addr_tx, addr_rx) = std::sync::mpsc::channel::<anyhow::Result<Endpoints>>();
+        let (addr_tx, addr_rx) = std::sync::mpsc::channel::<Result<Endpoints, RigError>>();
         let thread = {
             let task = RigTask {
                 cfg: cfg.clone(),
@@ -324,18 +326,21 @@ impl Rig {
                 tt: tunnel_tally.clone(),
                 finished: finished.clone(),
             };
-            std::thread::Builder::new().name("wtdaq-sim".into()).spawn(move || {
-                let rt = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
-                    Ok(rt) => rt,
-                    Err(e) => {
-                        let _ = addr_tx.send(Err(e.into()));
-                        return;
-                    }
-                };
-                rt.block_on(run_rig(task, addr_tx));
-            })?
+            std::thread::Builder::new()
+                .name("wtdaq-sim".into())
+                .spawn(move || {
+                    let rt = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+                        Ok(rt) => rt,
+                        Err(e) => {
+                            let _ = addr_tx.send(Err(io("start the simulator's runtime")(e)));
+                            return;
+                        }
+                    };
+                    rt.block_on(run_rig(task, addr_tx));
+                })
+                .map_err(io("start the simulator thread"))?
         };
-        let ep = addr_rx.recv().context("the simulator thread ended before it bound its sockets")??;
+        let ep = addr_rx.recv().map_err(|_| RigError::ThreadEnded)??;
         if cfg.clock == ClockStart::Immediate {
             shared.clock.anchor_now();
         }
@@ -363,23 +368,19 @@ impl Rig {
 
 /// A rig configuration the servers can run: valid schedule and faults, a
 /// positive speed, a model with simulated aerodynamics, finite angles.
-fn check_config(cfg: &RigConfig) -> anyhow::Result<()> {
-    cfg.schedule.validate().map_err(|e| anyhow::anyhow!("schedule: {e}"))?;
-    cfg.loadcell_faults.validate().map_err(|e| anyhow::anyhow!("load-cell faults: {e}"))?;
-    cfg.tunnel_faults.validate().map_err(|e| anyhow::anyhow!("tunnel faults: {e}"))?;
+fn check_config(cfg: &RigConfig) -> Result<(), RigError> {
+    cfg.schedule.validate().map_err(RigError::Schedule)?;
+    cfg.loadcell_faults.validate().map_err(RigError::LoadcellFaults)?;
+    cfg.tunnel_faults.validate().map_err(RigError::TunnelFaults)?;
     if !(cfg.speed.is_finite() && cfg.speed > 0.0) {
-        bail!("speed {} must be a positive number", cfg.speed);
+        return Err(RigError::Speed { speed: cfg.speed });
     }
     if crate::sim::truth::coefficients(&cfg.model, 1e5).is_none() && cfg.model != "sting" {
-        bail!(
-            "model {:?} has no simulated aerodynamics; choose one of {:?}",
-            cfg.model,
-            crate::sim::truth::MODELS
-        );
+        return Err(RigError::NoAerodynamics { model: cfg.model.clone(), known: &crate::sim::truth::MODELS });
     }
-    for (n, a) in [("alpha", cfg.alpha_deg), ("beta", cfg.beta_deg)] {
+    for (name, a) in [("alpha", cfg.alpha_deg), ("beta", cfg.beta_deg)] {
         if !a.is_finite() {
-            bail!("{n} must be a finite angle in degrees");
+            return Err(RigError::Angle { name });
         }
     }
     Ok(())
@@ -387,13 +388,14 @@ fn check_config(cfg: &RigConfig) -> anyhow::Result<()> {
 
 /// The synthetic calibration the gauge protocols' URIs name, written where
 /// asked (or to the temp dir); `None` for protocols that report forces.
-fn write_cal(cfg: &RigConfig) -> anyhow::Result<Option<PathBuf>> {
+fn write_cal(cfg: &RigConfig) -> Result<Option<PathBuf>, RigError> {
     match cfg.loadcell {
         LoadcellProtocol::GaugeFrames | LoadcellProtocol::GaugeText => {
             let p = cfg.cal_path.clone().unwrap_or_else(|| {
                 std::env::temp_dir().join(format!("wtdaq-sim-{}-{}.cal", std::process::id(), cfg.seed))
             });
-            super::calfile::write_sim_cal(&p).with_context(|| format!("writing {}", p.display()))?;
+            super::calfile::write_sim_cal(&p)
+                .map_err(|source| RigError::WriteCal { path: p.clone(), source })?;
             Ok(Some(p))
         }
         _ => Ok(None),
@@ -464,7 +466,7 @@ struct Running {
 }
 
 /// Bind the tunnel's transport and start serving it.
-async fn start_tunnel(task: &RigTask, run: &mut Running) -> anyhow::Result<Endpoint> {
+async fn start_tunnel(task: &RigTask, run: &mut Running) -> Result<Endpoint, RigError> {
     let cfg = &task.cfg;
     let src = TunnelSource {
         model: task.tm.clone(),
@@ -481,8 +483,8 @@ async fn start_tunnel(task: &RigTask, run: &mut Running) -> anyhow::Result<Endpo
     };
     Ok(match cfg.tunnel {
         Transport::Tcp => {
-            let l = TcpListener::bind("127.0.0.1:0").await?;
-            let a = l.local_addr()?;
+            let l = TcpListener::bind("127.0.0.1:0").await.map_err(io("bind the tunnel's TCP socket"))?;
+            let a = l.local_addr().map_err(io("bind the tunnel's TCP socket"))?;
             run.tasks.push(tokio::spawn(serve_tcp(l, stream)));
             Endpoint::Socket(a)
         }
@@ -496,7 +498,10 @@ async fn start_tunnel(task: &RigTask, run: &mut Running) -> anyhow::Result<Endpo
 
 /// Bind the load cell's transport and start serving it; the Net F/T's
 /// READCALINFO port too.
-async fn start_loadcell(task: &RigTask, run: &mut Running) -> anyhow::Result<(Endpoint, Option<SocketAddr>)> {
+async fn start_loadcell(
+    task: &RigTask,
+    run: &mut Running,
+) -> Result<(Endpoint, Option<SocketAddr>), RigError> {
     let cfg = &task.cfg;
     let duration_s = task.tm.duration_s();
     let lcgen = LoadcellGen::new(task.lc.clone(), task.tm.clone(), cfg.seed);
@@ -504,10 +509,12 @@ async fn start_loadcell(task: &RigTask, run: &mut Running) -> anyhow::Result<(En
     let (shared, tally) = (task.shared.clone(), task.lt.clone());
     let format = match cfg.loadcell {
         LoadcellProtocol::NetFt => {
-            let sock = UdpSocket::bind("127.0.0.1:0").await?;
-            let a = sock.local_addr()?;
-            let c = TcpListener::bind("127.0.0.1:0").await?;
-            let calinfo = Some(c.local_addr()?);
+            let udp = "bind the Net F/T's UDP socket";
+            let sock = UdpSocket::bind("127.0.0.1:0").await.map_err(io(udp))?;
+            let a = sock.local_addr().map_err(io(udp))?;
+            let tcp = "bind the Net F/T's calibration-info TCP socket";
+            let c = TcpListener::bind("127.0.0.1:0").await.map_err(io(tcp))?;
+            let calinfo = Some(c.local_addr().map_err(io(tcp))?);
             tokio::spawn(serve_calinfo(c, shared.shutdown.clone()));
             let pacer = Pacer::new(LOADCELL_RATE_HZ, 1, duration_s, &cfg.loadcell_faults, cfg.speed);
             let server = NetFtServer { sock, lcgen, inj, pacer, shared, tally };
@@ -526,20 +533,20 @@ async fn start_loadcell(task: &RigTask, run: &mut Running) -> anyhow::Result<(En
         run.threads.push(t);
         return Ok((Endpoint::Pty(name), None));
     }
-    let l = TcpListener::bind("127.0.0.1:0").await?;
-    let a = l.local_addr()?;
+    let l = TcpListener::bind("127.0.0.1:0").await.map_err(io("bind the load cell's TCP socket"))?;
+    let a = l.local_addr().map_err(io("bind the load cell's TCP socket"))?;
     run.tasks.push(tokio::spawn(serve_tcp(l, stream)));
     Ok((Endpoint::Socket(a), None))
 }
 
 /// Start every server, send their endpoints to [`Rig::start`], and wait for
 /// them to finish (the end of the schedule or a shutdown).
-async fn run_rig(task: RigTask, addr_tx: std::sync::mpsc::Sender<anyhow::Result<Endpoints>>) {
+async fn run_rig(task: RigTask, addr_tx: std::sync::mpsc::Sender<Result<Endpoints, RigError>>) {
     let mut run = Running::default();
     let setup = async {
         let tunnel = start_tunnel(&task, &mut run).await?;
         let (loadcell, calinfo) = start_loadcell(&task, &mut run).await?;
-        anyhow::Ok(Endpoints { loadcell, calinfo, tunnel })
+        Ok::<_, RigError>(Endpoints { loadcell, calinfo, tunnel })
     };
     match setup.await {
         Err(e) => {

@@ -7,11 +7,11 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use tokio::io::AsyncWriteExt;
 use tokio::net::TcpListener;
 
 use super::clock::{Pacer, tick};
+use super::error::RigError;
 use super::source::{Source, produce};
 use super::{Shared, TICK};
 use crate::sim::faults::{FaultTally, Injector};
@@ -105,50 +105,55 @@ pub(super) async fn serve_tcp(listener: TcpListener, stream: Stream) {
 
 /// A serial instrument on a pseudo-terminal, served from a thread of its own
 /// (pty writes block). Returns the slave's path for `serial://` URIs.
-pub(super) fn spawn_pty(stream: Stream) -> anyhow::Result<(String, std::thread::JoinHandle<()>)> {
+pub(super) fn spawn_pty(stream: Stream) -> Result<(String, std::thread::JoinHandle<()>), RigError> {
     let Stream { mut src, mut inj, mut pacer, shared, tally } = stream;
     use std::io::Write;
-    let (mut master, slave) = serialport::TTYPort::pair().context("opening a pseudo-terminal pair")?;
-    let name = serialport::SerialPort::name(&slave).context("the pseudo-terminal has no name")?;
-    serialport::SerialPort::set_timeout(&mut master, Duration::from_millis(20))?;
-    let t = std::thread::Builder::new().name("wtdaq-sim-pty".into()).spawn(move || {
-        let _slave = slave; // held open so the master stays writable before a reader comes
-        // A pty cannot tell when a reader opens it: its clock starts now.
-        shared.clock.anchor_now();
-        let stopped = || shared.stop_flag.load(Ordering::Acquire);
-        let mut out = Vec::new();
-        FaultTally::add(&tally.connections, 1);
-        while !stopped() && !pacer.done() {
-            if pacer.disconnect_now() {
-                // A serial line cannot hang up: the instrument falls silent.
-                pacer.disconnect_seq = None;
-                FaultTally::add(&tally.disconnects, 1);
-                let from = pacer.next;
-                let back = pacer.next as f64 / pacer.rate + pacer.offline_s;
-                while shared.clock.device_s() < back && !stopped() {
-                    std::thread::sleep(TICK);
+    let pty = |what| move |source| RigError::Pty { what, source };
+    let (mut master, slave) = serialport::TTYPort::pair().map_err(pty("opening a pseudo-terminal pair"))?;
+    let name = serialport::SerialPort::name(&slave).ok_or(RigError::PtyUnnamed)?;
+    serialport::SerialPort::set_timeout(&mut master, Duration::from_millis(20))
+        .map_err(pty("setting the pseudo-terminal's timeout"))?;
+    let t = std::thread::Builder::new()
+        .name("wtdaq-sim-pty".into())
+        .spawn(move || {
+            let _slave = slave; // held open so the master stays writable before a reader comes
+            // A pty cannot tell when a reader opens it: its clock starts now.
+            shared.clock.anchor_now();
+            let stopped = || shared.stop_flag.load(Ordering::Acquire);
+            let mut out = Vec::new();
+            FaultTally::add(&tally.connections, 1);
+            while !stopped() && !pacer.done() {
+                if pacer.disconnect_now() {
+                    // A serial line cannot hang up: the instrument falls silent.
+                    pacer.disconnect_seq = None;
+                    FaultTally::add(&tally.disconnects, 1);
+                    let from = pacer.next;
+                    let back = pacer.next as f64 / pacer.rate + pacer.offline_s;
+                    while shared.clock.device_s() < back && !stopped() {
+                        std::thread::sleep(TICK);
+                    }
+                    pacer.next = shared.clock.seq_due(pacer.rate).min(pacer.end).max(from);
+                    FaultTally::add(&tally.samples_lost_offline, pacer.next - from);
+                    continue;
                 }
-                pacer.next = shared.clock.seq_due(pacer.rate).min(pacer.end).max(from);
-                FaultTally::add(&tally.samples_lost_offline, pacer.next - from);
-                continue;
+                let r = pacer.due(&shared.clock);
+                if r.is_empty() {
+                    std::thread::sleep(TICK);
+                    continue;
+                }
+                out.clear();
+                produce(src.as_mut(), &mut inj, &tally, r.clone(), &mut out);
+                pacer.next = r.end;
+                // Nobody reading: the line's buffer fills and the bytes are lost,
+                // as on a real serial line with no listener.
+                let _ = master.write_all(&out);
             }
-            let r = pacer.due(&shared.clock);
-            if r.is_empty() {
+            // Let a reader drain what is buffered before the pty closes.
+            let until = Instant::now() + Duration::from_millis(500);
+            while !stopped() && Instant::now() < until {
                 std::thread::sleep(TICK);
-                continue;
             }
-            out.clear();
-            produce(src.as_mut(), &mut inj, &tally, r.clone(), &mut out);
-            pacer.next = r.end;
-            // Nobody reading: the line's buffer fills and the bytes are lost,
-            // as on a real serial line with no listener.
-            let _ = master.write_all(&out);
-        }
-        // Let a reader drain what is buffered before the pty closes.
-        let until = Instant::now() + Duration::from_millis(500);
-        while !stopped() && Instant::now() < until {
-            std::thread::sleep(TICK);
-        }
-    })?;
+        })
+        .map_err(super::error::io("start a pseudo-terminal's thread"))?;
     Ok((name, t))
 }

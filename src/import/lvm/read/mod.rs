@@ -36,7 +36,7 @@ mod warning;
 pub use file_header::{FileHeader, Tag, XColumns};
 pub use lines::MAX_LINE_BYTES;
 pub use row::Row;
-pub use segment::{ChannelHeader, SegmentHeader};
+pub use segment::{ChannelHeader, FindChannelError, SegmentHeader};
 pub use warning::LvmWarning;
 
 use lines::{Line, Lines, is_blank, tag_of, trim};

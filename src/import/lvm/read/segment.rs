@@ -143,26 +143,60 @@ pub struct SegmentHeader {
     pub(super) layout: Layout,
 }
 
+/// A channel name that picks no one channel of a segment ([`SegmentHeader::find`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FindChannelError {
+    /// `#k` beyond the last channel.
+    #[error("channel #{index} does not exist; the segment has {count}")]
+    NoIndex {
+        /// k.
+        index: usize,
+        /// How many channels the segment has.
+        count: usize,
+    },
+    /// No channel of that name.
+    #[error("no channel `{name}`; the segment's channels are {channels}")]
+    NoName {
+        /// The name asked for.
+        name: String,
+        /// The segment's channels, listed.
+        channels: String,
+    },
+    /// Several channels of that name.
+    #[error("{count} channels are called `{name}`; pick one with #index")]
+    Ambiguous {
+        /// The name asked for.
+        name: String,
+        /// How many channels have it.
+        count: usize,
+    },
+}
+
 impl SegmentHeader {
     /// Index of the channel called `name`; `#k` picks channel k (0-based).
     /// Errors if there is none or several.
-    pub fn find(&self, name: &str) -> Result<usize, String> {
+    pub fn find(&self, name: &str) -> Result<usize, FindChannelError> {
         if let Some(k) = name.strip_prefix('#').and_then(|k| k.parse::<usize>().ok()) {
             return if k < self.channels.len() {
                 Ok(k)
             } else {
-                Err(format!("channel #{k} does not exist; the segment has {}", self.channels.len()))
+                Err(FindChannelError::NoIndex { index: k, count: self.channels.len() })
             };
         }
         let hits: Vec<usize> =
             self.channels.iter().enumerate().filter(|(_, c)| c.name == name).map(|(i, _)| i).collect();
         match hits.as_slice() {
             [i] => Ok(*i),
-            [] => Err(format!(
-                "no channel `{name}`; the segment's channels are {}",
-                self.channels.iter().map(|c| format!("`{}`", c.name)).collect::<Vec<_>>().join(", ")
-            )),
-            _ => Err(format!("{} channels are called `{name}`; pick one with #index", hits.len())),
+            [] => Err(FindChannelError::NoName {
+                name: name.to_owned(),
+                channels: self
+                    .channels
+                    .iter()
+                    .map(|c| format!("`{}`", c.name))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            }),
+            _ => Err(FindChannelError::Ambiguous { name: name.to_owned(), count: hits.len() }),
         }
     }
 
