@@ -93,7 +93,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     for w in &s.result.warnings {
-        errln!("warning: {w}");
+        errln!("{}", wtdaq::warning::line(w));
     }
     let l = s.losses;
     let lost = if l.is_none() {

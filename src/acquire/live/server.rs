@@ -19,7 +19,6 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::Context;
 use axum::Router;
 use axum::body::{Body, Bytes};
 use axum::extract::DefaultBodyLimit;
@@ -30,6 +29,7 @@ use axum::routing::{get, post};
 use tokio::sync::watch;
 
 use super::Console;
+use crate::acquire::error::AcquireError;
 
 /// The page, embedded in the binary.
 pub(super) const PAGE_HTML: &str = include_str!("page.html");
@@ -75,31 +75,31 @@ fn random_token() -> String {
 pub(crate) const MAX_TOKEN_LEN: usize = 256;
 
 /// Check a `--live-token`: printable, no spaces, at most [`MAX_TOKEN_LEN`] bytes.
-pub(crate) fn check_token(t: &str) -> anyhow::Result<()> {
+pub(crate) fn check_token(t: &str) -> Result<(), AcquireError> {
     if t.is_empty() {
-        anyhow::bail!("--live-token: expected a non-empty token");
+        return Err(AcquireError::EmptyToken);
     }
     if t.len() > MAX_TOKEN_LEN {
-        anyhow::bail!("--live-token: {} bytes long; expected at most {MAX_TOKEN_LEN}", t.len());
+        return Err(AcquireError::Token {
+            reason: format!("{} bytes long; expected at most {MAX_TOKEN_LEN}", t.len()),
+        });
     }
     if let Some(c) = t.chars().find(|c| c.is_whitespace() || c.is_control()) {
-        anyhow::bail!("--live-token: holds {c:?}; expected printable characters without spaces");
+        return Err(AcquireError::Token {
+            reason: format!("holds {c:?}; expected printable characters without spaces"),
+        });
     }
     Ok(())
 }
 
 /// The addresses `HOST:PORT` names (a host name is resolved); an error names
 /// `--live` and what it expects.
-pub(crate) fn resolve(addr: &str) -> anyhow::Result<Vec<SocketAddr>> {
+pub(crate) fn resolve(addr: &str) -> Result<Vec<SocketAddr>, AcquireError> {
     use std::net::ToSocketAddrs;
-    let expected = "expected HOST:PORT (e.g. 127.0.0.1:8750, localhost:8750, [::1]:8750) with a port \
-                    from 0 to 65535, or `off`";
-    let found: Vec<SocketAddr> = match addr.to_socket_addrs() {
-        Ok(a) => a.collect(),
-        Err(e) => anyhow::bail!("--live `{addr}`: {e}; {expected}"),
-    };
+    let refused = |reason: String| AcquireError::LiveResolve { addr: addr.to_owned(), reason };
+    let found: Vec<SocketAddr> = addr.to_socket_addrs().map_err(|e| refused(e.to_string()))?.collect();
     if found.is_empty() {
-        anyhow::bail!("--live `{addr}`: the host name resolves to no address; {expected}");
+        return Err(refused("the host name resolves to no address".into()));
     }
     Ok(found)
 }
@@ -113,10 +113,11 @@ pub(crate) struct Bound {
 
 /// Bind `addr` (`HOST:PORT`; a taken port falls back to a free one on the
 /// same host) and settle the token.
-pub(crate) async fn bind(addr: &str, token: Option<String>) -> anyhow::Result<Bound> {
+pub(crate) async fn bind(addr: &str, token: Option<String>) -> Result<Bound, AcquireError> {
     if let Some(t) = &token {
         check_token(t)?;
     }
+    let listen = |what| move |source| AcquireError::Listen { addr: addr.to_owned(), what, source };
     let mut last = None;
     let mut listener = None;
     for want in resolve(addr)? {
@@ -127,19 +128,21 @@ pub(crate) async fn bind(addr: &str, token: Option<String>) -> anyhow::Result<Bo
             }
             Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => {
                 let free = SocketAddr::new(want.ip(), 0);
-                listener = Some(tokio::net::TcpListener::bind(free).await.with_context(|| {
-                    format!("--live {addr}: the port is taken and no free one could be had")
-                })?);
+                listener = Some(
+                    tokio::net::TcpListener::bind(free)
+                        .await
+                        .map_err(listen("the port is taken and no free one could be had"))?,
+                );
                 break;
             }
             Err(e) => last = Some(e),
         }
     }
     let Some(listener) = listener else {
-        let e = last.map_or_else(|| "no address".to_owned(), |e| e.to_string());
-        anyhow::bail!("--live {addr}: cannot listen: {e}");
+        let e = last.unwrap_or_else(|| std::io::Error::new(std::io::ErrorKind::AddrNotAvailable, "no address"));
+        return Err(listen("cannot listen")(e));
     };
-    let bound = listener.local_addr().context("--live: the bound address")?;
+    let bound = listener.local_addr().map_err(listen("the bound address"))?;
     let token = match token {
         Some(t) => Some(t),
         None if !bound.ip().is_loopback() => Some(random_token()),
@@ -149,9 +152,11 @@ pub(crate) async fn bind(addr: &str, token: Option<String>) -> anyhow::Result<Bo
 }
 
 /// Start the publisher and serve on a [`bind`]'s listener until [`LiveServer::stop`].
-pub(crate) async fn serve(console: Arc<Console>, bound: Bound) -> anyhow::Result<LiveServer> {
+pub(crate) async fn serve(console: Arc<Console>, bound: Bound) -> Result<LiveServer, AcquireError> {
     let Bound { listener, token } = bound;
-    let bound = listener.local_addr().context("--live: the bound address")?;
+    let bound = listener
+        .local_addr()
+        .map_err(|source| AcquireError::Listen { addr: String::new(), what: "the bound address", source })?;
     let (close, closed) = watch::channel(false);
     let state =
         AppState { console: console.clone(), token: token.clone().map(Into::into), closed: closed.clone() };
