@@ -13,7 +13,7 @@
 //! [`Display`](fmt::Display), which names the file, the run or the
 //! set-point it is about.
 //!
-//! A person sees a warning in one way, [`line`]: `warning: ` and the
+//! A person sees a warning in one way, [`line()`]: `warning: ` and the
 //! sentence, on stderr for every subcommand and in the live console's
 //! pre-flight; the report page lists the sentences.
 

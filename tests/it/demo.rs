@@ -23,7 +23,13 @@ impl Drop for Busy {
     }
 }
 
+// Not yet reliable, so not in the suite: run alone with one core busy it
+// passed 2 times of 3 on 22 Dec 2026; beside the whole suite on two cores it
+// failed. When it fails, nothing is lost, but the debug-build rig's tunnel
+// stream falls so far behind that a run reaches the demo's time limit before
+// its schedule ends, and that run's last set-point is missing.
 #[test]
+#[ignore = "flaky on a loaded machine (the rig's tunnel falls behind): cargo test --test it demo:: -- --ignored"]
 fn a_short_demo_on_a_busy_machine_loses_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("d");

@@ -139,7 +139,8 @@ pub(crate) async fn bind(addr: &str, token: Option<String>) -> Result<Bound, Acq
         }
     }
     let Some(listener) = listener else {
-        let e = last.unwrap_or_else(|| std::io::Error::new(std::io::ErrorKind::AddrNotAvailable, "no address"));
+        let e =
+            last.unwrap_or_else(|| std::io::Error::new(std::io::ErrorKind::AddrNotAvailable, "no address"));
         return Err(listen("cannot listen")(e));
     };
     let bound = listener.local_addr().map_err(listen("the bound address"))?;
@@ -154,9 +155,11 @@ pub(crate) async fn bind(addr: &str, token: Option<String>) -> Result<Bound, Acq
 /// Start the publisher and serve on a [`bind`]'s listener until [`LiveServer::stop`].
 pub(crate) async fn serve(console: Arc<Console>, bound: Bound) -> Result<LiveServer, AcquireError> {
     let Bound { listener, token } = bound;
-    let bound = listener
-        .local_addr()
-        .map_err(|source| AcquireError::Listen { addr: String::new(), what: "the bound address", source })?;
+    let bound = listener.local_addr().map_err(|source| AcquireError::Listen {
+        addr: String::new(),
+        what: "the bound address",
+        source,
+    })?;
     let (close, closed) = watch::channel(false);
     let state =
         AppState { console: console.clone(), token: token.clone().map(Into::into), closed: closed.clone() };
