@@ -469,20 +469,9 @@ fn as_foreign_tables(run: &Path, out: &Path, name: &str) {
 
 #[test]
 fn closed_loop_a_campaign_from_csv_tables_reduces_to_the_truth() {
-    use support::{RunSpec, SPHERE, write_run};
     use wtdaq::reduce::{ReduceOptions, reduce_campaign};
     let (_tmp, direct) = support::campaign_dir("direct");
-    let mut tare = RunSpec::new("sting-a0", wtdaq::record::RunKind::Tare, "sting", None);
-    tare.loadcell_hz = 500.0;
-    tare.tunnel_hz = 50.0;
-    tare.seed = 21;
-    let mut sphere = RunSpec::new("sphere-a0", wtdaq::record::RunKind::Model, "sphere", Some(SPHERE));
-    sphere.loadcell_hz = 500.0;
-    sphere.tunnel_hz = 50.0;
-    sphere.tare_run = Some("sting-a0".into());
-    sphere.seed = 22;
-    write_run(&direct, &tare);
-    let truth = write_run(&direct, &sphere);
+    let truth = support::small_sting_and_sphere(&direct, (21, 22));
     let tables = direct.parent().unwrap().join("tables");
     std::fs::create_dir_all(&tables).unwrap();
     as_foreign_tables(&direct.join("sting-a0"), &tables, "sting");

@@ -983,22 +983,11 @@ fn run_as_tdms(run: &Path, to: &Path, stamps: bool) {
 
 #[test]
 fn a_campaign_imported_from_tdms_reduces_to_the_points_recorded_directly() {
-    use crate::support::{RunSpec, SPHERE, write_run};
     use wtdaq::import::campaign::{CampaignDefaults, import_campaign};
     use wtdaq::import::{Format, ImportOptions, Stream};
     use wtdaq::reduce::{ReduceOptions, reduce_campaign};
     let (tmp, direct) = crate::support::campaign_dir("direct");
-    let mut tare = RunSpec::new("sting-a0", wtdaq::record::RunKind::Tare, "sting", None);
-    tare.loadcell_hz = 500.0;
-    tare.tunnel_hz = 50.0;
-    tare.seed = 31;
-    let mut sphere = RunSpec::new("sphere-a0", wtdaq::record::RunKind::Model, "sphere", Some(SPHERE));
-    sphere.loadcell_hz = 500.0;
-    sphere.tunnel_hz = 50.0;
-    sphere.tare_run = Some("sting-a0".into());
-    sphere.seed = 32;
-    write_run(&direct, &tare);
-    let truth = write_run(&direct, &sphere);
+    let truth = crate::support::small_sting_and_sphere(&direct, (31, 32));
     let files = tmp.path().join("tdms");
     std::fs::create_dir_all(&files).unwrap();
     run_as_tdms(&direct.join("sting-a0"), &files.join("sting.tdms"), true);

@@ -284,18 +284,9 @@ pub(super) fn stream_state(silent_s: Option<f64>, stale_s: f64) -> (&'static str
 
 #[cfg(test)]
 mod tests {
+    use super::super::schedule::tests::bins_of;
     use super::*;
     use crate::record::TunnelSample;
-
-    fn bins_of(q: &[f64]) -> Vec<TunnelBin> {
-        q.iter()
-            .map(|&q| {
-                let mut b = TunnelBin::default();
-                b.add(&TunnelSample { t_s: 0.0, seq: None, q_pa: q, t_k: 293.0, rho_kgm3: 1.2, v_ms: 1.0 });
-                b
-            })
-            .collect()
-    }
 
     #[test]
     fn the_wind_off_windows_follow_the_one_second_mean_of_q() {

@@ -151,11 +151,12 @@ pub(super) fn steady_of(bins: &[TunnelBin], bin_s: f64, tunnel: &TunnelConfig) -
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::record::TunnelSample;
 
-    fn bins_of(q: &[f64]) -> Vec<TunnelBin> {
+    /// One tunnel bin per value of q (Pa), for the console's unit tests.
+    pub(in crate::acquire::live) fn bins_of(q: &[f64]) -> Vec<TunnelBin> {
         q.iter()
             .map(|&q| {
                 let mut b = TunnelBin::default();

@@ -109,6 +109,8 @@ pub(crate) fn resolve(addr: &str) -> Result<Vec<SocketAddr>, AcquireError> {
 pub(crate) struct Bound {
     listener: tokio::net::TcpListener,
     token: Option<String>,
+    /// `--live` as given, for errors.
+    addr: String,
 }
 
 /// Bind `addr` (`HOST:PORT`; a taken port falls back to a free one on the
@@ -149,14 +151,14 @@ pub(crate) async fn bind(addr: &str, token: Option<String>) -> Result<Bound, Acq
         None if !bound.ip().is_loopback() => Some(random_token()),
         None => None,
     };
-    Ok(Bound { listener, token })
+    Ok(Bound { listener, token, addr: addr.to_owned() })
 }
 
 /// Start the publisher and serve on a [`bind`]'s listener until [`LiveServer::stop`].
 pub(crate) async fn serve(console: Arc<Console>, bound: Bound) -> Result<LiveServer, AcquireError> {
-    let Bound { listener, token } = bound;
+    let Bound { listener, token, addr } = bound;
     let bound = listener.local_addr().map_err(|source| AcquireError::Listen {
-        addr: String::new(),
+        addr,
         what: "the bound address",
         source,
     })?;

@@ -340,6 +340,22 @@ pub fn write_schedule(path: &Path, setpoints: &[(f64, f64)]) {
 }
 
 /// A fresh temporary campaign folder named `name`.
+/// A small sting tare and a sphere model run (500 Hz / 50 Hz, seeds `seeds`)
+/// written into `dir`; the sphere's truth.
+pub fn small_sting_and_sphere(dir: &Path, seeds: (u64, u64)) -> Vec<PointTruth> {
+    let mut tare = RunSpec::new("sting-a0", wtdaq::record::RunKind::Tare, "sting", None);
+    tare.loadcell_hz = 500.0;
+    tare.tunnel_hz = 50.0;
+    tare.seed = seeds.0;
+    let mut sphere = RunSpec::new("sphere-a0", wtdaq::record::RunKind::Model, "sphere", Some(SPHERE));
+    sphere.loadcell_hz = 500.0;
+    sphere.tunnel_hz = 50.0;
+    sphere.tare_run = Some("sting-a0".into());
+    sphere.seed = seeds.1;
+    write_run(dir, &tare);
+    write_run(dir, &sphere)
+}
+
 pub fn campaign_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join(name);
