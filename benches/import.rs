@@ -8,7 +8,10 @@
 //! machine may be shared. Rows are counted on both sides, so neither can
 //! look fast by skipping.
 //!
-//! `cargo bench --bench import [-- --mb N]` (default 500).
+//! `cargo bench --bench import [-- --mb N] [--runs N]` (default 500 MB,
+//! 3 runs of each, interleaved; medians printed). `--keep FILE`
+//! writes the table to FILE (and leaves it); `--table FILE` times that table
+//! instead of writing one; `--no-polars` skips the peer (for a profile).
 
 use std::io::Write;
 use std::path::Path;
@@ -51,6 +54,12 @@ fn write_table(path: &Path, mb: u64) -> std::io::Result<u64> {
     Ok(i)
 }
 
+/// The data rows of a table written by [`write_table`] (its lines less the header).
+fn count_rows(path: &Path) -> std::io::Result<u64> {
+    let bytes = std::fs::read(path)?;
+    Ok(bytes.iter().filter(|&&b| b == b'\n').count() as u64 - 1)
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let mb = args
@@ -60,35 +69,101 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(500);
     let dir = tempfile::tempdir().expect("temp dir");
-    let table = dir.path().join("table.csv");
-    let rows = write_table(&table, mb).expect("write the table");
+    // `--table FILE`: time an existing table (written by an earlier run with
+    // `--keep FILE`) instead of writing one: for profiling the import alone.
+    let given = args.iter().position(|a| a == "--table").and_then(|k| args.get(k + 1));
+    let keep = args.iter().position(|a| a == "--keep").and_then(|k| args.get(k + 1));
+    let (table, rows) = match (given, keep) {
+        (Some(t), _) => {
+            let t = std::path::PathBuf::from(t);
+            let rows = count_rows(&t).expect("read the table");
+            (t, rows)
+        }
+        (None, Some(k)) => {
+            let t = std::path::PathBuf::from(k);
+            (t.clone(), write_table(&t, mb).expect("write the table"))
+        }
+        (None, None) => {
+            let t = dir.path().join("table.csv");
+            (t.clone(), write_table(&t, mb).expect("write the table"))
+        }
+    };
+    let no_peer = args.iter().any(|a| a == "--no-polars");
     let size = std::fs::metadata(&table).map(|m| m.len()).unwrap_or(0) as f64 / 1e6;
     println!("table: {rows} rows, {size:.0} MB; load before: {}", loadavg());
 
-    let run = dir.path().join("c").join("r1");
-    let t = Instant::now();
-    let s =
-        import_csv(&table, &run, &ImportOptions::new(Stream::Loadcell, Vec::new()), &CsvOptions::default())
-            .expect("import");
-    let ours = t.elapsed().as_secs_f64();
-    assert_eq!(s.samples, rows);
-    println!("wtdaq import csv: {ours:.2} s ({:.0} MB/s); load: {}", size / ours, loadavg());
-
-    let out = dir.path().join("polars.csv");
-    let t = Instant::now();
-    match Command::new("python3").arg("benches/polars_import.py").arg(&table).arg(&out).output() {
-        Ok(o) if o.status.success() => {
-            let peer = t.elapsed().as_secs_f64();
-            let n: u64 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap_or(0);
-            assert_eq!(n, rows, "polars read every row");
-            println!(
-                "polars read_csv + write_csv: {peer:.2} s ({:.0} MB/s); load: {}",
-                size / peer,
-                loadavg()
-            );
-            println!("wtdaq is {:.2}x polars", peer / ours);
+    let runs: usize = args
+        .iter()
+        .position(|a| a == "--runs")
+        .and_then(|k| args.get(k + 1))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3)
+        .max(1);
+    // Interleaved: wtdaq, polars, wtdaq, polars, …; so both see the same load.
+    let (mut ours, mut peer) = (Vec::new(), Vec::new());
+    for r in 0..runs {
+        let run = dir.path().join("c").join(format!("r{r}"));
+        let (t, c) = (Instant::now(), cpu_s(true));
+        let opts = ImportOptions::new(Stream::Loadcell, Vec::new());
+        let s = import_csv(&table, &run, &opts, &CsvOptions::default()).expect("import");
+        let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_s(true) - c);
+        assert_eq!(s.samples, rows);
+        println!(
+            "wtdaq import csv: {wall:.2} s ({:.0} MB/s), CPU {cpu:.2} s; load: {}",
+            size / wall,
+            loadavg()
+        );
+        ours.push((wall, cpu));
+        let _ = std::fs::remove_dir_all(&run);
+        if no_peer {
+            continue;
         }
-        Ok(o) => println!("polars failed: {}", String::from_utf8_lossy(&o.stderr)),
-        Err(e) => println!("cannot run python3 ({e}); pip install polars"),
+        let out = dir.path().join("polars.csv");
+        let (t, c) = (Instant::now(), cpu_s(false));
+        match Command::new("python3").arg("benches/polars_import.py").arg(&table).arg(&out).output() {
+            Ok(o) if o.status.success() => {
+                let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_s(false) - c);
+                let n: u64 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap_or(0);
+                assert_eq!(n, rows, "polars read every row");
+                println!(
+                    "polars read_csv + write_csv: {wall:.2} s ({:.0} MB/s), CPU {cpu:.2} s; load: {}",
+                    size / wall,
+                    loadavg()
+                );
+                peer.push((wall, cpu));
+            }
+            Ok(o) => {
+                println!("polars failed: {}", String::from_utf8_lossy(&o.stderr));
+                return;
+            }
+            Err(e) => {
+                println!("cannot run python3 ({e}); pip install polars");
+                return;
+            }
+        }
     }
+    let median = |v: &[(f64, f64)], f: fn(&(f64, f64)) -> f64| {
+        let mut x: Vec<f64> = v.iter().map(f).collect();
+        x.sort_by(f64::total_cmp);
+        x[x.len() / 2]
+    };
+    let (w, c) = (median(&ours, |x| x.0), median(&ours, |x| x.1));
+    println!("wtdaq median of {runs}: {w:.2} s wall, {c:.2} s CPU ({:.0} MB/s)", size / w);
+    if !peer.is_empty() {
+        let (pw, pc) = (median(&peer, |x| x.0), median(&peer, |x| x.1));
+        println!("polars median of {runs}: {pw:.2} s wall, {pc:.2} s CPU ({:.0} MB/s)", size / pw);
+        println!("wtdaq is {:.2}x polars in wall time, {:.2}x in CPU time", pw / w, pc / c);
+    }
+}
+
+/// CPU seconds (user + system) of this process (`true`) or of its waited-for children.
+fn cpu_s(self_: bool) -> f64 {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    let who = if self_ { libc::RUSAGE_SELF } else { libc::RUSAGE_CHILDREN };
+    if unsafe { libc::getrusage(who, &mut ru) } != 0 {
+        return f64::NAN;
+    }
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(ru.ru_utime) + tv(ru.ru_stime)
 }

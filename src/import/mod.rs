@@ -48,7 +48,7 @@ use crate::calibration::CalError;
 use crate::record::{LOADCELL_CSV, RecordError, RunKind, TUNNEL_CSV};
 
 pub use map::{ChannelInfo, parse_map};
-pub use run::{Format, Loc, RunImport, Source};
+pub use run::{Format, LineMaker, Loc, RunImport, Source};
 pub use warning::ImportWarning;
 
 /// Which stream of the run a file feeds.

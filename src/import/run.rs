@@ -398,13 +398,7 @@ impl RunImport {
     /// `t_s` of a sample whose time in the file is `x_s` (any origin, s):
     /// counted from the first sample, on the run's clock. Refused if time goes backwards.
     pub fn t_s(&mut self, at: Loc, x_s: f64) -> Result<f64, ImportError> {
-        if !x_s.is_finite() {
-            return Err(self.at(at, format!("the time is {x_s}; expected a finite number of seconds")));
-        }
-        if x_s < self.last_x {
-            let last = self.last_x;
-            return Err(self.at(at, format!("time goes backwards: {x_s} s after {last} s")));
-        }
+        check_time(x_s, self.last_x).map_err(|e| self.at(at, e.to_string()))?;
         self.last_x = x_s;
         let x0 = *self.x0.get_or_insert(x_s);
         Ok(x_s - x0 + self.offset_s)
@@ -458,46 +452,79 @@ impl RunImport {
     /// (`None`: the field is empty, which is refused).
     pub fn push(&mut self, at: Loc, t_s: f64, values: &[Option<f64>]) -> Result<(), ImportError> {
         self.writer()?;
-        let v = self.values(at, values)?;
+        let plan = self.plan.as_ref().expect("a writer means a plan");
+        let v = convert(plan, &self.names, values).map_err(|e| self.at(at, e.to_string()))?;
         if self.samples == 0 {
             self.t_first = t_s;
         }
         self.samples += 1;
         self.t_last = t_s;
+        let seq = self.samples - 1;
         match self.opts.stream {
             Stream::Loadcell if self.gauge.is_some() => self.gauge_sample(at, t_s, v.status, v.gauges_v),
             Stream::Loadcell => {
-                let gauges = self.plan.as_ref().is_some_and(|p| p.gauges);
-                let s = LoadcellSample {
-                    t_s,
-                    seq: self.samples - 1,
-                    ft: v.ft,
-                    status: v.status,
-                    gauges_v: gauges.then_some(v.gauges_v),
-                };
+                let s = loadcell_sample(plan, t_s, seq, &v);
                 Ok(self.writer()?.loadcell(&s)?)
             }
             Stream::Tunnel => {
-                if v.t_k <= 0.0 || v.rho_kgm3 <= 0.0 {
-                    return Err(self.at(
-                        at,
-                        format!(
-                            "temperature {} K and density {} kg/m³ must both be positive",
-                            v.t_k, v.rho_kgm3
-                        ),
-                    ));
-                }
-                let s = TunnelSample {
-                    t_s,
-                    seq: Some(self.samples - 1),
-                    q_pa: v.q_pa,
-                    t_k: v.t_k,
-                    rho_kgm3: v.rho_kgm3,
-                    v_ms: v.v_ms.unwrap_or_else(|| crate::air::speed_from_q(v.q_pa, v.rho_kgm3)),
-                };
+                let s = tunnel_sample(t_s, seq, &v).map_err(|e| self.at(at, e.to_string()))?;
                 Ok(self.writer()?.tunnel(&s)?)
             }
         }
+    }
+
+    /// A [`LineMaker`] for this import: for adapters that format chunks of a large file on several
+    /// threads and hand the lines over with [`RunImport::push_lines`]. Not
+    /// for gauge volts through a `.cal` (the bias window and saturation
+    /// episodes run through the samples in order): `None` then.
+    pub fn line_maker(&mut self) -> Result<Option<LineMaker>, ImportError> {
+        if self.gauge.is_some() {
+            return Ok(None);
+        }
+        let wopts = self.writer()?.options();
+        let plan = self.plan.clone().expect("a writer means a plan");
+        Ok(Some(LineMaker {
+            path: self.src.path.clone(),
+            plan,
+            names: self.names.clone(),
+            stream: self.opts.stream,
+            wopts,
+            offset_s: self.offset_s,
+        }))
+    }
+
+    /// Forget every sample pushed so far (an adapter starting the file again
+    /// another way): the stream is written afresh from the next sample.
+    pub fn discard_samples(&mut self) {
+        self.writer = None;
+        let _ = std::fs::remove_dir_all(&self.scratch);
+        (self.samples, self.t_first, self.t_last) = (0, 0.0, 0.0);
+        (self.x0, self.last_x) = (None, f64::NEG_INFINITY);
+    }
+
+    /// Append `n` lines made by this import's [`LineMaker`], in file order:
+    /// samples `t_s` `t_first_s` … `t_last_s`, the last at `last_x_s` in the
+    /// file. The first line's time must have been checked with
+    /// [`RunImport::t_s`] (which refuses time going backwards across chunks).
+    pub fn push_lines(
+        &mut self,
+        lines: &[u8],
+        n: u64,
+        (t_first_s, t_last_s): (f64, f64),
+        last_x_s: f64,
+    ) -> Result<(), ImportError> {
+        if n == 0 {
+            return Ok(());
+        }
+        let tunnel = self.opts.stream == Stream::Tunnel;
+        self.writer()?.append_lines(tunnel, lines, n)?;
+        if self.samples == 0 {
+            self.t_first = t_first_s;
+        }
+        self.samples += n;
+        self.t_last = t_last_s;
+        self.last_x = last_x_s;
+        Ok(())
     }
 
     /// Columns of samples, as binary formats read them: `x_s[i]` is sample
@@ -514,37 +541,6 @@ impl RunImport {
             self.push(at, t, &row)?;
         }
         Ok(())
-    }
-
-    /// The mapped values, checked and in SI.
-    fn values(&self, at: Loc, values: &[Option<f64>]) -> Result<Values, ImportError> {
-        let plan = self.plan.as_ref().expect("a writer means a plan");
-        let mut out = Values::default();
-        for (i, (col, t)) in plan.targets.iter().enumerate() {
-            let name = self.names.get(i).map_or(col.as_str(), |s| s.as_str());
-            let bad = |what: String| self.at(at, format!("channel `{name}` (column {col}) is {what}"));
-            let val = match values.get(i).copied().flatten() {
-                Some(v) if v.is_finite() => v,
-                Some(v) => return Err(bad(format!("{v}; the run format needs finite numbers"))),
-                None => return Err(bad("empty; the run format has no missing values".into())),
-            };
-            match *t {
-                Target::Ft(i, k) => out.ft[i] = val * k,
-                Target::Gauge(i) => out.gauges_v[i] = val,
-                Target::Status => {
-                    if val < 0.0 || val.fract() != 0.0 || val > u32::MAX as f64 {
-                        let what = format!("{val}; expected a 32-bit status word");
-                        return Err(self.at(at, format!("channel `{name}` (column status) is {what}")));
-                    }
-                    out.status = Some(val as u32)
-                }
-                Target::Q(k) => out.q_pa = val * k,
-                Target::Temp(f) => out.t_k = if f { units::degf_to_k(val) } else { units::degc_to_k(val) },
-                Target::Rho => out.rho_kgm3 = val,
-                Target::V => out.v_ms = Some(val),
-            }
-        }
-        Ok(out)
     }
 
     /// A gauge sample: held for the bias window, or calibrated and written.
@@ -781,6 +777,133 @@ impl Drop for RunImport {
             let _ = std::fs::remove_dir(&self.run_dir);
         }
     }
+}
+
+/// Turns one sample of a file into its line of the stream's CSV, with the
+/// checks and conversions of [`RunImport::push`] and [`RunImport::t_s`]
+/// (the same functions, in the same order, so an error is the same error):
+/// what threads formatting chunks of one large file share. Made by
+/// [`RunImport::line_maker`].
+#[derive(Debug, Clone)]
+pub struct LineMaker {
+    path: PathBuf,
+    plan: Plan,
+    names: Vec<String>,
+    stream: Stream,
+    wopts: WriterOptions,
+    offset_s: f64,
+}
+
+impl LineMaker {
+    /// Append the line of sample `seq` to `out` and return its `t_s`: the
+    /// sample at `at` of the file, its time `x_s` in the file, after a
+    /// sample at `last_x_s` (−∞ for none), in a file whose first sample is
+    /// at `x0_s`; its values in [`RunImport::columns`] order.
+    pub fn line(
+        &self,
+        at: Loc,
+        (x_s, last_x_s, x0_s): (f64, f64, f64),
+        seq: u64,
+        values: &[Option<f64>],
+        out: &mut Vec<u8>,
+    ) -> Result<f64, ImportError> {
+        let err = |e: SampleError| ImportError::At { path: self.path.clone(), at, message: e.to_string() };
+        check_time(x_s, last_x_s).map_err(err)?;
+        let t_s = x_s - x0_s + self.offset_s;
+        let v = convert(&self.plan, &self.names, values).map_err(err)?;
+        match self.stream {
+            Stream::Loadcell => {
+                crate::record::format_loadcell(out, &loadcell_sample(&self.plan, t_s, seq, &v), &self.wopts)
+            }
+            Stream::Tunnel => {
+                crate::record::format_tunnel(out, &tunnel_sample(t_s, seq, &v).map_err(err)?, seq)
+            }
+        }
+        Ok(t_s)
+    }
+}
+
+/// Why a sample is refused: the message of an [`ImportError::At`].
+#[derive(Debug, thiserror::Error)]
+enum SampleError {
+    /// The time is NaN or infinite.
+    #[error("the time is {0}; expected a finite number of seconds")]
+    TimeNotFinite(f64),
+    /// The time is before the previous sample's.
+    #[error("time goes backwards: {x_s} s after {last_x_s} s")]
+    Backwards { x_s: f64, last_x_s: f64 },
+    /// A channel's value cannot be imported.
+    #[error("channel `{name}` (column {column}) is {what}")]
+    Channel { name: String, column: String, what: String },
+    /// A tunnel sample's temperature or density is not positive.
+    #[error("temperature {t_k} K and density {rho_kgm3} kg/m³ must both be positive")]
+    NotPositive { t_k: f64, rho_kgm3: f64 },
+}
+
+/// A sample's time in the file, `x_s`, after one at `last_x_s`: finite, and not earlier.
+fn check_time(x_s: f64, last_x_s: f64) -> Result<(), SampleError> {
+    if !x_s.is_finite() {
+        return Err(SampleError::TimeNotFinite(x_s));
+    }
+    if x_s < last_x_s {
+        return Err(SampleError::Backwards { x_s, last_x_s });
+    }
+    Ok(())
+}
+
+/// The mapped values (in [`RunImport::columns`] order, named `names` for
+/// errors), checked and in SI.
+fn convert(plan: &Plan, names: &[String], values: &[Option<f64>]) -> Result<Values, SampleError> {
+    let mut out = Values::default();
+    for (i, (col, t)) in plan.targets.iter().enumerate() {
+        let name = names.get(i).map_or(col.as_str(), |s| s.as_str());
+        let channel = |column: &str, what: String| SampleError::Channel {
+            name: name.to_owned(),
+            column: column.to_owned(),
+            what,
+        };
+        let bad = |what: String| channel(col, what);
+        let val = match values.get(i).copied().flatten() {
+            Some(v) if v.is_finite() => v,
+            Some(v) => return Err(bad(format!("{v}; the run format needs finite numbers"))),
+            None => return Err(bad("empty; the run format has no missing values".into())),
+        };
+        match *t {
+            Target::Ft(i, k) => out.ft[i] = val * k,
+            Target::Gauge(i) => out.gauges_v[i] = val,
+            Target::Status => {
+                if val < 0.0 || val.fract() != 0.0 || val > u32::MAX as f64 {
+                    return Err(channel("status", format!("{val}; expected a 32-bit status word")));
+                }
+                out.status = Some(val as u32)
+            }
+            Target::Q(k) => out.q_pa = val * k,
+            Target::Temp(f) => out.t_k = if f { units::degf_to_k(val) } else { units::degc_to_k(val) },
+            Target::Rho => out.rho_kgm3 = val,
+            Target::V => out.v_ms = Some(val),
+        }
+    }
+    Ok(out)
+}
+
+/// The load-cell sample of converted values (gauge volts kept when mapped).
+fn loadcell_sample(plan: &Plan, t_s: f64, seq: u64, v: &Values) -> LoadcellSample {
+    LoadcellSample { t_s, seq, ft: v.ft, status: v.status, gauges_v: plan.gauges.then_some(v.gauges_v) }
+}
+
+/// The tunnel sample of converted values: temperature and density must be positive.
+fn tunnel_sample(t_s: f64, seq: u64, v: &Values) -> Result<TunnelSample, SampleError> {
+    if v.t_k <= 0.0 || v.rho_kgm3 <= 0.0 {
+        return Err(SampleError::NotPositive { t_k: v.t_k, rho_kgm3: v.rho_kgm3 });
+    }
+    Ok(TunnelSample {
+        t_s,
+        seq: Some(seq),
+        q_pa: v.q_pa,
+        t_k: v.t_k,
+        rho_kgm3: v.rho_kgm3,
+        v_ms: v.v_ms.unwrap_or_else(|| crate::air::speed_from_q(v.q_pa, v.rho_kgm3)),
+    })
 }
 
 /// The mapped quantities of one sample, in SI.

@@ -12,45 +12,98 @@
 //! std's in every case, by construction where it matters and by the
 //! property test below for the rest.
 
-use std::fmt::Write as _;
+use std::io::Write as _;
 
 /// Exact powers of ten as f64 (every one up to 10^22 is exact).
 const POW10_F: [f64; 10] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
-const POW10_U: [u64; 10] =
-    [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000, 1_000_000_000];
 
-/// Append `x` to `out` with `d` decimals, as `write!(out, "{x:.d$}")` does
+/// Two-digit pairs "00" … "99".
+const PAIRS: &[u8; 200] = b"\
+0001020304050607080910111213141516171819\
+2021222324252627282930313233343536373839\
+4041424344454647484950515253545556575859\
+6061626364656667686970717273747576777879\
+8081828384858687888990919293949596979899";
+
+/// `n` split at its d-th decimal digit: (n / 10^d, n % 10^d), by constant
+/// divisors (multiplications) for every d written.
+#[inline(always)]
+fn split(n: u64, d: usize) -> (u64, u64) {
+    macro_rules! by {
+        ($($k:literal => $p:literal),*) => {
+            match d { $($k => (n / $p, n % $p),)* _ => (n, 0) }
+        };
+    }
+    if d == 0 {
+        return (n, 0);
+    }
+    by!(1 => 10, 2 => 100, 3 => 1_000, 4 => 10_000, 5 => 100_000, 6 => 1_000_000,
+        7 => 10_000_000, 8 => 100_000_000, 9 => 1_000_000_000)
+}
+
+/// Write the decimal digits of `v` ending just before `b[end]` (zeros
+/// before them are the buffer's own).
+#[inline(always)]
+fn digits_rev(b: &mut [u8; 32], mut end: usize, mut v: u64) {
+    while v >= 100 {
+        let r = (v % 100) as usize * 2;
+        v /= 100;
+        end -= 2;
+        b[end] = PAIRS[r];
+        b[end + 1] = PAIRS[r + 1];
+    }
+    if v >= 10 {
+        let r = v as usize * 2;
+        b[end - 2] = PAIRS[r];
+        b[end - 1] = PAIRS[r + 1];
+    } else {
+        b[end - 1] = b'0' + v as u8;
+    }
+}
+
+/// Append `x` to `out` with `d` decimals (ASCII), as `write!(out, "{x:.d$}")` does
 /// (round half to even on the exact binary value; `-` on every negative
 /// value, `-0.000` included).
 #[inline]
-pub(crate) fn push_fixed(out: &mut String, x: f64, d: usize) {
+pub(crate) fn push_fixed(out: &mut Vec<u8>, x: f64, d: usize) {
     if d < POW10_F.len() && x.is_finite() {
         let a = x.abs();
         // a · 10^d with one rounding: within half an ulp of the exact product.
         let y = a * POW10_F[d];
         if y < (1u64 << 50) as f64 {
-            let floor = y.floor();
+            // floor(y) (y >= 0), by truncation: no libm call.
+            // (Through i64, y < 2^50: one instruction each way on x86-64.)
+            let whole = y as i64;
+            let floor = whole as f64;
             // Exact: y and floor(y) share an exponent or floor(y) is 0.
             let frac = y - floor;
             let ulp = f64::from_bits(y.to_bits() + 1) - y;
             // The exact product rounds like y unless y is within an ulp of a
             // tie (…​.5): then leave it to std, which decides on exact digits.
             if (frac - 0.5).abs() > ulp {
-                let n = floor as u64 + u64::from(frac > 0.5);
-                let p = POW10_U[d];
-                let mut ib = itoa::Buffer::new();
-                if x.is_sign_negative() {
-                    out.push('-');
-                }
-                out.push_str(ib.format(n / p));
+                let n = whole as u64 + u64::from(frac > 0.5);
+                // Written in place, right to left, into 32 bytes of `out`
+                // (then cut to length): no variable-length copies, and no
+                // bytes read back. n < 2^50 has at most 16 digits; with the
+                // point, the sign and up to nine zeros it fits in 32.
+                let (whole, frac) = split(n, d);
+                let neg = usize::from(x.is_sign_negative());
+                let int_digits = whole.checked_ilog10().map_or(1, |k| k as usize + 1);
+                let len = neg + int_digits + if d > 0 { d + 1 } else { 0 };
+                let at = out.len();
+                out.extend_from_slice(&[b'0'; 32]);
+                let o: &mut [u8; 32] = (&mut out[at..at + 32]).try_into().expect("32 bytes");
+                let mut i = len;
                 if d > 0 {
-                    out.push('.');
-                    let f = ib.format(n % p);
-                    for _ in f.len()..d {
-                        out.push('0');
-                    }
-                    out.push_str(f);
+                    digits_rev(o, i, frac);
+                    i -= d + 1;
+                    o[i] = b'.';
                 }
+                digits_rev(o, i, whole);
+                if neg == 1 {
+                    o[0] = b'-';
+                }
+                out.truncate(at + len);
                 return;
             }
         }
@@ -68,9 +121,9 @@ mod tests {
     }
 
     fn ours(x: f64, d: usize) -> String {
-        let mut s = String::new();
+        let mut s = Vec::new();
         push_fixed(&mut s, x, d);
-        s
+        String::from_utf8(s).expect("ASCII")
     }
 
     #[test]

@@ -15,7 +15,6 @@
 //! formatting would write 17–20 digits of floating-point noise per value and
 //! double the size of a run for nothing.
 
-use std::fmt::Write as _;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -73,7 +72,7 @@ pub struct RunWriter {
     loadcell: BufWriter<File>,
     tunnel: BufWriter<File>,
     events: csv::Writer<File>,
-    line: String,
+    line: Vec<u8>,
     tunnel_seq: u64,
     samples: [u64; 2],
 }
@@ -128,7 +127,7 @@ impl RunWriter {
             loadcell,
             tunnel,
             events,
-            line: String::with_capacity(256),
+            line: Vec::with_capacity(256),
             tunnel_seq: 0,
             samples: [0; 2],
         })
@@ -146,62 +145,40 @@ impl RunWriter {
 
     /// Append a load-cell sample (SI in, the file's units out).
     pub fn loadcell(&mut self, s: &LoadcellSample) -> Result<(), RecordError> {
-        let l = &mut self.line;
-        l.clear();
-        push_fixed(l, s.t_s, 6);
-        let _ = write!(l, ",{}", s.seq);
-        let p = &PRECISION;
-        let (fs, ts, fd, td) = match self.opts.units {
-            LoadcellUnits::Si => (1.0, 1.0, p.force_n, p.torque_nm),
-            LoadcellUnits::Imperial => {
-                (1.0 / units::N_PER_LBF, 1.0 / units::NM_PER_LBFIN, p.force_n + 1, p.torque_nm - 1)
-            }
-        };
-        for (i, v) in s.ft.iter().enumerate() {
-            let (k, d) = if i < 3 { (fs, fd) } else { (ts, td) };
-            l.push(',');
-            push_fixed(l, v * k, d);
-        }
-        if self.opts.status {
-            let _ = write!(l, ",{}", s.status.unwrap_or(0));
-        }
-        if self.opts.gauges {
-            let g = s.gauges_v.unwrap_or([f64::NAN; 6]);
-            // Gauge volts arrive as f32 (frames) or short text: the shortest f32
-            // form round-trips them exactly.
-            for v in g {
-                let _ = write!(l, ",{}", v as f32);
-            }
-        }
-        l.push('\n');
+        self.line.clear();
+        format_loadcell(&mut self.line, s, &self.opts);
         self.samples[0] += 1;
-        self.loadcell.write_all(l.as_bytes()).map_err(|e| RecordError::io(self.dir.join(LOADCELL_CSV), e))
+        self.loadcell.write_all(&self.line).map_err(|e| RecordError::io(self.dir.join(LOADCELL_CSV), e))
     }
 
     /// Append a tunnel sample (SI in; both unit sets written, as the thesis's VI did).
     pub fn tunnel(&mut self, s: &TunnelSample) -> Result<(), RecordError> {
         let seq = s.seq.unwrap_or(self.tunnel_seq);
         self.tunnel_seq = seq + 1;
-        let t_c = units::k_to_degc(s.t_k);
-        let l = &mut self.line;
-        l.clear();
-        let p = &PRECISION;
-        push_fixed(l, s.t_s, 6);
-        let _ = write!(l, ",{seq}");
-        for (v, d) in [
-            (units::pa_to_psf(s.q_pa), p.q_pa + 3),
-            (s.q_pa, p.q_pa),
-            (units::degc_to_degf(t_c), p.temp),
-            (t_c, p.temp),
-            (s.rho_kgm3, p.rho_kgm3),
-            (s.v_ms, p.v_ms),
-        ] {
-            l.push(',');
-            push_fixed(l, v, d);
-        }
-        l.push('\n');
+        self.line.clear();
+        format_tunnel(&mut self.line, s, seq);
         self.samples[1] += 1;
-        self.tunnel.write_all(l.as_bytes()).map_err(|e| RecordError::io(self.dir.join(TUNNEL_CSV), e))
+        self.tunnel.write_all(&self.line).map_err(|e| RecordError::io(self.dir.join(TUNNEL_CSV), e))
+    }
+
+    /// Append `n` whole lines of one stream, formatted elsewhere by
+    /// [`format_loadcell`] (with this writer's options) or [`format_tunnel`]:
+    /// an importer formats chunks of a large file on several threads and
+    /// hands them over in file order. `tunnel` picks the stream.
+    pub(crate) fn append_lines(&mut self, tunnel: bool, lines: &[u8], n: u64) -> Result<(), RecordError> {
+        let (w, name) =
+            if tunnel { (&mut self.tunnel, TUNNEL_CSV) } else { (&mut self.loadcell, LOADCELL_CSV) };
+        w.write_all(lines).map_err(|e| RecordError::io(self.dir.join(name), e))?;
+        self.samples[usize::from(tunnel)] += n;
+        if tunnel {
+            self.tunnel_seq += n;
+        }
+        Ok(())
+    }
+
+    /// The writer's options (what [`format_loadcell`] needs to make its lines).
+    pub(crate) fn options(&self) -> WriterOptions {
+        self.opts
     }
 
     /// Append an event.
@@ -240,6 +217,60 @@ impl RunWriter {
     pub fn finish(mut self) -> Result<(), RecordError> {
         self.sync()
     }
+}
+
+/// One `loadcell.csv` line of `s` (SI in, the file's units out, ending in
+/// `\n`), appended to `l`: the one place a load-cell line is formatted.
+pub(crate) fn format_loadcell(l: &mut Vec<u8>, s: &LoadcellSample, opts: &WriterOptions) {
+    push_fixed(l, s.t_s, 6);
+    l.push(b',');
+    l.extend_from_slice(itoa::Buffer::new().format(s.seq).as_bytes());
+    let p = &PRECISION;
+    let (fs, ts, fd, td) = match opts.units {
+        LoadcellUnits::Si => (1.0, 1.0, p.force_n, p.torque_nm),
+        LoadcellUnits::Imperial => {
+            (1.0 / units::N_PER_LBF, 1.0 / units::NM_PER_LBFIN, p.force_n + 1, p.torque_nm - 1)
+        }
+    };
+    for (i, v) in s.ft.iter().enumerate() {
+        let (k, d) = if i < 3 { (fs, fd) } else { (ts, td) };
+        l.push(b',');
+        push_fixed(l, v * k, d);
+    }
+    if opts.status {
+        let _ = write!(l, ",{}", s.status.unwrap_or(0));
+    }
+    if opts.gauges {
+        let g = s.gauges_v.unwrap_or([f64::NAN; 6]);
+        // Gauge volts arrive as f32 (frames) or short text: the shortest f32
+        // form round-trips them exactly.
+        for v in g {
+            let _ = write!(l, ",{}", v as f32);
+        }
+    }
+    l.push(b'\n');
+}
+
+/// One `tunnel.csv` line of `s` with sequence number `seq` (SI in; both
+/// unit sets written, as the thesis's VI did), appended to `l`.
+pub(crate) fn format_tunnel(l: &mut Vec<u8>, s: &TunnelSample, seq: u64) {
+    let t_c = units::k_to_degc(s.t_k);
+    let p = &PRECISION;
+    push_fixed(l, s.t_s, 6);
+    l.push(b',');
+    l.extend_from_slice(itoa::Buffer::new().format(seq).as_bytes());
+    for (v, d) in [
+        (units::pa_to_psf(s.q_pa), p.q_pa + 3),
+        (s.q_pa, p.q_pa),
+        (units::degc_to_degf(t_c), p.temp),
+        (t_c, p.temp),
+        (s.rho_kgm3, p.rho_kgm3),
+        (s.v_ms, p.v_ms),
+    ] {
+        l.push(b',');
+        push_fixed(l, v, d);
+    }
+    l.push(b'\n');
 }
 
 #[cfg(test)]

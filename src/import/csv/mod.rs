@@ -22,6 +22,8 @@
 //! number of fields than the header, a cell that is not a number (naming
 //! the column, with a hint when it looks like a decimal comma).
 
+mod parallel;
+
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -132,7 +134,8 @@ fn detect_delimiter(first_line: &[u8]) -> u8 {
     counts.iter().max_by_key(|(_, n)| *n).filter(|(_, n)| *n > 0).map_or(b',', |(d, _)| *d)
 }
 
-/// Parse a number cell: `None` if empty.
+/// Parse a number cell: `None` if empty. The bits are `fast_float2`'s for
+/// the trimmed cell ([`crate::record::parse_field`]).
 #[inline]
 fn number(cell: &[u8], decimal_comma: bool, buf: &mut Vec<u8>) -> Result<Option<f64>, ()> {
     let cell = cell.trim_ascii();
@@ -146,10 +149,7 @@ fn number(cell: &[u8], decimal_comma: bool, buf: &mut Vec<u8>) -> Result<Option<
     } else {
         cell
     };
-    match fast_float2::parse::<f64, _>(cell) {
-        Ok(v) => Ok(Some(v)),
-        Err(_) => Err(()),
-    }
+    crate::record::parse_field(cell).map(Some).ok_or(())
 }
 
 /// An open table: the csv reader past the header.
@@ -158,6 +158,8 @@ struct Table {
     info: TableInfo,
     /// The first data row, when the first row was not a header.
     first: Option<csv::ByteRecord>,
+    /// Where the data rows start: byte offset in the file, 1-based line.
+    data_start: (u64, u64),
 }
 
 fn bad(path: &Path, line: u64, message: impl Into<String>) -> CsvError {
@@ -171,7 +173,8 @@ impl Table {
         // Peek the start for the BOM and the first line.
         let mut head = Vec::new();
         (&mut f).take(64 * 1024).read_to_end(&mut head).map_err(io)?;
-        let body = head.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&head).to_vec();
+        let bom = if head.starts_with(b"\xEF\xBB\xBF") { 3 } else { 0 };
+        let body = head[bom as usize..].to_vec();
         if body.is_empty() {
             return Err(bad(
                 path,
@@ -214,8 +217,9 @@ impl Table {
         } else {
             (0..rec.len()).map(|k| ChannelInfo::new(format!("#{k}"), None)).collect()
         };
+        let data_start = if header { (bom + rdr.position().byte(), rdr.position().line()) } else { (bom, 1) };
         let first = (!header).then_some(rec);
-        Ok(Table { rdr, info: TableInfo { delimiter, header, columns }, first })
+        Ok(Table { rdr, info: TableInfo { delimiter, header, columns }, first, data_start })
     }
 }
 
@@ -233,6 +237,7 @@ pub fn inspect(path: &Path, opts: &CsvOptions) -> Result<TableInfo, CsvError> {
 }
 
 /// How the time of each row is found.
+#[derive(Debug, Clone, Copy)]
 enum Time {
     /// Column k, scaled to seconds; or RFC 3339 timestamps.
     Column(usize, f64),
@@ -240,12 +245,148 @@ enum Time {
     Rate(f64),
 }
 
+/// What one row's cells are read by: the table's shape and the columns wanted.
+struct RowSpec<'a> {
+    path: &'a Path,
+    /// The columns' names (for errors).
+    names: &'a [String],
+    delimiter: u8,
+    width: usize,
+    header: bool,
+    time: Time,
+    /// The mapped columns, in [`RunImport::columns`] order.
+    chans: &'a [usize],
+    decimal_comma: bool,
+    utc_offset_h: f64,
+}
+
+/// A row's time as its cells give it.
+enum RowTime {
+    /// Seconds in the file.
+    X(f64),
+    /// An RFC 3339 timestamp.
+    Stamp(std::time::SystemTime),
+    /// Given by the rate (Hz): the row's index over it.
+    Rate(f64),
+}
+
+/// What is wrong with a row's cells.
+#[derive(Debug)]
+enum RowError {
+    /// This many fields, not the header's.
+    Fields(usize),
+    /// The time cell (column k) is empty.
+    TimeEmpty(usize),
+    /// Column k is not a number.
+    NotNumber(usize),
+}
+
+impl RowSpec<'_> {
+    /// Whether a row of `n` fields is a blank line (skipped), or an error if it has the wrong count.
+    #[inline]
+    fn blank<'c>(&self, n: usize, cell: impl Fn(usize) -> &'c [u8]) -> Result<bool, RowError> {
+        if n == self.width {
+            return Ok(false);
+        }
+        if n == 1 && cell(0).trim_ascii().is_empty() {
+            return Ok(true);
+        }
+        Err(RowError::Fields(n))
+    }
+
+    /// The row's time, from its cells.
+    #[inline]
+    fn time<'c>(&self, cell: impl Fn(usize) -> &'c [u8], scratch: &mut Vec<u8>) -> Result<RowTime, RowError> {
+        match self.time {
+            Time::Rate(r) => Ok(RowTime::Rate(r)),
+            Time::Column(k, scale) => match number(cell(k), self.decimal_comma, scratch) {
+                Ok(Some(v)) => Ok(RowTime::X(v * scale)),
+                Ok(None) => Err(RowError::TimeEmpty(k)),
+                Err(()) => {
+                    timestamp(cell(k), self.utc_offset_h).map(RowTime::Stamp).ok_or(RowError::NotNumber(k))
+                }
+            },
+        }
+    }
+
+    /// The mapped cells' values, into `values`.
+    #[inline]
+    fn values<'c>(
+        &self,
+        cell: impl Fn(usize) -> &'c [u8],
+        values: &mut [Option<f64>],
+        scratch: &mut Vec<u8>,
+    ) -> Result<(), RowError> {
+        for (v, &k) in values.iter_mut().zip(self.chans) {
+            *v = number(cell(k), self.decimal_comma, scratch).map_err(|()| RowError::NotNumber(k))?;
+        }
+        Ok(())
+    }
+
+    /// The error `e` at `line`, with the cells of the row for the text of a bad number.
+    fn error<'c>(&self, e: RowError, line: u64, cell: impl Fn(usize) -> &'c [u8]) -> ImportError {
+        let path = self.path;
+        match e {
+            RowError::Fields(n) => bad(
+                path,
+                line,
+                format!(
+                    "{n} fields, expected {} (as the {} has)",
+                    self.width,
+                    if self.header { "header" } else { "first row" }
+                ),
+            )
+            .into(),
+            RowError::TimeEmpty(k) => ImportError::At {
+                path: path.to_owned(),
+                at: Loc::Line(line),
+                message: format!("the time (column `{}`) is empty", self.names[k]),
+            },
+            RowError::NotNumber(k) => {
+                let text = String::from_utf8_lossy(cell(k).trim_ascii());
+                let hint = if !self.decimal_comma && text.contains(',') {
+                    " (a decimal comma? pass --decimal-comma)"
+                } else {
+                    ""
+                };
+                bad(
+                    path,
+                    line,
+                    format!(
+                        "column {} (`{}`): expected a number, found `{text}`{hint}",
+                        k + 1,
+                        self.names[k]
+                    ),
+                )
+                .into()
+            }
+        }
+    }
+}
+
 /// Import the table `path` as stream `opts.stream` of the run in `run_dir`.
+///
+/// A table whose data rows have no quotes, imported into a stream without
+/// a `.cal`, is read in chunks parsed and formatted on every core
+/// ([`parallel`]), each sample checked as [`RunImport::push`] checks it;
+/// anything else (quoted fields, timestamps as the time, gauge volts
+/// through a `.cal`) row by row with the csv crate. The run written, and
+/// any error, are the same either way.
 pub fn import_csv(
     path: &Path,
     run_dir: &Path,
     opts: &ImportOptions,
     csv_opts: &CsvOptions,
+) -> Result<ImportSummary, ImportError> {
+    import_csv_with(path, run_dir, opts, csv_opts, parallel::Tuning::default())
+}
+
+fn import_csv_with(
+    path: &Path,
+    run_dir: &Path,
+    opts: &ImportOptions,
+    csv_opts: &CsvOptions,
+    tuning: parallel::Tuning,
 ) -> Result<ImportSummary, ImportError> {
     let mut run = RunImport::begin(Source::new(path, Format::Csv), run_dir, opts)?;
     let mut t = Table::open(path, csv_opts)?;
@@ -288,20 +429,32 @@ pub fn import_csv(
     {
         return Err(usage(format!("the time column `{}` is also mapped to a run column", cols[k].name)));
     }
-    let width = cols.len();
     let names: Vec<String> = cols.iter().map(|c| c.name.clone()).collect();
-    let dc = csv_opts.decimal_comma;
+    let spec = RowSpec {
+        path,
+        names: &names,
+        delimiter: t.info.delimiter,
+        width: cols.len(),
+        header: t.info.header,
+        time,
+        chans: &chans,
+        decimal_comma: csv_opts.decimal_comma,
+        utc_offset_h: opts.utc_offset_h,
+    };
+    if tuning.threads > 0
+        && let Some(maker) = run.line_maker()?
+    {
+        match parallel::import(&mut run, &maker, &spec, t.data_start, tuning)? {
+            parallel::Outcome::Done => return run.finish(1),
+            // Quotes in the data, or timestamps: read again, row by row.
+            parallel::Outcome::Declined => run.discard_samples(),
+        }
+    }
     let mut rec = t.first.take().unwrap_or_default();
     let mut have = !rec.is_empty();
     let mut values: Vec<Option<f64>> = vec![None; chans.len()];
     let mut scratch = Vec::new();
     let mut i: u64 = 0;
-    let not_number = |line: u64, k: usize, cell: &[u8]| -> ImportError {
-        let text = String::from_utf8_lossy(cell.trim_ascii());
-        let hint = if !dc && text.contains(',') { " (a decimal comma? pass --decimal-comma)" } else { "" };
-        bad(path, line, format!("column {} (`{}`): expected a number, found `{text}`{hint}", k + 1, names[k]))
-            .into()
-    };
     loop {
         if !have {
             match t.rdr.read_byte_record(&mut rec) {
@@ -312,47 +465,23 @@ pub fn import_csv(
         }
         have = false;
         let line = rec.position().map_or(0, |p| p.line());
-        if rec.len() != width {
-            if rec.len() == 1 && rec.get(0).is_some_and(|c| c.trim_ascii().is_empty()) {
-                continue;
-            }
-            return Err(bad(
-                path,
-                line,
-                format!(
-                    "{} fields, expected {width} (as the {} has)",
-                    rec.len(),
-                    if t.info.header { "header" } else { "first row" }
-                ),
-            )
-            .into());
+        let cell = |k: usize| &rec[k];
+        match spec.blank(rec.len(), cell) {
+            Ok(true) => continue,
+            Ok(false) => {}
+            Err(e) => return Err(spec.error(e, line, cell)),
         }
-        let x = match time {
-            Time::Rate(r) => i as f64 / r,
-            Time::Column(k, scale) => {
-                let cell = &rec[k];
-                match number(cell, dc, &mut scratch) {
-                    Ok(Some(v)) => v * scale,
-                    Ok(None) => {
-                        return Err(
-                            run.at(Loc::Line(line), format!("the time (column `{}`) is empty", names[k]))
-                        );
-                    }
-                    Err(()) => match timestamp(cell, opts.utc_offset_h) {
-                        Some(ts) => {
-                            if i == 0 {
-                                run.align(Some(ts))?;
-                            }
-                            ts.duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
-                        }
-                        None => return Err(not_number(line, k, cell)),
-                    },
+        let x = match spec.time(cell, &mut scratch).map_err(|e| spec.error(e, line, cell))? {
+            RowTime::X(x) => x,
+            RowTime::Rate(r) => i as f64 / r,
+            RowTime::Stamp(ts) => {
+                if i == 0 {
+                    run.align(Some(ts))?;
                 }
+                ts.duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
             }
         };
-        for (v, &k) in values.iter_mut().zip(&chans) {
-            *v = number(&rec[k], dc, &mut scratch).map_err(|()| not_number(line, k, &rec[k]))?;
-        }
+        spec.values(cell, &mut values, &mut scratch).map_err(|e| spec.error(e, line, cell))?;
         let t_s = run.t_s(Loc::Line(line), x)?;
         run.push(Loc::Line(line), t_s, &values)?;
         i += 1;
@@ -379,6 +508,197 @@ fn timestamp(cell: &[u8], utc_offset_h: f64) -> Option<std::time::SystemTime> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use super::parallel::Tuning;
+    use crate::import::Stream;
+
+    /// Import `text` (written to a file) with `tuning`; the stream file's
+    /// bytes and the summary's counts, or the error's text.
+    fn import_text(
+        text: &[u8],
+        (stream, map): (Stream, &[(&str, &str)]),
+        csv_opts: &CsvOptions,
+        tuning: Tuning,
+    ) -> Result<(Vec<u8>, u64, f64, f64), Refused> {
+        let dir = tempfile::tempdir().unwrap();
+        let table = dir.path().join("table.csv");
+        std::fs::write(&table, text).unwrap();
+        let run = dir.path().join("c").join("r1");
+        let map = map.iter().map(|(c, k)| (c.to_string(), k.to_string())).collect();
+        let opts = ImportOptions::new(stream, map);
+        // The file's path differs per call: compare errors without it.
+        let strip = |e: ImportError| Refused(e.to_string().replace(&table.display().to_string(), "TABLE"));
+        let s = import_csv_with(&table, &run, &opts, csv_opts, tuning).map_err(strip)?;
+        let bytes = std::fs::read(run.join(stream.file())).unwrap();
+        Ok((bytes, s.samples, s.t_first_s, s.t_last_s))
+    }
+
+    /// An import's error, as its text (without the file's path).
+    #[derive(Debug, PartialEq)]
+    struct Refused(String);
+
+    const SEQUENTIAL: Tuning = Tuning { chunk_bytes: 0, threads: 0 };
+
+    /// The parallel path gives the row-by-row path's run (bit for bit) or
+    /// its error (word for word), for tiny chunks on 1 to 3 threads.
+    fn same_either_way(
+        text: &[u8],
+        stream: (Stream, &[(&str, &str)]),
+        csv_opts: &CsvOptions,
+    ) -> Result<(Vec<u8>, u64, f64, f64), Refused> {
+        let want = import_text(text, stream, csv_opts, SEQUENTIAL);
+        for (chunk_bytes, threads) in [(1, 1), (7, 2), (64, 3), (1000, 2), (4 << 20, 2)] {
+            let got = import_text(text, stream, csv_opts, Tuning { chunk_bytes, threads });
+            assert_eq!(
+                got.as_ref().map(|g| String::from_utf8_lossy(&g.0).into_owned()).map_err(|e| &e.0),
+                want.as_ref().map(|w| String::from_utf8_lossy(&w.0).into_owned()).map_err(|e| &e.0),
+                "chunks of {chunk_bytes} bytes on {threads} threads, for\n{}",
+                String::from_utf8_lossy(text)
+            );
+            assert_eq!(got, want);
+        }
+        want
+    }
+
+    /// A load-cell table of `rows` rows at 10 kHz (forces of a few N with
+    /// many digits, as pandas writes them), in the given style.
+    fn table(rows: usize, seed: u64, delim: u8, crlf: bool, header: &str) -> Vec<u8> {
+        let mut rng = crate::rng::Rng::new(seed);
+        let d = delim as char;
+        let eol = if crlf { "\r\n" } else { "\n" };
+        let mut s = String::new();
+        if !header.is_empty() {
+            s.push_str(&header.replace(',', &d.to_string()));
+            s.push_str(eol);
+        }
+        for i in 0..rows {
+            if header.starts_with(',') || (header.is_empty() && seed.is_multiple_of(2)) {
+                s.push_str(&format!("{i}{d}"));
+            }
+            s.push_str(&format!("{}", i as f64 * 1e-4));
+            for k in 0..6 {
+                let v = (k as f64 + 1.0) * rng.normal();
+                let cell = match rng.next_u64() % 4 {
+                    0 => format!("{v}"),
+                    1 => format!("{v:.3}"),
+                    2 => format!("{v:e}"),
+                    _ => format!("{:.0}", v * 10.0),
+                };
+                s.push(d);
+                s.push_str(&cell);
+            }
+            s.push_str(eol);
+        }
+        s.into_bytes()
+    }
+
+    const LC: (Stream, &[(&str, &str)]) = (Stream::Loadcell, &[]);
+    const TUNNEL: (Stream, &[(&str, &str)]) = (Stream::Tunnel, &[]);
+
+    const HEADER: &str = "time,Fx (N),Fy (N),Fz (N),Tx (N·m),Ty (N·m),Tz (N·m)";
+
+    #[test]
+    fn parallel_chunks_write_the_rows_the_row_by_row_read_writes() {
+        for seed in 0..6 {
+            let crlf = seed % 2 == 1;
+            let delim = [b',', b'\t', b';'][seed as usize % 3];
+            // pandas' unnamed index column before the time, on some.
+            let header = if seed < 3 { format!(",{HEADER}") } else { HEADER.to_owned() };
+            let text = table(300, seed, delim, crlf, &header);
+            let (bytes, n, t0, t1) = same_either_way(&text, LC, &CsvOptions::default()).unwrap();
+            assert_eq!(n, 300);
+            assert_eq!((t0, t1), (0.0, 299.0 * 1e-4 - 0.0));
+            assert_eq!(bytes.iter().filter(|&&b| b == b'\n').count(), 301);
+        }
+        // A BOM, blank lines (empty, CR only, spaces) and no line end at the end.
+        let mut text = b"\xEF\xBB\xBF".to_vec();
+        text.extend(table(50, 9, b',', false, HEADER));
+        let mid = text.len() / 2 + text[text.len() / 2..].iter().position(|&b| b == b'\n').unwrap() + 1;
+        text.splice(mid..mid, b"\n\r\n   \n".iter().copied());
+        text.pop();
+        let (_, n, _, _) = same_either_way(&text, LC, &CsvOptions::default()).unwrap();
+        assert_eq!(n, 50);
+        // No header (the columns by number), a rate, a decimal comma, pounds.
+        let text = table(40, 3, b';', true, "")
+            .iter()
+            .map(|&b| if b == b'.' { b',' } else { b })
+            .collect::<Vec<_>>();
+        let opts = CsvOptions { decimal_comma: true, rate_hz: Some(2000.0), ..Default::default() };
+        let map = [
+            ("fx_lbf", "#1"),
+            ("fy_lbf", "#2"),
+            ("fz_lbf", "#3"),
+            ("tx_lbfin", "#4"),
+            ("ty_lbfin", "#5"),
+            ("tz_lbfin", "#6"),
+        ];
+        let (bytes, n, _, t1) = same_either_way(&text, (Stream::Loadcell, &map), &opts).unwrap();
+        assert_eq!((n, t1), (40, 39.0 / 2000.0));
+        assert!(bytes.starts_with(b"t_s,seq,fx_lbf,"), "{}", String::from_utf8_lossy(&bytes));
+    }
+
+    #[test]
+    fn a_tunnel_table_is_the_same_either_way() {
+        let mut s = String::from("time [ms],q (Pa),T (°C),rho (kg/m^3)\n");
+        for i in 0..200 {
+            s.push_str(&format!("{},{},{},1.2{}\n", i, 250.0 + (i % 7) as f64 * 0.01, 21.5, i % 10));
+        }
+        let (_, n, _, t1) = same_either_way(s.as_bytes(), TUNNEL, &CsvOptions::default()).unwrap();
+        assert_eq!((n, t1), (200, 0.199));
+        // A negative density at row 150: the same error, naming line 152.
+        let bad = s.replacen(",1.24\n", ",-1.24\n", 15);
+        let e = same_either_way(bad.as_bytes(), TUNNEL, &CsvOptions::default()).unwrap_err().0;
+        assert!(e.contains("line 6:") && e.contains("must both be positive"), "{e}");
+    }
+
+    #[test]
+    fn parallel_chunks_report_the_row_by_row_error() {
+        let good = String::from_utf8(table(120, 5, b',', false, HEADER)).unwrap();
+        let lines: Vec<&str> = good.lines().collect();
+        let with = |row: usize, line: &str| {
+            let mut l = lines.clone();
+            l[row] = line;
+            l.join("\n") + "\n"
+        };
+        let cases = [
+            (with(60, "0.0059,1,2,3,4,5"), "line 61: 6 fields, expected 7"),
+            (with(60, "0.0059,1,2,x,4,5,6"), "line 61: column 4 (`Fz (N)`): expected a number, found `x`"),
+            (with(60, "0.0059,1,2,3,4,5,6,7"), "line 61: 8 fields"),
+            (with(60, "0.0059,1,2,,4,5,6"), "line 61: channel `Fz (N)` (column fz_n) is empty"),
+            (with(60, "0.0059,1,2,3,inf,5,6"), "line 61: channel `Tx (N·m)` (column tx_nm) is inf"),
+            (with(60, ",1,2,3,4,5,6"), "line 61: the time (column `time`) is empty"),
+            (with(60, "NaN,1,2,3,4,5,6"), "line 61: the time is NaN"),
+            (with(60, "0.001,1,2,3,4,5,6"), "line 61: time goes backwards: 0.001 s after 0.0058"),
+            (with(1, "5,1,2,3,4,5,6"), "line 3: time goes backwards"),
+            (with(60, "0.0059,1,2,1;5,4,5,6"), "expected a number, found `1;5`"),
+            (with(60, "0.0059,1,2,\"3\",4,5,6"), ""),
+        ];
+        for (text, want) in cases {
+            let got = same_either_way(text.as_bytes(), LC, &CsvOptions::default());
+            match got {
+                Err(Refused(e)) => assert!(!want.is_empty() && e.contains(want), "{e}\nwanted: {want}"),
+                // A quoted field: read row by row, and imported.
+                Ok((_, n, _, _)) => assert!(want.is_empty() && n == 120, "{n} rows; wanted {want}"),
+            }
+        }
+        // The first error in the file wins, whichever chunk finds it first.
+        let two = with(100, "0.0099,1,2,x,4,5,6");
+        let two = two.replace("\n0.003,", "\n0.003,,");
+        let e = same_either_way(two.as_bytes(), LC, &CsvOptions::default()).unwrap_err().0;
+        assert!(e.contains("line 32: 8 fields"), "{e}");
+    }
+
+    #[test]
+    fn timestamps_as_the_time_are_read_row_by_row() {
+        let mut s = String::from("Time,Fx (N),Fy (N),Fz (N),Tx (N·m),Ty (N·m),Tz (N·m)\n");
+        for i in 0..30 {
+            s.push_str(&format!("2019-03-01T12:00:{:02}.{:03}Z,1,2,3,0.1,0.2,0.3\n", i / 10, (i % 10) * 100));
+        }
+        let (_, n, _, t1) = same_either_way(s.as_bytes(), LC, &CsvOptions::default()).unwrap();
+        assert_eq!(n, 30);
+        // Timestamps are seconds since 1970 in a double: 0.24 µs apart.
+        assert!((t1 - 2.9).abs() < 1e-6, "{t1}");
+    }
 
     #[test]
     fn delimiters_are_detected_outside_quotes() {

@@ -47,6 +47,38 @@ fn parse_fixed(field: &[u8]) -> Option<f64> {
     fixed_prefix(field, 0).and_then(|(x, end)| (end == field.len()).then_some(x))
 }
 
+/// A whole field as a number: bit for bit what `fast_float2::parse` gives
+/// for the same bytes (non-finite values included), by [`fixed_prefix`]
+/// for a plain decimal whose digits fit a double's mantissa (exactly
+/// rounded, so the same bits) and by `fast_float2` for anything else.
+/// `None` if the field is not a number. For other readers of numeric text
+/// (the table importer).
+#[inline]
+pub(crate) fn parse_field(field: &[u8]) -> Option<f64> {
+    match fixed_prefix(field, 0) {
+        Some((x, end)) if end == field.len() => Some(x),
+        _ => fast_float2::parse::<f64, _>(field).ok(),
+    }
+}
+
+/// The finite number at `b[p]` of a line whose fields end at `delim`
+/// (or `\r`, `\n`, the end of `b`), and the index of the byte after it:
+/// [`fixed_prefix`] when it ends there, else `fast_float2`, so the bits are
+/// those of `fast_float2::parse` of the same bytes. The caller checks that
+/// the byte after is the field's end. For other readers of numeric text
+/// (the table importer's chunks).
+#[inline(always)]
+pub(crate) fn number_at(b: &[u8], p: usize, delim: u8) -> Option<(f64, usize)> {
+    if let Some((x, end)) = fixed_prefix(b, p) {
+        match b.get(end) {
+            None | Some(b'\n' | b'\r') => return Some((x, end)),
+            Some(&c) if c == delim => return Some((x, end)),
+            _ => {}
+        }
+    }
+    float_prefix(b, p)
+}
+
 /// The plain decimal starting at `b[p]` (as [`parse_fixed`]) and the
 /// index of the first byte after it, or `None` if there is none there. The
 /// fast path reads a line with it in one pass: the byte after each field
