@@ -8,7 +8,9 @@
 //!    channels decoded to f64, in 64 Ki-value chunks;
 //! 2. the same, then each row written as CSV (`t_s` and six columns) with
 //!    the `csv` crate — the shape of an import's output;
-//! 3. npTDMS reading the file into numpy (`benches/tdms_nptdms.py`), and
+//! 3. `wtdaq import tdms` itself (the library call): the run's
+//!    `loadcell.csv` through the run writer, with its checks and sidecar;
+//! 4. npTDMS reading the file into numpy (`benches/tdms_nptdms.py`), and
 //!    npTDMS + pandas writing the same CSV (`--csv`), if Python has them.
 //!
 //! The sums of every channel are compared between wtdaq and npTDMS, so a
@@ -16,7 +18,8 @@
 //! `getrusage` (this process; the Python script reports its own).
 //!
 //! `cargo bench --bench tdms`. `TDMS_BENCH_SECONDS=N` writes an N-second
-//! file instead (default 3600); `TDMS_BENCH_CSV=0` skips the CSV legs.
+//! file instead (default 3600); `TDMS_BENCH_CSV=0` skips the CSV legs,
+//! `TDMS_BENCH_PEERS=0` the Python ones (npTDMS + pandas takes minutes).
 //! Figures go in docs/tdms.md with the machine's load, never asserted.
 
 use std::io::Write;
@@ -172,6 +175,7 @@ fn main() {
     let seconds: usize =
         std::env::var("TDMS_BENCH_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(3600);
     let csv_legs = std::env::var("TDMS_BENCH_CSV").map_or(true, |v| v != "0");
+    let peers = std::env::var("TDMS_BENCH_PEERS").map_or(true, |v| v != "0");
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/tdms-bench");
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("hour-{seconds}s.tdms"));
@@ -201,7 +205,7 @@ fn main() {
         let (csecs, _, _) = read_all(&path, Some(&csv_path));
         println!("wtdaq read + CSV: {csecs:.2} s, peak RSS {:.0} MB", peak_rss_mb());
     }
-    if let Some(out) = python_peer(&path, None) {
+    if let Some(out) = python_peer(&path, None).filter(|_| peers) {
         print!("npTDMS → numpy: {out}");
         let want: Vec<f64> = out
             .lines()
@@ -213,8 +217,33 @@ fn main() {
         }
         println!("sums agree with npTDMS ({} channels)", want.len());
     }
-    if csv_legs && let Some(out) = python_peer(&path, Some(&dir.join("pandas.csv"))) {
+    if csv_legs
+        && peers
+        && let Some(out) = python_peer(&path, Some(&dir.join("pandas.csv")))
+    {
         print!("npTDMS + pandas → CSV: {out}");
+    }
+    if csv_legs {
+        // The real thing: `wtdaq import tdms` into a run (the run writer's
+        // loadcell.csv, checks, sidecar, run.toml), through the library.
+        let run = dir.join("import").join("hour-a0");
+        let _ = std::fs::remove_dir_all(dir.join("import"));
+        let map: Vec<(String, String)> = CHANNELS
+            .iter()
+            .zip(["fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"])
+            .map(|(c, col)| (col.to_owned(), format!("Load cell/{c}")))
+            .collect();
+        let opts = wtdaq::import::ImportOptions::new(wtdaq::import::Stream::Loadcell, map);
+        let t = Instant::now();
+        let s = wtdaq::import::tdms::import_tdms(&path, &run, &opts).expect("import tdms");
+        let isecs = t.elapsed().as_secs_f64();
+        assert_eq!(s.samples, rows);
+        let out_mb = std::fs::metadata(run.join("loadcell.csv")).map_or(0, |m| m.len()) as f64 / 1e6;
+        println!(
+            "wtdaq import tdms (a run's loadcell.csv, {out_mb:.0} MB): {isecs:.2} s, peak RSS so far {:.0} MB",
+            peak_rss_mb()
+        );
+        let _ = std::fs::remove_dir_all(dir.join("import"));
     }
     let _ = std::fs::remove_file(&csv_path);
     let _ = std::fs::remove_file(dir.join("pandas.csv"));
