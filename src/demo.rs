@@ -266,7 +266,8 @@ async fn record_one(
     // Stop just before the rig's schedule ends (the closing wind-off is 15 s),
     // by the samples' own clock: a busy machine records the same run, later.
     // The rig waits for the recorder (TCP's flow control) instead of the
-    // recorder dropping what it cannot take.
+    // recorder dropping what it cannot take, and its two streams wait for
+    // each other (the rig's device time follows the slower one).
     let host_s = (rig.duration_s - 2.0).max(1.0) / opts.speed;
     acfg.until = Some(((rig.duration_s - 2.0).max(1.0), "the rig's schedule ended".into()));
     acfg.lossless = true;

@@ -1,9 +1,10 @@
 //! `wtdaq demo` on a busy machine, through the real binary: with a process
 //! spinning on one core of the machine, a short demo still records every
-//! sample (the virtual rig waits for the recorder over TCP, and each run ends
-//! by the samples' clock, not the host's), every planned set-point yields a
-//! point, the summary says so, and the campaign folder is named for the
-//! campaign (`DIR/demo`), the report beside it in `DIR/report`.
+//! sample (the virtual rig waits for the recorder over TCP, its streams wait
+//! for each other, and each run ends by the samples' clock, not the host's),
+//! every planned set-point yields a point, the summary says so, and the
+//! campaign folder is named for the campaign (`DIR/demo`), the report beside
+//! it in `DIR/report`.
 
 use std::process::{Command, Stdio};
 
@@ -23,13 +24,11 @@ impl Drop for Busy {
     }
 }
 
-// Not yet reliable, so not in the suite: run alone with one core busy it
-// passed 2 times of 3 on 22 Dec 2026; beside the whole suite on two cores it
-// failed. When it fails, nothing is lost, but the debug-build rig's tunnel
-// stream falls so far behind that a run reaches the demo's time limit before
-// its schedule ends, and that run's last set-point is missing.
+// Before the rig paced itself to its slowest stream this failed on a loaded
+// machine: the debug build's load-cell server, always behind, kept the rig's
+// thread to itself and starved the tunnel's, whose reader then timed out,
+// reconnected and lost samples, or whose run reached the demo's time limit.
 #[test]
-#[ignore = "flaky on a loaded machine (the rig's tunnel falls behind): cargo test --test it demo:: -- --ignored"]
 fn a_short_demo_on_a_busy_machine_loses_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("d");

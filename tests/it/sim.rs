@@ -555,3 +555,63 @@ async fn same_seed_same_bytes() {
     assert!(a == b, "a seeded run is reproducible byte for byte");
     assert!(run(5).await != a);
 }
+
+/// The rig paces itself to its slowest reader: while the load cell's client
+/// reads nothing (TCP's flow control holds the rig's writes), the tunnel is
+/// held back instead of running through its schedule by the host's clock;
+/// once the load cell is read again both streams run to the end of the
+/// schedule with every sample, none skipped for having been late.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_rig_waits_for_its_slowest_reader() {
+    let mut c = cfg(LoadcellProtocol::GaugeFrames, 40.0);
+    // 60 device s: 1.5 host s at 40 times real time.
+    c.schedule = SimSchedule { wind_off_s: 20.0, transition_s: 5.0, setpoints: vec![(300.0, 10.0)] };
+    let rig = Rig::start(c).unwrap();
+    // The tunnel's client starts the clock (seq 0) and reads all along.
+    let mut ts = TcpStream::connect(rig.tunnel_addr.unwrap()).await.unwrap();
+    let mut tun = vec![0u8; 1];
+    ts.read_exact(&mut tun).await.unwrap();
+    let started = std::time::Instant::now();
+    let tun_task = tokio::spawn(async move {
+        tokio::time::timeout(Duration::from_secs(60), ts.read_to_end(&mut tun)).await.unwrap().unwrap();
+        tun
+    });
+    // The load cell's client takes little at a time and, for now, nothing.
+    let sock = tokio::net::TcpSocket::new_v4().unwrap();
+    sock.set_recv_buffer_size(64 * 1024).unwrap();
+    let mut lc = sock.connect(rig.loadcell_addr.unwrap()).await.unwrap();
+    // Twice the schedule's host time: by the host's clock the tunnel is through.
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    let tunnel_sent = rig.tunnel_counts().samples_sent;
+    let loadcell_sent = rig.loadcell_counts().samples_sent;
+    assert!(started.elapsed() >= Duration::from_secs(3));
+    eprintln!(
+        "while the load cell was not read: tunnel {tunnel_sent} of 60000, load cell {loadcell_sent} of 600000"
+    );
+    assert!(tunnel_sent < 60_000, "the tunnel waited for the load cell's reader");
+    assert!(loadcell_sent < 600_000, "the load cell's reader held it back");
+    let mut frames = Vec::new();
+    tokio::time::timeout(Duration::from_secs(60), lc.read_to_end(&mut frames)).await.unwrap().unwrap();
+    let tun = tun_task.await.unwrap();
+    let report = rig.shutdown();
+    // Every tunnel line, in order, from the first to the last of the schedule.
+    let seqs: Vec<u64> =
+        String::from_utf8(tun).unwrap().lines().map(|l| tunnel_fields(l).unwrap()[0] as u64).collect();
+    assert_eq!(seqs.first(), Some(&0));
+    assert!(seqs.windows(2).all(|w| w[1] == w[0] + 1), "no tunnel sample skipped");
+    assert_eq!(seqs.last(), Some(&59_999));
+    // Every load-cell frame, in order, to the end.
+    let (f, bad) = decode_frames(&frames);
+    assert_eq!(bad, 0);
+    assert!(f.windows(2).all(|w| w[1].0 as usize == w[0].0 as usize + w[0].1.len()), "no frame skipped");
+    let last = f.last().map(|(s, v)| *s as u64 + v.len() as u64).unwrap();
+    assert_eq!(last, 600_000);
+    assert_eq!(report.loadcell.samples_lost_offline + report.tunnel.samples_lost_offline, 0);
+    // While held, the tunnel was at most the slack (0.1 s of host time: 4
+    // device s at speed 40) and one chunk (20 ms of host time: 0.8 device s)
+    // ahead of the load cell's samples made (those TCP took and the write it
+    // was blocked in).
+    let loadcell_s = (f[0].0 as u64 + loadcell_sent) as f64 / 10_000.0;
+    let ahead_s = tunnel_sent as f64 / 1000.0 - loadcell_s;
+    assert!(ahead_s <= 4.8 + 1e-9, "the tunnel ran {ahead_s} s ahead of the load cell");
+}

@@ -14,7 +14,11 @@
 //! device time seq / rate (10 kHz load cell, 1 kHz tunnel); a client that
 //! connects late gets the samples of the moment, like a real instrument.
 //! Every few milliseconds each server makes the samples that have fallen due
-//! and sends them. At the end of the schedule the TCP servers close their
+//! and sends them. Device time never runs more than a small slack ahead of
+//! the slowest stream serving a client (`clock.rs`): a stream held back by
+//! a slow reader, or slow to make its samples, holds the others back too, so
+//! the rig paces itself to what its clients take and loses nothing for being
+//! late. At the end of the schedule the TCP servers close their
 //! connections (the client sees end-of-stream) and the UDP and serial
 //! instruments fall silent.
 
@@ -26,14 +30,14 @@ mod stream;
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 
 use tokio::net::{TcpListener, UdpSocket};
 use tokio::sync::watch;
 
-use self::clock::{Clock, Pacer};
+use self::clock::{Clock, LOADCELL_LANE, Lane, Pacer, TUNNEL_LANE};
 pub use self::error::RigError;
 use self::error::io;
 use self::netft::{NetFtServer, serve_calinfo};
@@ -307,7 +311,7 @@ impl Rig {
 
         let (stop_tx, stop_rx) = watch::channel(false);
         let shared = Arc::new(Shared {
-            clock: Clock { anchor: OnceLock::new(), speed: cfg.speed },
+            clock: Clock::new(cfg.speed),
             shutdown: stop_rx,
             stop_flag: Arc::new(AtomicBool::new(false)),
         });
@@ -477,7 +481,14 @@ async fn start_tunnel(task: &RigTask, run: &mut Running) -> Result<Endpoint, Rig
     let stream = Stream {
         src: Box::new(src),
         inj: Injector::new(cfg.tunnel_faults, cfg.seed ^ 0x7475),
-        pacer: Pacer::new(TUNNEL_RATE_HZ, 1, task.tm.duration_s(), &cfg.tunnel_faults, cfg.speed),
+        pacer: Pacer::new(
+            TUNNEL_LANE,
+            TUNNEL_RATE_HZ,
+            1,
+            task.tm.duration_s(),
+            &cfg.tunnel_faults,
+            cfg.speed,
+        ),
         shared: task.shared.clone(),
         tally: task.tt.clone(),
     };
@@ -516,8 +527,10 @@ async fn start_loadcell(
             let c = TcpListener::bind("127.0.0.1:0").await.map_err(io(tcp))?;
             let calinfo = Some(c.local_addr().map_err(io(tcp))?);
             tokio::spawn(serve_calinfo(c, shared.shutdown.clone()));
-            let pacer = Pacer::new(LOADCELL_RATE_HZ, 1, duration_s, &cfg.loadcell_faults, cfg.speed);
-            let server = NetFtServer { sock, lcgen, inj, pacer, shared, tally };
+            let pacer =
+                Pacer::new(LOADCELL_LANE, LOADCELL_RATE_HZ, 1, duration_s, &cfg.loadcell_faults, cfg.speed);
+            let lane = Lane::new(shared.clone(), LOADCELL_LANE);
+            let server = NetFtServer { sock, lcgen, inj, pacer, shared, tally, lane };
             run.tasks.push(tokio::spawn(server.serve()));
             return Ok((Endpoint::Socket(a), calinfo));
         }
@@ -526,7 +539,8 @@ async fn start_loadcell(
         LoadcellProtocol::AtiAscii => LcFormat::Ascii,
     };
     let src = GaugeSource { lcgen, format, buf: Vec::new() };
-    let pacer = Pacer::new(LOADCELL_RATE_HZ, src.unit(), duration_s, &cfg.loadcell_faults, cfg.speed);
+    let pacer =
+        Pacer::new(LOADCELL_LANE, LOADCELL_RATE_HZ, src.unit(), duration_s, &cfg.loadcell_faults, cfg.speed);
     let stream = Stream { src: Box::new(src), inj, pacer, shared, tally };
     if format == LcFormat::Ascii {
         let (name, t) = spawn_pty(stream)?;

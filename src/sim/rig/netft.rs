@@ -8,7 +8,7 @@ use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, UdpSocket};
 use tokio::sync::watch;
 
-use super::clock::Pacer;
+use super::clock::{Lane, Pacer};
 use super::{NETFT_BUFFERED_RECORDS, NETFT_CPF, NETFT_CPT, Shared, TICK};
 use crate::protocol::netft::{CalInfo, Command, CountsPerUnit, RdtRecord, decode_request, encode_calinfo};
 use crate::sim::faults::{Fate, FaultTally, Injector};
@@ -70,6 +70,8 @@ pub(super) struct NetFtServer {
     pub(super) shared: Arc<Shared>,
     /// The stream's counts.
     pub(super) tally: Arc<FaultTally>,
+    /// Its lane in the clock: where it has sent up to while a client streams.
+    pub(super) lane: Lane,
 }
 
 /// The server's moving state.
@@ -109,7 +111,10 @@ impl NetFtServer {
         let request = decode_request(datagram).ok();
         let (shared, pacer) = (&self.shared, &mut self.pacer);
         match request.and_then(|(code, count)| Some((Command::from_code(code)?, count))) {
-            Some((Command::Stop, _)) => st.client = None,
+            Some((Command::Stop, _)) => {
+                st.client = None;
+                self.lane.idle();
+            }
             Some((cmd @ (Command::RealTime | Command::Buffered), count)) => {
                 shared.clock.anchor_now();
                 FaultTally::add(&self.tally.connections, 1);
@@ -117,6 +122,9 @@ impl NetFtServer {
                 st.client = Some(Client { addr: from, per, remaining: (count > 0).then_some(count as u64) });
                 pacer.next = pacer.next.max(shared.clock.seq_due(pacer.rate).min(pacer.end));
                 st.rdt_seq = 0;
+                if st.offline_until.is_none() {
+                    self.lane.at(pacer.next, pacer.rate);
+                }
             }
             Some((Command::SetBias, _)) => {
                 // The sensor biases on its filtered reading: the mean of
@@ -140,6 +148,7 @@ impl NetFtServer {
         let (shared, pacer, tally) = (&self.shared, &mut self.pacer, &self.tally);
         let Some(client) = st.client else {
             // Not streaming: the sensor keeps sampling, nobody hears it.
+            self.lane.idle();
             pacer.next = pacer.next.max(shared.clock.seq_due(pacer.rate).min(pacer.end));
             return;
         };
@@ -151,10 +160,12 @@ impl NetFtServer {
             let from = pacer.next;
             pacer.next = shared.clock.seq_due(pacer.rate).min(pacer.end).max(from);
             FaultTally::add(&tally.samples_lost_offline, pacer.next - from);
+            self.lane.at(pacer.next, pacer.rate);
         }
         if pacer.disconnect_now() {
             pacer.disconnect_seq = None;
             FaultTally::add(&tally.disconnects, 1);
+            self.lane.idle();
             st.offline_until = Some(pacer.next as f64 / pacer.rate + pacer.offline_s);
             return;
         }
@@ -190,10 +201,12 @@ impl NetFtServer {
             s = e;
         }
         pacer.next = r.end;
+        self.lane.at(pacer.next, pacer.rate);
         if let Some(Client { remaining: Some(rem), .. }) = st.client.as_mut() {
             *rem -= r.end - r.start;
             if *rem == 0 {
                 st.client = None;
+                self.lane.idle();
             }
         }
     }

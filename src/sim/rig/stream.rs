@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use tokio::io::AsyncWriteExt;
 use tokio::net::TcpListener;
 
-use super::clock::{Pacer, tick};
+use super::clock::{Lane, Pacer, tick};
 use super::error::RigError;
 use super::source::{Source, produce};
 use super::{Shared, TICK};
@@ -33,8 +33,11 @@ pub(super) struct Stream {
 
 /// A byte-stream instrument on TCP: one client at a time; a new client may
 /// connect after the previous one left (or was disconnected by a fault).
+/// While it serves a client, its lane holds the rig's clock back to what
+/// the client has taken (a write completes when TCP's flow control lets it).
 pub(super) async fn serve_tcp(listener: TcpListener, stream: Stream) {
     let Stream { mut src, mut inj, mut pacer, shared, tally } = stream;
+    let lane = Lane::new(shared.clone(), pacer.lane);
     let mut shutdown = shared.shutdown.clone();
     let mut offline_from: Option<u64> = None;
     let mut out = Vec::new();
@@ -61,14 +64,17 @@ pub(super) async fn serve_tcp(listener: TcpListener, stream: Stream) {
             FaultTally::add(&tally.samples_lost_offline, start.saturating_sub(from));
         }
         pacer.next = start;
+        lane.at(pacer.next, pacer.rate);
         loop {
             if pacer.done() {
+                lane.idle();
                 let _ = sock.shutdown().await;
                 return;
             }
             if pacer.disconnect_now() {
                 pacer.disconnect_seq = None;
                 FaultTally::add(&tally.disconnects, 1);
+                lane.idle();
                 drop(sock);
                 offline_from = Some(pacer.next);
                 // Stay away for the fault's duration of device time.
@@ -96,9 +102,15 @@ pub(super) async fn serve_tcp(listener: TcpListener, stream: Stream) {
             };
             if w.is_err() {
                 // The client left; wait for the next.
+                lane.idle();
                 offline_from = Some(pacer.next);
                 continue 'accept;
             }
+            lane.at(pacer.next, pacer.rate);
+            // The rig's other servers share this thread: let them send theirs
+            // before this stream makes its next chunk (one that is behind
+            // would otherwise make chunk after chunk and starve them).
+            tokio::task::yield_now().await;
         }
     }
 }
@@ -128,6 +140,8 @@ pub(super) fn spawn_pty(stream: Stream) -> Result<(String, std::thread::JoinHand
             let _slave = slave; // held open so the master stays writable before a reader comes
             // A pty cannot tell when a reader opens it: its clock starts now.
             shared.clock.anchor_now();
+            let lane = Lane::new(shared.clone(), pacer.lane);
+            lane.at(pacer.next, pacer.rate);
             let stopped = || shared.stop_flag.load(Ordering::Acquire);
             let mut out = Vec::new();
             FaultTally::add(&tally.connections, 1);
@@ -136,6 +150,7 @@ pub(super) fn spawn_pty(stream: Stream) -> Result<(String, std::thread::JoinHand
                     // A serial line cannot hang up: the instrument falls silent.
                     pacer.disconnect_seq = None;
                     FaultTally::add(&tally.disconnects, 1);
+                    lane.idle();
                     let from = pacer.next;
                     let back = pacer.next as f64 / pacer.rate + pacer.offline_s;
                     while shared.clock.device_s() < back && !stopped() {
@@ -143,6 +158,7 @@ pub(super) fn spawn_pty(stream: Stream) -> Result<(String, std::thread::JoinHand
                     }
                     pacer.next = shared.clock.seq_due(pacer.rate).min(pacer.end).max(from);
                     FaultTally::add(&tally.samples_lost_offline, pacer.next - from);
+                    lane.at(pacer.next, pacer.rate);
                     continue;
                 }
                 let r = pacer.due(&shared.clock);
@@ -156,7 +172,9 @@ pub(super) fn spawn_pty(stream: Stream) -> Result<(String, std::thread::JoinHand
                 // Nobody reading: the line's buffer fills and the bytes are lost,
                 // as on a real serial line with no listener.
                 let _ = master.write_all(&out);
+                lane.at(pacer.next, pacer.rate);
             }
+            lane.idle();
             // Let a reader drain what is buffered before the pty closes.
             let until = Instant::now() + Duration::from_millis(500);
             while !stopped() && Instant::now() < until {
