@@ -13,7 +13,7 @@ use super::plateau::{Plateau, PlateauKind};
 use crate::units;
 
 /// The columns of `results.csv`: the contract's first, then extras.
-pub const RESULTS_COLUMNS: [&str; 37] = [
+pub const RESULTS_COLUMNS: [&str; 38] = [
     "model",
     "run_id",
     "point",
@@ -51,6 +51,7 @@ pub const RESULTS_COLUMNS: [&str; 37] = [
     "u_cmy",
     "u_cmz",
     "moment_centre_m",
+    "window",
 ];
 
 fn g(x: f64) -> String {
@@ -111,6 +112,7 @@ pub(crate) fn result_row(p: &super::PointResult) -> Vec<String> {
         g(p.u_cmy),
         g(p.u_cmz),
         p.moment_centre_m.to_string(),
+        p.window.as_str().to_owned(),
     ]
 }
 
@@ -131,7 +133,7 @@ pub(crate) fn write_results(res: &CampaignResult, path: &Path) -> Result<(), Red
 }
 
 /// The columns that hold text, not numbers, in `results.json`.
-const TEXT_COLUMNS: [&str; 5] = ["model", "run_id", "tare", "tare_run", "campaign"];
+const TEXT_COLUMNS: [&str; 6] = ["model", "run_id", "tare", "tare_run", "campaign", "window"];
 
 /// `results.json`: an array with one object per point, the same keys and
 /// values as `results.csv` (numbers as JSON numbers, `drift_corrected` as a
@@ -238,7 +240,7 @@ fn diagnostics_row(res: &CampaignResult, run: &RunReduction, i: usize, p: &Plate
         kind.to_owned(),
         (i + 1).to_string(),
         pt.map(|r| r.point.to_string()).unwrap_or_default(),
-        format!("{:?}", p.source).to_lowercase(),
+        p.source.as_str().to_owned(),
         format!("{:.1}", p.t_start_s),
         format!("{:.1}", p.t_end_s),
         sig(p.q_pa, 6),

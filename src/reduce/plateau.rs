@@ -52,6 +52,16 @@ pub enum PlateauSource {
 }
 
 impl PlateauSource {
+    /// Its name in the tables and the console: `detected`, `marked` or
+    /// `marked-not-steady` (as serialised).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlateauSource::Detected => "detected",
+            PlateauSource::Marked => "marked",
+            PlateauSource::MarkedNotSteady => "marked-not-steady",
+        }
+    }
+
     /// Whether the operator marked it.
     pub fn is_marked(self) -> bool {
         matches!(self, PlateauSource::Marked | PlateauSource::MarkedNotSteady)

@@ -143,11 +143,17 @@ fn cli_writes_the_contract_tables() {
     m.tare_run = Some("sting".into());
     m.loadcell_hz = 1_000.0;
     write_run(&dir, &m);
+    // The operator marked 38 s to 46 s, inside the 250 Pa hold (36 s to 48 s):
+    // one more point, flagged as marked.
+    let events = dir.join("ted2").join("events.csv");
+    let mut text = std::fs::read_to_string(&events).unwrap();
+    text.push_str("38.000000,mark,start hold 2\n46.000000,mark,end\n");
+    std::fs::write(&events, text).unwrap();
     let out = dir.parent().unwrap().join("out");
     let o = wtdaq(&["reduce", dir.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("ted2") && stdout.contains("3 points from 2 runs"), "{stdout}");
+    assert!(stdout.contains("ted2") && stdout.contains("4 points from 2 runs"), "{stdout}");
     let results = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let header = results.lines().next().unwrap();
     assert!(
@@ -155,7 +161,25 @@ fn cli_writes_the_contract_tables() {
             .starts_with("model,run_id,point,q_pa,rho_kgm3,t_c,v_ms,mu_pas,re_test,re_eff,cx,cy,cz,cd,u_cd"),
         "{header}"
     );
-    assert_eq!(results.lines().count(), 4);
+    assert_eq!(results.lines().count(), 5);
+    // Which points the operator marked: the `window` column, by its name.
+    let mut r = csv::Reader::from_path(out.join("results.csv")).unwrap();
+    let col = r.headers().unwrap().iter().position(|h| h == "window").expect("a window column");
+    let start = r.headers().unwrap().iter().position(|h| h == "t_start_s").unwrap();
+    let rows: Vec<(String, f64)> = r
+        .records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            (rec[col].to_owned(), rec[start].parse().unwrap())
+        })
+        .collect();
+    let marked: Vec<f64> = rows.iter().filter(|(w, _)| w == "marked").map(|&(_, t)| t).collect();
+    assert!(marked.len() == 1 && (marked[0] - 38.0).abs() < 0.6, "{rows:?}");
+    assert_eq!(rows.iter().filter(|(w, _)| w == "detected").count(), 3, "{rows:?}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let windows: Vec<&str> = json.as_array().unwrap().iter().map(|p| p["window"].as_str().unwrap()).collect();
+    assert_eq!(windows.iter().filter(|w| **w == "marked").count(), 1, "{windows:?}");
     for f in ["diagnostics.csv", "runs.csv"] {
         assert!(out.join(f).is_file(), "{f}");
     }
