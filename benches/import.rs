@@ -3,7 +3,10 @@
 //! A pandas-style load-cell table (index, `time`, `Fx (N)` … `Tz (N·m)`; 10 kHz,
 //! about 500 MB) is written once; then `import_csv` turns it into a run's
 //! `loadcell.csv`, and `benches/polars_import.py` has polars read the same
-//! table and write the same columns, in the same run of the bench. The load
+//! table and write the same columns, in the same run of the bench. Both
+//! leave the file on disk (wtdaq's run writer syncs before it renames the
+//! stream into the run; the polars script calls `fsync` and says how long
+//! that took). The load
 //! of the machine (`/proc/loadavg`) is printed beside the figures: the
 //! machine may be shared. Rows are counted on both sides, so neither can
 //! look fast by skipping.
@@ -100,7 +103,7 @@ fn main() {
         .unwrap_or(3)
         .max(1);
     // Interleaved: wtdaq, polars, wtdaq, polars, …; so both see the same load.
-    let (mut ours, mut peer) = (Vec::new(), Vec::new());
+    let (mut ours, mut peer, mut peer_fsync) = (Vec::new(), Vec::new(), Vec::new());
     for r in 0..runs {
         let run = dir.path().join("c").join(format!("r{r}"));
         let (t, c) = (Instant::now(), cpu_s(true));
@@ -123,14 +126,21 @@ fn main() {
         match Command::new("python3").arg("benches/polars_import.py").arg(&table).arg(&out).output() {
             Ok(o) if o.status.success() => {
                 let (wall, cpu) = (t.elapsed().as_secs_f64(), cpu_s(false) - c);
-                let n: u64 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap_or(0);
+                let text = String::from_utf8_lossy(&o.stdout);
+                let n: u64 = text.lines().next().and_then(|l| l.trim().parse().ok()).unwrap_or(0);
                 assert_eq!(n, rows, "polars read every row");
+                let fsync_s: f64 = text
+                    .lines()
+                    .find_map(|l| l.strip_prefix("fsync_s "))
+                    .and_then(|v| v.trim().parse().ok())
+                    .unwrap_or(f64::NAN);
                 println!(
-                    "polars read_csv + write_csv: {wall:.2} s ({:.0} MB/s), CPU {cpu:.2} s; load: {}",
+                    "polars read_csv + write_csv + fsync: {wall:.2} s ({:.0} MB/s; {fsync_s:.2} s of it the fsync), CPU {cpu:.2} s; load: {}",
                     size / wall,
                     loadavg()
                 );
                 peer.push((wall, cpu));
+                peer_fsync.push((fsync_s, 0.0));
             }
             Ok(o) => {
                 println!("polars failed: {}", String::from_utf8_lossy(&o.stderr));
@@ -151,7 +161,11 @@ fn main() {
     println!("wtdaq median of {runs}: {w:.2} s wall, {c:.2} s CPU ({:.0} MB/s)", size / w);
     if !peer.is_empty() {
         let (pw, pc) = (median(&peer, |x| x.0), median(&peer, |x| x.1));
-        println!("polars median of {runs}: {pw:.2} s wall, {pc:.2} s CPU ({:.0} MB/s)", size / pw);
+        let pf = median(&peer_fsync, |x| x.0);
+        println!(
+            "polars median of {runs}: {pw:.2} s wall ({pf:.2} s of it the fsync), {pc:.2} s CPU ({:.0} MB/s)",
+            size / pw
+        );
         println!("wtdaq is {:.2}x polars in wall time, {:.2}x in CPU time", pw / w, pc / c);
     }
 }

@@ -49,7 +49,9 @@ pub(super) struct Tuning {
 impl Default for Tuning {
     fn default() -> Tuning {
         Tuning {
-            chunk_bytes: 4 << 20,
+            // 1 MB: a chunk, its parsed rows and its lines stay near the
+            // core's caches between the two phases (4 MB was 25 % slower).
+            chunk_bytes: 1 << 20,
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()).clamp(1, 8),
         }
     }
