@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{ImportError, ImportOptions, MetaOverrides, Stream};
+use super::{Format, ImportError, ImportOptions, MetaOverrides, Stream};
 use crate::record::{EVENTS_CSV, EventKind, EventRow, FORMAT, RUN_TOML, RecordError, RunMeta, read_events};
 
 /// What the meta is made from.
@@ -33,7 +33,7 @@ pub(super) struct MetaSources<'a> {
     /// The source file's name.
     pub source: &'a str,
     /// Its format.
-    pub format: super::Format,
+    pub format: Format,
 }
 
 impl Stream {
@@ -62,6 +62,14 @@ impl Stream {
     }
 }
 
+/// The TDMS properties sidecar of a stream: (`run.toml` key, file name).
+pub(super) fn stream_sidecar(stream: Stream) -> (&'static str, &'static str) {
+    crate::record::TDMS_PROPERTIES[match stream {
+        Stream::Loadcell => 0,
+        Stream::Tunnel => 1,
+    }]
+}
+
 impl MetaSources<'_> {
     /// The run's meta, validated.
     pub(super) fn meta(mut self) -> Result<RunMeta, ImportError> {
@@ -82,6 +90,12 @@ impl MetaSources<'_> {
             }
         };
         apply_overrides(&mut meta, &self.opts.meta);
+        // A stream imported again (--force) from another file or format: the
+        // keys the earlier import of this stream left name nothing now.
+        for f in [Format::Lvm, Format::Csv, Format::Tdms] {
+            meta.extra.remove(&format!("{}_{}", f.key(), stream.as_str()));
+        }
+        meta.extra.remove(stream_sidecar(stream).0);
         meta.extra.insert(format!("{}_{}", self.format.key(), stream.as_str()), self.source.into());
         // Validate what will be written as the reader will.
         Ok(RunMeta::from_table(&meta.to_table(), &self.run_dir.join(RUN_TOML))?)

@@ -715,6 +715,15 @@ impl RunImport {
             let (from, to) = (self.scratch.join(name), self.run_dir.join(name));
             std::fs::rename(&from, &to).map_err(io(&to))?;
         }
+        // An earlier import's sidecar for this stream that this one does not
+        // replace belongs to a file the stream no longer comes from.
+        let (_, sidecar) = meta::stream_sidecar(stream);
+        if !kept.iter().any(|(_, name, _)| name == sidecar) {
+            let old = self.run_dir.join(sidecar);
+            if old.is_file() {
+                std::fs::remove_file(&old).map_err(io(&old))?;
+            }
+        }
         self.done = true;
         Ok(ImportSummary {
             written: self.run_dir.join(stream.file()),

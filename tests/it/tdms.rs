@@ -503,6 +503,24 @@ fn import_tdms_writes_the_load_cell_stream_of_a_run() {
     assert!(!ok && err.contains("--force"), "{err}");
     let (ok, _, err) = again(&["--force"]);
     assert!(ok, "{err}");
+    assert!(run.join("tdms_loadcell_properties.json").is_file());
+    // Replaced again from a CSV table: nothing of the TDMS import is left
+    // to say the stream came from it (its source key, its sidecar).
+    let csv = crate::support::cli::run(&[
+        "import",
+        "csv",
+        data_dir().join("../csv/pandas_forces.csv").to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--stream",
+        "loadcell",
+        "--force",
+    ]);
+    assert!(csv.status.success(), "{}", String::from_utf8_lossy(&csv.stderr));
+    let toml = std::fs::read_to_string(run.join("run.toml")).unwrap();
+    assert!(toml.contains("csv_loadcell = \"pandas_forces.csv\""), "{toml}");
+    assert!(!toml.contains("tdms_loadcell"), "{toml}");
+    assert!(!run.join("tdms_loadcell_properties.json").exists());
 }
 
 #[test]

@@ -204,10 +204,7 @@ pub fn import_tdms(path: &Path, run_dir: &Path, opts: &ImportOptions) -> Result<
     }
 
     let sidecar = properties_json(path, &file, opts.stream, &run, &ids, time_id, common);
-    let (key, file_name) = crate::record::TDMS_PROPERTIES[match opts.stream {
-        Stream::Loadcell => 0,
-        Stream::Tunnel => 1,
-    }];
+    let (key, file_name) = super::super::meta::stream_sidecar(opts.stream);
     let bytes = serde_json::to_vec_pretty(&sidecar).map_err(|e| usage(format!("properties: {e}")))?;
     run.keep_file(key, file_name, bytes);
 
