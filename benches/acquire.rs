@@ -470,6 +470,11 @@ fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
     }
+    if std::env::args().skip(1).any(|a| a == "live") {
+        // Only the daemon's CPU with the live console and two viewers.
+        live_cpu();
+        return;
+    }
     if std::env::args().skip(1).any(|a| a == "daqmx") {
         let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
         println!(
