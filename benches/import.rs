@@ -24,6 +24,10 @@ use std::time::Instant;
 use wtdaq::import::csv::{CsvOptions, import_csv};
 use wtdaq::import::{ImportOptions, Stream};
 
+#[path = "common/cpu.rs"]
+mod cpu;
+use cpu::cpu_s;
+
 fn loadavg() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .unwrap_or_default()
@@ -168,16 +172,4 @@ fn main() {
         );
         println!("wtdaq is {:.2}x polars in wall time, {:.2}x in CPU time", pw / w, pc / c);
     }
-}
-
-/// CPU seconds (user + system) of this process (`true`) or of its waited-for children.
-fn cpu_s(self_: bool) -> f64 {
-    // SAFETY: getrusage only writes the struct it is given.
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    let who = if self_ { libc::RUSAGE_SELF } else { libc::RUSAGE_CHILDREN };
-    if unsafe { libc::getrusage(who, &mut ru) } != 0 {
-        return f64::NAN;
-    }
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    tv(ru.ru_utime) + tv(ru.ru_stime)
 }

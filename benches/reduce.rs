@@ -58,6 +58,10 @@ use support::{BOX_KITE, RunSpec, SPHERE, write_run};
 use wtdaq::record::RunKind;
 use wtdaq::reduce::{ReduceOptions, reduce_campaign};
 
+#[path = "common/cpu.rs"]
+mod cpu;
+use cpu::cpu_s;
+
 /// Bumped whenever the campaign's specification changes, to regenerate it.
 const SPEC_VERSION: &str = "wtdaq-bench-campaign/1";
 /// Bumped whenever how a style is written changes.
@@ -184,18 +188,6 @@ fn peak_rss_mb() -> Option<f64> {
     let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb / 1024.0)
-}
-
-/// User + system CPU seconds of this process (`self_`) or of its waited-for children.
-fn cpu_s(self_: bool) -> f64 {
-    // SAFETY: getrusage only writes the struct it is given.
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    let who = if self_ { libc::RUSAGE_SELF } else { libc::RUSAGE_CHILDREN };
-    if unsafe { libc::getrusage(who, &mut ru) } != 0 {
-        return f64::NAN;
-    }
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    tv(ru.ru_utime) + tv(ru.ru_stime)
 }
 
 /// The 1-minute load average: how busy the machine was (other users).

@@ -39,8 +39,20 @@ pub(crate) fn tunnel_clock(run_dir: &Path) -> Option<TimeAxisReport> {
         return None;
     }
     let path = run_dir.join(record::TUNNEL_CSV);
-    let mut r = TunnelReader::open(&path).ok()?.lenient();
+    // By the tunnel fast path when it takes the file (a well-formed file:
+    // the same samples at the same lines as the exact reader gives), so a
+    // reduction does not read the tunnel file through the csv crate once
+    // more; by the lenient exact reader otherwise (what the fast path
+    // declines, time going backwards among it, is what this check is for).
     let mut guard = TimeAxisGuard::new(&path);
+    let mut feed = |line: u64, s: &record::TunnelSample| {
+        guard.check(line, s.t_s);
+    };
+    if let Ok(Some(_)) = record::read::read_tunnel_fast(&path, &mut feed) {
+        return Some(guard.finish());
+    }
+    let mut guard = TimeAxisGuard::new(&path);
+    let mut r = TunnelReader::open(&path).ok()?.lenient();
     while let Ok(Some(s)) = r.next_sample() {
         guard.check(r.line(), s.t_s);
     }
