@@ -697,7 +697,7 @@ fn check(root: &Path, bench_dir: &Path, bench_archive: &Path, styled: &[(String,
                 r.meta.run_id,
                 // Of the bins, not of the bytes read (CSV and Parquet differ there).
                 fp(format!("{:?}", wtdaq::reduce::Binned { bytes: 0, ..r.loadcell.clone() })),
-                fp(format!("{:?}", wtdaq::reduce::Binned { bytes: 0, ..r.tunnel.clone() })),
+                fp(format!("{:?}", wtdaq::reduce::Binned { bytes: 0, clock: None, ..r.tunnel.clone() })),
                 fp(format!("{:?}", r.plateaus)),
                 r.warnings.iter().map(ToString::to_string).collect::<Vec<_>>()
             );

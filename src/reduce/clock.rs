@@ -4,17 +4,19 @@
 //! that is not a regular file (a FIFO waits forever for a writer, in a run
 //! folder or as a part file of an archive), and a tunnel clock that is
 //! wrong (stuck, jumping an hour, or jumping so far that the bins would not
-//! fit in memory). The tunnel stream is small (tens of samples a second),
-//! so its timestamps are read once more here, through the run reader, and
-//! checked by [`TimeAxisGuard`]; what it finds becomes the run's
-//! [`Warning::Clock`]s, and a timestamp the binner cannot place is refused
-//! with its file and line rather than binned.
+//! fit in memory). The tunnel file's timestamps are checked by a
+//! [`TimeAxisGuard`] as the run reader bins them (one pass over the file;
+//! the binner leaves out what lies beyond a run's span, so memory stays
+//! bounded); what it finds becomes the run's [`Warning::Clock`]s here, and
+//! a timestamp the binner could not place makes the run refused with its
+//! file and line. The load-cell file is large, so its timestamps are read
+//! again only when the binner left samples out, to name their lines.
 
 use std::path::Path;
 
 use crate::record::read::parquet::{ArchiveRun, STREAMS};
 use crate::record::time_axis::{ClockIssue, TimeAxisGuard, TimeAxisReport};
-use crate::record::{self, LoadcellReader, RecordError, TunnelReader};
+use crate::record::{self, LoadcellReader, RecordError};
 
 use super::warning::{RunRef, Warning};
 
@@ -29,34 +31,6 @@ pub(crate) fn check_run_files(run_dir: &Path) -> Result<(), RecordError> {
             .collect(),
     };
     files.iter().try_for_each(|f| record::check_regular_file(f))
-}
-
-/// The tunnel clock of a CSV run folder, checked; `None` for an archive
-/// run or a file the run reader refuses (the reading proper then gives its
-/// error).
-pub(crate) fn tunnel_clock(run_dir: &Path) -> Option<TimeAxisReport> {
-    if ArchiveRun::of(run_dir).is_some() {
-        return None;
-    }
-    let path = run_dir.join(record::TUNNEL_CSV);
-    // By the tunnel fast path when it takes the file (a well-formed file:
-    // the same samples at the same lines as the exact reader gives), so a
-    // reduction does not read the tunnel file through the csv crate once
-    // more; by the lenient exact reader otherwise (what the fast path
-    // declines, time going backwards among it, is what this check is for).
-    let mut guard = TimeAxisGuard::new(&path);
-    let mut feed = |line: u64, s: &record::TunnelSample| {
-        guard.check(line, s.t_s);
-    };
-    if let Ok(Some(_)) = record::read::read_tunnel_fast(&path, &mut feed) {
-        return Some(guard.finish());
-    }
-    let mut guard = TimeAxisGuard::new(&path);
-    let mut r = TunnelReader::open(&path).ok()?.lenient();
-    while let Ok(Some(s)) = r.next_sample() {
-        guard.check(r.line(), s.t_s);
-    }
-    Some(guard.finish())
 }
 
 /// The load-cell clock of a CSV run folder, checked: read only when the

@@ -188,10 +188,6 @@ pub fn reduce_run(
 ) -> Result<RunReduction, ReduceError> {
     // A run folder of CSV files, or a run of a Parquet archive (docs/archive.md).
     super::clock::check_run_files(run_dir)?;
-    let clock = super::clock::tunnel_clock(run_dir);
-    if let Some(c) = &clock {
-        super::clock::refuse_unbinnable(c)?;
-    }
     let (mut range, mut range_from) = (tunnel.range6(), None);
     let (meta, lc, tn, events) = bins::read_run(
         run_dir,
@@ -202,9 +198,14 @@ pub fn reduce_run(
         },
         progress,
     )?;
+    // The tunnel clock, checked as the file was binned (a CSV run; an
+    // archive run's parts are not checked here).
+    if let Some(c) = &tn.clock {
+        super::clock::refuse_unbinnable(c)?;
+    }
     let at = RunRef::new(&meta.run_id);
     let mut read_notes = Vec::new();
-    if let Some(c) = &clock {
+    if let Some(c) = &tn.clock {
         read_notes.extend(super::clock::clock_warnings(&at, record::TUNNEL_CSV, c));
     }
     if lc.beyond_span > 0

@@ -43,7 +43,8 @@ fn outcome(r: &CampaignResult) -> String {
             format!(
                 "{:?} {:?}",
                 wtdaq::reduce::Binned { bytes: 0, ..run.loadcell.clone() },
-                wtdaq::reduce::Binned { bytes: 0, ..run.tunnel.clone() }
+                // (the clock report names the file it checked; an archive has none)
+                wtdaq::reduce::Binned { bytes: 0, clock: None, ..run.tunnel.clone() }
             )
         })
         .collect();

@@ -26,10 +26,10 @@
 //! line of the first few ([`Rejected`]), so one corrupt record costs one
 //! sample instead of the run.
 
-use super::chunk::MAX_REJECTED_KEPT;
+use super::chunk::{MAX_REJECTED_KEPT, TimedFt};
 use super::{ReadWarning, TunnelSample};
 use crate::config::{TunnelConfig, num};
-use crate::record::time_axis::MAX_SPAN_S;
+use crate::record::time_axis::{MAX_SPAN_S, TimeAxisReport};
 
 /// Default bin width, s.
 pub(crate) const DEFAULT_BIN_S: f64 = 0.1;
@@ -106,30 +106,42 @@ impl LoadcellBin {
     /// them (two channels to an SSE2 instruction) instead of waiting on one
     /// addition at a time. Channel `c` of row `i` is `ft[c][i] * scale[c]`.
     pub(crate) fn add_columns(&mut self, t: &[f64], ft: [&[f64]; 6], scale: [f64; 6]) {
-        let n = t.len();
-        debug_assert!(ft.iter().all(|c| c.len() == n), "columns of one length");
-        if n == 0 || ft.iter().any(|c| c.len() != n) {
+        self.add_with(t.len(), |i| t[i], |i, c| ft[c][i] * scale[c], ft.iter().all(|c| c.len() == t.len()));
+    }
+
+    /// Add a run of `(t_s, ft)` rows in order: the same sums, in the same
+    /// order, as [`LoadcellBin::add`] of each row in turn, so the same bits.
+    pub(crate) fn add_rows(&mut self, rows: &[TimedFt]) {
+        self.add_with(rows.len(), |i| rows[i].0, |i, c| rows[i].1[c], true);
+    }
+
+    /// The loop behind [`LoadcellBin::add_columns`] and [`LoadcellBin::add_rows`]:
+    /// `n` samples, the time of sample `i` by `t(i)`, channel `c` of it by `x(i, c)`.
+    #[inline(always)]
+    fn add_with(&mut self, n: usize, t: impl Fn(usize) -> f64, x: impl Fn(usize, usize) -> f64, ok: bool) {
+        debug_assert!(ok, "columns of one length");
+        if n == 0 || !ok {
             return;
         }
         let (mut sum, mut sum_sq, mut lo, mut hi, mut sum_t) =
             (self.sum, self.sum_sq, self.min, self.max, self.sum_t);
         if self.n == 0 {
-            lo = [0, 1, 2, 3, 4, 5].map(|c| ft[c][0] * scale[c]);
+            lo = [0, 1, 2, 3, 4, 5].map(|c| x(0, c));
             hi = lo;
         }
         // Two passes, sums then extremes, so that fewer running values are
         // live at once (25 in one pass are more than the registers hold).
         for i in 0..n {
-            sum_t += t[i];
+            sum_t += t(i);
             for c in 0..6 {
-                let x = ft[c][i] * scale[c];
+                let x = x(i, c);
                 sum[c] += x;
                 sum_sq[c] += x * x;
             }
         }
         for i in 0..n {
             for c in 0..6 {
-                let x = ft[c][i] * scale[c];
+                let x = x(i, c);
                 lo[c] = lower(lo[c], x);
                 hi[c] = higher(hi[c], x);
             }
@@ -355,6 +367,9 @@ pub struct Binned<B> {
     /// holds (a `t_s` jumping by 1e8 s). The reduction then finds their
     /// lines ([`crate::record::time_axis::TimeAxisGuard`]) and says so.
     pub beyond_span: u64,
+    /// What the clock check found in the stream's timestamps, when the
+    /// reader checked them as it binned (a tunnel CSV file; `None` otherwise).
+    pub clock: Option<TimeAxisReport>,
 }
 
 impl<B> Binned<B> {
@@ -434,7 +449,7 @@ pub(super) fn add_loadcell_columns(
     let mut i = 0;
     while i < t.len() {
         let k = bin_index(t[i], out.bin_s);
-        let end = i + run_end(&t[i..], |x| bin_index(x, out.bin_s) == k);
+        let end = i + run_end(&t[i..], |&x| bin_index(x, out.bin_s) == k);
         if k >= out.bins.len() {
             if beyond_span(k, out.bin_s) {
                 out.beyond_span += (end - i) as u64;
@@ -449,17 +464,47 @@ pub(super) fn add_loadcell_columns(
     }
 }
 
+/// Add samples in file order, as [`add_loadcell`] of each in turn gives
+/// them, bit for bit: where `t` never decreases (what the readers hand on),
+/// each bin's run of samples is found by a galloping search and added at
+/// once with [`LoadcellBin::add_rows`], its running sums kept in registers
+/// over the run instead of stored back to the bin after every sample.
+pub(super) fn add_loadcell_rows(out: &mut Binned<LoadcellBin>, rows: &[TimedFt]) {
+    if !rows.windows(2).all(|w| w[0].0 <= w[1].0) {
+        for (t, ft) in rows {
+            add_loadcell(out, *t, ft);
+        }
+        return;
+    }
+    let mut i = 0;
+    while i < rows.len() {
+        let k = bin_index(rows[i].0, out.bin_s);
+        let end = i + run_end(&rows[i..], |r| bin_index(r.0, out.bin_s) == k);
+        if k >= out.bins.len() {
+            if beyond_span(k, out.bin_s) {
+                out.beyond_span += (end - i) as u64;
+                i = end;
+                continue;
+            }
+            out.bins.resize(k + 1, LoadcellBin::default());
+        }
+        out.bins[k].add_rows(&rows[i..end]);
+        out.t_last_s = rows[end - 1].0;
+        i = end;
+    }
+}
+
 /// Length of the leading run of `v` where `same` holds, for a `same` that
 /// holds on a prefix of `v` and at least at `v[0]`: steps of 1, 2, 4, …
 /// then a binary search, so O(log run) calls of `same`.
-fn run_end(v: &[f64], same: impl Fn(f64) -> bool) -> usize {
+fn run_end<T>(v: &[T], same: impl Fn(&T) -> bool) -> usize {
     let (mut lo, mut step) = (1, 1);
-    while lo + step <= v.len() && same(v[lo + step - 1]) {
+    while lo + step <= v.len() && same(&v[lo + step - 1]) {
         lo += step;
         step *= 2;
     }
     let hi = (lo + step).min(v.len());
-    lo + v[lo..hi].partition_point(|&x| same(x))
+    lo + v[lo..hi].partition_point(|x| same(x))
 }
 
 #[cfg(test)]
@@ -517,7 +562,36 @@ mod tests {
             }
             assert_eq!(bits(&col), bits(&one), "batches of {batch}");
             assert_eq!(col.t_last_s, one.t_last_s);
+            // Rows, as the CSV readers hand them on in chunks.
+            let rows: Vec<TimedFt> =
+                (0..t.len()).map(|i| (t[i], [0, 1, 2, 3, 4, 5].map(|c| cols[c][i] * scale[c]))).collect();
+            let mut by_rows = Binned { bin_s: 0.1, ..Default::default() };
+            for chunk in rows.chunks(batch) {
+                add_loadcell_rows(&mut by_rows, chunk);
+            }
+            assert_eq!(bits(&by_rows), bits(&one), "rows in batches of {batch}");
+            assert_eq!(by_rows.t_last_s, one.t_last_s);
         }
+        // Time going backwards inside a batch (no reader hands that on, but
+        // the rows are then binned one by one, never merged into a wrong run),
+        // and a time beyond the span a run can have (left out and counted).
+        let mut rows: Vec<TimedFt> =
+            (0..300).map(|i| (f64::from(i % 150) * 1e-3, [f64::from(i); 6])).collect();
+        rows.push((1e12, [1.0; 6]));
+        let mut want = Binned { bin_s: 0.1, ..Default::default() };
+        for (t, ft) in &rows {
+            add_loadcell(&mut want, *t, ft);
+        }
+        let mut got = Binned { bin_s: 0.1, ..Default::default() };
+        add_loadcell_rows(&mut got, &rows);
+        assert_eq!((bits(&got), got.beyond_span), (bits(&want), 1));
+        let mut sorted = rows.clone();
+        sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (mut want, mut got) =
+            (Binned { bin_s: 0.1, ..Default::default() }, Binned { bin_s: 0.1, ..Default::default() });
+        sorted.iter().for_each(|(t, ft)| add_loadcell(&mut want, *t, ft));
+        add_loadcell_rows(&mut got, &sorted);
+        assert_eq!((bits(&got), got.beyond_span, got.t_last_s), (bits(&want), 1, want.t_last_s));
         assert!(one.bins.iter().any(|b| b.n == 0) && one.bins.iter().any(|b| b.n == 1));
         // Ties between zeros keep the first; the extremes are the sample values.
         assert_eq!(lower(0.0, -0.0).to_bits(), 0.0f64.to_bits());
@@ -531,7 +605,7 @@ mod tests {
         for len in 1..300usize {
             for run in 1..=len {
                 let v: Vec<f64> = (0..len).map(|i| if i < run { 1.0 } else { 2.0 }).collect();
-                assert_eq!(run_end(&v, |x| x == 1.0), run, "len {len}");
+                assert_eq!(run_end(&v, |&x| x == 1.0), run, "len {len}");
             }
         }
     }

@@ -286,7 +286,7 @@ impl FastColumns {
         &self,
         bytes: &[u8],
         path: &Path,
-        accept: Option<&AcceptFt<'_>>,
+        accept: Option<&AcceptFt>,
         mut samples: Vec<TimedFt>,
     ) -> Option<Chunk> {
         let mut role = [Role::Skip; FAST_MAX_FIELDS];
@@ -359,7 +359,7 @@ impl FastColumns {
             (last_t, last_seq) = (t, Some(seq));
             first.get_or_insert((line, t, seq));
             last = Some((t, seq));
-            if accept.is_some_and(|ok| !ok(&ft)) {
+            if accept.is_some_and(|l| !l.loadcell_ok(&ft)) {
                 rejected += 1;
                 if rejected_first.len() < MAX_REJECTED_KEPT {
                     rejected_first.push((line, t, ft));

@@ -44,7 +44,6 @@ use std::path::PathBuf;
 
 pub use events::{EventRow, read_events};
 pub(crate) use fast::{number_at, parse_field};
-pub(crate) use fast_tunnel::read_tunnel_fast;
 pub use loadcell::{LoadcellReader, LoadcellSample};
 pub(crate) use stream::whole_lines_len;
 pub use tunnel::{TunnelReader, TunnelSample};

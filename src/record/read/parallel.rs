@@ -92,14 +92,14 @@ pub(crate) fn read_loadcell_parallel(
     read_loadcell_parallel_checked(path, chunk_bytes, None, sink)
 }
 
-/// As [`read_loadcell_parallel`], with an `accept` test of each sample's
-/// loads: a sample it refuses is counted in the summary (the first few with
+/// As [`read_loadcell_parallel`], with `accept` limits on each sample's
+/// loads: a sample outside them is counted in the summary (the first few with
 /// their lines) instead of being handed to `sink`, and the reader is
 /// lenient (non-finite loads reach `accept` rather than stopping the read).
 pub(crate) fn read_loadcell_parallel_checked(
     path: &Path,
     chunk_bytes: u64,
-    accept: Option<&AcceptFt<'_>>,
+    accept: Option<&AcceptFt>,
     sink: &mut dyn FnMut(&[TimedFt], u64),
 ) -> Result<Option<LoadcellSummary>, RecordError> {
     use rayon::prelude::*;
@@ -206,7 +206,7 @@ fn chunk_bounds(file: &File, path: &Path, chunk_bytes: u64) -> Result<Option<Vec
 /// One chunk read by the exact (csv crate) reader over `proto`'s columns,
 /// for what the fast path declined; `None` if it holds a quote or a CR, or
 /// anything the reader refuses (the sequential read then says what).
-fn parse_exact(proto: &LoadcellReader, bytes: Vec<u8>, accept: Option<&AcceptFt<'_>>) -> Option<Chunk> {
+fn parse_exact(proto: &LoadcellReader, bytes: Vec<u8>, accept: Option<&AcceptFt>) -> Option<Chunk> {
     if memchr::memchr2(b'"', b'\r', &bytes).is_some() {
         return None;
     }
@@ -222,7 +222,7 @@ fn parse_exact(proto: &LoadcellReader, bytes: Vec<u8>, accept: Option<&AcceptFt<
             first = Some((r.s.line, x.t_s, x.seq));
         }
         last = Some((x.t_s, x.seq));
-        if accept.is_some_and(|ok| !ok(&x.ft)) {
+        if accept.is_some_and(|l| !l.loadcell_ok(&x.ft)) {
             rejected += 1;
             if rejected_first.len() < MAX_REJECTED_KEPT {
                 rejected_first.push((r.s.line, x.t_s, x.ft));

@@ -25,13 +25,13 @@
 use std::path::{Path, PathBuf};
 
 use super::bins::{
-    Binned, LoadcellBin, SampleLimits, TunnelBin, add_loadcell, add_loadcell_columns, add_tunnel,
-    collect_warnings,
+    Binned, LoadcellBin, SampleLimits, TunnelBin, add_loadcell, add_loadcell_columns, add_loadcell_rows,
+    add_tunnel, collect_warnings,
 };
-use super::chunk::AcceptFt;
 use super::parallel::{PARALLEL_CHUNK_BYTES, read_loadcell_parallel_checked};
 use super::parquet::{self, ArchiveRun};
 use super::{EventRow, LoadcellReader, TunnelReader, fast_tunnel, read_events};
+use crate::record::time_axis::TimeAxisGuard;
 use crate::record::{self, RecordError, RunMeta};
 
 /// How CSV streams are read.
@@ -131,12 +131,8 @@ fn bin_loadcell_csv(
         return bin_loadcell_exact(path, bin_s, limits, progress);
     }
     let mut out = Binned { bin_s, ..Default::default() };
-    let accept = |ft: &[f64; 6]| limits.is_none_or(|l| l.loadcell_ok(ft));
-    let accept: Option<&AcceptFt<'_>> = limits.map(|_| &accept as _);
-    let parallel = read_loadcell_parallel_checked(path, opts.chunk_bytes, accept, &mut |samples, bytes| {
-        for (t, ft) in samples {
-            add_loadcell(&mut out, *t, ft);
-        }
+    let parallel = read_loadcell_parallel_checked(path, opts.chunk_bytes, limits, &mut |samples, bytes| {
+        add_loadcell_rows(&mut out, samples);
         progress(bytes);
     })?;
     // Declined (or something is wrong): start again, sequentially.
@@ -189,7 +185,9 @@ fn bin_loadcell_exact(
 ///
 /// By the fast path, plain files go by `fast_tunnel`; one it declines is
 /// read again, from the start, by the exact [`TunnelReader`], which gives
-/// the same samples or the located error.
+/// the same samples or the located error. Every timestamp read (rejected
+/// samples too) is checked by a [`TimeAxisGuard`] in the same pass, and its
+/// report kept in [`Binned::clock`]: the tunnel file is read once.
 fn bin_tunnel_csv(
     path: &Path,
     opts: &ReadOptions,
@@ -199,7 +197,9 @@ fn bin_tunnel_csv(
     let bin_s = opts.bin_s;
     if opts.csv == CsvPath::Fast {
         let mut out = Binned { bin_s, ..Default::default() };
+        let mut guard = TimeAxisGuard::new(path);
         let fast = fast_tunnel::read_tunnel_fast(path, &mut |line, s| {
+            guard.check(line, s.t_s);
             if !checked || limits.tunnel_ok(s) {
                 add_tunnel(&mut out, s);
             } else if let Some(why) = limits.tunnel_reason(s) {
@@ -209,6 +209,7 @@ fn bin_tunnel_csv(
         if let Some(sum) = fast {
             out.samples = sum.rows;
             out.bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+            out.clock = Some(guard.finish());
             collect_warnings(&mut out, &sum.warnings);
             return Ok(out);
         }
@@ -218,7 +219,9 @@ fn bin_tunnel_csv(
         r = r.lenient();
     }
     let mut out = Binned { bin_s, ..Default::default() };
+    let mut guard = TimeAxisGuard::new(path);
     while let Some(s) = r.next_sample()? {
+        guard.check(r.line(), s.t_s);
         if checked && let Some(why) = limits.tunnel_reason(&s) {
             out.reject(r.line(), s.t_s, why);
             continue;
@@ -227,6 +230,7 @@ fn bin_tunnel_csv(
     }
     out.samples = r.rows();
     out.bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    out.clock = Some(guard.finish());
     collect_warnings(&mut out, r.warnings());
     Ok(out)
 }
@@ -489,7 +493,10 @@ mod tests {
             let fast = fast_tunnel::read_tunnel_fast(&p, &mut |_, _| {}).unwrap();
             assert_eq!(fast.is_some(), last_rho == "1.2", "the fast path takes only the plain file");
             let b = bin_tunnel_checked(&p, 0.1, &limits).unwrap();
-            binned.push(Binned { bytes: 0, ..b });
+            // Both paths checked the clock of every sample, rejected ones too.
+            let clock = b.clock.as_ref().map(|c| (c.checked, c.issues.len()));
+            assert_eq!(clock, Some((30_000, 0)), "{}", p.display());
+            binned.push(Binned { bytes: 0, clock: None, ..b });
         }
         let b = &binned[0];
         assert_eq!((b.samples, b.rejected, b.lost), (30_000, 2, 2));
@@ -596,9 +603,10 @@ mod tests {
     }
 
     /// Binned streams as text that tells every bit apart (`{:?}` of an
-    /// f64 is its shortest round trip, `-0.0` apart from `0.0`), bytes read left out.
+    /// f64 is its shortest round trip, `-0.0` apart from `0.0`), bytes read
+    /// and the clock report (it names the file) left out.
     fn shown<B: std::fmt::Debug>(b: Binned<B>) -> String {
-        format!("{:?}", Binned { bytes: 0, ..b })
+        format!("{:?}", Binned { bytes: 0, clock: None, ..b })
     }
 
     proptest::proptest! {
@@ -668,8 +676,7 @@ mod tests {
             let got = bin_loadcell_csv(&p, &fast, Some(&limits), &|_| {}).unwrap();
             proptest::prop_assert_eq!(shown(got), shown(want));
             // The fast path read every chunk, and its warnings are the exact reader's.
-            let accept = |ft: &[f64; 6]| limits.loadcell_ok(ft);
-            let sum = read_loadcell_parallel_checked(&p, 512, Some(&accept), &mut |_, _| {}).unwrap();
+            let sum = read_loadcell_parallel_checked(&p, 512, Some(&limits), &mut |_, _| {}).unwrap();
             let sum = sum.expect("the parallel reader declined a well-formed file");
             proptest::prop_assert_eq!(sum.exact_chunks, 0);
             let mut r = LoadcellReader::open(&p).unwrap().lenient();
@@ -736,8 +743,7 @@ mod tests {
             let got =
                 bin_loadcell_csv(&p, &fast, Some(&limits), &|_| {}).map(shown).map_err(|e| e.to_string());
             assert_eq!(got, want, "{what}");
-            let accept = |ft: &[f64; 6]| limits.loadcell_ok(ft);
-            let sum = read_loadcell_parallel_checked(&p, 512, Some(&accept), &mut |_, _| {});
+            let sum = read_loadcell_parallel_checked(&p, 512, Some(&limits), &mut |_, _| {});
             assert!(
                 sum.as_ref().map_or(true, |s| s.as_ref().is_none_or(|s| s.exact_chunks > 0)),
                 "{what}: the fast path took it"
