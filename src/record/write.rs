@@ -75,6 +75,37 @@ pub struct RunWriter {
     line: Vec<u8>,
     tunnel_seq: u64,
     samples: [u64; 2],
+    /// Bytes [`RunWriter::append_lines`] handed on per stream since it last
+    /// started the disk writing them ([`start_writeback`]).
+    unstarted: [u64; 2],
+}
+
+/// Bytes of bulk lines after which [`RunWriter::append_lines`] has the
+/// kernel start writing a stream out (8 MiB).
+const WRITEBACK_BYTES: u64 = 8 << 20;
+
+/// Start writing `file`'s dirty pages to disk without waiting for them
+/// (Linux `sync_file_range(SYNC_FILE_RANGE_WRITE)`; nothing elsewhere).
+///
+/// An importer writes hundreds of MB in a second or two and then syncs;
+/// without this the whole file is still in memory at the sync, which then
+/// waits for all of it (0.40 s of a 1.4 s import of 500 MB). Started as
+/// the lines come, the writing overlaps the parsing, and the closing sync
+/// waits only for the last few MB. It never makes the data any less safe:
+/// the closing `fdatasync` is what makes it durable, as before.
+fn start_writeback(file: &File) {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        // SAFETY: a plain system call on a descriptor `file` owns; offset 0
+        // and length 0 mean the whole file. An error (an old kernel, a file
+        // system without it) only means the closing sync does all the work.
+        unsafe {
+            libc::sync_file_range(file.as_raw_fd(), 0, 0, libc::SYNC_FILE_RANGE_WRITE);
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = file;
 }
 
 fn create(path: &Path) -> Result<File, RecordError> {
@@ -130,6 +161,7 @@ impl RunWriter {
             line: Vec::with_capacity(256),
             tunnel_seq: 0,
             samples: [0; 2],
+            unstarted: [0; 2],
         })
     }
 
@@ -169,6 +201,13 @@ impl RunWriter {
         let (w, name) =
             if tunnel { (&mut self.tunnel, TUNNEL_CSV) } else { (&mut self.loadcell, LOADCELL_CSV) };
         w.write_all(lines).map_err(|e| RecordError::io(self.dir.join(name), e))?;
+        let k = usize::from(tunnel);
+        self.unstarted[k] += lines.len() as u64;
+        if self.unstarted[k] >= WRITEBACK_BYTES {
+            w.flush().map_err(|e| RecordError::io(self.dir.join(name), e))?;
+            start_writeback(w.get_ref());
+            self.unstarted[k] = 0;
+        }
         self.samples[usize::from(tunnel)] += n;
         if tunnel {
             self.tunnel_seq += n;
@@ -277,6 +316,44 @@ pub(crate) fn format_tunnel(l: &mut Vec<u8>, s: &TunnelSample, seq: u64) {
 mod tests {
     use super::*;
     use crate::record::{LoadcellReader, RunKind, TunnelReader, read_events};
+
+    #[test]
+    fn bulk_lines_past_the_writeback_step_are_all_in_the_file_in_order() {
+        // An importer's path: lines formatted elsewhere, handed on in pieces;
+        // past every WRITEBACK_BYTES the writer flushes and starts the disk
+        // writing. The file must hold every byte once, in order.
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("r1");
+        let meta = RunMeta::new("r1".parse().unwrap(), RunKind::Model, "sphere");
+        let mut w = RunWriter::create(&run, &meta, WriterOptions::default()).unwrap();
+        let mut all = Vec::new();
+        let (mut seq, mut piece) = (0u64, Vec::new());
+        while (all.len() as u64) < 2 * WRITEBACK_BYTES + 12_345 {
+            piece.clear();
+            let n = 1 + seq % 5_000;
+            for _ in 0..n {
+                let s = LoadcellSample {
+                    t_s: seq as f64 * 1e-4,
+                    seq,
+                    ft: [seq as f64 * 1e-3; 6],
+                    status: None,
+                    gauges_v: None,
+                };
+                format_loadcell(&mut piece, &s, &w.options());
+                seq += 1;
+            }
+            w.append_lines(false, &piece, n).unwrap();
+            all.extend_from_slice(&piece);
+        }
+        assert_eq!(w.samples().0, seq);
+        w.finish().unwrap();
+        let text = std::fs::read(run.join(LOADCELL_CSV)).unwrap();
+        let body = &text[text.iter().position(|&b| b == b'\n').unwrap() + 1..];
+        assert!(body == all.as_slice(), "{} bytes written, {} in the file", all.len(), body.len());
+        let read: Vec<u64> =
+            LoadcellReader::open(&run.join(LOADCELL_CSV)).unwrap().map(|s| s.unwrap().seq).collect();
+        assert_eq!(read, (0..seq).collect::<Vec<_>>());
+    }
 
     #[test]
     fn writes_what_the_readers_read() {
