@@ -368,7 +368,7 @@ impl RowSpec<'_> {
 ///
 /// A table whose data rows have no quotes, imported into a stream without
 /// a `.cal`, is read in chunks parsed and formatted on every core
-/// ([`parallel`]), each sample checked as [`RunImport::push`] checks it;
+/// (the `parallel` module), each sample checked as [`RunImport::push`] checks it;
 /// anything else (quoted fields, timestamps as the time, gauge volts
 /// through a `.cal`) row by row with the csv crate. The run written, and
 /// any error, are the same either way.
