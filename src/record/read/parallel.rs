@@ -1,7 +1,7 @@
 //! Reading a large `loadcell.csv` in parallel chunks.
 //!
 //! A one-hour 10 kHz run is ~3 GB; the reduction reads it on every core by
-//! cutting it at line boundaries into chunks of a few MB, parsing a few
+//! cutting it at line boundaries into chunks of 1 MiB, parsing a few
 //! chunks at a time on the rayon pool ([`super::fast`] for plain lines, the
 //! exact csv reader for the rest), and joining them in file order with the
 //! checks a sequential read makes across rows ([`Stitch`]). Anything it
@@ -62,8 +62,12 @@ fn read_exact_at(file: &File, buf: &mut [u8], at: u64) -> std::io::Result<()> {
     }
 }
 
-/// Default chunk for [`read_loadcell_parallel`], bytes.
-pub(crate) const PARALLEL_CHUNK_BYTES: u64 = 8 << 20;
+/// Default chunk for [`read_loadcell_parallel`], bytes: 1 MiB, so that a
+/// chunk's text, copied in by the kernel, is still in the core's cache when
+/// it is parsed, and its samples when they are binned. 8 MiB chunks took
+/// 12–15 % longer (0.59–0.67 s against 0.50–0.57 s for the bench campaign,
+/// twice the system time: 0.25 s against 0.12 s).
+pub(crate) const PARALLEL_CHUNK_BYTES: u64 = 1 << 20;
 
 /// Read a `loadcell.csv` in parallel: the file is cut at line boundaries into
 /// chunks of about `chunk_bytes`, a few chunks at a time are parsed on the
@@ -112,7 +116,7 @@ pub(crate) fn read_loadcell_parallel_checked(
     let Some(bounds) = chunk_bounds(&file, path, chunk_bytes)? else { return Ok(None) };
 
     let fast = FastColumns::of(&proto);
-    // Chunk buffers (text and samples) are reused: a fresh 8 MB allocation
+    // Chunk buffers (text and samples) are reused: a fresh allocation
     // per chunk costs the kernel a page fault per 4 KiB, a fifth of the time.
     let text_pool: std::sync::Mutex<Vec<Vec<u8>>> = Default::default();
     let sample_pool: std::sync::Mutex<Vec<Vec<TimedFt>>> = Default::default();
