@@ -446,20 +446,40 @@ pub(super) fn add_loadcell_columns(
     ft: [&[f64]; 6],
     scale: [f64; 6],
 ) {
+    for_each_bin_run(
+        out,
+        t.len(),
+        |i| t[i],
+        |bin, r| bin.add_columns(&t[r.clone()], ft.map(|c| &c[r.clone()]), scale),
+    );
+}
+
+/// Walk samples `0..n`, whose times `t(i)` never decrease, one bin's run at
+/// a time: each run is found by a galloping search ([`run_end`]) and handed
+/// to `add` with its bin; a run beyond the span a run can have is left out
+/// and counted, as [`add_loadcell`] leaves out each of its samples.
+#[inline(always)]
+fn for_each_bin_run(
+    out: &mut Binned<LoadcellBin>,
+    n: usize,
+    t: impl Fn(usize) -> f64,
+    mut add: impl FnMut(&mut LoadcellBin, std::ops::Range<usize>),
+) {
+    let bin_s = out.bin_s;
     let mut i = 0;
-    while i < t.len() {
-        let k = bin_index(t[i], out.bin_s);
-        let end = i + run_end(&t[i..], |&x| bin_index(x, out.bin_s) == k);
+    while i < n {
+        let k = bin_index(t(i), bin_s);
+        let end = i + run_end(n - i, |j| bin_index(t(i + j), bin_s) == k);
         if k >= out.bins.len() {
-            if beyond_span(k, out.bin_s) {
+            if beyond_span(k, bin_s) {
                 out.beyond_span += (end - i) as u64;
                 i = end;
                 continue;
             }
             out.bins.resize(k + 1, LoadcellBin::default());
         }
-        out.bins[k].add_columns(&t[i..end], ft.map(|c| &c[i..end]), scale);
-        out.t_last_s = t[end - 1];
+        add(&mut out.bins[k], i..end);
+        out.t_last_s = t(end - 1);
         i = end;
     }
 }
@@ -476,35 +496,25 @@ pub(super) fn add_loadcell_rows(out: &mut Binned<LoadcellBin>, rows: &[TimedFt])
         }
         return;
     }
-    let mut i = 0;
-    while i < rows.len() {
-        let k = bin_index(rows[i].0, out.bin_s);
-        let end = i + run_end(&rows[i..], |r| bin_index(r.0, out.bin_s) == k);
-        if k >= out.bins.len() {
-            if beyond_span(k, out.bin_s) {
-                out.beyond_span += (end - i) as u64;
-                i = end;
-                continue;
-            }
-            out.bins.resize(k + 1, LoadcellBin::default());
-        }
-        out.bins[k].add_rows(&rows[i..end]);
-        out.t_last_s = rows[end - 1].0;
-        i = end;
-    }
+    for_each_bin_run(out, rows.len(), |i| rows[i].0, |bin, r| bin.add_rows(&rows[r]));
 }
 
-/// Length of the leading run of `v` where `same` holds, for a `same` that
-/// holds on a prefix of `v` and at least at `v[0]`: steps of 1, 2, 4, …
+/// Length of the leading run of indices `0..len` where `same` holds, for a
+/// `same` that holds on a prefix and at least at 0: steps of 1, 2, 4, …
 /// then a binary search, so O(log run) calls of `same`.
-fn run_end<T>(v: &[T], same: impl Fn(&T) -> bool) -> usize {
+fn run_end(len: usize, same: impl Fn(usize) -> bool) -> usize {
     let (mut lo, mut step) = (1, 1);
-    while lo + step <= v.len() && same(&v[lo + step - 1]) {
+    while lo + step <= len && same(lo + step - 1) {
         lo += step;
         step *= 2;
     }
-    let hi = (lo + step).min(v.len());
-    lo + v[lo..hi].partition_point(|x| same(x))
+    // `same(lo - 1)` holds; the first index in lo..hi where it does not.
+    let mut hi = (lo + step).min(len);
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if same(mid) { lo = mid + 1 } else { hi = mid }
+    }
+    lo
 }
 
 #[cfg(test)]
@@ -605,7 +615,7 @@ mod tests {
         for len in 1..300usize {
             for run in 1..=len {
                 let v: Vec<f64> = (0..len).map(|i| if i < run { 1.0 } else { 2.0 }).collect();
-                assert_eq!(run_end(&v, |&x| x == 1.0), run, "len {len}");
+                assert_eq!(run_end(v.len(), |j| v[j] == 1.0), run, "len {len}");
             }
         }
     }
