@@ -475,11 +475,13 @@ fn a_tunnel_that_goes_away_and_comes_back_is_reconnected() {
             s.write_all(wtdaq::protocol::tunnel_text::format_line(&tunnel_sample(k)).as_bytes()).unwrap();
         }
         // The reboot's timing is the test's subject: the line drops 50 ms
-        // after the last line, and the peer is back 300 ms later.
+        // after the last line, and the peer is back 450 ms later. (With
+        // 300 ms, a first burst read 25 ms late on a loaded machine put the
+        // second burst within the 25 ms the assertion below allows.)
         std::thread::sleep(Duration::from_millis(50));
         drop(s);
         // Back after a while, counting afresh from 0.
-        std::thread::sleep(Duration::from_millis(300));
+        std::thread::sleep(Duration::from_millis(450));
         let (mut s, _) = l.accept().unwrap();
         for k in 0..300 {
             s.write_all(wtdaq::protocol::tunnel_text::format_line(&tunnel_sample(k)).as_bytes()).unwrap();
@@ -504,7 +506,7 @@ fn a_tunnel_that_goes_away_and_comes_back_is_reconnected() {
     assert!(seqs[300] > 300, "{}", seqs[300]);
     assert!(seqs.windows(2).all(|w| w[1] > w[0]));
     // The first burst arrived at once (t = 0 .. 0.3 s by its sequence); the
-    // second came about 350 ms of wall time later, and its samples are
+    // second came about 500 ms of wall time later, and its samples are
     // placed there, with the seq gap matching the time gap.
     assert!(ts[300].t_s > ts[299].t_s + 0.025, "the outage shows in time: {} → {}", ts[299].t_s, ts[300].t_s);
     let gap_s = ts[300].t_s - ts[299].t_s;
