@@ -1,19 +1,12 @@
 //! The types the parallel load-cell reader and its fast path share: one
-//! parsed chunk ([`Chunk`]), one sample as binning needs it ([`TimedFt`]),
-//! the limits that reject a sample ([`AcceptFt`]) and how many rejected
-//! samples a read names ([`MAX_REJECTED_KEPT`]).
+//! parsed chunk ([`Chunk`]), one sample as binning needs it ([`TimedFt`])
+//! and how many rejected samples a read names ([`MAX_REJECTED_KEPT`]).
 //!
 //! They sit in their own file so that the chunk splitter (`parallel`) and
 //! the line parser (`fast`) both depend on it and not on each other: the
 //! splitter calls the parser, the parser knows nothing of the splitter.
 
 use super::ReadWarning;
-
-/// The limits a sample's loads are tested against
-/// ([`SampleLimits::loadcell_ok`]: false rejects it). A concrete type, not a
-/// closure, so that the parsers' per-sample test is inlined (through a
-/// `dyn Fn` it was a call per sample, about 4 % of a reduction).
-pub(crate) type AcceptFt = super::bins::SampleLimits;
 
 /// How many rejected samples a read keeps to name in its warning (the
 /// rest are only counted, so memory stays bounded whatever the file holds).

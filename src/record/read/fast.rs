@@ -19,7 +19,8 @@
 use std::path::Path;
 
 use super::ReadWarning;
-use super::chunk::{AcceptFt, Chunk, MAX_REJECTED_KEPT, TimedFt};
+use super::bins::SampleLimits;
+use super::chunk::{Chunk, MAX_REJECTED_KEPT, TimedFt};
 use super::loadcell::{LoadcellColumns, LoadcellReader};
 
 /// Most fields a line may have for the fast path.
@@ -286,7 +287,7 @@ impl FastColumns {
         &self,
         bytes: &[u8],
         path: &Path,
-        accept: Option<&AcceptFt>,
+        accept: Option<&SampleLimits>,
         mut samples: Vec<TimedFt>,
     ) -> Option<Chunk> {
         let mut role = [Role::Skip; FAST_MAX_FIELDS];

@@ -13,7 +13,8 @@ use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
 use super::ReadWarning;
-use super::chunk::{AcceptFt, Chunk, MAX_REJECTED_KEPT, TimedFt};
+use super::bins::SampleLimits;
+use super::chunk::{Chunk, MAX_REJECTED_KEPT, TimedFt};
 use super::fast::{FastColumns, header_is_one_line};
 use super::loadcell::LoadcellReader;
 use super::stream::whole_lines_len;
@@ -100,10 +101,13 @@ pub(crate) fn read_loadcell_parallel(
 /// loads: a sample outside them is counted in the summary (the first few with
 /// their lines) instead of being handed to `sink`, and the reader is
 /// lenient (non-finite loads reach `accept` rather than stopping the read).
+/// The limits are a concrete type, not a closure, so that the parsers'
+/// per-sample test is inlined (through a `dyn Fn` it was a call per
+/// sample, about 4 % of a reduction).
 pub(crate) fn read_loadcell_parallel_checked(
     path: &Path,
     chunk_bytes: u64,
-    accept: Option<&AcceptFt>,
+    accept: Option<&SampleLimits>,
     sink: &mut dyn FnMut(&[TimedFt], u64),
 ) -> Result<Option<LoadcellSummary>, RecordError> {
     use rayon::prelude::*;
@@ -210,7 +214,7 @@ fn chunk_bounds(file: &File, path: &Path, chunk_bytes: u64) -> Result<Option<Vec
 /// One chunk read by the exact (csv crate) reader over `proto`'s columns,
 /// for what the fast path declined; `None` if it holds a quote or a CR, or
 /// anything the reader refuses (the sequential read then says what).
-fn parse_exact(proto: &LoadcellReader, bytes: Vec<u8>, accept: Option<&AcceptFt>) -> Option<Chunk> {
+fn parse_exact(proto: &LoadcellReader, bytes: Vec<u8>, accept: Option<&SampleLimits>) -> Option<Chunk> {
     if memchr::memchr2(b'"', b'\r', &bytes).is_some() {
         return None;
     }
