@@ -8,10 +8,14 @@
 //! it starts, only the needed fields are converted. A plain decimal of up
 //! to 19 digits whose digits fit a double's mantissa (what the recorder and
 //! most tools write) is converted exactly by [`fixed_prefix`], digits eight
-//! at a time; anything else that is a number (an exponent, `1.5e-05`; 17
-//! significant digits; more than 19 digits) by `fast_float2`, the very
-//! parser the exact reader calls on the same bytes, so the bits are the
-//! same by construction ([`number_prefix`]). Anything else makes a chunk
+//! at a time, with an exponent too (`1.5e-05`) when the power of ten stays
+//! within 10^±22; in a file of shortest round-trip output (16 to 19
+//! significant digits, which a double's mantissa does not hold) those go
+//! to [`long_mantissa`], exact as well, checked in 128-bit integers.
+//! Anything else that is a number (more than 19 digits, larger exponents)
+//! goes to `fast_float2`, the very parser the exact reader calls on the
+//! same bytes ([`number_prefix`]). Every path gives `fast_float2`'s bits
+//! (property tests below). Anything else makes a chunk
 //! decline (`None`), and the exact reader (the csv crate, in `parallel`)
 //! reads it instead, so the fast path only ever changes how fast a file is
 //! read, never what is read from it.
@@ -42,10 +46,11 @@ const POW10: [f64; 23] = [
 /// and an IEEE multiplication or division rounds the exact result
 /// correctly, so the result is the correctly rounded value of the decimal
 /// (Clinger's fast path), bit for bit what a full float parser
-/// (fast-float) gives.
+/// (fast-float) gives. A mantissa of 16 to 19 digits that a double does
+/// not hold goes to [`long_mantissa`], exact too.
 #[cfg(test)]
 fn parse_fixed(field: &[u8]) -> Option<f64> {
-    fixed_prefix(field, 0).and_then(|(x, end)| (end == field.len()).then_some(x))
+    decimal_prefix::<true>(field, 0).and_then(|(x, end)| (end == field.len()).then_some(x))
 }
 
 /// A whole field as a number: bit for bit what `fast_float2::parse` gives
@@ -85,7 +90,21 @@ pub(crate) fn number_at(b: &[u8], p: usize, delim: u8) -> Option<(f64, usize)> {
 /// fast path reads a line with it in one pass: the byte after each field
 /// must be its `,` or line end.
 #[inline(always)]
-pub(super) fn fixed_prefix(b: &[u8], mut p: usize) -> Option<(f64, usize)> {
+pub(super) fn fixed_prefix(b: &[u8], p: usize) -> Option<(f64, usize)> {
+    decimal_prefix::<false>(b, p)
+}
+
+/// [`fixed_prefix`], and with `LONG` also a mantissa of up to 19
+/// significant digits that a double does not hold (m ≥ 2^53), converted
+/// exactly by [`long_mantissa`]. Why a choice: a file of shortest
+/// round-trip output (pandas, numpy, MATLAB) has such a mantissa in a
+/// quarter of its fields, and reading them here is 10 % faster on it than
+/// handing them to `fast-float2`; but the long path's call in the line loop
+/// costs the recorder's short decimals 4 % (measured, 22 Dec 2026), so the
+/// loops are compiled both ways and each chunk takes the one its first
+/// lines call for ([`long_mantissas_likely`]). Either gives the same bits.
+#[inline(always)]
+fn decimal_prefix<const LONG: bool>(b: &[u8], mut p: usize) -> Option<(f64, usize)> {
     let neg = b.get(p) == Some(&b'-');
     if neg || b.get(p) == Some(&b'+') {
         p += 1;
@@ -109,31 +128,134 @@ pub(super) fn fixed_prefix(b: &[u8], mut p: usize) -> Option<(f64, usize)> {
         }
         (m, end) = (mf, frac_end);
     }
-    // At most 19 digits (so m did not wrap), and m exact in a double.
+    // At most 19 digits (so m did not wrap), and m exact in a double; or,
+    // with LONG, at most 19 significant digits (zeros before the first
+    // nonzero one, `0.0037…`, do not count).
     if int_digits + k > 19 || m >= 1 << 53 {
-        return None;
+        return if LONG { long_prefix(b, p, neg, m, (int_digits, k), end) } else { None };
     }
     // The power of ten: -k from the point, plus the exponent if any.
-    let mut pow = -(k as i64);
-    if let Some(b'e' | b'E') = b.get(end) {
-        let mut q = end + 1;
-        let e_neg = b.get(q) == Some(&b'-');
-        if e_neg || b.get(q) == Some(&b'+') {
-            q += 1;
-        }
-        let (e, e_end) = digits_prefix(b, q, 0);
-        if e_end == q || e_end - q > 4 {
-            return None; // `1e`, or an exponent fast-float must judge
-        }
-        pow += if e_neg { -(e as i64) } else { e as i64 };
-        end = e_end;
-    }
+    let (e, end) = exponent(b, end)?;
+    let pow = e - k as i64;
     let x = match pow {
         0..=22 => m as f64 * POW10[pow as usize],
         -22..=-1 => m as f64 / POW10[(-pow) as usize],
         _ => return None,
     };
     Some((if neg { -x } else { x }, end))
+}
+
+/// The exponent at `b[p]` (`e-05`, `E+3`; 0 if there is none) and the
+/// index after it; `None` for `1e` or an exponent of more than four
+/// digits, which fast-float must judge.
+#[inline(always)]
+fn exponent(b: &[u8], p: usize) -> Option<(i64, usize)> {
+    let Some(b'e' | b'E') = b.get(p) else {
+        return Some((0, p));
+    };
+    let mut q = p + 1;
+    let e_neg = b.get(q) == Some(&b'-');
+    if e_neg || b.get(q) == Some(&b'+') {
+        q += 1;
+    }
+    let (e, e_end) = digits_prefix(b, q, 0);
+    if e_end == q || e_end - q > 4 {
+        return None;
+    }
+    Some((if e_neg { -(e as i64) } else { e as i64 }, e_end))
+}
+
+/// The rest of [`decimal_prefix`] for a mantissa `m` of `digits` digits
+/// (whole, after the point) from `b[p]` to `b[end]` that a double does
+/// not hold: at most 19 significant digits (zeros before the first nonzero
+/// one, `0.0037…`, do not count, so `m` did not wrap), converted exactly
+/// by [`long_mantissa`]. Out of line and cold, so that the short path's
+/// loop is laid out as if it were not there.
+#[cold]
+#[inline(never)]
+fn long_prefix(
+    b: &[u8],
+    p: usize,
+    neg: bool,
+    m: u64,
+    digits: (usize, usize),
+    end: usize,
+) -> Option<(f64, usize)> {
+    let (n, k) = (digits.0 + digits.1, digits.1);
+    if n > 19 && n - leading_zeros(b, p) > 19 {
+        return None;
+    }
+    let (e, end) = exponent(b, end)?;
+    let x = long_mantissa(m, e - k as i64)?;
+    Some((if neg { -x } else { x }, end))
+}
+
+/// How many of the digits from `b[p]` (a point skipped) are zeros before
+/// the first nonzero one: what does not count against the 19 digits a
+/// `u64` holds.
+fn leading_zeros(b: &[u8], p: usize) -> usize {
+    b[p..].iter().take_while(|&&c| c == b'0' || c == b'.').filter(|&&c| c == b'0').count()
+}
+
+/// 10^k, k = 0..=22, as 128-bit integers.
+const POW10_U128: [u128; 23] = {
+    let mut t = [1u128; 23];
+    let mut k = 1;
+    while k < 23 {
+        t[k] = t[k - 1] * 10;
+        k += 1;
+    }
+    t
+};
+
+/// m · 10^pow correctly rounded, for the mantissas of 16 to 19 digits that
+/// a double does not hold exactly (m ≥ 2^53: Python's, numpy's and
+/// MATLAB's shortest round-trip output, `0.0037499664754265974`), where
+/// Clinger's fast path does not apply; `None` where this cannot decide,
+/// for the full parser to.
+///
+/// Why it is exact: for pow ≥ 0, m · 10^pow (pow ≤ 19) is an integer below
+/// 2^128, and Rust's `u128 as f64` rounds to nearest, ties to even, as a
+/// correct parser does. For pow < 0, a candidate c from two roundings
+/// (m to a double, then the division) is within about an ulp of m / 10^k;
+/// it is the correctly rounded value exactly when m / 10^k lies strictly
+/// inside c ± half an ulp, which is checked in integers: with
+/// c = M · 2^E, |m · 2^(1−E) − 2M · 10^k| < 10^k, every term below 2^128.
+/// If c fails, its neighbour on the side of m / 10^k is tried; a value at a
+/// midpoint (a tie) or a power of two (whose ulp below is half the one
+/// above) is left to the full parser.
+#[inline(always)]
+fn long_mantissa(m: u64, pow: i64) -> Option<f64> {
+    if (0..=19).contains(&pow) {
+        return Some((u128::from(m) * POW10_U128[pow as usize]) as f64);
+    }
+    if !(-22..=-1).contains(&pow) {
+        return None;
+    }
+    let p10 = POW10_U128[(-pow) as usize];
+    // m · 2^(1−E) − 2M · 10^k for c, or None if c is out of this test's reach.
+    let excess = |c: f64| -> Option<(bool, u128)> {
+        let bits = c.to_bits();
+        let (biased, frac) = ((bits >> 52) & 0x7ff, bits & ((1 << 52) - 1));
+        if frac == 0 || biased == 0 {
+            return None; // a power of two (or zero, subnormal)
+        }
+        let shift = 1076 - biased as i64; // 1 − E, E = biased − 1075
+        let m = u128::from(m);
+        if !(1..128).contains(&shift) || m.leading_zeros() < shift as u32 {
+            return None;
+        }
+        let (a, b) = (m << shift, 2 * u128::from(frac | 1 << 52) * p10);
+        Some((a > b, a.abs_diff(b)))
+    };
+    let c = m as f64 / POW10[(-pow) as usize];
+    let (above, d) = excess(c)?;
+    if d < p10 {
+        return Some(c);
+    }
+    let next = f64::from_bits(if above { c.to_bits() + 1 } else { c.to_bits() - 1 });
+    let (_, d) = excess(next)?;
+    (d < p10).then_some(next)
 }
 
 /// The run of ASCII digits from `b[p]`, appended to `m` (wrapping: the
@@ -190,8 +312,8 @@ fn digits_prefix(b: &[u8], mut p: usize, mut m: u64) -> (u64, usize) {
 /// itself. The caller checks that the byte after is the field's end, so
 /// the bytes parsed are the whole field, as the exact reader parses it.
 #[inline(always)]
-pub(super) fn number_prefix(b: &[u8], p: usize) -> Option<(f64, usize)> {
-    if let Some((x, end)) = fixed_prefix(b, p)
+pub(super) fn number_prefix<const LONG: bool>(b: &[u8], p: usize) -> Option<(f64, usize)> {
+    if let Some((x, end)) = decimal_prefix::<LONG>(b, p)
         && matches!(b.get(end), Some(b',' | b'\n' | b'\r'))
     {
         return Some((x, end));
@@ -199,7 +321,8 @@ pub(super) fn number_prefix(b: &[u8], p: usize) -> Option<(f64, usize)> {
     float_prefix(b, p)
 }
 
-/// The number at `b[p]` by `fast_float2` (exponents, long mantissas), if finite.
+/// The number at `b[p]` by `fast_float2` (exponents beyond 10^±22, more
+/// than 19 digits, long mantissas where the caller did not read them), if finite.
 #[inline(never)]
 fn float_prefix(b: &[u8], p: usize) -> Option<(f64, usize)> {
     let (x, n) = fast_float2::parse_partial::<f64, _>(b.get(p..)?).ok()?;
@@ -249,6 +372,26 @@ pub(super) fn whole_prefix(b: &[u8], p: usize) -> Option<(u64, usize)> {
     (end > p && end - p <= 19).then_some((m, end))
 }
 
+/// Whether the lines at the start of `b` hold a mantissa of 16 digits or
+/// more (zeros and a point between digits included: `0.0037499664754265974`),
+/// as shortest round-trip output does: then a chunk is read with the long
+/// path in its loop ([`decimal_prefix`]). Only the first 2 KiB are looked
+/// at; a wrong guess costs speed, never a value.
+pub(super) fn long_mantissas_likely(b: &[u8]) -> bool {
+    let mut run = 0;
+    for &c in &b[..b.len().min(2048)] {
+        match c {
+            b'0'..=b'9' => run += 1,
+            b'.' => {}
+            _ => run = 0,
+        }
+        if run >= 16 {
+            return true;
+        }
+    }
+    false
+}
+
 /// What the fast path does with a column of `loadcell.csv`.
 #[derive(Clone, Copy)]
 enum Role {
@@ -288,6 +431,22 @@ impl FastColumns {
         bytes: &[u8],
         path: &Path,
         accept: Option<&SampleLimits>,
+        samples: Vec<TimedFt>,
+    ) -> Option<Chunk> {
+        if long_mantissas_likely(bytes) {
+            self.parse_chunk_with::<true>(bytes, path, accept, samples)
+        } else {
+            self.parse_chunk_with::<false>(bytes, path, accept, samples)
+        }
+    }
+
+    /// [`Self::parse_chunk`] with the long path in its loop or not
+    /// ([`decimal_prefix`]).
+    fn parse_chunk_with<const LONG: bool>(
+        &self,
+        bytes: &[u8],
+        path: &Path,
+        accept: Option<&SampleLimits>,
         mut samples: Vec<TimedFt>,
     ) -> Option<Chunk> {
         let mut role = [Role::Skip; FAST_MAX_FIELDS];
@@ -318,7 +477,7 @@ impl FastColumns {
             for (c, r) in role.iter().enumerate() {
                 p = match *r {
                     Role::Time => {
-                        let (x, end) = number_prefix(bytes, p)?;
+                        let (x, end) = number_prefix::<LONG>(bytes, p)?;
                         t = x;
                         end
                     }
@@ -328,13 +487,13 @@ impl FastColumns {
                         end
                     }
                     Role::Ft(i) => {
-                        let (x, end) = number_prefix(bytes, p)?;
+                        let (x, end) = number_prefix::<LONG>(bytes, p)?;
                         ft[i] = x * self.cols.scale[i];
                         end
                     }
                     Role::Status if matches!(bytes.get(p), Some(b',' | b'\n' | b'\r')) => p,
                     Role::Status => whole_prefix(bytes, p).filter(|&(x, _)| x <= u64::from(u32::MAX))?.1,
-                    Role::Gauge => number_prefix(bytes, p)?.1,
+                    Role::Gauge => number_prefix::<LONG>(bytes, p)?.1,
                     Role::Skip => skip_field(bytes, p)?,
                 };
                 // A blank line, a field count the exact reader reports, whitespace, a lone CR, ...
@@ -414,6 +573,14 @@ mod tests {
             "1e22",
             "9.007199254740991e-7",
             "-0e-5",
+            // Mantissas a double does not hold (the long-mantissa path).
+            "9007199254740993",
+            "-0.0037499664754265974",
+            "0.8749998878503392",
+            "1234567890123456789e-3",
+            "0.000012345678901234567",
+            "1.2345678901234567e-05",
+            "9999999999999999999",
         ] {
             let want: f64 = fast_float2::parse(text.as_bytes()).unwrap();
             assert_eq!(parse_fixed(text.as_bytes()).map(f64::to_bits), Some(want.to_bits()), "{text}");
@@ -432,11 +599,12 @@ mod tests {
             "NaN",
             "1.2.3",
             "--1",
-            "9007199254740993",
             "0x10",
             "1e23",
             "1.5e-30",
             "1e00001",
+            "12345678901234567890",
+            "0.12345678901234567890",
         ] {
             assert_eq!(parse_fixed(text.as_bytes()), None, "{text:?}");
         }
@@ -526,8 +694,81 @@ mod tests {
                 proptest::prop_assert_eq!(got.to_bits(), want.to_bits(), "{}", text);
             }
             let line = format!("{text},7\n");
-            let (got, end) = number_prefix(line.as_bytes(), 0).unwrap();
+            let (got, end) = number_prefix::<false>(line.as_bytes(), 0).unwrap();
+            let (long, long_end) = number_prefix::<true>(line.as_bytes(), 0).unwrap();
+            proptest::prop_assert_eq!((long.to_bits(), long_end), (want.to_bits(), text.len()));
             proptest::prop_assert_eq!((got.to_bits(), end), (want.to_bits(), text.len()));
+        }
+    }
+
+    #[test]
+    fn long_mantissas_are_bit_identical_to_fast_float() {
+        // Shortest round-trip output of doubles (16 to 17 significant
+        // digits, what pandas, numpy and MATLAB write), beside 18 and 19
+        // digits, with zeros after the point and exponents; ties and
+        // near-ties of m / 10^k come from doubles' own decimal expansions.
+        let mut rng = crate::rng::Rng::new(23);
+        let (mut taken, mut n) = (0, 0);
+        for i in 0..300_000u32 {
+            // Loads, times and conditions: 10^-5 to 10^6 in SI.
+            let x = (rng.uniform() - 0.5) * 10f64.powi((i % 12) as i32 - 4);
+            let digits = 16 + (i % 4) as usize;
+            let texts = [
+                format!("{x}"),
+                format!("{x:e}"),
+                format!("{x:.*e}", digits - 1),
+                format!(
+                    "{:.*}",
+                    (digits as i32 - 1 - x.abs().log10().floor() as i32).clamp(0, 22) as usize,
+                    x
+                ),
+            ];
+            for text in texts {
+                let want: f64 = fast_float2::parse(text.as_bytes()).unwrap();
+                n += 1;
+                if let Some(got) = parse_fixed(text.as_bytes()) {
+                    assert_eq!(got.to_bits(), want.to_bits(), "{text}");
+                    taken += 1;
+                }
+            }
+        }
+        // What it declines is rare here: ties, powers of two, and a total
+        // power of ten beyond 10^-22 (below 10^-6 with 17 digits).
+        assert!(taken * 100 > n * 97, "the fast path took only {taken} of {n} fields");
+        // Exact ties and values next to them, m / 10^k at a midpoint between doubles.
+        for m in [9007199254740993u64, 9007199254740995, 18014398509481985, 18014398509481987] {
+            for k in 0..=3 {
+                let text = format!("{m}e-{k}");
+                let want: f64 = fast_float2::parse(text.as_bytes()).unwrap();
+                if let Some(got) = parse_fixed(text.as_bytes()) {
+                    assert_eq!(got.to_bits(), want.to_bits(), "{text}");
+                }
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// Any mantissa of 16 to 19 digits, with zeros after the point and
+        /// any point position and exponent: the long-mantissa path gives
+        /// the full parser's bits, or declines.
+        #[test]
+        fn long_mantissas_are_bit_identical_to_fast_float_for_any_digits(
+            m in (1u64 << 53)..u64::MAX / 2,
+            zeros in 0usize..6,
+            point in 0usize..20,
+            e in -12i32..12,
+        ) {
+            let digits = m.to_string();
+            let text = if point == 0 {
+                format!("0.{}{digits}e{e}", "0".repeat(zeros))
+            } else {
+                let at = point.min(digits.len());
+                format!("{}.{}", &digits[..at], &digits[at..]).trim_end_matches('.').to_owned()
+            };
+            let want: f64 = fast_float2::parse(text.as_bytes()).unwrap();
+            if let Some(got) = parse_fixed(text.as_bytes()) {
+                proptest::prop_assert_eq!(got.to_bits(), want.to_bits(), "{}", text);
+            }
         }
     }
 
@@ -548,11 +789,49 @@ mod tests {
         // CR LF and LF mixed, exponents, 17 significant digits, `+`, `-0`, integers.
         let text = "0,+0,1.5e-05,-0,+2,3E2,0.12345678901234567,-1.7976931348623157e308\r\n\
                     1e-3,1,1,2,3,4,5,6\n";
-        let c = cols.parse_chunk(text.as_bytes(), p, None, Vec::new()).unwrap();
-        assert_eq!((c.rows, c.newlines), (2, 2));
         let want = [1.5e-05, -0.0, 2.0, 300.0, 0.12345678901234567, -1.7976931348623157e308];
-        assert_eq!(c.samples[0].1.map(f64::to_bits), want.map(f64::to_bits));
-        assert_eq!(c.samples[1].0, 1e-3);
+        // Read with the long path in the loop and without it: the same.
+        assert!(long_mantissas_likely(text.as_bytes()));
+        for c in [
+            cols.parse_chunk_with::<true>(text.as_bytes(), p, None, Vec::new()).unwrap(),
+            cols.parse_chunk_with::<false>(text.as_bytes(), p, None, Vec::new()).unwrap(),
+        ] {
+            assert_eq!((c.rows, c.newlines), (2, 2));
+            assert_eq!(c.samples[0].1.map(f64::to_bits), want.map(f64::to_bits));
+            assert_eq!(c.samples[1].0, 1e-3);
+        }
+    }
+
+    #[test]
+    fn shortest_round_trip_output_is_read_with_the_long_path() {
+        // pandas' to_csv of SI loads beside the recorder's fixed decimals.
+        let pandas = "19.9999,199999,-0.02499989512208706,0.8749998878503392,-0.0,\
+                      -0.0037499664754265974,-0.0012499511635325233,-0.0025000153118940743\n";
+        let recorder = "19.999900,199999,-0.0250,0.8750,0.0000,-0.00375,-0.00125,-0.00250\n";
+        assert!(long_mantissas_likely(pandas.as_bytes()));
+        assert!(!long_mantissas_likely(recorder.as_bytes()));
+        assert!(!long_mantissas_likely(b""));
+        // Sixteen digits only where a point is all that separates them.
+        assert!(long_mantissas_likely(b"1234567.890123456,"));
+        assert!(!long_mantissas_likely(b"12345678,90123456,"));
+        let cols = FastColumns {
+            fields: 8,
+            cols: LoadcellColumns {
+                t: 0,
+                seq: 1,
+                ft: [2, 3, 4, 5, 6, 7],
+                scale: [1.0; 6],
+                status: None,
+                gauges: None,
+            },
+        };
+        let p = Path::new("loadcell.csv");
+        let (a, b) = (
+            cols.parse_chunk_with::<true>(pandas.as_bytes(), p, None, Vec::new()).unwrap(),
+            cols.parse_chunk_with::<false>(pandas.as_bytes(), p, None, Vec::new()).unwrap(),
+        );
+        assert_eq!(a.samples[0].1.map(f64::to_bits), b.samples[0].1.map(f64::to_bits));
+        assert_eq!(a.samples[0].1[4], -0.0012499511635325233);
     }
 
     #[test]

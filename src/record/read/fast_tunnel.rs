@@ -18,7 +18,8 @@ use std::io::Read;
 use std::path::Path;
 
 use super::fast::{
-    FAST_MAX_FIELDS, after_field, header_is_one_line, number_prefix, skip_field, whole_prefix,
+    FAST_MAX_FIELDS, after_field, header_is_one_line, long_mantissas_likely, number_prefix, skip_field,
+    whole_prefix,
 };
 use super::stream::whole_lines_len;
 use super::{ReadWarning, TunnelReader, TunnelSample};
@@ -121,8 +122,22 @@ struct Lines<'a> {
 }
 
 impl Lines<'_> {
-    /// Parse whole lines; `None` declines.
+    /// Parse whole lines; `None` declines. With the long path in the loop
+    /// or not as the lines call for (`long_mantissas_likely`).
     fn parse(
+        &mut self,
+        bytes: &[u8],
+        warnings: &mut Vec<ReadWarning>,
+        sink: &mut dyn FnMut(u64, &TunnelSample),
+    ) -> Option<()> {
+        if long_mantissas_likely(bytes) {
+            self.parse_with::<true>(bytes, warnings, sink)
+        } else {
+            self.parse_with::<false>(bytes, warnings, sink)
+        }
+    }
+
+    fn parse_with<const LONG: bool>(
         &mut self,
         bytes: &[u8],
         warnings: &mut Vec<ReadWarning>,
@@ -142,7 +157,7 @@ impl Lines<'_> {
                     }
                     Role::Skip => skip_field(bytes, p)?,
                     value => {
-                        let (x, end) = number_prefix(bytes, p)?;
+                        let (x, end) = number_prefix::<LONG>(bytes, p)?;
                         match value {
                             Role::Time => t = x,
                             Role::Q => q = x,
