@@ -105,23 +105,46 @@ impl LoadcellBin {
     /// values are independent of one another, so the processor overlaps
     /// them (two channels to an SSE2 instruction) instead of waiting on one
     /// addition at a time. Channel `c` of row `i` is `ft[c][i] * scale[c]`.
-    pub(crate) fn add_columns(&mut self, t: &[f64], ft: [&[f64]; 6], scale: [f64; 6]) {
-        self.add_with(t.len(), |i| t[i], |i, c| ft[c][i] * scale[c], ft.iter().all(|c| c.len() == t.len()));
+    ///
+    /// Only if every sample is within `abs_max` (|x| ≤ abs_max[c], as
+    /// [`SampleLimits::loadcell_ok`] tests one): otherwise the bin is left
+    /// as it was and `false` returned, for the caller to take the run a
+    /// sample at a time. The test costs nothing extra: the bin's extremes
+    /// before the run were within the limits (every sample in it passed),
+    /// so the extremes after it are within them exactly when every sample
+    /// of the run is; a NaN, which no comparison catches, makes the sums NaN.
+    pub(crate) fn add_columns_within(
+        &mut self,
+        t: &[f64],
+        ft: [&[f64]; 6],
+        scale: [f64; 6],
+        abs_max: &[f64; 6],
+    ) -> bool {
+        let ok = ft.iter().all(|c| c.len() == t.len());
+        self.add_with(t.len(), |i| t[i], |i, c| ft[c][i] * scale[c], ok, Some(abs_max))
     }
 
     /// Add a run of `(t_s, ft)` rows in order: the same sums, in the same
     /// order, as [`LoadcellBin::add`] of each row in turn, so the same bits.
     pub(crate) fn add_rows(&mut self, rows: &[TimedFt]) {
-        self.add_with(rows.len(), |i| rows[i].0, |i, c| rows[i].1[c], true);
+        self.add_with(rows.len(), |i| rows[i].0, |i, c| rows[i].1[c], true, None);
     }
 
-    /// The loop behind [`LoadcellBin::add_columns`] and [`LoadcellBin::add_rows`]:
-    /// `n` samples, the time of sample `i` by `t(i)`, channel `c` of it by `x(i, c)`.
+    /// The loop behind [`LoadcellBin::add_columns_within`] and [`LoadcellBin::add_rows`]:
+    /// `n` samples, the time of sample `i` by `t(i)`, channel `c` of it by
+    /// `x(i, c)`; with `abs_max`, stored only if every sample is within it.
     #[inline(always)]
-    fn add_with(&mut self, n: usize, t: impl Fn(usize) -> f64, x: impl Fn(usize, usize) -> f64, ok: bool) {
+    fn add_with(
+        &mut self,
+        n: usize,
+        t: impl Fn(usize) -> f64,
+        x: impl Fn(usize, usize) -> f64,
+        ok: bool,
+        abs_max: Option<&[f64; 6]>,
+    ) -> bool {
         debug_assert!(ok, "columns of one length");
         if n == 0 || !ok {
-            return;
+            return ok;
         }
         let (mut sum, mut sum_sq, mut lo, mut hi, mut sum_t) =
             (self.sum, self.sum_sq, self.min, self.max, self.sum_t);
@@ -146,8 +169,14 @@ impl LoadcellBin {
                 hi[c] = higher(hi[c], x);
             }
         }
+        if let Some(m) = abs_max
+            && !(0..6).fold(true, |ok, c| ok & (lo[c] >= -m[c]) & (hi[c] <= m[c]) & !sum[c].is_nan())
+        {
+            return false;
+        }
         (self.sum, self.sum_sq, self.min, self.max, self.sum_t) = (sum, sum_sq, lo, hi, sum_t);
         self.n += n as u32;
+        true
     }
 }
 
@@ -269,17 +298,6 @@ impl SampleLimits {
             rho_kgm3: (0.01, 10.0),
             v_ms: (0.0, 2.0 * (2.0 * q_max / 0.5f64).sqrt()),
         }
-    }
-
-    /// Whether every sample of the columns is physical ([`Self::loadcell_reason`]
-    /// finds nothing), checked without a branch per sample.
-    /// Channel `c` of row `i` is `ft[c][i] * scale[c]`.
-    pub(crate) fn loadcell_all_within(&self, ft: &[&[f64]; 6], scale: &[f64; 6]) -> bool {
-        (0..6).all(|c| {
-            let (max, k) = (self.ft_abs_max[c], scale[c]);
-            // `<=` is false for NaN and infinity, as `loadcell_reason` rejects them.
-            ft[c].chunks(1024).all(|ch| ch.iter().fold(true, |ok, x| ok & ((x * k).abs() <= max)))
-        })
     }
 
     /// Whether a load-cell sample is physical: [`Self::loadcell_reason`]
@@ -436,35 +454,42 @@ pub(super) fn add_tunnel(out: &mut Binned<TunnelBin>, s: &TunnelSample) {
     out.t_last_s = s.t_s;
 }
 
-/// Add samples given column by column, `t` never decreasing: each bin's
-/// run of samples is found by a galloping search (bins are monotone in
-/// `t`) and added with [`LoadcellBin::add_columns`], which sums them in
-/// the order [`add_loadcell`] would, so the bins are the same bit for bit.
+/// Add samples given column by column, `t` never decreasing, as long as
+/// every sample is within `limits`: each bin's run of samples is found by a
+/// galloping search (bins are monotone in `t`) and added with
+/// [`LoadcellBin::add_columns_within`], which sums them in the order
+/// [`add_loadcell`] would, so the bins are the same bit for bit. Returns
+/// the index of the first sample of the first run not added (a sample in
+/// it is outside the limits), for the caller to go on one sample at a time,
+/// or `None` when all were added.
 pub(super) fn add_loadcell_columns(
     out: &mut Binned<LoadcellBin>,
     t: &[f64],
     ft: [&[f64]; 6],
     scale: [f64; 6],
-) {
+    limits: &SampleLimits,
+) -> Option<usize> {
     for_each_bin_run(
         out,
         t.len(),
         |i| t[i],
-        |bin, r| bin.add_columns(&t[r.clone()], ft.map(|c| &c[r.clone()]), scale),
-    );
+        |bin, r| bin.add_columns_within(&t[r.clone()], ft.map(|c| &c[r.clone()]), scale, &limits.ft_abs_max),
+    )
 }
 
 /// Walk samples `0..n`, whose times `t(i)` never decrease, one bin's run at
 /// a time: each run is found by a galloping search ([`run_end`]) and handed
 /// to `add` with its bin; a run beyond the span a run can have is left out
-/// and counted, as [`add_loadcell`] leaves out each of its samples.
+/// and counted, as [`add_loadcell`] leaves out each of its samples. If
+/// `add` declines a run (`false`), the walk stops there and returns the
+/// run's first index.
 #[inline(always)]
 fn for_each_bin_run(
     out: &mut Binned<LoadcellBin>,
     n: usize,
     t: impl Fn(usize) -> f64,
-    mut add: impl FnMut(&mut LoadcellBin, std::ops::Range<usize>),
-) {
+    mut add: impl FnMut(&mut LoadcellBin, std::ops::Range<usize>) -> bool,
+) -> Option<usize> {
     let bin_s = out.bin_s;
     let mut i = 0;
     while i < n {
@@ -478,10 +503,13 @@ fn for_each_bin_run(
             }
             out.bins.resize(k + 1, LoadcellBin::default());
         }
-        add(&mut out.bins[k], i..end);
+        if !add(&mut out.bins[k], i..end) {
+            return Some(i);
+        }
         out.t_last_s = t(end - 1);
         i = end;
     }
+    None
 }
 
 /// Add samples in file order, as [`add_loadcell`] of each in turn gives
@@ -496,7 +524,15 @@ pub(super) fn add_loadcell_rows(out: &mut Binned<LoadcellBin>, rows: &[TimedFt])
         }
         return;
     }
-    for_each_bin_run(out, rows.len(), |i| rows[i].0, |bin, r| bin.add_rows(&rows[r]));
+    for_each_bin_run(
+        out,
+        rows.len(),
+        |i| rows[i].0,
+        |bin, r| {
+            bin.add_rows(&rows[r]);
+            true
+        },
+    );
 }
 
 /// Length of the leading run of indices `0..len` where `same` holds, for a
@@ -568,7 +604,14 @@ mod tests {
             let mut col = Binned { bin_s: 0.1, ..Default::default() };
             for a in (0..t.len()).step_by(batch) {
                 let b = (a + batch).min(t.len());
-                add_loadcell_columns(&mut col, &t[a..b], [0, 1, 2, 3, 4, 5].map(|c| &cols[c][a..b]), scale);
+                let left = add_loadcell_columns(
+                    &mut col,
+                    &t[a..b],
+                    [0, 1, 2, 3, 4, 5].map(|c| &cols[c][a..b]),
+                    scale,
+                    &SampleLimits::FINITE,
+                );
+                assert_eq!(left, None);
             }
             assert_eq!(bits(&col), bits(&one), "batches of {batch}");
             assert_eq!(col.t_last_s, one.t_last_s);
@@ -611,6 +654,52 @@ mod tests {
     }
 
     #[test]
+    fn column_binning_stops_at_the_run_of_a_sample_beyond_the_limits() {
+        // 1 kHz samples within ±1 but for one of 5 at sample 1234 (in the
+        // bin of samples 1200..1300) and a NaN at 2950: the column binner
+        // adds the runs before each, says where it stopped, and the caller's
+        // sample-by-sample rest gives the bins of binning every sample
+        // that passes, one by one.
+        let limits = SampleLimits { ft_abs_max: [1.0; 6], ..SampleLimits::FINITE };
+        let t: Vec<f64> = (0..3000).map(|i| f64::from(i) * 1e-3).collect();
+        let mut cols = [(); 6].map(|_| (0..3000).map(|i| (f64::from(i) * 0.37).sin()).collect::<Vec<f64>>());
+        cols[2][1234] = 5.0;
+        cols[4][2950] = f64::NAN;
+        let row = |i: usize| [0, 1, 2, 3, 4, 5].map(|c| cols[c][i]);
+        let mut want = Binned { bin_s: 0.1, ..Default::default() };
+        for (i, &ti) in t.iter().enumerate() {
+            if limits.loadcell_ok(&row(i)) {
+                add_loadcell(&mut want, ti, &row(i));
+            }
+        }
+        let mut got = Binned { bin_s: 0.1, ..Default::default() };
+        let mut from = 0;
+        let mut stops = Vec::new();
+        while let Some(k) = add_loadcell_columns(
+            &mut got,
+            &t[from..],
+            [0, 1, 2, 3, 4, 5].map(|c| &cols[c][from..]),
+            [1.0; 6],
+            &limits,
+        ) {
+            // Samples one by one to the end of the bin that declined, then columns again.
+            let stop = from + k;
+            stops.push(stop);
+            let end = stop + (100 - stop % 100);
+            for i in stop..end {
+                if limits.loadcell_ok(&row(i)) {
+                    add_loadcell(&mut got, t[i], &row(i));
+                }
+            }
+            from = end;
+        }
+        assert_eq!(stops, [1200, 2900]);
+        assert_eq!(bits(&got), bits(&want));
+        assert_eq!(got.bins[12].n, 99);
+        assert_eq!(got.bins[29].n, 99);
+    }
+
+    #[test]
     fn runs_end_where_the_bin_changes_whatever_their_length() {
         for len in 1..300usize {
             for run in 1..=len {
@@ -626,8 +715,19 @@ mod tests {
         for x in [0.0, -0.0, 259.9, 260.0, 260.1, -300.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             let ft = [1.0, x, 2.0, 0.5, 0.1, x / 40.0];
             assert_eq!(l.loadcell_ok(&ft), l.loadcell_reason(&ft).is_none(), "{x}");
+            // The column binner's test, on a fresh bin and on one holding a
+            // sample: the same verdict, and a bin left as it was when it fails.
             let cols: [&[f64]; 6] = [&[ft[0]], &[ft[1]], &[ft[2]], &[ft[3]], &[ft[4]], &[ft[5]]];
-            assert_eq!(l.loadcell_all_within(&cols, &[1.0; 6]), l.loadcell_ok(&ft), "{x}");
+            for before in [None, Some([3.0, -2.0, 1.0, 0.25, -0.1, 0.0])] {
+                let mut bin = LoadcellBin::default();
+                if let Some(ft0) = before {
+                    bin.add(0.0, &ft0);
+                }
+                let was = bin;
+                let took = bin.add_columns_within(&[0.0], cols, [1.0; 6], &l.ft_abs_max);
+                assert_eq!(took, l.loadcell_ok(&ft), "{x}");
+                assert_eq!(bin == was, !took, "{x}");
+            }
             let s = TunnelSample { t_s: 0.0, seq: None, q_pa: x, t_k: 293.0, rho_kgm3: 1.2, v_ms: 20.0 };
             assert_eq!(l.tunnel_ok(&s), l.tunnel_reason(&s).is_none(), "{x}");
             let s = TunnelSample { v_ms: x, ..s };

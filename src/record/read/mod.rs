@@ -23,7 +23,8 @@
 //!   `run` (the load-cell file in parallel chunks, the tunnel file in
 //!   blocks, plain lines parsed in one pass), with the types they share in
 //!   `chunk`, so that nothing imports in a circle;
-//! - `parquet`: an archive's layout and its streams read back.
+//! - `parquet`: an archive's layout and its streams read back, through
+//!   `positioned` (the file read by positioned reads).
 //!
 //! The arrows inside point one way: `run` → `parallel` → `fast` →
 //! `chunk`; `run` → `fast_tunnel` → `fast`; all → `stream`, `bins`.
@@ -36,6 +37,7 @@ mod fast_tunnel;
 mod loadcell;
 mod parallel;
 pub(crate) mod parquet;
+mod positioned;
 pub(crate) mod run;
 mod stream;
 mod tunnel;

@@ -27,6 +27,7 @@ use arrow_schema::DataType;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 
+use super::positioned::PositionedFile;
 use crate::record::{EventRow, ReadWarning, RecordError, RunId, RunMeta, TunnelSample};
 use crate::units;
 
@@ -120,8 +121,10 @@ struct ParquetStream {
 }
 
 /// The top-level column names of a Parquet file and a builder over it.
-fn builder(path: &Path) -> Result<(ParquetRecordBatchReaderBuilder<File>, Vec<String>), RecordError> {
-    let f = File::open(path).map_err(|e| RecordError::io(path, e))?;
+fn builder(
+    path: &Path,
+) -> Result<(ParquetRecordBatchReaderBuilder<PositionedFile>, Vec<String>), RecordError> {
+    let f = File::open(path).and_then(PositionedFile::new).map_err(|e| RecordError::io(path, e))?;
     let b = ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| {
         archive_err(
             path,
@@ -138,7 +141,7 @@ impl ParquetStream {
     /// Open `path` and decode only `cols` (indices into its columns).
     fn open(
         path: &Path,
-        b: ParquetRecordBatchReaderBuilder<File>,
+        b: ParquetRecordBatchReaderBuilder<PositionedFile>,
         cols: &[usize],
     ) -> Result<ParquetStream, RecordError> {
         let mask = ProjectionMask::roots(b.parquet_schema(), cols.iter().copied());

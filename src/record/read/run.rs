@@ -250,11 +250,12 @@ fn bin_loadcell_parquet(
 ) -> Result<Binned<LoadcellBin>, RecordError> {
     let mut out = Binned { bin_s, ..Default::default() };
     let sum = parquet::read_loadcell(path, &mut |b| {
-        if limits.loadcell_all_within(&b.ft, &b.scale) {
-            add_loadcell_columns(&mut out, b.t_s, b.ft, b.scale);
+        // Whole bins' runs by columns while every sample passes; from the
+        // first run with one that does not, sample by sample.
+        let Some(from) = add_loadcell_columns(&mut out, b.t_s, b.ft, b.scale, limits) else {
             return;
-        }
-        for (i, &t) in b.t_s.iter().enumerate() {
+        };
+        for (i, &t) in b.t_s.iter().enumerate().skip(from) {
             let ft = b.row(i);
             match limits.loadcell_reason(&ft) {
                 Some(why) => out.reject(b.first_line + i as u64, t, why),
