@@ -862,6 +862,7 @@ fn check_time(x_s: f64, last_x_s: f64) -> Result<(), SampleError> {
 
 /// The mapped values (in [`RunImport::columns`] order, named `names` for
 /// errors), checked and in SI.
+#[inline]
 fn convert(plan: &Plan, names: &[String], values: &[Option<f64>]) -> Result<Values, SampleError> {
     let mut out = Values::default();
     for (i, (col, t)) in plan.targets.iter().enumerate() {

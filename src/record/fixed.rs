@@ -10,7 +10,9 @@
 //! rounding give the digits. What is not (ties, large magnitudes, more than
 //! nine decimals, NaN, infinities) goes to `std::fmt`, so the output is
 //! std's in every case, by construction where it matters and by the
-//! property test below for the rest.
+//! property test below for the rest. The decimals (up to eight) are
+//! written all at once from one word ([`eight_digits`]), not a pair at a
+//! time.
 
 use std::io::Write as _;
 
@@ -61,6 +63,30 @@ fn digits_rev(b: &mut [u8; 32], mut end: usize, mut v: u64) {
     }
 }
 
+/// The eight decimal digits of `n` < 10^8, leading zeros included, as
+/// ASCII bytes in a `u64` whose lowest byte is the first digit (so
+/// `to_le_bytes` gives them in reading order).
+///
+/// Why: a digit pair at a time is a chain of dependent multiplications,
+/// three for six decimals; here the eight digits are split in halves, the
+/// halves in pairs and the pairs in digits, each step one multiplication
+/// on all lanes of the word at once (4 × 4 digits in 32-bit lanes, 4 × 2
+/// in 16-bit lanes, 8 × 1 in bytes): `(x · 5243) >> 19` is x / 100 for
+/// every x < 10 000 and `(x · 103) >> 10` is x / 10 for every x < 100
+/// (test `eight_digits_of_every_kind_of_number`).
+#[inline(always)]
+fn eight_digits(n: u32) -> u64 {
+    debug_assert!(n < 100_000_000);
+    let n = u64::from(n);
+    let hi = n / 10_000;
+    let x = hi | ((n - hi * 10_000) << 32);
+    let hundreds = ((x * 5243) >> 19) & 0x0000_007F_0000_007F;
+    let x = hundreds | ((x - hundreds * 100) << 16);
+    let tens = ((x * 103) >> 10) & 0x000F_000F_000F_000F;
+    let x = tens | ((x - tens * 10) << 8);
+    x + 0x3030_3030_3030_3030
+}
+
 /// Append `x` to `out` with `d` decimals (ASCII), as `write!(out, "{x:.d$}")` does
 /// (round half to even on the exact binary value; `-` on every negative
 /// value, `-0.000` included).
@@ -95,7 +121,14 @@ pub(crate) fn push_fixed(out: &mut Vec<u8>, x: f64, d: usize) {
                 let o: &mut [u8; 32] = (&mut out[at..at + 32]).try_into().expect("32 bytes");
                 let mut i = len;
                 if d > 0 {
-                    digits_rev(o, i, frac);
+                    if d <= 8 {
+                        // The last d of the eight digits, stored eight bytes
+                        // wide at their place (the bytes after `len` are cut).
+                        let w = eight_digits(frac as u32) >> (8 * (8 - d));
+                        o[len - d..len - d + 8].copy_from_slice(&w.to_le_bytes());
+                    } else {
+                        digits_rev(o, i, frac);
+                    }
                     i -= d + 1;
                     o[i] = b'.';
                 }
@@ -160,6 +193,23 @@ mod tests {
                 assert_eq!(ours(x, d), std_fmt(x, d), "x = {x:e}, d = {d}");
             }
         }
+    }
+
+    #[test]
+    fn eight_digits_of_every_kind_of_number() {
+        let check = |n: u32| assert_eq!(eight_digits(n).to_le_bytes(), *format!("{n:08}").as_bytes(), "{n}");
+        // Every value of each lane's range (what the lane arithmetic must
+        // get right for all), with the other lanes at their extremes.
+        for k in 0..10_000u32 {
+            for n in [k, k * 10_000, k * 10_000 + 9_999, 9_999 * 10_000 + k] {
+                check(n);
+            }
+        }
+        let mut rng = crate::rng::Rng::new(3);
+        for _ in 0..200_000 {
+            check((rng.uniform() * 1e8) as u32 % 100_000_000);
+        }
+        check(99_999_999);
     }
 
     #[test]
