@@ -30,7 +30,7 @@ pub use meta::{FORMAT, RunKind, RunMeta, read_table};
 pub use read::{
     EventRow, LoadcellReader, LoadcellSample, ReadWarning, TunnelReader, TunnelSample, read_events,
 };
-pub(crate) use read::{number_at, parse_field};
+pub(crate) use read::{long_mantissas_likely, number_at, parse_field};
 pub use run_id::{RunId, RunIdError, RunIdFault};
 pub use write::{LoadcellUnits, PRECISION, Precision, RunWriter, WriterOptions};
 pub(crate) use write::{format_loadcell, format_tunnel};

@@ -226,7 +226,7 @@ fn roles(spec: &RowSpec) -> Option<Vec<Role>> {
 /// general rule ([`RowSpec`]) then reads: a plain row's numbers are the
 /// bits `fast_float2` gives for the same bytes, as the general rule's are.
 #[inline]
-fn fast_row(
+fn fast_row<const LONG: bool>(
     spec: &RowSpec,
     roles: &[Role],
     buf: &[u8],
@@ -240,7 +240,7 @@ fn fast_row(
         let end = match role {
             Role::Skip => p + buf[p..].iter().position(|&b| b == delim || b == b'\n')?.min(buf.len() - p),
             Role::Time | Role::Value(_) => {
-                let (v, end) = crate::record::number_at(buf, p, delim)?;
+                let (v, end) = crate::record::number_at::<LONG>(buf, p, delim)?;
                 match role {
                     Role::Time => {
                         if let Time::Column(_, scale) = spec.time {
@@ -271,7 +271,10 @@ fn fast_row(
 }
 
 /// Phase 1: parse the rows of `buf` into `rows`, stopping at the first
-/// row that cannot be parsed. `Err(())`: declined.
+/// row that cannot be parsed. `Err(())`: declined. Plain rows are read
+/// with the long-mantissa path in the loop when the chunk's first lines
+/// call for it (pandas' and MATLAB's 17 significant digits), as the
+/// reduction's fast path does (`record::long_mantissas_likely`).
 fn parse(
     spec: &RowSpec,
     roles: Option<&[Role]>,
@@ -283,13 +286,29 @@ fn parse(
     if memchr::memchr(b'"', buf).is_some() {
         return Err(());
     }
+    if crate::record::long_mantissas_likely(buf) {
+        parse_with::<true>(spec, roles, buf, rows, fields, values)
+    } else {
+        parse_with::<false>(spec, roles, buf, rows, fields, values)
+    }
+}
+
+/// [`parse`], its plain rows read by `fast_row::<LONG>`.
+fn parse_with<const LONG: bool>(
+    spec: &RowSpec,
+    roles: Option<&[Role]>,
+    buf: &[u8],
+    rows: &mut Rows,
+    fields: &mut Vec<(usize, usize)>,
+    values: &mut [Option<f64>],
+) -> Result<Parsed, ()> {
     let delim = spec.delimiter;
     let mut scratch = Vec::new();
     let mut start = 0;
     let mut line = 0u64;
     while start < buf.len() {
         if let Some(roles) = roles
-            && let Some((x, next)) = fast_row(spec, roles, buf, start, values)
+            && let Some((x, next)) = fast_row::<LONG>(spec, roles, buf, start, values)
         {
             rows.x_s.push(x);
             rows.values.extend_from_slice(values);

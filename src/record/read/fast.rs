@@ -72,10 +72,10 @@ pub(crate) fn parse_field(field: &[u8]) -> Option<f64> {
 /// [`fixed_prefix`] when it ends there, else `fast_float2`, so the bits are
 /// those of `fast_float2::parse` of the same bytes. The caller checks that
 /// the byte after is the field's end. For other readers of numeric text
-/// (the table importer's chunks).
+/// (the table importer's chunks); `LONG` as for [`decimal_prefix`].
 #[inline(always)]
-pub(crate) fn number_at(b: &[u8], p: usize, delim: u8) -> Option<(f64, usize)> {
-    if let Some((x, end)) = fixed_prefix(b, p) {
+pub(crate) fn number_at<const LONG: bool>(b: &[u8], p: usize, delim: u8) -> Option<(f64, usize)> {
+    if let Some((x, end)) = decimal_prefix::<LONG>(b, p) {
         match b.get(end) {
             None | Some(b'\n' | b'\r') => return Some((x, end)),
             Some(&c) if c == delim => return Some((x, end)),
@@ -377,7 +377,7 @@ pub(super) fn whole_prefix(b: &[u8], p: usize) -> Option<(u64, usize)> {
 /// as shortest round-trip output does: then a chunk is read with the long
 /// path in its loop ([`decimal_prefix`]). Only the first 2 KiB are looked
 /// at; a wrong guess costs speed, never a value.
-pub(super) fn long_mantissas_likely(b: &[u8]) -> bool {
+pub(crate) fn long_mantissas_likely(b: &[u8]) -> bool {
     let mut run = 0;
     for &c in &b[..b.len().min(2048)] {
         match c {

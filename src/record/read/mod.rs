@@ -45,7 +45,7 @@ mod tunnel;
 use std::path::PathBuf;
 
 pub use events::{EventRow, read_events};
-pub(crate) use fast::{number_at, parse_field};
+pub(crate) use fast::{long_mantissas_likely, number_at, parse_field};
 pub use loadcell::{LoadcellReader, LoadcellSample};
 pub(crate) use stream::whole_lines_len;
 pub use tunnel::{TunnelReader, TunnelSample};
