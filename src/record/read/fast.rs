@@ -772,9 +772,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn well_formed_variants_are_read_by_the_fast_path() {
-        let cols = FastColumns {
+    /// The recorder's eight columns: t_s, seq, six loads in SI.
+    fn recorder_columns() -> FastColumns {
+        FastColumns {
             fields: 8,
             cols: LoadcellColumns {
                 t: 0,
@@ -784,7 +784,12 @@ mod tests {
                 status: None,
                 gauges: None,
             },
-        };
+        }
+    }
+
+    #[test]
+    fn well_formed_variants_are_read_by_the_fast_path() {
+        let cols = recorder_columns();
         let p = Path::new("loadcell.csv");
         // CR LF and LF mixed, exponents, 17 significant digits, `+`, `-0`, integers.
         let text = "0,+0,1.5e-05,-0,+2,3E2,0.12345678901234567,-1.7976931348623157e308\r\n\
@@ -814,17 +819,7 @@ mod tests {
         // Sixteen digits only where a point is all that separates them.
         assert!(long_mantissas_likely(b"1234567.890123456,"));
         assert!(!long_mantissas_likely(b"12345678,90123456,"));
-        let cols = FastColumns {
-            fields: 8,
-            cols: LoadcellColumns {
-                t: 0,
-                seq: 1,
-                ft: [2, 3, 4, 5, 6, 7],
-                scale: [1.0; 6],
-                status: None,
-                gauges: None,
-            },
-        };
+        let cols = recorder_columns();
         let p = Path::new("loadcell.csv");
         let (a, b) = (
             cols.parse_chunk_with::<true>(pandas.as_bytes(), p, None, Vec::new()).unwrap(),
@@ -836,17 +831,7 @@ mod tests {
 
     #[test]
     fn fast_chunks_decline_what_the_exact_reader_must_judge() {
-        let cols = FastColumns {
-            fields: 8,
-            cols: LoadcellColumns {
-                t: 0,
-                seq: 1,
-                ft: [2, 3, 4, 5, 6, 7],
-                scale: [1.0; 6],
-                status: None,
-                gauges: None,
-            },
-        };
+        let cols = recorder_columns();
         let p = Path::new("loadcell.csv");
         let good = "0.0,0,1,2,3,4,5,6\n0.1,1,1,2,3,4,5,6\n0.2,5,1,2,3,4,5,6\n";
         let c = cols.parse_chunk(good.as_bytes(), p, None, vec![(9.0, [9.0; 6])]).unwrap();
