@@ -78,11 +78,30 @@ pub struct RunWriter {
     /// Bytes [`RunWriter::append_lines`] handed on per stream since it last
     /// started the disk writing them ([`start_writeback`]).
     unstarted: [u64; 2],
+    /// Bytes handed on per stream since its last background flush began.
+    unflushed: [u64; 2],
+    /// Bytes after which a stream's background flush begins ([`FLUSH_BYTES`]).
+    flush_bytes: u64,
+    /// Each stream's background flush ([`RunWriter::append_lines`]), if one was begun.
+    flushing: [Option<std::thread::JoinHandle<std::io::Result<()>>>; 2],
 }
 
 /// Bytes of bulk lines after which [`RunWriter::append_lines`] has the
 /// kernel start writing a stream out (8 MiB).
 const WRITEBACK_BYTES: u64 = 8 << 20;
+
+/// Bytes of bulk lines after which [`RunWriter::append_lines`] has a
+/// stream flushed to disk in the background (64 MiB).
+///
+/// Why: the writing started every [`WRITEBACK_BYTES`] gets the data to the
+/// disk, but not past its cache: the closing sync then commits the file
+/// system's journal and flushes the disk's cache for the whole file, which
+/// took 0.31–0.35 s of a 1.5 s import of 400 MB, every core idle. Flushed
+/// as it comes, on a thread of its own, that is done while the cores
+/// parse, and the closing sync waits for the last part only (0.10–0.12 s).
+/// A background flush's error is not lost: it is the error of the next
+/// flush, or of the closing sync ([`RunWriter::sync`]).
+const FLUSH_BYTES: u64 = 64 << 20;
 
 /// Start writing `file`'s dirty pages to disk without waiting for them
 /// (Linux `sync_file_range(SYNC_FILE_RANGE_WRITE)`; nothing elsewhere).
@@ -106,6 +125,15 @@ fn start_writeback(file: &File) {
     }
     #[cfg(not(target_os = "linux"))]
     let _ = file;
+}
+
+/// Wait for a stream's background flush, if one was begun, and give its result.
+fn join_flush(h: &mut Option<std::thread::JoinHandle<std::io::Result<()>>>) -> std::io::Result<()> {
+    match h.take().map(|h| h.join()) {
+        None | Some(Ok(Ok(()))) => Ok(()),
+        Some(Ok(Err(e))) => Err(e),
+        Some(Err(_)) => Err(std::io::Error::other("the background flush of the file panicked")),
+    }
 }
 
 fn create(path: &Path) -> Result<File, RecordError> {
@@ -162,6 +190,9 @@ impl RunWriter {
             tunnel_seq: 0,
             samples: [0; 2],
             unstarted: [0; 2],
+            unflushed: [0; 2],
+            flush_bytes: FLUSH_BYTES,
+            flushing: [None, None],
         })
     }
 
@@ -206,7 +237,17 @@ impl RunWriter {
         if self.unstarted[k] >= WRITEBACK_BYTES {
             w.flush().map_err(|e| RecordError::io(self.dir.join(name), e))?;
             start_writeback(w.get_ref());
+            self.unflushed[k] += self.unstarted[k];
             self.unstarted[k] = 0;
+            if self.unflushed[k] >= self.flush_bytes
+                && self.flushing[k].as_ref().is_none_or(|h| h.is_finished())
+            {
+                // The one before has ended: its error, if any, is this call's.
+                join_flush(&mut self.flushing[k]).map_err(|e| RecordError::io(self.dir.join(name), e))?;
+                let f = w.get_ref().try_clone().map_err(|e| RecordError::io(self.dir.join(name), e))?;
+                self.flushing[k] = Some(std::thread::spawn(move || f.sync_data()));
+                self.unflushed[k] = 0;
+            }
         }
         self.samples[usize::from(tunnel)] += n;
         if tunnel {
@@ -242,6 +283,11 @@ impl RunWriter {
     /// Flush and ask the OS to put everything on disk.
     pub fn sync(&mut self) -> Result<(), RecordError> {
         self.flush()?;
+        // A background flush shares the file's descriptor state: an error it
+        // saw would not be seen again, so it is this sync's error.
+        for (k, name) in [(0, LOADCELL_CSV), (1, TUNNEL_CSV)] {
+            join_flush(&mut self.flushing[k]).map_err(|e| RecordError::io(self.dir.join(name), e))?;
+        }
         for (f, name) in [
             (self.loadcell.get_ref(), LOADCELL_CSV),
             (self.tunnel.get_ref(), TUNNEL_CSV),
@@ -321,14 +367,17 @@ mod tests {
     fn bulk_lines_past_the_writeback_step_are_all_in_the_file_in_order() {
         // An importer's path: lines formatted elsewhere, handed on in pieces;
         // past every WRITEBACK_BYTES the writer flushes and starts the disk
-        // writing. The file must hold every byte once, in order.
+        // writing, and flushes the file on a thread of its own. The file
+        // must hold every byte once, in order.
         let dir = tempfile::tempdir().unwrap();
         let run = dir.path().join("r1");
         let meta = RunMeta::new("r1".parse().unwrap(), RunKind::Model, "sphere");
         let mut w = RunWriter::create(&run, &meta, WriterOptions::default()).unwrap();
+        // Background flushes from the first writeback step on (64 MiB in use).
+        w.flush_bytes = WRITEBACK_BYTES;
         let mut all = Vec::new();
         let (mut seq, mut piece) = (0u64, Vec::new());
-        while (all.len() as u64) < 2 * WRITEBACK_BYTES + 12_345 {
+        while (all.len() as u64) < 3 * WRITEBACK_BYTES + 12_345 {
             piece.clear();
             let n = 1 + seq % 5_000;
             for _ in 0..n {
@@ -345,6 +394,7 @@ mod tests {
             w.append_lines(false, &piece, n).unwrap();
             all.extend_from_slice(&piece);
         }
+        assert!(w.flushing[0].is_some(), "no background flush was begun");
         assert_eq!(w.samples().0, seq);
         w.finish().unwrap();
         let text = std::fs::read(run.join(LOADCELL_CSV)).unwrap();
@@ -353,6 +403,21 @@ mod tests {
         let read: Vec<u64> =
             LoadcellReader::open(&run.join(LOADCELL_CSV)).unwrap().map(|s| s.unwrap().seq).collect();
         assert_eq!(read, (0..seq).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_background_flush_hands_on_its_error() {
+        // Its error would not be seen again by the closing sync (the two
+        // share the file's state), so joining it must give it.
+        let mut none = None;
+        assert!(join_flush(&mut none).is_ok());
+        let mut ok = Some(std::thread::spawn(|| Ok(())));
+        assert!(join_flush(&mut ok).is_ok() && ok.is_none());
+        let mut failed = Some(std::thread::spawn(|| Err(std::io::Error::other("EIO from the disk"))));
+        assert_eq!(join_flush(&mut failed).unwrap_err().to_string(), "EIO from the disk");
+        let mut panicked: Option<std::thread::JoinHandle<std::io::Result<()>>> =
+            Some(std::thread::spawn(|| panic!("a flush that panics")));
+        assert!(join_flush(&mut panicked).unwrap_err().to_string().contains("panicked"));
     }
 
     #[test]
