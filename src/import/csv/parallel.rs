@@ -271,11 +271,11 @@ fn fast_row<const LONG: bool>(
 }
 
 /// Phase 1: parse the rows of `buf` into `rows`, stopping at the first
-/// row that cannot be parsed. `Err(())`: declined. Plain rows are read
-/// with the long-mantissa path in the loop when the chunk's first lines
-/// call for it (pandas' and MATLAB's 17 significant digits), as the
-/// reduction's fast path does (`record::long_mantissas_likely`).
-fn parse(
+/// row that cannot be parsed. `Err(())`: declined. Plain rows are read by
+/// `fast_row::<LONG>`: with the long-mantissa path in the loop for a chunk
+/// whose first lines call for it (pandas' and MATLAB's 17 significant
+/// digits), as the reduction's fast path does (`record::long_mantissas_likely`).
+fn parse<const LONG: bool>(
     spec: &RowSpec,
     roles: Option<&[Role]>,
     buf: &[u8],
@@ -286,22 +286,6 @@ fn parse(
     if memchr::memchr(b'"', buf).is_some() {
         return Err(());
     }
-    if crate::record::long_mantissas_likely(buf) {
-        parse_with::<true>(spec, roles, buf, rows, fields, values)
-    } else {
-        parse_with::<false>(spec, roles, buf, rows, fields, values)
-    }
-}
-
-/// [`parse`], its plain rows read by `fast_row::<LONG>`.
-fn parse_with<const LONG: bool>(
-    spec: &RowSpec,
-    roles: Option<&[Role]>,
-    buf: &[u8],
-    rows: &mut Rows,
-    fields: &mut Vec<(usize, usize)>,
-    values: &mut [Option<f64>],
-) -> Result<Parsed, ()> {
     let delim = spec.delimiter;
     let mut scratch = Vec::new();
     let mut start = 0;
@@ -459,7 +443,11 @@ fn worker(
         rows.x_s.clear();
         rows.values.clear();
         rows.line.clear();
-        let parsed = parse(spec, roles.as_deref(), &buf, &mut rows, &mut fields, &mut values);
+        let parsed = if crate::record::long_mantissas_likely(&buf) {
+            parse::<true>(spec, roles.as_deref(), &buf, &mut rows, &mut fields, &mut values)
+        } else {
+            parse::<false>(spec, roles.as_deref(), &buf, &mut rows, &mut fields, &mut values)
+        };
         let Parsed { lines, bad } = match parsed {
             Ok(p) => p,
             Err(()) => {
