@@ -83,7 +83,7 @@ pub struct RunWriter {
     /// Bytes after which a stream's background flush begins ([`FLUSH_BYTES`]).
     flush_bytes: u64,
     /// Each stream's background flush ([`RunWriter::append_lines`]), if one was begun.
-    flushing: [Option<std::thread::JoinHandle<std::io::Result<()>>>; 2],
+    flushing: [Option<Flush>; 2],
 }
 
 /// Bytes of bulk lines after which [`RunWriter::append_lines`] has the
@@ -127,8 +127,11 @@ fn start_writeback(file: &File) {
     let _ = file;
 }
 
+/// A stream's background flush: a thread syncing the file, with its result.
+type Flush = std::thread::JoinHandle<std::io::Result<()>>;
+
 /// Wait for a stream's background flush, if one was begun, and give its result.
-fn join_flush(h: &mut Option<std::thread::JoinHandle<std::io::Result<()>>>) -> std::io::Result<()> {
+fn join_flush(h: &mut Option<Flush>) -> std::io::Result<()> {
     match h.take().map(|h| h.join()) {
         None | Some(Ok(Ok(()))) => Ok(()),
         Some(Ok(Err(e))) => Err(e),
@@ -415,8 +418,7 @@ mod tests {
         assert!(join_flush(&mut ok).is_ok() && ok.is_none());
         let mut failed = Some(std::thread::spawn(|| Err(std::io::Error::other("EIO from the disk"))));
         assert_eq!(join_flush(&mut failed).unwrap_err().to_string(), "EIO from the disk");
-        let mut panicked: Option<std::thread::JoinHandle<std::io::Result<()>>> =
-            Some(std::thread::spawn(|| panic!("a flush that panics")));
+        let mut panicked: Option<Flush> = Some(std::thread::spawn(|| panic!("a flush that panics")));
         assert!(join_flush(&mut panicked).unwrap_err().to_string().contains("panicked"));
     }
 
