@@ -453,7 +453,8 @@ impl RunImport {
     pub fn push(&mut self, at: Loc, t_s: f64, values: &[Option<f64>]) -> Result<(), ImportError> {
         self.writer()?;
         let plan = self.plan.as_ref().expect("a writer means a plan");
-        let v = convert(plan, &self.names, values).map_err(|e| self.at(at, e.to_string()))?;
+        let mut v = Values::default();
+        convert(plan, &self.names, values, &mut v).map_err(|e| self.at(at, e.to_string()))?;
         if self.samples == 0 {
             self.t_first = t_s;
         }
@@ -819,7 +820,8 @@ impl LineMaker {
         let err = |e: SampleError| ImportError::At { path: self.path.clone(), at, message: e.to_string() };
         check_time(x_s, last_x_s).map_err(err)?;
         let t_s = x_s - x0_s + self.offset_s;
-        let v = convert(&self.plan, &self.names, values).map_err(err)?;
+        let mut v = Values::default();
+        convert(&self.plan, &self.names, values, &mut v).map_err(err)?;
         match self.stream {
             Stream::Loadcell => {
                 crate::record::format_loadcell(out, &loadcell_sample(&self.plan, t_s, seq, &v), &self.wopts)
@@ -861,10 +863,15 @@ fn check_time(x_s: f64, last_x_s: f64) -> Result<(), SampleError> {
 }
 
 /// The mapped values (in [`RunImport::columns`] order, named `names` for
-/// errors), checked and in SI.
+/// errors), checked and in SI, into `out` (filled in place: returned by
+/// value, its 150 bytes were copied out by a `memcpy` call for every row).
 #[inline]
-fn convert(plan: &Plan, names: &[String], values: &[Option<f64>]) -> Result<Values, SampleError> {
-    let mut out = Values::default();
+fn convert(
+    plan: &Plan,
+    names: &[String],
+    values: &[Option<f64>],
+    out: &mut Values,
+) -> Result<(), SampleError> {
     for (i, (col, t)) in plan.targets.iter().enumerate() {
         let name = names.get(i).map_or(col.as_str(), |s| s.as_str());
         let channel = |column: &str, what: String| SampleError::Channel {
@@ -893,7 +900,7 @@ fn convert(plan: &Plan, names: &[String], values: &[Option<f64>]) -> Result<Valu
             Target::V => out.v_ms = Some(val),
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The load-cell sample of converted values (gauge volts kept when mapped).

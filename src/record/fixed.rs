@@ -144,6 +144,24 @@ pub(crate) fn push_fixed(out: &mut Vec<u8>, x: f64, d: usize) {
     let _ = write!(out, "{x:.d$}");
 }
 
+/// Append the decimal digits of `n`, as `write!(out, "{n}")` does. Below
+/// 10^16 they are written in place, right to left, into 32 bytes of `out`
+/// (then cut to length), as [`push_fixed`]'s are: no copy of a variable
+/// length (a `memcpy` call) for every line's `seq`.
+#[inline]
+pub(crate) fn push_whole(out: &mut Vec<u8>, n: u64) {
+    if n >= 10_000_000_000_000_000 {
+        out.extend_from_slice(itoa::Buffer::new().format(n).as_bytes());
+        return;
+    }
+    let len = n.checked_ilog10().map_or(1, |k| k as usize + 1);
+    let at = out.len();
+    out.extend_from_slice(&[b'0'; 32]);
+    let o: &mut [u8; 32] = (&mut out[at..at + 32]).try_into().expect("32 bytes");
+    digits_rev(o, len, n);
+    out.truncate(at + len);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -210,6 +228,20 @@ mod tests {
             check((rng.uniform() * 1e8) as u32 % 100_000_000);
         }
         check(99_999_999);
+    }
+
+    #[test]
+    fn whole_numbers_match_std() {
+        let mut rng = crate::rng::Rng::new(11);
+        let mut xs =
+            vec![0, 9, 10, 99, 100, 999_999, u64::MAX, 9_999_999_999_999_999, 10_000_000_000_000_000];
+        xs.extend((0..20).map(|k| 10u64.pow(k)));
+        xs.extend((0..100_000).map(|k| (rng.uniform() * 10f64.powi(k % 17)) as u64));
+        for n in xs {
+            let mut s = b"x,".to_vec();
+            push_whole(&mut s, n);
+            assert_eq!(s, format!("x,{n}").into_bytes(), "{n}");
+        }
     }
 
     #[test]

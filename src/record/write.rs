@@ -19,7 +19,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use super::fixed::push_fixed;
+use super::fixed::{push_fixed, push_whole};
 use super::read::{LoadcellSample, TunnelSample};
 use super::{EVENTS_CSV, LOADCELL_CSV, RUN_TOML, RecordError, RunMeta, TUNNEL_CSV};
 use crate::units;
@@ -312,7 +312,7 @@ impl RunWriter {
 pub(crate) fn format_loadcell(l: &mut Vec<u8>, s: &LoadcellSample, opts: &WriterOptions) {
     push_fixed(l, s.t_s, 6);
     l.push(b',');
-    l.extend_from_slice(itoa::Buffer::new().format(s.seq).as_bytes());
+    push_whole(l, s.seq);
     let p = &PRECISION;
     let (fs, ts, fd, td) = match opts.units {
         LoadcellUnits::Si => (1.0, 1.0, p.force_n, p.torque_nm),
@@ -346,7 +346,7 @@ pub(crate) fn format_tunnel(l: &mut Vec<u8>, s: &TunnelSample, seq: u64) {
     let p = &PRECISION;
     push_fixed(l, s.t_s, 6);
     l.push(b',');
-    l.extend_from_slice(itoa::Buffer::new().format(seq).as_bytes());
+    push_whole(l, seq);
     for (v, d) in [
         (units::pa_to_psf(s.q_pa), p.q_pa + 3),
         (s.q_pa, p.q_pa),

@@ -291,15 +291,19 @@ fn parse<const LONG: bool>(
     let mut start = 0;
     let mut line = 0u64;
     while start < buf.len() {
-        if let Some(roles) = roles
-            && let Some((x, next)) = fast_row::<LONG>(spec, roles, buf, start, values)
-        {
-            rows.x_s.push(x);
-            rows.values.extend_from_slice(values);
-            rows.line.push(line as u32);
-            line += 1;
-            start = next;
-            continue;
+        if let Some(roles) = roles {
+            // The row's values are parsed into their place in `rows`, not
+            // into `values` and copied there (a `memcpy` call per row).
+            let at = rows.values.len();
+            rows.values.resize(at + values.len(), None);
+            if let Some((x, next)) = fast_row::<LONG>(spec, roles, buf, start, &mut rows.values[at..]) {
+                rows.x_s.push(x);
+                rows.line.push(line as u32);
+                line += 1;
+                start = next;
+                continue;
+            }
+            rows.values.truncate(at);
         }
         let end = memchr::memchr(b'\n', &buf[start..]).map_or(buf.len(), |e| start + e);
         let text = &buf[start..end];
