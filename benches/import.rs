@@ -6,7 +6,10 @@
 //! table and write the same columns, in the same run of the bench. Both
 //! leave the file on disk (wtdaq's run writer syncs before it renames the
 //! stream into the run; the polars script calls `fsync` and says how long
-//! that took). The load
+//! that took). Before each timed run the machine's dirty pages are synced
+//! (`sync`), the other side's output is already deleted (neither pays for
+//! the other's writing or freeing), and the table is read once untimed
+//! (both read it from the page cache). The load
 //! of the machine (`/proc/loadavg`) is printed beside the figures: the
 //! machine may be shared. Rows are counted on both sides, so neither can
 //! look fast by skipping.
@@ -110,6 +113,10 @@ fn main() {
     let (mut ours, mut peer, mut peer_fsync) = (Vec::new(), Vec::new(), Vec::new());
     for r in 0..runs {
         let run = dir.path().join("c").join(format!("r{r}"));
+        // Each timed run starts with nothing of the one before still being
+        // written or freed (both sides: deleting 400 MB is disk work too).
+        quiet_disk();
+        warm(&table);
         let (t, c) = (Instant::now(), cpu_s(true));
         let opts = ImportOptions::new(Stream::Loadcell, Vec::new());
         let s = import_csv(&table, &run, &opts, &CsvOptions::default()).expect("import");
@@ -126,6 +133,11 @@ fn main() {
             continue;
         }
         let out = dir.path().join("polars.csv");
+        // Not in polars' time: truncating the last run's file, as wtdaq's
+        // run folder is removed outside its time.
+        let _ = std::fs::remove_file(&out);
+        quiet_disk();
+        warm(&table);
         let (t, c) = (Instant::now(), cpu_s(false));
         match Command::new("python3").arg("benches/polars_import.py").arg(&table).arg(&out).output() {
             Ok(o) if o.status.success() => {
@@ -172,4 +184,18 @@ fn main() {
         );
         println!("wtdaq is {:.2}x polars in wall time, {:.2}x in CPU time", pw / w, pc / c);
     }
+}
+
+/// Read `table` once, untimed, so that both sides read it from the page
+/// cache (this machine's cache has been seen to lose it between runs).
+fn warm(table: &Path) {
+    if let Ok(mut f) = std::fs::File::open(table) {
+        let _ = std::io::copy(&mut f, &mut std::io::sink());
+    }
+}
+
+/// `sync`: every dirty page of the machine on disk before a timed run, so
+/// that neither side pays for the other's writes.
+fn quiet_disk() {
+    let _ = Command::new("sync").status();
 }
