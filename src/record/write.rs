@@ -91,17 +91,21 @@ pub struct RunWriter {
 const WRITEBACK_BYTES: u64 = 8 << 20;
 
 /// Bytes of bulk lines after which [`RunWriter::append_lines`] has a
-/// stream flushed to disk in the background (64 MiB).
+/// stream flushed to disk in the background (16 MiB).
 ///
 /// Why: the writing started every [`WRITEBACK_BYTES`] gets the data to the
 /// disk, but not past its cache: the closing sync then commits the file
 /// system's journal and flushes the disk's cache for the whole file, which
 /// took 0.31–0.35 s of a 1.5 s import of 400 MB, every core idle. Flushed
 /// as it comes, on a thread of its own, that is done while the cores
-/// parse, and the closing sync waits for the last part only (0.10–0.12 s).
-/// A background flush's error is not lost: it is the error of the next
-/// flush, or of the closing sync ([`RunWriter::sync`]).
-const FLUSH_BYTES: u64 = 64 << 20;
+/// parse, and the closing sync waits for the last part only. How long
+/// that is depends on how much is left: from the closing `fsync` to the
+/// end, 86–94 ms with a flush every 64 MiB, 13–30 ms every 16 MiB, 11–17 ms
+/// every 8 MiB (`strace`, three imports each, 22 Dec 2026); 16 MiB takes
+/// most of it with half the flushes of 8. A background flush's error is
+/// not lost: it is the error of the next flush, or of the closing sync
+/// ([`RunWriter::sync`]).
+const FLUSH_BYTES: u64 = 16 << 20;
 
 /// Start writing `file`'s dirty pages to disk without waiting for them
 /// (Linux `sync_file_range(SYNC_FILE_RANGE_WRITE)`; nothing elsewhere).
@@ -376,7 +380,7 @@ mod tests {
         let run = dir.path().join("r1");
         let meta = RunMeta::new("r1".parse().unwrap(), RunKind::Model, "sphere");
         let mut w = RunWriter::create(&run, &meta, WriterOptions::default()).unwrap();
-        // Background flushes from the first writeback step on (64 MiB in use).
+        // Background flushes from the first writeback step on (16 MiB in use).
         w.flush_bytes = WRITEBACK_BYTES;
         let mut all = Vec::new();
         let (mut seq, mut piece) = (0u64, Vec::new());
